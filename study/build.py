@@ -1,0 +1,245 @@
+"""Scene -> LAMMPS: the grains of the initial condition and the command list.
+
+Everything here is pure (no LAMMPS): `make_grains` draws the initial assembly from the
+scene's seed, `write_data` writes it as a LAMMPS data file, and `setup_commands` /
+`model_commands` return the LAMMPS commands as a list of strings, so tests can assert
+on them without running anything.
+
+Geometry: x along the flow (periodic, length L), y across (flat frictional walls at
+y = 0 and y = W, or periodic), z normal to the base (flat frictional plane at z = 0,
+open top). Gravity g (sin theta, 0, -cos theta). Grain type 1 flows; type 2 are the
+fixed grains of a bumpy base.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .scene import GRAIN_DENSITY, Scene
+
+FLOWING, FIXED = 1, 2
+
+#: Fix IDs the samplers read per-contact wall forces from.
+BASE_WALL_FIX = "base_wall"
+SIDE_WALL_FIX = "side_walls"
+
+
+@dataclass(frozen=True)
+class Grains:
+    """An assembly of spheres (arrays of length n).
+
+    Attributes:
+        x (ndarray (n, 3)): centres [D].
+        v (ndarray (n, 3)): velocities [sqrt(g D)].
+        diameter (ndarray (n,)): [D].
+        type (ndarray (n,) int): 1 flowing, 2 fixed (bumpy base).
+        box (tuple): (xlo, xhi, ylo, yhi, zlo, zhi) [D].
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    diameter: np.ndarray
+    type: np.ndarray
+    box: tuple
+
+    @property
+    def n_flowing(self) -> int:
+        return int(np.count_nonzero(self.type == FLOWING))
+
+
+def _diameters(scene: Scene, rng: np.random.Generator, n: int) -> np.ndarray:
+    g = scene.grains
+    if g.distribution == "mono" or g.polydispersity == 0.0:
+        return np.ones(n)
+    return rng.uniform(1.0 - g.polydispersity, 1.0 + g.polydispersity, n)
+
+
+def _sites_1d(length: float, a: float, periodic: bool) -> np.ndarray:
+    """Sites at least `a` apart in [a/2, length - a/2] (walls) or on a period."""
+    if periodic:
+        n = max(1, int(math.floor(length / a)))
+        return (np.arange(n) + 0.5) * (length / n)
+    n = max(1, int(math.floor(length / a)))
+    if n == 1:
+        return np.array([length / 2])
+    return a / 2 + np.arange(n) * ((length - a) / (n - 1))
+
+
+def bumpy_base(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed grains on a triangular lattice touching the base plane.
+
+    Rows along x at spacing >= D_max (so they never overlap), alternate rows shifted
+    by half a spacing, row pitch sqrt(3)/2 of it; each grain rests on z = 0 (z = r).
+    """
+    c, g = scene.channel, scene.grains
+    a = g.d_max
+    nx = max(1, int(math.floor(c.L / a)))
+    ax = c.L / nx
+    pitch = ax * math.sqrt(3) / 2
+    if c.side_walls:
+        ny = max(1, int(math.floor((c.W - a) / pitch)) + 1)
+        ys = a / 2 + np.arange(ny) * ((c.W - a) / max(ny - 1, 1))
+    else:
+        ny = max(2, 2 * int(math.floor(c.W / (2 * pitch))))  # even: rows tile the period
+        ys = (np.arange(ny) + 0.5) * (c.W / ny)
+    pts = []
+    for j, y in enumerate(ys):
+        shift = 0.5 * ax * (j % 2)
+        for i in range(nx):
+            pts.append((((i + 0.5) * ax + shift) % c.L, y))
+    xy = np.array(pts, dtype=float)
+    d = _diameters(scene, rng, len(xy))
+    x = np.column_stack([xy[:, 0], xy[:, 1], d / 2])
+    return x, d
+
+
+def make_grains(scene: Scene) -> Grains:
+    """The paper's initial condition: a loose, agitated assembly dropped from low height.
+
+    Grains sit on a simple cubic lattice of spacing `initial.spacing * D_max` (each site
+    jittered by +- `initial.jitter`), lowest layer at z = `initial.drop_height` (above
+    the fixed grains for a bumpy base), with Gaussian velocities of standard deviation
+    `initial.velocity` per component: an energy far below the steady flow's. The last,
+    partial layer takes randomly chosen sites so it is spread evenly. All draws use
+    `numerics.seed`.
+    """
+    c, g, ini = scene.channel, scene.grains, scene.initial
+    rng = np.random.default_rng(scene.numerics.seed)
+    n = scene.n_grains
+    a = ini.spacing * g.d_max
+    xs = _sites_1d(c.L, a, periodic=True)
+    ys = _sites_1d(c.W, a, periodic=not c.side_walls)
+    per_layer = len(xs) * len(ys)
+    n_layers = int(math.ceil(n / per_layer))
+    z0 = ini.drop_height + (g.d_max if c.base == "bumpy" else 0.0)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    layer = np.column_stack([X.ravel(), Y.ravel()])
+    pos = []
+    for k in range(n_layers):
+        take = min(per_layer, n - k * per_layer)
+        idx = np.arange(per_layer) if take == per_layer else np.sort(rng.choice(per_layer, take, replace=False))
+        z = np.full(take, z0 + k * a)
+        pos.append(np.column_stack([layer[idx], z]))
+    x = np.concatenate(pos)
+    x += rng.uniform(-ini.jitter, ini.jitter, x.shape)
+    x[:, 0] %= c.L
+    if not c.side_walls:
+        x[:, 1] %= c.W
+    d = _diameters(scene, rng, n)
+    v = rng.normal(0.0, ini.velocity, (n, 3))
+    types = np.full(n, FLOWING)
+    if c.base == "bumpy":
+        xb, db = bumpy_base(scene, rng)
+        x = np.concatenate([x, xb])
+        d = np.concatenate([d, db])
+        v = np.concatenate([v, np.zeros_like(xb)])
+        types = np.concatenate([types, np.full(len(xb), FIXED)])
+    ztop = float(x[:, 2].max() + g.d_max)
+    box = (0.0, c.L, 0.0, c.W, 0.0, ztop)
+    return Grains(x=x, v=v, diameter=d, type=types, box=box)
+
+
+def write_data(grains: Grains, path: str | Path, title: str = "chute-study") -> Path:
+    """Write a LAMMPS data file (atom_style sphere) with densities and velocities.
+
+    Masses follow from diameter and density (rho = 6/pi: m = D^3), set by read_data.
+    """
+    path = Path(path)
+    n = len(grains.diameter)
+    xlo, xhi, ylo, yhi, zlo, zhi = grains.box
+    ids = np.arange(1, n + 1)
+    with open(path, "w") as f:
+        f.write(f"# {title}\n\n{n} atoms\n2 atom types\n\n")
+        f.write(f"{xlo:.17g} {xhi:.17g} xlo xhi\n{ylo:.17g} {yhi:.17g} ylo yhi\n"
+                f"{zlo:.17g} {zhi:.17g} zlo zhi\n\nAtoms # sphere\n\n")
+        atoms = np.column_stack([ids, grains.type, grains.diameter,
+                                 np.full(n, GRAIN_DENSITY), grains.x])
+        np.savetxt(f, atoms, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
+        f.write("\nVelocities\n\n")
+        vel = np.column_stack([ids, grains.v, np.zeros((n, 3))])
+        np.savetxt(f, vel, fmt=["%d"] + ["%.17g"] * 6)
+    return path
+
+
+def gravity_vector(theta_deg: float) -> tuple[float, float, float]:
+    """Unit gravity direction (sin theta, 0, -cos theta)."""
+    t = math.radians(theta_deg)
+    return (math.sin(t), 0.0, -math.cos(t))
+
+
+def preamble_commands(scene: Scene) -> list[str]:
+    """Commands that must precede box creation (read_data or read_restart)."""
+    return [
+        "units lj",
+        "atom_style sphere",
+        "dimension 3",
+        f"boundary p {'f' if scene.channel.side_walls else 'p'} fm",
+        # Never split z: the flow is a thin layer; x/y domains balance it (measured).
+        "processors * * 1",
+        "atom_modify map array",
+        "comm_modify vel yes",
+    ]
+
+
+def pair_commands(scene: Scene) -> list[str]:
+    gg = scene.material.grain_grain.law()
+    if scene.numerics.pair_model == "granular":
+        return ["pair_style granular", f"pair_coeff * * {gg.lammps_granular()}"]
+    # gran/hooke/history: exact e_n, e_t only for two mean grains (m_eff = m/2).
+    return [f"pair_style gran/hooke/history {gg.lammps_hooke_history(0.5)}", "pair_coeff * *"]
+
+
+def wall_commands(scene: Scene) -> list[str]:
+    """Flat frictional base and side walls with per-contact forces (`contacts`).
+
+    Always the `granular` wall model: the classic `hooke/history` wall model gives far
+    too little tangential friction in this LAMMPS version.
+    """
+    gw = scene.material.grain_wall.law().lammps_granular()
+    cmds = [f"fix {BASE_WALL_FIX} flowing wall/gran granular {gw} zplane 0.0 NULL contacts"]
+    if scene.channel.side_walls:
+        cmds.append(f"fix {SIDE_WALL_FIX} flowing wall/gran granular {gw} "
+                    f"yplane 0.0 {scene.channel.W:.17g} contacts")
+    return cmds
+
+
+def model_commands(scene: Scene) -> list[str]:
+    """Everything after the box exists; re-issued identically at resume."""
+    gx, gy, gz = gravity_vector(scene.channel.theta_deg)
+    cmds = [
+        f"group flowing type {FLOWING}",
+        f"group fixed type {FIXED}",
+        f"neighbor {scene.numerics.skin:.17g} bin",
+        "neigh_modify delay 0 every 1 check yes",
+        f"timestep {scene.dt:.17g}",
+        "fix integrate flowing nve/sphere",
+        f"fix gravity flowing gravity 1.0 vector {gx:.17g} {gy:.17g} {gz:.17g}",
+    ]
+    if scene.channel.base == "bumpy":
+        # Fixed grains never move; `fix freeze` also tells the granular pair styles to
+        # treat them as infinitely massive in m_eff, as glued grains are.
+        cmds += ["neigh_modify exclude type 2 2", "fix glue fixed freeze"]
+    cmds += wall_commands(scene)
+    cmds += [
+        "compute rot flowing erotate/sphere",
+        "compute ke_flowing flowing ke",
+        "thermo_style custom step time atoms c_ke_flowing c_rot",
+        "thermo_modify norm no lost error flush yes",
+        f"thermo {scene.run.thermo_every}",
+    ]
+    return cmds
+
+
+def setup_commands(scene: Scene, data_file: str | Path) -> list[str]:
+    """All commands of a fresh build from a data file."""
+    return (preamble_commands(scene) + [f"read_data {data_file}"] + pair_commands(scene)
+            + model_commands(scene))
+
+
+def resume_commands(scene: Scene, restart_file: str | Path) -> list[str]:
+    """Commands to continue from a restart file (pair style and history are stored in it)."""
+    return preamble_commands(scene) + [f"read_restart {restart_file}"] + model_commands(scene)

@@ -1,0 +1,31 @@
+"""Errors raised by chute-study.
+
+`SceneError` is bad input, found before LAMMPS starts: its message names the key, the
+value and what is allowed. `LammpsError` carries the LAMMPS command that failed.
+`RunError` stops a run that went physically or numerically wrong (lost atoms,
+non-finite values) with what happened and what to try.
+"""
+
+from __future__ import annotations
+
+
+class SceneError(ValueError):
+    """A scene (TOML file or override) that cannot be run."""
+
+
+class LammpsError(RuntimeError):
+    """LAMMPS refused a command.
+
+    Attributes:
+        command (str): the failing LAMMPS command.
+        message (str): LAMMPS's own error message.
+    """
+
+    def __init__(self, command: str, message: str):
+        self.command = command
+        self.message = message
+        super().__init__(f"LAMMPS failed on command:\n    {command}\n{message}")
+
+
+class RunError(RuntimeError):
+    """A run that must stop: lost grains, non-finite values, exploded overlaps."""

@@ -1,0 +1,57 @@
+"""A one-line progress bar: simulated time, steps/s, kinetic energy, ETA.
+
+Quiet when stderr is not a terminal or on MPI ranks > 0 (the caller decides).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+class Progress:
+    def __init__(self, enabled: bool, stream=None, min_interval: float = 0.5):
+        self.enabled = enabled
+        self.stream = stream or sys.stderr
+        self.min_interval = min_interval
+        self._t_start = self._t_last = 0.0
+        self._sim0 = self._sim_end = 0.0
+
+    def start(self, sim_time: float, sim_end: float) -> None:
+        self._t_start = self._t_last = time.perf_counter()
+        self._sim0, self._sim_end = sim_time, sim_end
+
+    def line(self, sim_time: float, ke: float, steps_per_s: float, eta: float) -> str:
+        span = max(self._sim_end - self._sim0, 1e-300)
+        frac = min(max((sim_time - self._sim0) / span, 0.0), 1.0)
+        width = 24
+        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+        return (f"[{bar}] t = {sim_time:9.2f}/{self._sim_end:.1f} sqrt(D/g)  "
+                f"{steps_per_s:8.0f} steps/s  KE = {ke:9.4g} mgD  ETA {_hms(eta)}")
+
+    def update(self, sim_time: float, ke: float, dt: float) -> None:
+        """sim_time [sqrt(D/g)], ke [m g D per grain], dt time step [sqrt(D/g)]."""
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self._t_last < self.min_interval and sim_time < self._sim_end:
+            return
+        self._t_last = now
+        elapsed = now - self._t_start
+        done = sim_time - self._sim0
+        rate = done / elapsed if elapsed > 0 else 0.0
+        eta = (self._sim_end - sim_time) / rate if rate > 0 else float("inf")
+        self.stream.write("\r" + self.line(sim_time, ke, rate / dt, eta))
+        self.stream.flush()
+
+    def finish(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _hms(seconds: float) -> str:
+    if seconds == float("inf") or seconds != seconds:
+        return "--:--:--"
+    s = int(seconds)
+    return f"{s // 3600:02d}:{s % 3600 // 60:02d}:{s % 60:02d}"

@@ -1,0 +1,488 @@
+"""Scenes: a chute described in TOML, loaded into frozen dataclasses and checked.
+
+A scene file has the sections below; every key is optional and defaults to the
+paper's reference setup (Table I and Sec. IV A of Brodu, Richard & Delannay 2013).
+Reduced units everywhere: D (mean grain diameter), m (mass of a grain of diameter D),
+g; times in sqrt(D/g).
+
+    [material.grain_grain]  e_n, e_t, mu, k_n [m g/D]
+    [material.grain_wall]   e_n, e_t, mu, k_n
+    [grains]     polydispersity (diameters uniform in D(1 +- p)), distribution
+    [channel]    L, W [D], mass_holdup, theta_deg, base ("flat"|"bumpy"), side_walls
+    [initial]    drop_height, spacing [D], velocity [sqrt(gD)], jitter [D]
+    [numerics]   dt [sqrt(D/g)] or steps_per_contact, pair_model, skin [D], seed
+    [run]        duration [sqrt(D/g)], until ("time"|"steady"), checkpoint_every, ...
+    [sampling]   enabled, every [steps], window [sqrt(D/g)], grid, z_max [D]
+    [output]     dump_every [steps]
+
+Anything wrong is refused here, before LAMMPS starts, with a `SceneError` naming the
+key, the value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .contact import MIN_STEPS_PER_CONTACT, ContactLaw
+from .errors import SceneError
+
+#: Grain material density so that a grain of diameter D has mass m.
+GRAIN_DENSITY = 6.0 / math.pi
+
+
+@dataclass(frozen=True, kw_only=True)
+class Material:
+    """Contact parameters of one contact type (Table I).
+
+    Attributes:
+        e_n (float): normal restitution, in (0, 1].
+        e_t (float): tangential restitution, in (0, 1].
+        mu (float): Coulomb friction, >= 0.
+        k_n (float): normal stiffness [m g/D], > 0.
+    """
+
+    e_n: float
+    e_t: float
+    mu: float
+    k_n: float = 2.0e5
+
+    def law(self) -> ContactLaw:
+        return ContactLaw(e_n=self.e_n, e_t=self.e_t, mu=self.mu, k_n=self.k_n)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Materials:
+    grain_grain: Material = field(
+        default_factory=lambda: Material(e_n=0.972, e_t=0.25, mu=0.33, k_n=2.0e5)
+    )
+    grain_wall: Material = field(
+        default_factory=lambda: Material(e_n=0.8, e_t=0.35, mu=0.596, k_n=2.0e5)
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Grains:
+    """Attributes:
+    polydispersity (float): diameters uniform in D (1 +- polydispersity), in [0, 0.5).
+    distribution (str): "uniform" (the paper) or "mono" (all diameters D).
+    """
+
+    polydispersity: float = 0.10
+    distribution: str = "uniform"
+
+    @property
+    def mean_volume(self) -> float:
+        """<pi D^3 / 6> over the diameter distribution [D^3]."""
+        p = self.polydispersity if self.distribution == "uniform" else 0.0
+        if p == 0.0:
+            d3 = 1.0
+        else:  # <D^3> for D uniform in [1-p, 1+p]
+            d3 = ((1 + p) ** 4 - (1 - p) ** 4) / (8 * p)
+        return math.pi / 6.0 * d3
+
+    @property
+    def d_max(self) -> float:
+        return 1.0 + (self.polydispersity if self.distribution == "uniform" else 0.0)
+
+    @property
+    def d_min(self) -> float:
+        return 1.0 - (self.polydispersity if self.distribution == "uniform" else 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Channel:
+    """Attributes:
+    L (float): periodic length along the flow x [D].
+    W (float): gap between the side walls (or periodic width) along y [D].
+    mass_holdup (float): H~ = integral of the packing fraction over z / D.
+    theta_deg (float): inclination [deg].
+    base (str): "flat" (frictional plane) or "bumpy" (fixed grains glued on it).
+    side_walls (bool): flat frictional walls at y = 0 and y = W; false = periodic y.
+    """
+
+    L: float = 20.0
+    W: float = 68.0
+    mass_holdup: float = 4.0
+    theta_deg: float = 16.0
+    base: str = "flat"
+    side_walls: bool = True
+
+
+@dataclass(frozen=True, kw_only=True)
+class Initial:
+    """The paper's initial condition: a loose agitated assembly dropped at low height.
+
+    Attributes:
+        drop_height (float): height of the lowest grain centres above the base [D].
+        spacing (float): lattice spacing of the loose assembly, in units of the
+            largest diameter (> 1 so no two grains overlap).
+        velocity (float): standard deviation of each random velocity component [sqrt(gD)].
+        jitter (float): uniform random displacement of each lattice site, +- [D].
+    """
+
+    drop_height: float = 2.0
+    spacing: float = 1.15
+    velocity: float = 0.1
+    jitter: float = 0.05
+
+
+@dataclass(frozen=True, kw_only=True)
+class Numerics:
+    """Attributes:
+    dt (float | None): time step [sqrt(D/g)]; give this or steps_per_contact
+        (neither: the paper's 1e-4).
+    steps_per_contact (float | None): dt = (mean grain/grain contact time) / this.
+    pair_model (str): "granular" (per-pair constant e_n, e_t: the paper) or
+        "hooke/history" (LAMMPS gran/hooke/history, ~1.7x faster, exact e only for
+        two mean grains).
+    skin (float): neighbour-list skin [D].
+    seed (int): seed of every random draw (diameters, positions, velocities).
+    allow_unsafe_dt (bool): accept dt past the stability bound (stability studies).
+    """
+
+    dt: float | None = None
+    steps_per_contact: float | None = None
+    pair_model: str = "granular"
+    skin: float = 0.2
+    seed: int = 2013
+    allow_unsafe_dt: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class Run:
+    """Attributes:
+    duration (float): simulated time (with until = "steady": the maximum) [sqrt(D/g)].
+    until (str): "time" (run for duration) or "steady" (stop once steady, then record
+        `windows_after_steady` averaging windows).
+    checkpoint_every (float): interval between LAMMPS restart files [sqrt(D/g)].
+    steady_span (float): span of the kinetic-energy drift test [sqrt(D/g)].
+    windows_after_steady (int): averaging windows recorded once steady.
+    thermo_every (int): LAMMPS thermo output interval in log.lammps [steps].
+    """
+
+    duration: float = 3000.0
+    until: str = "time"
+    checkpoint_every: float = 50.0
+    steady_span: float = 200.0
+    windows_after_steady: int = 1
+    thermo_every: int = 10_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sampling:
+    """Attributes:
+    enabled (bool): run the on-the-fly samplers.
+    every (int): sampling interval [steps].
+    window (float): averaging window [sqrt(D/g)] (the paper: 500).
+    grid (float): node spacing of the (y, z) field grid [D].
+    z_max (float): top of the field grid [D].
+    """
+
+    enabled: bool = True
+    every: int = 1_000
+    window: float = 500.0
+    grid: float = 0.25
+    z_max: float = 25.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Output:
+    """Attributes:
+    dump_every (int): write a `dump custom` of the grains every this many steps (0 = off).
+    """
+
+    dump_every: int = 0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scene:
+    """A complete chute scene. Build one with `load_scene` or `Scene.from_dict`."""
+
+    name: str = "scene"
+    material: Materials = field(default_factory=Materials)
+    grains: Grains = field(default_factory=Grains)
+    channel: Channel = field(default_factory=Channel)
+    initial: Initial = field(default_factory=Initial)
+    numerics: Numerics = field(default_factory=Numerics)
+    run: Run = field(default_factory=Run)
+    sampling: Sampling = field(default_factory=Sampling)
+    output: Output = field(default_factory=Output)
+
+    # -- derived quantities -------------------------------------------------------
+    @property
+    def n_grains(self) -> int:
+        """N = H~ L W / <pi D^3/6>, rounded."""
+        c = self.channel
+        return int(round(c.mass_holdup * c.L * c.W / self.grains.mean_volume))
+
+    @property
+    def shortest_contact_time(self) -> float:
+        """Contact time of the stiffest contact: the smallest grains [sqrt(D/g)]."""
+        m_min = self.grains.d_min**3
+        gg = self.material.grain_grain.law().contact_time(m_min / 2.0)
+        gw = self.material.grain_wall.law().contact_time(m_min)
+        return min(gg, gw)
+
+    @property
+    def mean_contact_time(self) -> float:
+        """Grain/grain contact time of two mean grains (m_eff = m/2) [sqrt(D/g)]."""
+        return self.material.grain_grain.law().contact_time(0.5)
+
+    @property
+    def dt(self) -> float:
+        n = self.numerics
+        if n.steps_per_contact is not None:
+            return self.mean_contact_time / n.steps_per_contact
+        return n.dt if n.dt is not None else 1.0e-4
+
+    def steps(self, t: float) -> int:
+        """Number of steps covering time t [sqrt(D/g)] (at least 1)."""
+        return max(1, int(round(t / self.dt)))
+
+    # -- I/O -------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: dict, *, source: str = "scene") -> "Scene":
+        scene = _build(cls, data, prefix="")
+        validate(scene)
+        return scene
+
+    def to_dict(self) -> dict:
+        return _to_dict(self)
+
+    def to_toml(self) -> str:
+        return dumps_toml(self.to_dict())
+
+    def replace(self, **overrides: Any) -> "Scene":
+        """A copy with dotted-key overrides, e.g. replace(**{"channel.theta_deg": 18})."""
+        d = self.to_dict()
+        for k, v in overrides.items():
+            _set_dotted(d, k, v)
+        return Scene.from_dict(d)
+
+
+# -- loading ---------------------------------------------------------------------
+
+def load_scene(path: str | Path | None = None, overrides: list[str] | dict | None = None) -> Scene:
+    """Read a scene TOML file (None = the packaged demo) and apply overrides.
+
+    Args:
+        path: TOML file; None loads the embedded demo scene.
+        overrides: ["channel.theta_deg=18", ...] (values parsed as TOML, bare words as
+            strings) or a {dotted_key: value} dict.
+    """
+    if path is None:
+        path = demo_scene_path()
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file {str(path)!r} not found; give the path of a TOML scene "
+                         f"(e.g. inputs/brodu2013/reference.toml)")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+    data.setdefault("name", path.stem)
+    for key, value in _parse_overrides(overrides).items():
+        _set_dotted(data, key, value)
+    return Scene.from_dict(data, source=str(path))
+
+
+def demo_scene_path() -> Path:
+    return Path(__file__).with_name("scenes") / "demo.toml"
+
+
+def _parse_overrides(overrides) -> dict:
+    if not overrides:
+        return {}
+    if isinstance(overrides, dict):
+        return dict(overrides)
+    out = {}
+    for item in overrides:
+        if "=" not in item:
+            raise SceneError(f"override {item!r} is not key=value; write e.g. "
+                             f"--set channel.theta_deg=18")
+        key, raw = item.split("=", 1)
+        out[key.strip()] = parse_value(raw.strip())
+    return out
+
+
+def parse_value(raw: str) -> Any:
+    """Parse a command-line value as TOML (18, 1e-4, true, "x", [1, 2]); bare words are strings."""
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def _set_dotted(d: dict, key: str, value: Any) -> None:
+    parts = key.split(".")
+    node = d
+    for p in parts[:-1]:
+        nxt = node.setdefault(p, {})
+        if not isinstance(nxt, dict):
+            raise SceneError(f"override {key!r}: {p!r} is a value, not a section")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def _build(cls, data: Any, prefix: str):
+    if not isinstance(data, dict):
+        raise SceneError(f"{prefix.rstrip('.') or 'scene'} must be a table, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        key = prefix + unknown[0]
+        raise SceneError(f"unknown key {key!r}; allowed keys in "
+                         f"[{prefix.rstrip('.') or 'top level'}]: {', '.join(sorted(fields))}")
+    kwargs = {}
+    for name, value in data.items():
+        tp = hints[name]
+        key = prefix + name
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = _build(tp, value, key + ".")
+        else:
+            kwargs[name] = _check_type(key, value, tp)
+    return cls(**kwargs)
+
+
+def _check_type(key: str, value: Any, tp) -> Any:
+    allowed = typing.get_args(tp) if typing.get_origin(tp) in (typing.Union, getattr(__import__("types"), "UnionType")) else (tp,)
+    for t in allowed:
+        if t is type(None):
+            if value == "none":  # the way to unset an optional key from the command line
+                return None
+            continue
+        if t is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if t is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if t is bool and isinstance(value, bool):
+            return value
+        if t is str and isinstance(value, str):
+            return value
+    names = " or ".join("none" if t is type(None) else t.__name__ for t in allowed)
+    raise SceneError(f"{key} = {value!r} has the wrong type: expected {names}")
+
+
+# -- physics checks --------------------------------------------------------------
+
+def _require(ok: bool, key: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise SceneError(f"{key} = {value!r} is out of range: allowed {allowed}")
+
+
+def validate(s: Scene) -> None:
+    """Refuse scenes that make no physical or numerical sense, naming the key."""
+    for kind in ("grain_grain", "grain_wall"):
+        m: Material = getattr(s.material, kind)
+        p = f"material.{kind}."
+        _require(0.0 < m.e_n <= 1.0, p + "e_n", m.e_n, "0 < e_n <= 1")
+        _require(0.0 < m.e_t <= 1.0, p + "e_t", m.e_t, "0 < e_t <= 1")
+        _require(m.mu >= 0.0, p + "mu", m.mu, "mu >= 0")
+        _require(m.k_n > 0.0, p + "k_n", m.k_n, "k_n > 0 [m g/D]")
+        if m.e_n == 1.0 and m.e_t < 1.0:
+            raise SceneError(f"{p}e_t = {m.e_t!r} needs normal damping: with e_n = 1 LAMMPS "
+                             f"granular scales no tangential dashpot; use e_n < 1 or e_t = 1")
+    g = s.grains
+    _require(0.0 <= g.polydispersity < 0.5, "grains.polydispersity", g.polydispersity, "0 <= p < 0.5")
+    _require(g.distribution in ("uniform", "mono"), "grains.distribution", g.distribution,
+             '"uniform" or "mono"')
+    c = s.channel
+    _require(0.0 < c.theta_deg < 90.0, "channel.theta_deg", c.theta_deg, "0 < theta_deg < 90")
+    _require(c.W >= 2.0 * g.d_max, "channel.W", c.W, f"W >= 2 D_max = {2 * g.d_max:g} [D]")
+    _require(c.L >= 2.0 * g.d_max, "channel.L", c.L, f"L >= 2 D_max = {2 * g.d_max:g} [D]")
+    _require(c.mass_holdup > 0.0, "channel.mass_holdup", c.mass_holdup, "mass_holdup > 0")
+    _require(c.base in ("flat", "bumpy"), "channel.base", c.base, '"flat" or "bumpy"')
+    i = s.initial
+    _require(i.drop_height >= g.d_max / 2, "initial.drop_height", i.drop_height,
+             f">= D_max/2 = {g.d_max / 2:g} [D]")
+    _require(i.spacing > 1.0, "initial.spacing", i.spacing, "> 1 (units of D_max)")
+    _require(0.0 <= i.jitter < (i.spacing - 1.0) * g.d_max / 2 + 1e-12, "initial.jitter", i.jitter,
+             f"0 <= jitter < (spacing - 1) D_max / 2 = {(i.spacing - 1.0) * g.d_max / 2:g} [D] "
+             f"so grains cannot overlap")
+    _require(i.velocity >= 0.0, "initial.velocity", i.velocity, ">= 0 [sqrt(gD)]")
+    n = s.numerics
+    if n.dt is not None and n.steps_per_contact is not None:
+        raise SceneError("numerics: give only one of numerics.dt and numerics.steps_per_contact "
+                         f"(got dt = {n.dt!r}, steps_per_contact = {n.steps_per_contact!r}); "
+                         "unset one, e.g. --set numerics.dt=none")
+    if n.dt is not None:
+        _require(n.dt > 0.0, "numerics.dt", n.dt, "dt > 0")
+    elif n.steps_per_contact is not None:
+        _require(n.steps_per_contact > 0.0, "numerics.steps_per_contact", n.steps_per_contact, "> 0")
+    _require(n.pair_model in ("granular", "hooke/history"), "numerics.pair_model", n.pair_model,
+             '"granular" or "hooke/history"')
+    _require(n.skin > 0.0, "numerics.skin", n.skin, "skin > 0 [D]")
+    _require(n.seed > 0, "numerics.seed", n.seed, "a positive integer")
+    bound = s.shortest_contact_time / MIN_STEPS_PER_CONTACT
+    if s.dt > bound and not n.allow_unsafe_dt:
+        key = "numerics.steps_per_contact" if n.steps_per_contact is not None else "numerics.dt"
+        raise SceneError(
+            f"{key}: dt = {s.dt:.4g} sqrt(D/g) is past the stability bound {bound:.4g} "
+            f"(the shortest contact, {s.shortest_contact_time:.4g} sqrt(D/g), must span at least "
+            f"{MIN_STEPS_PER_CONTACT:g} steps); lower dt, or set numerics.allow_unsafe_dt = true "
+            f"for a stability study")
+    r = s.run
+    _require(r.duration > 0.0, "run.duration", r.duration, "> 0 [sqrt(D/g)]")
+    _require(r.until in ("time", "steady"), "run.until", r.until, '"time" or "steady"')
+    _require(r.checkpoint_every > 0.0, "run.checkpoint_every", r.checkpoint_every, "> 0 [sqrt(D/g)]")
+    _require(r.steady_span > 0.0, "run.steady_span", r.steady_span, "> 0 [sqrt(D/g)]")
+    _require(r.windows_after_steady >= 1, "run.windows_after_steady", r.windows_after_steady, ">= 1")
+    _require(r.thermo_every >= 1, "run.thermo_every", r.thermo_every, ">= 1 [steps]")
+    sm = s.sampling
+    _require(sm.every >= 1, "sampling.every", sm.every, ">= 1 [steps]")
+    _require(sm.window > 0.0, "sampling.window", sm.window, "> 0 [sqrt(D/g)]")
+    _require(s.steps(sm.window) >= sm.every, "sampling.window", sm.window,
+             f">= one sampling interval ({sm.every * s.dt:g} sqrt(D/g))")
+    _require(0.0 < sm.grid <= 2.0, "sampling.grid", sm.grid, "0 < grid <= 2 [D]")
+    _require(sm.z_max > 1.0, "sampling.z_max", sm.z_max, "> 1 [D]")
+    _require(s.output.dump_every >= 0, "output.dump_every", s.output.dump_every, ">= 0 [steps]")
+
+
+# -- serialisation -----------------------------------------------------------------
+
+def _to_dict(obj) -> dict:
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        out[f.name] = _to_dict(v) if dataclasses.is_dataclass(v) else v
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def dumps_toml(d: dict, _prefix: str = "") -> str:
+    """Minimal TOML writer for nested tables of scalars (None values are omitted)."""
+    lines = []
+    tables = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        elif v is not None:
+            lines.append(f"{k} = {_fmt(v)}")
+    text = "\n".join(lines)
+    for k, v in tables:
+        name = f"{_prefix}{k}"
+        scalars = {a: b for a, b in v.items() if not isinstance(b, dict)}
+        body = dumps_toml(v, name + ".")
+        if scalars:
+            text += f"\n\n[{name}]\n" + body
+        else:
+            text += "\n" + body
+    return text.strip("\n") + "\n" if not _prefix else text

@@ -1,0 +1,488 @@
+"""`Simulation`: owns the LAMMPS handle of one chute run.
+
+    >>> from study import load_scene, Simulation
+    >>> sim = Simulation(load_scene("inputs/brodu2013/reference.toml"), out_dir="runs/ref")
+    >>> sim.run(10.0)                 # simulated time [sqrt(D/g)]
+    >>> state = sim.state()           # gathered arrays (ids, x, v, omega, radius, mass)
+
+`run()` advances LAMMPS in chunks (`run N pre no post no`). Samplers fire at every step
+that is a multiple of `sampling.every` (counted from step 0 of the build); checkpoints
+are written at the first sampling step at or after each `run.checkpoint_every`
+interval, so a checkpoint always sits on a sampling step and the samplers' state saved
+with it resumes them exactly. The driver checks after every chunk that no grain was
+lost and that the kinetic energy is finite.
+
+With `out_dir=None` nothing is written (interactive use); samplers still run and their
+datasets are available through `sampler.to_dataset()`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import sys
+import time as _time
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from . import __version__
+from . import _lammps
+from .build import (BASE_WALL_FIX, FLOWING, SIDE_WALL_FIX, make_grains, resume_commands,
+                    setup_commands, write_data)
+from .errors import LammpsError, RunError, SceneError
+from .progress import Progress
+from .scene import GRAIN_DENSITY, Scene, load_scene
+from .snapshot import SamplingContext, Snapshot
+
+CHECKPOINT_DIR = "checkpoints"
+KEEP_CHECKPOINTS = 2
+
+
+class Simulation:
+    """A chute scene running in LAMMPS, in this process (and its MPI peers).
+
+    Args:
+        scene (Scene): what to simulate.
+        out_dir (str | Path | None): run directory (scene.toml, log.lammps, checkpoints,
+            netCDF); None writes nothing.
+        resume (bool): continue from the newest checkpoint in out_dir.
+        comm: mpi4py communicator (default COMM_WORLD).
+        samplers (list | None): objects with prepare/sample/flush/state_dict/
+            load_state_dict; None = the package's default samplers when
+            sampling.enabled, else none.
+        echo (bool): print LAMMPS's screen output.
+        progress (bool | None): draw a progress bar (default: when stderr is a TTY).
+    """
+
+    def __init__(self, scene: Scene, out_dir: str | Path | None = None, *, resume: bool = False,
+                 comm=None, samplers: list | None = None, echo: bool = False,
+                 progress: bool | None = None):
+        self.scene = scene
+        self.comm = comm if comm is not None else _lammps.comm_world()
+        self.rank = self.comm.Get_rank()
+        self.size = self.comm.Get_size()
+        self.out_dir = Path(out_dir) if out_dir is not None else None
+        self.step = 0
+        self._first_run = True
+        self._closed = False
+        self._wall = 0.0
+        self._history: list[str] = []
+        self.outcome = "running"
+        show = sys.stderr.isatty() if progress is None else progress
+        self.progress = Progress(enabled=show and self.rank == 0)
+
+        if self.out_dir is not None and self.rank == 0:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            (self.out_dir / CHECKPOINT_DIR).mkdir(exist_ok=True)
+        self.comm.Barrier()
+
+        args = ["-nocite"]
+        if not echo:
+            args += ["-screen", "none"]
+        log = str(self.out_dir / "log.lammps") if self.out_dir is not None else "none"
+        if resume and self.out_dir is not None:
+            args += ["-log", "none"]
+        else:
+            args += ["-log", log]
+        self.lmp = _lammps.lammps(cmdargs=args, comm=self.comm)
+        self.lammps_version = str(self.lmp.version())
+
+        if resume:
+            if self.out_dir is None:
+                raise SceneError("resume needs out_dir: the run directory holding checkpoints")
+            self._resume()
+        else:
+            self._build()
+
+        self.samplers = self._default_samplers() if samplers is None else list(samplers)
+        self._prepare_samplers()
+        if resume:
+            self._load_sampler_state()
+
+    # -- LAMMPS access ------------------------------------------------------------
+    def command(self, cmd: str) -> None:
+        """Run one LAMMPS command; a failure raises LammpsError with the command."""
+        try:
+            self.lmp.command(cmd)
+        except Exception as exc:  # the lammps module raises plain Exception
+            raise LammpsError(cmd, str(exc).strip()) from None
+        self._history.append(cmd)
+
+    def commands(self, cmds: Iterable[str]) -> None:
+        for c in cmds:
+            self.command(c)
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the build [sqrt(D/g)]."""
+        return self.step * self.scene.dt
+
+    @property
+    def natoms(self) -> int:
+        return int(self.lmp.get_natoms())
+
+    # -- building ------------------------------------------------------------------
+    def _build(self) -> None:
+        grains = make_grains(self.scene)
+        self.n_flowing = grains.n_flowing
+        self._n_total = len(grains.diameter)
+        if self.out_dir is not None:
+            data = self.out_dir / "initial.data"
+            if self.rank == 0:
+                (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
+                write_data(grains, data, title=f"chute-study {self.scene.name}")
+            self.comm.Barrier()
+            self.commands(setup_commands(self.scene, data))
+        else:
+            tmp = None
+            if self.rank == 0:
+                import tempfile
+
+                tmp = tempfile.mkdtemp(prefix="chute-")
+                write_data(grains, Path(tmp) / "initial.data")
+            tmp = self.comm.bcast(tmp, root=0)
+            try:
+                self.commands(setup_commands(self.scene, Path(tmp) / "initial.data"))
+            finally:
+                self.comm.Barrier()
+                if self.rank == 0:
+                    shutil.rmtree(tmp, ignore_errors=True)
+        if self.scene.output.dump_every and self.out_dir is not None:
+            self._add_dump()
+
+    def _add_dump(self) -> None:
+        d = self.out_dir / "dump"
+        if self.rank == 0:
+            d.mkdir(exist_ok=True)
+        self.comm.Barrier()
+        self.command(f"dump grains all custom {self.scene.output.dump_every} "
+                     f"{d}/grains.*.lammpstrj id type radius x y z vx vy vz omegax omegay omegaz")
+        self.command("dump_modify grains pad 12 sort id")
+
+    def _resume(self) -> None:
+        ckpt = latest_checkpoint(self.out_dir)
+        if ckpt is None:
+            raise SceneError(f"--resume: no complete checkpoint in {self.out_dir / CHECKPOINT_DIR}; "
+                             f"run without --resume to start afresh")
+        saved = self.out_dir / "scene.toml"
+        if saved.is_file():
+            check_resumable(load_scene(saved), self.scene)
+        self.command(f"log {self.out_dir / 'log.lammps'} append")
+        self.commands(resume_commands(self.scene, ckpt["restart"]))
+        self.step = int(self.lmp.extract_global("ntimestep"))
+        if self.step != ckpt["step"]:
+            raise RunError(f"restart file {ckpt['restart']} is at step {self.step}, "
+                           f"its checkpoint record says {ckpt['step']}")
+        self._n_total = self.natoms
+        types = self._gather_local("type")
+        self.n_flowing = int(self.comm.allreduce(int(np.count_nonzero(types == FLOWING))))
+        self._wall = float(ckpt.get("wall_seconds", 0.0))
+        self.outcome = ckpt.get("outcome", "running")
+        self._resume_record = ckpt
+        if self.rank == 0:
+            (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
+        if self.scene.output.dump_every:
+            self._add_dump()
+
+    # -- samplers --------------------------------------------------------------------
+    def _default_samplers(self) -> list:
+        if not self.scene.sampling.enabled:
+            return []
+        from .samplers import make_samplers
+
+        return list(make_samplers(self.sampling_context()))
+
+    def sampling_context(self) -> SamplingContext:
+        s = self.scene
+        masses = self._gather_local("rmass")[self._gather_local("type") == FLOWING]
+        total_mass = float(self.comm.allreduce(float(masses.sum())))
+        return SamplingContext(
+            comm=self.comm, L=s.channel.L, W=s.channel.W, theta_deg=s.channel.theta_deg,
+            side_walls=s.channel.side_walls, dt=s.dt, every=s.sampling.every,
+            window_steps=s.steps(s.sampling.window), grid=s.sampling.grid, z_max=s.sampling.z_max,
+            n_grains=self.n_flowing, total_mass=total_mass, grain_density=GRAIN_DENSITY,
+            attrs=self.global_attrs(), start_step=0)
+
+    def global_attrs(self) -> dict:
+        s = self.scene
+        return {
+            "title": f"chute-study run of scene {s.name!r}",
+            "source": f"chute-study {__version__}; LAMMPS {self.lammps_version}",
+            "references": "Brodu, Richard & Delannay, Phys. Rev. E 87, 022202 (2013), "
+                          "doi:10.1103/PhysRevE.87.022202",
+            "seed": s.numerics.seed,
+            "scene": s.to_toml(),
+            "theta_deg": s.channel.theta_deg,
+            "L": s.channel.L,
+            "W": s.channel.W,
+            "mass_holdup": s.channel.mass_holdup,
+            "grain_density": GRAIN_DENSITY,
+            "n_grains": self.n_flowing,
+            "side_walls": int(s.channel.side_walls),
+            "base": s.channel.base,
+            "dt": s.dt,
+            "mpi_ranks": self.size,
+        }
+
+    def _prepare_samplers(self) -> None:
+        if not self.samplers:
+            return
+        ctx = self.sampling_context()
+        for smp in self.samplers:
+            smp.prepare(ctx)
+
+    def _load_sampler_state(self) -> None:
+        path = self._resume_record.get("sampler")
+        if not self.samplers or not path:
+            return
+        state = None
+        if self.rank == 0:
+            with np.load(path, allow_pickle=False) as z:
+                state = {k: z[k] for k in z.files}
+        for i, smp in enumerate(self.samplers):
+            prefix = f"{i}:"
+            mine = None
+            if self.rank == 0:
+                mine = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+            smp.load_state_dict(mine)
+            if self.out_dir is not None and self.rank == 0 and hasattr(smp, "truncate_outputs"):
+                smp.truncate_outputs(self.out_dir, self.step)
+
+    # -- per-atom data -------------------------------------------------------------
+    def _gather_local(self, name: str) -> np.ndarray:
+        nlocal = int(self.lmp.extract_setting("nlocal"))
+        arr = self.lmp.numpy.extract_atom(name)
+        if arr is None:
+            return np.empty(0)
+        return np.array(arr[:nlocal], copy=True)
+
+    def _fix_array(self, fix_id: str, nlocal: int) -> np.ndarray:
+        arr = self.lmp.numpy.extract_fix(fix_id, _lammps.LMP_STYLE_ATOM, _lammps.LMP_TYPE_ARRAY,
+                                         nrow=nlocal, ncol=8)
+        return np.array(arr[:nlocal], copy=True)
+
+    def snapshot(self) -> Snapshot:
+        """This rank's flowing grains now (copies). Collective only through samplers."""
+        lmp = self.lmp
+        nlocal = int(lmp.extract_setting("nlocal"))
+        nghost = int(lmp.extract_setting("nghost"))
+        typ = np.asarray(lmp.numpy.extract_atom("type")[:nlocal])
+        sel = typ == FLOWING
+
+        def get(name):
+            a = lmp.numpy.extract_atom(name)
+            return np.array(a[:nlocal][sel], copy=True)
+
+        img = np.asarray(lmp.numpy.extract_atom("image")[:nlocal][sel]).astype(np.int64)
+        bits, bits2 = int(lmp.extract_setting("IMGBITS")), int(lmp.extract_setting("IMG2BITS"))
+        mask = int(lmp.extract_setting("IMGMASK"))
+        imax = int(lmp.extract_setting("IMGMAX"))
+        image = np.column_stack([(img & mask) - imax, ((img >> bits) & mask) - imax, (img >> bits2) - imax])
+        base = self._fix_array(BASE_WALL_FIX, nlocal)[sel]
+        wall = self._fix_array(SIDE_WALL_FIX, nlocal)[sel] if self.scene.channel.side_walls else None
+        xg = lmp.numpy.extract_atom("x", nelem=nlocal + nghost)
+        rg = lmp.numpy.extract_atom("radius", nelem=nlocal + nghost)
+        return Snapshot(
+            step=self.step, time=self.time, ids=get("id").astype(np.int64), x=get("x"),
+            image=image, v=get("v"), omega=get("omega"), radius=get("radius"), mass=get("rmass"),
+            base_contact=base, wall_contact=wall,
+            x_ghost=np.array(xg[: nlocal + nghost], copy=True),
+            radius_ghost=np.array(rg[: nlocal + nghost], copy=True),
+            n_local_ghost_owned=nlocal)
+
+    def state(self) -> dict[str, np.ndarray] | None:
+        """All flowing grains gathered on rank 0, sorted by id (None on other ranks).
+
+        Keys: ids, x (n,3) [D], v (n,3) [sqrt(gD)], omega (n,3), radius (n,) [D], mass (n,) [m].
+        """
+        snap = self.snapshot()
+        parts = {k: self.comm.gather(getattr(snap, k), root=0)
+                 for k in ("ids", "x", "v", "omega", "radius", "mass")}
+        if self.rank != 0:
+            return None
+        out = {k: np.concatenate(v) for k, v in parts.items()}
+        order = np.argsort(out["ids"])
+        return {k: v[order] for k, v in out.items()}
+
+    # -- running -------------------------------------------------------------------
+    def kinetic_energy(self) -> float:
+        """Translational kinetic energy of the flowing grains, mean per grain [m g D]."""
+        ke = self.lmp.extract_compute("ke_flowing", 0, 0)  # global scalar
+        return float(ke) / max(self.n_flowing, 1)
+
+    def run(self, duration: float | None = None, *, steps: int | None = None,
+            stop: Callable[["Simulation"], bool] | None = None) -> "Simulation":
+        """Advance by `duration` [sqrt(D/g)] (or `steps`), sampling and checkpointing.
+
+        Args:
+            duration: simulated time to add [sqrt(D/g)].
+            steps: or a number of steps.
+            stop: optional predicate called at every sampling step; True ends the run
+                early (the steady-state detector uses this).
+        Returns: self.
+        """
+        if self._closed:
+            raise RuntimeError("Simulation was closed; build a new one")
+        if (duration is None) == (steps is None):
+            raise ValueError("give exactly one of duration and steps")
+        n = self.scene.steps(duration) if steps is None else int(steps)
+        target = self.step + n
+        every = self.scene.sampling.every
+        ck_every = self.scene.steps(self.scene.run.checkpoint_every)
+        next_ck = (self.step // ck_every + 1) * ck_every
+        t0 = _time.perf_counter()
+        wall0 = self._wall
+        self.progress.start(self.time, target * self.scene.dt)
+        try:
+            while self.step < target:
+                next_sample = (self.step // every + 1) * every
+                chunk = min(next_sample, target) - self.step
+                self.command(f"run {chunk} pre {'yes' if self._first_run else 'no'} post no")
+                self._first_run = False
+                self.step += chunk
+                self._check_health()
+                self._wall = wall0 + (_time.perf_counter() - t0)
+                at_sample = self.step % every == 0
+                if at_sample:
+                    self._sample()
+                if self.out_dir is not None and at_sample and self.step >= next_ck:
+                    self.checkpoint()
+                    next_ck = (self.step // ck_every + 1) * ck_every
+                self.progress.update(self.time, self.kinetic_energy(), self.scene.dt)
+                if at_sample and stop is not None and stop(self):
+                    break
+        finally:
+            self.progress.finish()
+        return self
+
+    def _check_health(self) -> None:
+        if self.natoms != self._n_total:
+            raise RunError(f"lost grains at step {self.step}: {self._n_total - self.natoms} of "
+                           f"{self._n_total} left the box (overlaps exploded or dt too large?); "
+                           f"lower numerics.dt or raise k_n")
+        ke = self.kinetic_energy()
+        if not math.isfinite(ke):
+            raise RunError(f"non-finite kinetic energy at step {self.step} (t = {self.time:g}): "
+                           f"the integration blew up; lower numerics.dt")
+
+    def _sample(self) -> None:
+        if not self.samplers:
+            return
+        snap = self.snapshot()
+        for smp in self.samplers:
+            smp.sample(snap)
+
+    # -- checkpoints -----------------------------------------------------------------
+    def checkpoint(self) -> Path | None:
+        """Write a restart file, the samplers' state and their outputs; then the record."""
+        if self.out_dir is None:
+            return None
+        ck = self.out_dir / CHECKPOINT_DIR
+        restart = ck / f"restart.{self.step}"
+        self.command(f"write_restart {restart}")
+        state = {}
+        for i, smp in enumerate(self.samplers):
+            d = smp.state_dict()
+            if self.rank == 0 and d:
+                state.update({f"{i}:{k}": np.asarray(v) for k, v in d.items()})
+        for smp in self.samplers:
+            smp.flush(self.out_dir)
+        if self.rank == 0:
+            sampler_file = None
+            if state:
+                sampler_file = ck / f"sampler.{self.step}.npz"
+                tmp = ck / f".sampler.{self.step}.tmp.npz"
+                np.savez(tmp, **state)
+                os.replace(tmp, sampler_file)
+            record = {"step": self.step, "time": self.time, "restart": str(restart),
+                      "sampler": str(sampler_file) if sampler_file else None,
+                      "wall_seconds": self._wall, "mpi_ranks": self.size, "outcome": self.outcome}
+            _atomic_write(ck / "latest.json", json.dumps(record, indent=1))
+            self._write_run_info()
+            _prune_checkpoints(ck, keep=KEEP_CHECKPOINTS)
+        self.comm.Barrier()
+        return restart
+
+    def _write_run_info(self) -> None:
+        info = {
+            "scene": self.scene.name, "step": self.step, "time": self.time,
+            "n_grains": self.n_flowing, "mpi_ranks": self.size, "wall_seconds": self._wall,
+            "core_seconds": self._wall * self.size,
+            "core_seconds_per_time": self._wall * self.size / self.time if self.time else None,
+            "outcome": self.outcome, "chute_study": __version__, "lammps": self.lammps_version,
+        }
+        _atomic_write(self.out_dir / "run_info.json", json.dumps(info, indent=1))
+
+    def finish(self) -> None:
+        """Flush every output (a final checkpoint when writing to disk)."""
+        if self.out_dir is not None:
+            self.checkpoint()
+        else:
+            for smp in self.samplers:
+                smp.flush(None)
+
+    def close(self) -> None:
+        if not self._closed:
+            self.lmp.close()
+            self._closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# -- checkpoint helpers ---------------------------------------------------------------
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name("." + path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def latest_checkpoint(out_dir: str | Path) -> dict | None:
+    """The newest complete checkpoint record of a run directory, or None."""
+    rec = Path(out_dir) / CHECKPOINT_DIR / "latest.json"
+    if not rec.is_file():
+        return None
+    d = json.loads(rec.read_text())
+    if not Path(d["restart"]).is_file():
+        return None
+    return d
+
+
+def _prune_checkpoints(ck: Path, keep: int) -> None:
+    steps = sorted(int(p.name.split(".")[1]) for p in ck.glob("restart.*") if p.name.split(".")[1].isdigit())
+    for s in steps[:-keep]:
+        for p in (ck / f"restart.{s}", ck / f"sampler.{s}.npz"):
+            if p.exists():
+                p.unlink()
+
+
+#: Sections a resumed run may change (how long to run, how to stop, logging, dumps).
+RESUMABLE_CHANGES = ("run", "output")
+
+
+def check_resumable(saved: Scene, new: Scene) -> None:
+    """Refuse to resume a run directory with a scene that differs in its physics."""
+    a, b = saved.to_dict(), new.to_dict()
+    for section in a:
+        if section in RESUMABLE_CHANGES or section == "name":
+            continue
+        if a[section] != b.get(section):
+            diff = _first_diff(a[section], b.get(section), section)
+            raise SceneError(f"--resume: {diff} differs from the run directory's scene.toml; "
+                             f"only [run] and [output] may change on resume. Use a new --out")
+
+
+def _first_diff(a, b, prefix):
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in a:
+            if a[k] != b.get(k):
+                return _first_diff(a[k], b.get(k), f"{prefix}.{k}")
+    return f"{prefix} ({a!r} -> {b!r})"

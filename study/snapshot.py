@@ -1,0 +1,97 @@
+"""The data a sampler sees: one rank's copy of its flowing grains at one step.
+
+`Simulation` builds a `Snapshot` every `sampling.every` steps from LAMMPS's per-atom
+arrays and hands it to every sampler. Arrays are *copies* restricted to this rank's
+local flowing grains (LAMMPS's own views are only valid for `[:nlocal]` and reorder at
+neighbour rebuilds), so a sampler may keep them. Fixed base grains (bumpy base) are not
+included. All samplers' `sample()` calls are collective: every rank calls them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True, kw_only=True)
+class SamplingContext:
+    """What a sampler needs to know about the run, given once to `prepare()`.
+
+    Attributes:
+        comm: mpi4py communicator of the run (COMM_WORLD or a sub-communicator).
+        L (float): periodic length along x [D].
+        W (float): channel width along y [D] (the periodic width when side_walls is false).
+        theta_deg (float): inclination [deg]; gravity is g (sin theta, 0, -cos theta).
+        side_walls (bool): flat frictional walls at y = 0 and y = W, else periodic y.
+        dt (float): time step [sqrt(D/g)].
+        every (int): sampling interval [steps].
+        window_steps (int): averaging window length [steps].
+        grid (float): node spacing of the (y, z) field grid [D].
+        z_max (float): top of the field grid [D]; grains above it are still counted in
+            scalar sums (weight, energies) but not in fields.
+        n_grains (int): number of flowing grains (all ranks).
+        total_mass (float): sum of flowing grain masses [m].
+        grain_density (float): rho_g [m/D^3] (6/pi).
+        attrs (dict): global netCDF attributes (scene TOML, seed, versions, ...).
+        start_step (int): step at which the measured run starts (time series t = 0).
+    """
+
+    comm: Any
+    L: float
+    W: float
+    theta_deg: float
+    side_walls: bool
+    dt: float
+    every: int
+    window_steps: int
+    grid: float
+    z_max: float
+    n_grains: int
+    total_mass: float
+    grain_density: float
+    attrs: dict = field(default_factory=dict)
+    start_step: int = 0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Snapshot:
+    """One rank's flowing grains at one step (copies, safe to keep).
+
+    Attributes:
+        step (int): LAMMPS time step number.
+        time (float): simulated time since the start of the run [sqrt(D/g)].
+        ids (ndarray (n,) int64): LAMMPS atom IDs.
+        x (ndarray (n, 3)): positions, wrapped into the box [D].
+        image (ndarray (n, 3) int): periodic image flags (unwrapped x = x + image * box length).
+        v (ndarray (n, 3)): velocities [sqrt(g D)].
+        omega (ndarray (n, 3)): angular velocities [1/sqrt(D/g)].
+        radius (ndarray (n,)): radii [D].
+        mass (ndarray (n,)): masses [m].
+        base_contact (ndarray (n, 8) or None): per-grain contact with the base, columns
+            [flag, Fx, Fy, Fz, cx, cy, cz, r]: flag 1 if touching, (Fx, Fy, Fz) the force
+            the wall exerts ON THE GRAIN [m g], (cx, cy, cz) the contact point [D], r the
+            grain radius. None when there is no flat base wall.
+        wall_contact (ndarray (n, 8) or None): same for the side walls (both walls share
+            one fix; the contact point's y tells which wall). None when y is periodic.
+        x_ghost (ndarray (m, 3)): positions of local AND ghost atoms (incl. periodic
+            images, and fixed base grains), for neighbour-based measures like overlaps.
+        radius_ghost (ndarray (m,)): their radii.
+        n_local_ghost_owned (int): the first n rows of x_ghost are this rank's own atoms.
+    """
+
+    step: int
+    time: float
+    ids: np.ndarray
+    x: np.ndarray
+    image: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    base_contact: np.ndarray | None
+    wall_contact: np.ndarray | None
+    x_ghost: np.ndarray
+    radius_ghost: np.ndarray
+    n_local_ghost_owned: int
