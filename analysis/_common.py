@@ -1,0 +1,195 @@
+"""Helpers shared by the analysis modules: attributes, smoothing, window selection.
+
+Conventions (docs/output-format.md): reduced units (D, m, g); every variable has
+`long_name`, `units = "1"` and `reduced_units`. Fields have dims (window, y, z);
+most measurement functions here work on ONE window (dims (y, z)) and
+`steady_mean` / `stats.window_estimate` reduce the window dimension.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+
+#: Grain material density so that a grain of diameter D has mass m (output-format.md).
+DEFAULT_GRAIN_DENSITY = 6.0 / math.pi
+
+#: Top of the basal rolling layer, z0 [D] (Sec. V C: "velocity ... at z0 = 1.5 D").
+Z0 = 1.5
+
+
+def attrs(long_name: str, reduced_units: str, **extra) -> dict:
+    """The attribute dict every produced variable carries."""
+    return {"long_name": long_name, "units": "1", "reduced_units": reduced_units, **extra}
+
+
+def with_attrs(da: xr.DataArray, long_name: str, reduced_units: str, name: str | None = None,
+               **extra) -> xr.DataArray:
+    """Return `da` (a copy) with the project attributes set (and renamed to `name`)."""
+    out = da.copy()
+    out.attrs = attrs(long_name, reduced_units, **extra)
+    if name is not None:
+        out.name = name
+    return out
+
+
+def scalar(value: float, long_name: str, reduced_units: str, name: str | None = None,
+           **extra) -> xr.DataArray:
+    """A 0-d DataArray with project attributes."""
+    return xr.DataArray(float(value), attrs=attrs(long_name, reduced_units, **extra), name=name)
+
+
+def axis_label(da: xr.DataArray, fallback: str | None = None) -> str:
+    """"long_name [reduced_units]" for a matplotlib axis."""
+    name = da.attrs.get("long_name", fallback or (da.name or ""))
+    unit = da.attrs.get("reduced_units")
+    return f"{name} [{unit}]" if unit else str(name)
+
+
+def theta_deg(ds: xr.Dataset | xr.DataArray) -> float:
+    """Inclination [deg] from the global attribute `theta_deg`."""
+    try:
+        return float(ds.attrs["theta_deg"])
+    except KeyError as exc:
+        raise KeyError("dataset has no global attribute 'theta_deg' (output-format.md)") from exc
+
+
+def grain_density(ds: xr.Dataset | xr.DataArray) -> float:
+    """rho_g [m/D^3] from the global attribute `grain_density` (default 6/pi)."""
+    return float(ds.attrs.get("grain_density", DEFAULT_GRAIN_DENSITY))
+
+
+def width(ds: xr.Dataset) -> float:
+    """Gap W between the side walls [D]: attribute `W`, else the extent of `y`."""
+    if "W" in ds.attrs:
+        return float(ds.attrs["W"])
+    y = ds["y"].values
+    return float(y.max() - y.min())
+
+
+def smooth(da: xr.DataArray, dim: str, half_width: float) -> xr.DataArray:
+    """Running mean over [c - half_width, c + half_width] along coordinate `dim`.
+
+    Nodes whose window runs past the data edge average over the part inside (the
+    window is truncated, not padded). NaNs are ignored. Attributes are kept.
+
+    Args:
+        da: any DataArray with a 1-d coordinate `dim`.
+        dim: dimension to smooth along.
+        half_width: half width of the boxcar [same unit as the coordinate, D].
+    """
+    c = np.asarray(da[dim].values, dtype=float)
+    kernel = (np.abs(c[:, None] - c[None, :]) <= half_width + 1e-9 * max(1.0, half_width))
+    kernel = kernel.astype(float)
+
+    def _apply(a: np.ndarray) -> np.ndarray:
+        good = np.isfinite(a)
+        num = np.tensordot(np.where(good, a, 0.0), kernel, axes=([-1], [1]))
+        den = np.tensordot(good.astype(float), kernel, axes=([-1], [1]))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+
+    out = xr.apply_ufunc(_apply, da, input_core_dims=[[dim]], output_core_dims=[[dim]],
+                         keep_attrs=True)
+    return out.transpose(*da.dims)
+
+
+def weighted_mean(da: xr.DataArray, weights: xr.DataArray | None, dim) -> xr.DataArray:
+    """Mean of `da` over `dim` with non-negative `weights` (None: plain mean); NaN-safe.
+
+    Where all weights vanish the result is NaN.
+    """
+    if weights is None:
+        return da.mean(dim, skipna=True)
+    w = weights.where(np.isfinite(da), 0.0).fillna(0.0).clip(min=0.0)
+    num = (da.fillna(0.0) * w).sum(dim)
+    den = w.sum(dim)
+    return (num / den.where(den > 0)).assign_attrs(da.attrs)
+
+
+def window_weights(ds: xr.Dataset) -> xr.DataArray | None:
+    """Weights of each window (its `n_samples`), or None for equal weights."""
+    if "n_samples" in ds and "window" in ds["n_samples"].dims:
+        w = ds["n_samples"].astype(float)
+        if float(w.sum()) > 0:
+            return w
+    return None
+
+
+def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> list[int]:
+    """Indices (positions along `window`) of the windows to treat as steady.
+
+    Default: the windows that start in the second half of the recorded time
+    (`window_start >= max(window_end) / 2`), and at least the last one. The schema
+    has no per-window "steady" flag (see the report's open points), so this is the
+    conservative automatic choice; pass `windows` to override.
+    """
+    if "window" not in ds.dims:
+        return []
+    n = ds.sizes["window"]
+    if windows is not None:
+        idx = list(range(n))[windows] if isinstance(windows, slice) else list(windows)
+        if not idx:
+            raise ValueError("no window selected")
+        return [int(i) % n for i in idx]
+    if "window_start" in ds.coords or "window_start" in ds:
+        start = np.asarray(ds["window_start"].values, dtype=float)
+        end = np.asarray(ds["window_end"].values, dtype=float) if "window_end" in ds else start
+        t_half = 0.5 * float(np.nanmax(end))
+        idx = [i for i in range(n) if start[i] >= t_half - 1e-9]
+        if "n_samples" in ds:
+            ns = np.asarray(ds["n_samples"].values)
+            idx = [i for i in idx if ns[i] > 0]
+        if idx:
+            return idx
+    return [n - 1]
+
+
+def steady_mean(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> xr.Dataset:
+    """Average `ds` over its steady windows (weighted by `n_samples`); drops `window`.
+
+    Datasets without a `window` dim are returned unchanged.
+    """
+    if "window" not in ds.dims:
+        return ds
+    idx = steady_windows(ds, windows)
+    sub = ds.isel(window=idx)
+    w = window_weights(sub)
+    out = {}
+    for name, var in sub.data_vars.items():
+        if "window" not in var.dims:
+            out[name] = var
+        elif np.issubdtype(var.dtype, np.number):
+            if w is None:
+                out[name] = var.mean("window", skipna=True)
+            else:  # n_samples-weighted, ignoring windows where the node is empty (NaN)
+                good = var.notnull()
+                num = (var.fillna(0.0) * w).sum("window")
+                den = (w * good).sum("window")
+                out[name] = num / den.where(den > 0)
+            out[name].attrs = var.attrs
+    res = xr.Dataset(out, attrs=ds.attrs)
+    drop = [c for c in res.coords if "window" in res[c].dims]
+    return res.drop_vars(drop)
+
+
+def one_window(ds: xr.Dataset) -> xr.Dataset:
+    """A Dataset without the `window` dim: squeezed if there is one window, else the
+    steady mean (see `steady_mean`)."""
+    if "window" not in ds.dims:
+        return ds
+    if ds.sizes["window"] == 1:
+        res = ds.isel(window=0)
+        return res.drop_vars([c for c in ("window", "window_start", "window_end") if c in res.coords])
+    return steady_mean(ds)
+
+
+def central_band(ds: xr.Dataset, fraction: float) -> xr.DataArray:
+    """Boolean mask over `y`: |y - W/2| <= fraction * W / 2 (the central part)."""
+    W = width(ds)
+    y = ds["y"]
+    y_mid = float(y.min()) + W / 2.0
+    return np.abs(y - y_mid) <= fraction * W / 2.0 + 1e-9

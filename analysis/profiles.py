@@ -1,0 +1,363 @@
+"""Profiles of one steady state (Sec. V of Brodu, Richard & Delannay 2013).
+
+Every function takes ONE averaging window of a `fields.nc` Dataset (dims y, z; use
+`analysis.one_window(ds)` or `steady_mean` first; a Dataset still carrying `window`
+is reduced with `one_window`). Lengths in D, velocities in sqrt(g D), stresses in
+m g/D^2, temperature in g D (g = 1 in reduced units).
+
+Definitions used here (stated once):
+
+* bulk y-averages of velocity and temperature are weighted by the packing fraction
+  (mass weighting), plain y-averages otherwise;
+* the "central part" is the middle third of the width, |y - W/2| <= W/6
+  (`CENTRAL_FRACTION`): the wall shear layers cover about 1/3 of W from each wall
+  (Sec. V C, Fig. 1), so the middle third is the unsheared plug;
+* the basal rolling layer is z < z0 = 1.5 D.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from ._common import (Z0, attrs, central_band, grain_density, one_window, scalar, smooth,
+                      theta_deg, weighted_mean, width)
+
+#: Fraction of the width, centred on y = W/2, that is the "central part" (Figs 13, 17).
+CENTRAL_FRACTION = 1.0 / 3.0
+#: The automatic hydrostatic fit stops where P(z) has fallen to this fraction of
+#: P(z0): above it the dilute, ballistic top bends the profile (Fig. 10).
+TOP_PRESSURE_FRACTION = 0.25
+#: Wall shear layer: distance from the wall at which the smoothed transverse
+#: v_x(y) first reaches this fraction of its central value.
+SHEAR_LAYER_LEVEL = 0.95
+#: The basal ("rolling layer") temperature averages T over 0 <= z <= this [D]: the
+#: centres of the basal grains sit at z ~ 0.5 D, the second layer at ~1.5 D.
+BASAL_LAYER_TOP = 1.0
+#: Free surface: height where nu(y, z) drops below this fraction of the bulk value.
+SURFACE_LEVEL = 0.5
+#: The bulk packing fraction used for the surface is the y-averaged nu over this z range [D].
+SURFACE_BULK_RANGE = (Z0, Z0 + 3.0)
+#: Near-wall band for the surface shape: distances from a wall in this range [D]; the
+#: first 2 D hold the structured lateral layers (Sec. V A) and are skipped.
+SURFACE_WALL_BAND = (2.0, 2.0 + 68.0 / 6.0)
+#: |h_centre - h_wall| below this is called "flat" [D]: a tenth of a grain, well above
+#: the sub-grid resolution of the interpolated crossing.
+SURFACE_FLAT_TOLERANCE = 0.1
+
+
+def _w(fields: xr.Dataset) -> xr.Dataset:
+    return one_window(fields)
+
+
+# ---------------------------------------------------------------------------- pressure
+
+def auto_bulk_range(pressure: xr.DataArray, z0: float = Z0,
+                    top_fraction: float = TOP_PRESSURE_FRACTION) -> tuple[float, float]:
+    """Automatic hydrostatic fit range [z0, z_top] [D].
+
+    z_top is the first height above z0 where P(z) <= top_fraction * P(z0): this
+    excludes the basal layer (z < z0) and the dilute top.
+    """
+    z = pressure["z"].values
+    p = pressure.values
+    p0 = float(np.interp(z0, z, p))
+    above = (z > z0) & (p <= top_fraction * p0)
+    if not np.any(above):
+        return z0, float(z[np.isfinite(p)].max())
+    return z0, float(z[above][0])
+
+
+def hydrostatic_fit(fields: xr.Dataset, z_range: tuple[float, float] | None = None) -> xr.Dataset:
+    """Fit P(z) = (H_p - z) nu_bar rho_g g cos(theta) over the bulk.
+
+    Args:
+        fields: one window of fields.nc (needs `pressure`(z), attrs theta_deg,
+            grain_density).
+        z_range: (z_lo, z_hi) [D] of the fit; default `auto_bulk_range`.
+
+    Returns:
+        Dataset of scalars `H_p` [D], `nu_bar` [1], their least-squares standard
+        errors `H_p_fit_error`, `nu_bar_fit_error`, and `fit_z_lo`, `fit_z_hi` [D].
+    """
+    f = _w(fields)
+    p = f["pressure"]
+    z_lo, z_hi = z_range if z_range is not None else auto_bulk_range(p)
+    sel = p.where((p["z"] >= z_lo - 1e-9) & (p["z"] <= z_hi + 1e-9), drop=True)
+    z = sel["z"].values
+    y = sel.values
+    good = np.isfinite(y)
+    z, y = z[good], y[good]
+    if z.size < 3:
+        raise ValueError(f"hydrostatic fit needs >= 3 pressure nodes in [{z_lo}, {z_hi}] D")
+    # ordinary least squares P = a + b z, with its covariance
+    X = np.column_stack([np.ones_like(z), z])
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    a, b = coef
+    dof = max(z.size - 2, 1)
+    s2 = float(np.sum((y - X @ coef) ** 2) / dof)
+    cov = s2 * np.linalg.inv(X.T @ X)
+    H_p = -a / b
+    jac_h = np.array([-1.0 / b, a / b**2])
+    cos_t = math.cos(math.radians(theta_deg(f)))
+    rho = grain_density(f)
+    nu = -b / (rho * cos_t)
+    out = xr.Dataset({
+        "H_p": scalar(H_p, "hydrostatic flow height H_p", "D"),
+        "H_p_fit_error": scalar(math.sqrt(max(jac_h @ cov @ jac_h, 0.0)),
+                                "least-squares standard error of H_p", "D"),
+        "nu_bar": scalar(nu, "bulk packing fraction from the hydrostatic fit", "1"),
+        "nu_bar_fit_error": scalar(math.sqrt(max(cov[1, 1], 0.0)) / (rho * cos_t),
+                                   "least-squares standard error of nu_bar", "1"),
+        "fit_z_lo": scalar(z_lo, "bottom of the hydrostatic fit range", "D"),
+        "fit_z_hi": scalar(z_hi, "top of the hydrostatic fit range", "D"),
+    })
+    return out
+
+
+def normalized_pressure(fields: xr.Dataset) -> xr.DataArray:
+    """P(z) scaled so that its value at the base equals the mass holdup (Fig. 10)."""
+    f = _w(fields)
+    p = f["pressure"]
+    p_base = float(p.isel(z=0))
+    holdup = float(f.attrs.get("mass_holdup", 1.0))
+    return (p * holdup / p_base).assign_attrs(
+        attrs("pressure normalised to the mass holdup at the base", "1")).rename("pressure_normalized")
+
+
+# ---------------------------------------------------------------------------- velocity
+
+def central_velocity_profile(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION) -> xr.DataArray:
+    """v_x(z) averaged (packing-fraction weighted) over the central part (Fig. 13) [sqrt(g D)]."""
+    f = _w(fields)
+    band = central_band(f, central_fraction)
+    vx = f["velocity_x"].where(band, drop=True)
+    nu = f["packing_fraction"].where(band, drop=True)
+    out = weighted_mean(vx, nu, "y")
+    return out.assign_attrs(attrs("streamwise velocity, central part", "sqrt(g D)")).rename(
+        "velocity_x_central")
+
+
+def velocity_height(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION) -> float:
+    """H_v [D]: height of the maximum of the central v_x(z) (Fig. 10 inset), refined by
+    a parabola through the maximum and its two neighbours."""
+    v = central_velocity_profile(fields, central_fraction)
+    z = v["z"].values
+    a = v.values
+    if not np.any(np.isfinite(a)):
+        return float("nan")
+    i = int(np.nanargmax(a))
+    if 0 < i < a.size - 1 and np.all(np.isfinite(a[i - 1:i + 2])):
+        ym, y0, yp = a[i - 1], a[i], a[i + 1]
+        den = ym - 2 * y0 + yp
+        if den < 0:
+            dz = z[i + 1] - z[i]
+            return float(z[i] + 0.5 * dz * (ym - yp) / den)
+    return float(z[i])
+
+
+def transverse_velocity_profile(fields: xr.Dataset, half_width: float = 2.5) -> xr.DataArray:
+    """v_x(y) averaged over z (packing-fraction weighted), smoothed +-half_width [D] in y
+    (Fig. 12: +-2.5 D) [sqrt(g D)]."""
+    f = _w(fields)
+    prof = weighted_mean(f["velocity_x"], f["packing_fraction"], "z")
+    return smooth(prof, "y", half_width).assign_attrs(
+        attrs(f"streamwise velocity averaged over z, smoothed +-{half_width:g} D", "sqrt(g D)")
+    ).rename("velocity_x_transverse")
+
+
+def wall_shear_layer(fields: xr.Dataset, level: float = SHEAR_LAYER_LEVEL,
+                     half_width: float = 2.5, central_fraction: float = CENTRAL_FRACTION) -> xr.Dataset:
+    """Width of the wall shear layers.
+
+    Definition: the central value V_c is the mean of the smoothed transverse profile
+    v_x(y) (`transverse_velocity_profile`) over the central part; from each wall, the
+    layer width is the distance at which v_x(y) first reaches `level` * V_c (linear
+    interpolation between nodes). The result is the mean of the two walls.
+
+    Returns:
+        Dataset with `wall_shear_layer_width` [D] (mean of both walls),
+        `wall_shear_layer_fraction` (width / W), and the per-wall widths.
+    """
+    f = _w(fields)
+    prof = transverse_velocity_profile(f, half_width)
+    band = central_band(f, central_fraction)
+    vc = float(prof.where(band).mean())
+    y = prof["y"].values
+    v = prof.values
+    y0, W = float(y.min()), width(f)
+    target = level * vc
+
+    def first_crossing(yy: np.ndarray, vv: np.ndarray) -> float:
+        for k in range(1, yy.size):
+            if np.isfinite(vv[k]) and vv[k] >= target:
+                if k == 0 or not np.isfinite(vv[k - 1]) or vv[k] == vv[k - 1]:
+                    return float(yy[k])
+                return float(yy[k - 1] + (target - vv[k - 1]) * (yy[k] - yy[k - 1]) / (vv[k] - vv[k - 1]))
+        return float("nan")
+
+    if np.isfinite(v[0]) and v[0] >= target:
+        left = 0.0
+    else:
+        left = first_crossing(y - y0, v)
+    rev_y = (y0 + W) - y[::-1]
+    if np.isfinite(v[-1]) and v[-1] >= target:
+        right = 0.0
+    else:
+        right = first_crossing(rev_y, v[::-1])
+    mean = float(np.nanmean([left, right]))
+    return xr.Dataset({
+        "wall_shear_layer_width": scalar(mean, f"wall shear layer width (v_x reaches {level:g} of centre)", "D"),
+        "wall_shear_layer_fraction": scalar(mean / W, "wall shear layer width / W", "1"),
+        "wall_shear_layer_width_left": scalar(left, "shear layer width at y = 0", "D"),
+        "wall_shear_layer_width_right": scalar(right, "shear layer width at y = W", "D"),
+        "velocity_x_centre": scalar(vc, "streamwise velocity in the central part, z-averaged", "sqrt(g D)"),
+    })
+
+
+# ---------------------------------------------------------------------------- walls
+
+def wall_friction_profile(fields: xr.Dataset, min_normal_stress: float = 1e-6) -> xr.DataArray:
+    """Local wall friction mu_w(z) = |f_t|(z) / |f_n|(z) (Fig. 9); NaN where the normal
+    stress is below `min_normal_stress` [m g/D^2] (no grains)."""
+    f = _w(fields)
+    if "wall_shear_stress" in f:
+        ft = f["wall_shear_stress"]
+    else:
+        ft = np.hypot(f["wall_shear_stress_x"], f["wall_shear_stress_z"])
+    fn = np.abs(f["wall_normal_stress"])
+    mu = (np.abs(ft) / fn).where(fn > min_normal_stress)
+    return mu.assign_attrs(attrs("local wall friction |f_t|/|f_n|", "1")).rename("wall_friction_profile")
+
+
+def global_wall_friction(fields: xr.Dataset) -> float:
+    """Global wall friction mu_w_hat = |F_t| / |F_n| over both walls (Table II).
+
+    Uses `wall_friction` when present, else the total forces."""
+    f = _w(fields)
+    if "wall_friction" in f:
+        return float(f["wall_friction"])
+    ft = math.hypot(float(f["wall_shear_force_x"]), float(f["wall_shear_force_z"]))
+    return ft / abs(float(f["wall_normal_force"]))
+
+
+def wall_share_of_vertical_balance(fields: xr.Dataset) -> float:
+    """|vertical wall friction| / (weight cos theta): the walls' share of the z force
+    balance (Sec. V B: "of the order of one percent")."""
+    f = _w(fields)
+    cos_t = math.cos(math.radians(theta_deg(f)))
+    return abs(float(f["wall_shear_force_z"])) / (float(f["weight"]) * cos_t)
+
+
+# ---------------------------------------------------------------------------- base
+
+def base_pressure_profile(fields: xr.Dataset, half_width: float = 1.0) -> xr.DataArray:
+    """Base pressure P_B(y), smoothed +-half_width [D], scaled so its mean over y equals
+    the mass holdup (Fig. 11)."""
+    f = _w(fields)
+    pb = smooth(f["base_normal_stress"], "y", half_width)
+    holdup = float(f.attrs.get("mass_holdup", 1.0))
+    return (pb * holdup / float(pb.mean())).assign_attrs(
+        attrs("base pressure normalised to the mass holdup", "1")).rename("base_pressure_normalized")
+
+
+# ---------------------------------------------------------------------------- temperature
+
+def temperature_profile(fields: xr.Dataset, z0: float = Z0) -> xr.DataArray:
+    """T(z) averaged over the width (packing-fraction weighted), for z >= z0 (Fig. 15) [g D]."""
+    f = _w(fields)
+    t = weighted_mean(f["granular_temperature"], f["packing_fraction"], "y")
+    t = t.where(t["z"] >= z0 - 1e-9, drop=True)
+    return t.assign_attrs(attrs("granular temperature averaged over y", "g D")).rename(
+        "granular_temperature_bulk")
+
+
+def basal_temperature(fields: xr.Dataset, z_top: float = BASAL_LAYER_TOP) -> float:
+    """Temperature of the basal rolling layer: packing-fraction weighted mean of T over
+    the width and 0 <= z <= z_top [g D] (the separate points of Fig. 15)."""
+    f = _w(fields)
+    sub = f.where(f["z"] <= z_top + 1e-9, drop=True)
+    return float(weighted_mean(sub["granular_temperature"], sub["packing_fraction"], ["y", "z"]))
+
+
+def base_temperature_profile(fields: xr.Dataset, z_top: float = BASAL_LAYER_TOP,
+                             half_width: float = 2.5) -> xr.DataArray:
+    """T at the base vs y: weighted mean over 0 <= z <= z_top, smoothed +-half_width
+    (Fig. 16) [g D]."""
+    f = _w(fields)
+    sub = f.where(f["z"] <= z_top + 1e-9, drop=True)
+    t = weighted_mean(sub["granular_temperature"], sub["packing_fraction"], "z")
+    return smooth(t, "y", half_width).assign_attrs(
+        attrs("granular temperature in the basal layer", "g D")).rename("granular_temperature_base")
+
+
+# ---------------------------------------------------------------------------- surface
+
+def bulk_packing_fraction_profile(fields: xr.Dataset) -> float:
+    """Mean of the y-averaged packing fraction over `SURFACE_BULK_RANGE`."""
+    f = _w(fields)
+    nu = f["packing_fraction"].mean("y")
+    lo, hi = SURFACE_BULK_RANGE
+    return float(nu.where((nu["z"] >= lo) & (nu["z"] <= hi)).mean())
+
+
+def surface_height(fields: xr.Dataset, level: float = SURFACE_LEVEL) -> xr.DataArray:
+    """Free-surface height h(y) [D]: the highest z where nu(y, z) >= level * nu_bulk
+    (linear interpolation to the crossing), nu_bulk from `bulk_packing_fraction_profile`."""
+    f = _w(fields)
+    nu = f["packing_fraction"].transpose("y", "z")
+    target = level * bulk_packing_fraction_profile(f)
+    z = nu["z"].values
+    h = np.full(nu.sizes["y"], np.nan)
+    for j, col in enumerate(np.nan_to_num(nu.values)):
+        k = np.nonzero(col >= target)[0]
+        if k.size == 0:
+            continue
+        k = k[-1]
+        if k + 1 < z.size and col[k] != col[k + 1]:
+            h[j] = z[k] + (col[k] - target) * (z[k + 1] - z[k]) / (col[k] - col[k + 1])
+        else:
+            h[j] = z[k]
+    return xr.DataArray(h, coords={"y": nu["y"]}, dims="y", name="surface_height",
+                        attrs=attrs(f"free-surface height (nu = {level:g} nu_bulk)", "D"))
+
+
+def surface_shape(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION,
+                  wall_band: tuple[float, float] = SURFACE_WALL_BAND,
+                  tolerance: float = SURFACE_FLAT_TOLERANCE) -> xr.Dataset:
+    """Shape of the free surface: centre vs near-wall height.
+
+    h_centre: mean of `surface_height` over the central part; h_wall: mean over the
+    bands wall_band[0] <= distance to a wall <= wall_band[1]. curvature =
+    h_centre - h_wall; "convex" if > tolerance, "concave" if < -tolerance, else "flat"
+    (Sec. IV B: unidirectional flows convex, convective concave).
+    The shape string is the attribute `shape` of `surface_curvature` and the
+    variable `surface_convex` is +1 / 0 / -1.
+    """
+    f = _w(fields)
+    h = surface_height(f)
+    y = h["y"]
+    W = width(f)
+    y0 = float(y.min())
+    dist = np.minimum(y - y0, y0 + W - y)
+    hc = float(h.where(central_band(f, central_fraction)).mean())
+    hw = float(h.where((dist >= wall_band[0]) & (dist <= wall_band[1])).mean())
+    curv = hc - hw
+    shape = "convex" if curv > tolerance else ("concave" if curv < -tolerance else "flat")
+    return xr.Dataset({
+        "surface_height_centre": scalar(hc, "free-surface height, central part", "D"),
+        "surface_height_wall": scalar(hw, "free-surface height near the walls", "D"),
+        "surface_height_mean": scalar(float(h.mean()), "free-surface height, mean over y", "D"),
+        "surface_curvature": scalar(curv, "surface height centre minus near-wall", "D", shape=shape),
+        "surface_convex": scalar({"convex": 1, "flat": 0, "concave": -1}[shape],
+                                 "surface shape (+1 convex, 0 flat, -1 concave)", "1"),
+    })
+
+
+def mass_holdup(fields: xr.Dataset) -> float:
+    """Measured mass holdup H~ = integral of the y-averaged packing fraction over z / D."""
+    f = _w(fields)
+    nu = f["packing_fraction"].mean("y").fillna(0.0)
+    return float(np.trapezoid(nu.values, nu["z"].values))

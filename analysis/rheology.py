@@ -1,0 +1,160 @@
+"""Averaged viscoplastic rheology (Sec. VI, Figs 18 and 20).
+
+* strain-rate tensor of the x-averaged velocity field (d/dx = 0):
+  gamma_dot_ij = d_i v_j + d_j v_i, then averaged over y at each z (the paper's
+  <gamma_dot>(z) = (1/LW) int int gamma_dot dx dy);
+* tensor norm |a| = sqrt(sum_ij a_ij^2 / 2) (Jop et al. 2006), which is dv_x/dz for a
+  simple shear; the deviator is a - tr(a) I / 3;
+* I(z) = |<gamma_dot>|(z) D / sqrt(P(z)/rho_g), <I> its mean over 1.5 < z/D < 6.5;
+* mu = tan(theta) - mu_w_hat (H_p - z0) / W, fitted by
+  mu(I) = mu_s + (mu_2 - mu_s) / (1 + I_0 / I).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+from scipy.optimize import curve_fit
+
+from ._common import Z0, attrs, grain_density, one_window, scalar
+
+#: z range [D] over which <I> is averaged (Sec. VI).
+I_AVERAGE_RANGE = (1.5, 6.5)
+COMPONENTS = ("x", "y", "z")
+
+
+def strain_rate_tensor(fields: xr.Dataset) -> xr.DataArray:
+    """gamma_dot_ij(y, z) = d_i v_j + d_j v_i with d/dx = 0 [1/sqrt(D/g)].
+
+    Returns a DataArray with dims (i, j, y, z), i, j in ("x", "y", "z"). Derivatives are
+    centred differences on the node grid (one-sided at the edges); empty nodes (NaN
+    velocity) give NaN.
+    """
+    f = one_window(fields)
+    v = {c: f[f"velocity_{c}"].transpose("y", "z") for c in COMPONENTS}
+    zeros = xr.zeros_like(v["x"])
+    grad = {}  # grad[(i, j)] = d_i v_j
+    for j in COMPONENTS:
+        grad[("x", j)] = zeros
+        grad[("y", j)] = v[j].differentiate("y")
+        grad[("z", j)] = v[j].differentiate("z")
+    rows = []
+    for i in COMPONENTS:
+        rows.append(xr.concat([grad[(i, j)] + grad[(j, i)] for j in COMPONENTS], dim="j"))
+    out = xr.concat(rows, dim="i").assign_coords(i=list(COMPONENTS), j=list(COMPONENTS))
+    out.attrs = attrs("strain-rate tensor d_i v_j + d_j v_i", "1/sqrt(D/g)")
+    return out.rename("strain_rate")
+
+
+def tensor_norm(a: xr.DataArray) -> xr.DataArray:
+    """|a| = sqrt(sum_ij a_ij^2 / 2) over dims (i, j)."""
+    return np.sqrt((a ** 2).sum(("i", "j"), skipna=False) / 2.0)
+
+
+def deviator(a: xr.DataArray) -> xr.DataArray:
+    """a - tr(a) I / 3 over dims (i, j)."""
+    tr = sum(a.sel(i=c, j=c) for c in COMPONENTS)
+    eye = xr.DataArray(np.eye(3), coords={"i": list(COMPONENTS), "j": list(COMPONENTS)}, dims=("i", "j"))
+    return a - tr * eye / 3.0
+
+
+def mean_strain_rate(fields: xr.Dataset) -> xr.DataArray:
+    """<gamma_dot>(i, j, z): the strain-rate tensor averaged over y (plain mean over the
+    nodes holding grains) [1/sqrt(D/g)]."""
+    return strain_rate_tensor(fields).mean("y", skipna=True).assign_attrs(
+        attrs("strain-rate tensor averaged over y", "1/sqrt(D/g)"))
+
+
+def strain_rate_norms(fields: xr.Dataset) -> xr.Dataset:
+    """Profiles (z) of |<gamma_dot>|, |dev <gamma_dot>| and their relative difference
+    (|a| - |dev a|) / |a| (Sec. VI: < 0.35 % in the paper)."""
+    g = mean_strain_rate(fields)
+    n = tensor_norm(g)
+    d = tensor_norm(deviator(g))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = (n - d) / n
+    return xr.Dataset({
+        "strain_rate_norm": n.assign_attrs(attrs("norm of the y-averaged strain rate", "1/sqrt(D/g)")),
+        "deviator_norm": d.assign_attrs(attrs("norm of its deviator", "1/sqrt(D/g)")),
+        "deviator_norm_difference": rel.assign_attrs(attrs("(|a| - |dev a|) / |a|", "1")),
+    })
+
+
+def inertial_number_profile(fields: xr.Dataset) -> xr.DataArray:
+    """I(z) = |<gamma_dot>|(z) D / sqrt(P(z)/rho_g) (Fig. 18); NaN where P <= 0."""
+    f = one_window(fields)
+    n = strain_rate_norms(f)["strain_rate_norm"]
+    p = f["pressure"]
+    rho = grain_density(f)
+    inertial = n / np.sqrt(p.where(p > 0) / rho)
+    return inertial.assign_attrs(attrs("inertial number", "1")).rename("inertial_number")
+
+
+def mean_inertial_number(fields: xr.Dataset, z_range: tuple[float, float] = I_AVERAGE_RANGE) -> float:
+    """<I>: mean of I(z) over z_range[0] < z < z_range[1] (open interval, Sec. VI)."""
+    i_z = inertial_number_profile(fields)
+    z = i_z["z"]
+    return float(i_z.where((z > z_range[0]) & (z < z_range[1])).mean())
+
+
+def max_deviator_difference(fields: xr.Dataset, z_range: tuple[float, float] = I_AVERAGE_RANGE) -> float:
+    """Largest |(|a| - |dev a|)/|a|| of <gamma_dot>(z) over z_range."""
+    rel = strain_rate_norms(fields)["deviator_norm_difference"]
+    z = rel["z"]
+    return float(np.abs(rel.where((z > z_range[0]) & (z < z_range[1]))).max())
+
+
+def effective_friction(theta: float, mu_w_hat: float, H_p: float, W: float, z0: float = Z0) -> float:
+    """mu = tan(theta) - mu_w_hat (H_p - z0) / W (theta in degrees; lengths in D)."""
+    return math.tan(math.radians(theta)) - mu_w_hat * (H_p - z0) / W
+
+
+def mu_of_I(inertial, mu_s: float, mu_2: float, I_0: float):
+    """mu(I) = mu_s + (mu_2 - mu_s) / (1 + I_0 / I)."""
+    return mu_s + (mu_2 - mu_s) / (1.0 + I_0 / np.asarray(inertial, dtype=float))
+
+
+def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
+    """Least-squares fit of mu(I) (scipy curve_fit).
+
+    Args:
+        inertial: <I> of each run.
+        mu: effective friction of each run.
+        mu_error: standard errors of mu (absolute_sigma); None: errors from the scatter.
+        p0: initial (mu_s, mu_2, I_0); default from the data range.
+
+    Returns:
+        Dataset with `mu_s`, `mu_2`, `I_0`, their `*_error` (sqrt of the covariance
+        diagonal) and `covariance` (dims param, param2).
+    """
+    x = np.asarray(inertial, dtype=float)
+    y = np.asarray(mu, dtype=float)
+    good = np.isfinite(x) & np.isfinite(y) & (x > 0)
+    sig = None
+    if mu_error is not None:
+        sig = np.asarray(mu_error, dtype=float)
+        good &= np.isfinite(sig) & (sig > 0)
+        sig = sig[good]
+    x, y = x[good], y[good]
+    if x.size < 4:
+        raise ValueError(f"mu(I) fit needs >= 4 points (3 parameters + 1), got {x.size}")
+    if p0 is None:
+        p0 = (float(y.min()) * 0.9, float(y.max()) * 1.1, float(np.median(x)))
+    popt, pcov = curve_fit(mu_of_I, x, y, p0=p0, sigma=sig, absolute_sigma=sig is not None,
+                           maxfev=20_000)
+    err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
+    names = ["mu_s", "mu_2", "I_0"]
+    out = {
+        "mu_s": scalar(popt[0], "static friction mu_s of mu(I)", "1"),
+        "mu_2": scalar(popt[1], "limiting friction mu_2 of mu(I)", "1"),
+        "I_0": scalar(popt[2], "inertial-number scale I_0 of mu(I)", "1"),
+    }
+    for k, n in enumerate(names):
+        out[f"{n}_error"] = scalar(err[k], f"standard error of {n} (fit covariance)", "1")
+    out["covariance"] = xr.DataArray(pcov, dims=("param", "param2"),
+                                     coords={"param": names, "param2": names},
+                                     attrs=attrs("covariance of (mu_s, mu_2, I_0)", "1"))
+    out["n_points"] = scalar(x.size, "number of points in the fit", "1")
+    return xr.Dataset(out)

@@ -1,0 +1,190 @@
+"""Standard errors: block averaging and the integrated autocorrelation time.
+
+Two independent routes to the standard error of a mean of correlated samples:
+
+* `block_average`: cut the series into `n_blocks` contiguous blocks, take each block's
+  mean; SE = std(block means, ddof=1) / sqrt(n_blocks). Valid once the blocks are longer
+  than the correlation time (Flyvbjerg & Petersen 1989); `block_error_curve` shows the
+  plateau.
+* `autocorrelation_error`: SE = sqrt(var * 2 tau_int / n) with the integrated
+  correlation time tau_int = 1/2 + sum_{k>=1} rho(k), summed up to Sokal's
+  self-consistent window M >= c tau_int (c = 5).
+
+For fields the averaging windows are the blocks: `window_estimate` applies a
+measurement to the pooled steady windows (the value) and to each window separately
+(the scatter, whence the error).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from ._common import attrs, steady_windows
+
+#: Sokal's window constant for the integrated autocorrelation time.
+SOKAL_C = 5.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Estimate:
+    """A value with its standard error (NaN when it cannot be estimated).
+
+    Attributes:
+        value (float): the estimate.
+        error (float): its standard error (one sigma).
+        n (int): number of independent pieces the error is based on.
+        method (str): how the error was obtained.
+    """
+
+    value: float
+    error: float
+    n: int = 0
+    method: str = ""
+
+    def __iter__(self):  # allows `value, error = estimate`
+        return iter((self.value, self.error))
+
+
+def block_average(x: Sequence[float] | np.ndarray, n_blocks: int = 20) -> Estimate:
+    """Mean of `x` and its block-averaging standard error.
+
+    The last `len(x) % n_blocks` samples are dropped so all blocks are equal.
+
+    Args:
+        x: 1-d samples (time ordered).
+        n_blocks: number of contiguous blocks (>= 2).
+    """
+    a = np.asarray(x, dtype=float)
+    a = a[np.isfinite(a)]
+    if n_blocks < 2:
+        raise ValueError("n_blocks must be >= 2")
+    if a.size < n_blocks:
+        return Estimate(value=float(np.mean(a)) if a.size else float("nan"), error=float("nan"),
+                        n=a.size, method="block average (too few samples)")
+    m = a.size // n_blocks
+    blocks = a[: m * n_blocks].reshape(n_blocks, m).mean(axis=1)
+    return Estimate(value=float(a.mean()), error=float(blocks.std(ddof=1) / np.sqrt(n_blocks)),
+                    n=n_blocks, method=f"block average, {n_blocks} blocks of {m}")
+
+
+def block_error_curve(x: Sequence[float] | np.ndarray, min_blocks: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Block-averaging standard error vs block size (sizes 1, 2, 4, ...).
+
+    Returns (block_sizes, standard_errors); the error grows with the block size and
+    plateaus once blocks are longer than the correlation time.
+    """
+    a = np.asarray(x, dtype=float)
+    a = a[np.isfinite(a)]
+    sizes, errors = [], []
+    m = 1
+    while a.size // m >= min_blocks:
+        nb = a.size // m
+        blocks = a[: nb * m].reshape(nb, m).mean(axis=1)
+        sizes.append(m)
+        errors.append(blocks.std(ddof=1) / np.sqrt(nb))
+        m *= 2
+    return np.array(sizes), np.array(errors)
+
+
+def autocorrelation(x: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Normalised autocorrelation rho(k), k = 0..n-1 (FFT, biased estimator)."""
+    a = np.asarray(x, dtype=float)
+    a = a[np.isfinite(a)] - np.nanmean(a)
+    n = a.size
+    if n == 0:
+        return np.array([])
+    f = np.fft.rfft(a, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n] / n
+    return acf / acf[0] if acf[0] > 0 else np.zeros(n)
+
+
+def integrated_autocorrelation_time(x: Sequence[float] | np.ndarray, c: float = SOKAL_C) -> float:
+    """tau_int = 1/2 + sum_{k=1}^{M} rho(k) [samples], with Sokal's window: the
+    smallest M >= c tau_int(M). White noise gives 1/2; an AR(1) process with
+    coefficient phi gives (1 + phi) / (2 (1 - phi))."""
+    rho = autocorrelation(x)
+    if rho.size < 2:
+        return float("nan")
+    tau = 0.5 + np.cumsum(rho[1:])
+    for m in range(1, tau.size + 1):
+        if m >= c * tau[m - 1]:
+            return float(tau[m - 1])
+    return float(tau[-1])
+
+
+def autocorrelation_error(x: Sequence[float] | np.ndarray) -> Estimate:
+    """Mean of `x` and its standard error sqrt(var * 2 tau_int / n)."""
+    a = np.asarray(x, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size < 4:
+        return Estimate(value=float(np.mean(a)) if a.size else float("nan"), error=float("nan"),
+                        n=a.size, method="autocorrelation (too few samples)")
+    tau = max(integrated_autocorrelation_time(a), 0.5)
+    err = np.sqrt(a.var(ddof=1) * 2.0 * tau / a.size)
+    return Estimate(value=float(a.mean()), error=float(err), n=int(a.size / (2 * tau)),
+                    method=f"autocorrelation, tau_int = {tau:.3g} samples")
+
+
+def time_series_mean(ts: xr.DataArray, t_from: float | None = None) -> Estimate:
+    """Mean of a `time` series from `t_from` on (default: second half), with the larger
+    of the block-averaging and autocorrelation standard errors (the conservative one)."""
+    t = ts["time"].values
+    if t_from is None:
+        t_from = t[0] + 0.5 * (t[-1] - t[0])
+    a = ts.where(ts["time"] >= t_from, drop=True).values
+    b = block_average(a, n_blocks=10)
+    c = autocorrelation_error(a)
+    errs = [e for e in (b.error, c.error) if np.isfinite(e)]
+    return Estimate(value=b.value, error=max(errs) if errs else float("nan"),
+                    n=min(b.n, c.n), method="max(block average, autocorrelation)")
+
+
+def window_estimate(func: Callable[[xr.Dataset], float], fields: xr.Dataset,
+                    windows: Sequence[int] | slice | None = None) -> Estimate:
+    """Apply a scalar measurement to the steady windows of `fields`.
+
+    value: `func` on the n_samples-weighted mean over the steady windows.
+    error: std over windows of `func` on each window / sqrt(n_windows) (each window is a
+    block); NaN with a single window.
+
+    Args:
+        func: maps a one-window Dataset (dims y, z) to a float.
+        fields: a `fields.nc` Dataset (dims window, y, z).
+        windows: which windows (default: `steady_windows`).
+    """
+    from ._common import steady_mean
+
+    if "window" not in fields.dims:
+        return Estimate(value=float(func(fields)), error=float("nan"), n=1, method="single field")
+    idx = steady_windows(fields, windows)
+    value = float(func(steady_mean(fields, idx)))
+    if len(idx) < 2:
+        return Estimate(value=value, error=float("nan"), n=1, method="single window")
+    per = []
+    for i in idx:
+        one = fields.isel(window=i)
+        one = one.drop_vars([c for c in ("window", "window_start", "window_end") if c in one.coords])
+        try:
+            per.append(float(func(one)))
+        except (ValueError, RuntimeError, FloatingPointError):
+            per.append(np.nan)
+    per = np.array(per)
+    per = per[np.isfinite(per)]
+    if per.size < 2:
+        return Estimate(value=value, error=float("nan"), n=per.size, method="windows (too few valid)")
+    return Estimate(value=value, error=float(per.std(ddof=1) / np.sqrt(per.size)), n=per.size,
+                    method=f"block average over {per.size} windows")
+
+
+def estimate_dataset(estimates: dict[str, tuple[Estimate, str, str]]) -> xr.Dataset:
+    """Scalars `name` and `name_error` from {name: (Estimate, long_name, reduced_units)}."""
+    out = {}
+    for name, (est, long_name, unit) in estimates.items():
+        out[name] = xr.DataArray(est.value, attrs=attrs(long_name, unit, error_method=est.method))
+        out[f"{name}_error"] = xr.DataArray(
+            est.error, attrs=attrs(f"standard error of {long_name}", unit))
+    return xr.Dataset(out)
