@@ -355,7 +355,7 @@ def _check_type(key: str, value: Any, tp) -> Any:
     allowed = typing.get_args(tp) if typing.get_origin(tp) in (typing.Union, getattr(__import__("types"), "UnionType")) else (tp,)
     for t in allowed:
         if t is type(None):
-            if value == "none":  # the way to unset an optional key from the command line
+            if value is None or value == "none":  # "none" unsets an optional key from the CLI
                 return None
             continue
         if t is float and isinstance(value, (int, float)) and not isinstance(value, bool):

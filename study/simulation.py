@@ -72,6 +72,7 @@ class Simulation:
         self._wall = 0.0
         self._history: list[str] = []
         self.outcome = "running"
+        self.steady_at: float | None = None
         show = sys.stderr.isatty() if progress is None else progress
         self.progress = Progress(enabled=show and self.rank == 0)
 

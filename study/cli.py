@@ -1,0 +1,186 @@
+"""`chute`: the command line.
+
+    chute run [SCENE.toml] --out DIR [--set key=value ...] [--resume]
+    chute contact SCENE.toml [--measure] [--json]
+    chute figures RUN_OR_SWEEP_DIR
+    chute report SWEEP_DIR
+    chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR
+
+`chute run` with no scene runs the packaged demo. Under `mpirun -np 2 chute run ...`
+every rank runs the same command; only rank 0 prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import LammpsError, RunError, SceneError
+
+
+def _rank() -> int:
+    import os
+
+    for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        if var in os.environ:
+            return int(os.environ[var])
+    return 0
+
+
+def _print(*a, **k):
+    if _rank() == 0:
+        print(*a, **k)
+
+
+def _add_scene_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
+    if optional:
+        p.add_argument("scene", nargs="?", default=None,
+                       help="scene TOML file (default: the packaged demo scene)")
+    else:
+        p.add_argument("scene", help="scene TOML file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set channel.theta_deg=18 (repeatable)")
+
+
+def cmd_run(args) -> int:
+    from .runner import run_scene
+
+    from .scene import load_scene
+
+    scene = load_scene(args.scene, args.overrides)
+    out = Path(args.out) if args.out else Path("runs") / scene.name
+    result = run_scene(scene, out, resume=args.resume, echo=args.echo,
+                       progress=None if not args.quiet else False)
+    _print(f"outcome: {result['outcome']}")
+    _print(f"outputs in {out.resolve()}:")
+    for name in ("scene.toml", "log.lammps", "timeseries.nc", "fields.nc", "run_info.json"):
+        if (out / name).exists():
+            _print(f"  {out / name}")
+    return 0
+
+
+def cmd_contact(args) -> int:
+    from .contact import m_eff
+    from .scene import load_scene
+
+    scene = load_scene(args.scene, args.overrides)
+    gg = scene.material.grain_grain.law()
+    gw = scene.material.grain_wall.law()
+    out = {
+        "k_n_grain_grain": gg.k_n, "k_t_grain_grain": gg.k_t,
+        "k_n_grain_wall": gw.k_n, "k_t_grain_wall": gw.k_t,
+        "xgammat_grain_grain": gg.xgammat, "xgammat_grain_wall": gw.xgammat,
+        "gamma_n_grain_grain_mean_pair": gg.gamma_n(m_eff(1.0, 1.0)),
+        "gamma_n_grain_wall_mean_grain": gw.gamma_n(1.0),
+        "dt": scene.dt,
+        "contact_time": scene.mean_contact_time,
+        "contact_time_grain_wall": gw.contact_time(1.0),
+        "contact_time_shortest": scene.shortest_contact_time,
+        "steps_per_contact": scene.mean_contact_time / scene.dt,
+        "steps_per_contact_shortest": scene.shortest_contact_time / scene.dt,
+        "pair_model": scene.numerics.pair_model,
+    }
+    targets = {"e_n_grain_grain": gg.e_n, "e_t_grain_grain": gg.e_t,
+               "e_n_grain_wall": gw.e_n, "e_t_grain_wall": gw.e_t}
+    if args.measure:
+        from . import collide
+
+        m = collide.measure(scene)
+        out.update({k: m[k] for k in targets})
+        out["measured_with"] = ("grain/grain: D = 0.9 and 1.1 head-on and oblique; grain/wall: "
+                                "D = 1 on the base; oblique at v_t/v_n = "
+                                f"{collide.STICKING_FRACTION:g} of the sticking limit")
+    if args.json:
+        _print(json.dumps(out, indent=1))
+        return 0
+    _print(f"scene {scene.name}: pair model {scene.numerics.pair_model}")
+    for kind, law in (("grain/grain", gg), ("grain/wall", gw)):
+        _print(f"  {kind:12s} e_n = {law.e_n:g}  e_t = {law.e_t:g}  mu = {law.mu:g}  "
+               f"k_n = {law.k_n:g}  k_t = {law.k_t:.6g} m g/D  xgammat = {law.xgammat:.6g}")
+    _print(f"  contact time (two mean grains) = {out['contact_time']:.5g} sqrt(D/g); "
+           f"grain/wall = {out['contact_time_grain_wall']:.5g}; shortest = {out['contact_time_shortest']:.5g}")
+    _print(f"  dt = {scene.dt:.4g} sqrt(D/g): {out['steps_per_contact']:.1f} steps per contact "
+           f"({out['steps_per_contact_shortest']:.1f} in the shortest)")
+    if args.measure:
+        _print("  measured in LAMMPS (binary collisions) vs target:")
+        for k, t in targets.items():
+            _print(f"    {k:16s} {out[k]:.5f}  target {t:g}  ({100 * (out[k] / t - 1):+.2f}%)")
+    return 0
+
+
+def cmd_figures(args) -> int:
+    from analysis.cli import figures_main
+
+    return figures_main(args.rest)
+
+
+def cmd_report(args) -> int:
+    from analysis.cli import report_main
+
+    return report_main(args.rest)
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+
+    return run_sweep(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="chute", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command")
+
+    r = sub.add_parser("run", help="run a chute scene (default: the packaged demo)")
+    _add_scene_args(r, optional=True)
+    r.add_argument("--out", help="run directory (default runs/<scene name>)")
+    r.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
+    r.add_argument("--echo", action="store_true", help="show LAMMPS's screen output")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("contact", help="contact-law coefficients; --measure runs binary collisions")
+    _add_scene_args(c, optional=True)
+    c.add_argument("--measure", action="store_true", help="measure e_n, e_t in LAMMPS collisions")
+    c.add_argument("--json", action="store_true", help="print JSON")
+    c.set_defaults(func=cmd_contact)
+
+    f = sub.add_parser("figures", help="draw the paper's figures from a run or sweep directory")
+    f.add_argument("rest", nargs=argparse.REMAINDER)
+    f.set_defaults(func=cmd_figures)
+    rp = sub.add_parser("report", help="write report.md comparing a sweep with the paper")
+    rp.add_argument("rest", nargs=argparse.REMAINDER)
+    rp.set_defaults(func=cmd_report)
+
+    s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
+    _add_scene_args(s)
+    s.add_argument("--out", required=True, help="sweep directory")
+    s.add_argument("--chain", action="store_true",
+                   help="start each angle from the final state of the previous, lower one")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_sweep)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        # `chute` alone: the demo
+        args = parser.parse_args(["run"] + (argv or []))
+    try:
+        return int(args.func(args) or 0)
+    except SceneError as exc:
+        print(f"chute: bad scene: {exc}", file=sys.stderr)
+        return 2
+    except LammpsError as exc:
+        print(f"chute: {exc}", file=sys.stderr)
+        return 3
+    except RunError as exc:
+        print(f"chute: run stopped: {exc}", file=sys.stderr)
+        return 4
+
+
+if __name__ == "__main__":
+    sys.exit(main())

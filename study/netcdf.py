@@ -1,0 +1,308 @@
+"""CF-style netCDF output: variable metadata, atomic writes, appends and resume truncation.
+
+The schema is docs/output-format.md. Reduced units are not UDUNITS, so every variable and
+coordinate carries `units = "1"` plus the project attribute `reduced_units`, and a
+`long_name`; coordinates also carry `axis`.
+
+Files are only ever replaced whole: a write goes to a temporary file in the same directory
+(same filesystem, so `os.replace` is atomic), is fsynced, then renamed over the target.
+A crash leaves either the old file or the new one, never a partial one. Appending reads the
+existing file, concatenates along its record dimension (`time` or `window`) and writes it
+back the same way; `truncate_after` drops the records written after a checkpoint so that a
+resumed run neither duplicates nor skips any.
+
+Only rank 0 calls these functions; the samplers take care of that.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+CONVENTIONS = "CF-1.8"
+REFERENCES = "doi:10.1103/PhysRevE.87.022202"
+TITLE = "Granular flow down a flat frictional channel (chute-study)"
+
+# name -> (long_name, reduced_units, axis)
+COORDINATES: dict[str, tuple[str, str, str]] = {
+    "time": ("time since the start of the measured run", "sqrt(D/g)", "T"),
+    "step": ("LAMMPS time step", "1", "T"),
+    "window": ("averaging window index", "1", "T"),
+    "window_start": ("start time of the averaging window", "sqrt(D/g)", "T"),
+    "window_end": ("end time of the averaging window", "sqrt(D/g)", "T"),
+    "y": ("cross-slope position of the field node", "D", "Y"),
+    "z": ("height of the field node above the base", "D", "Z"),
+}
+
+# name -> (long_name, reduced_units); data variables of timeseries.nc.
+TIMESERIES_VARIABLES: dict[str, tuple[str, str]] = {
+    "kinetic_energy": ("translational kinetic energy per grain", "m g D"),
+    "rotational_energy": ("rotational kinetic energy per grain", "m g D"),
+    "velocity_x": ("mean grain velocity along x (downslope)", "sqrt(g D)"),
+    "velocity_y": ("mean grain velocity along y (cross-slope)", "sqrt(g D)"),
+    "velocity_z": ("mean grain velocity along z (normal to the base)", "sqrt(g D)"),
+    "distance": ("mean distance travelled along x since t = 0", "D"),
+    "max_overlap": ("largest grain/grain or grain/wall overlap", "D"),
+    "n_base_contacts": ("number of grains touching the base", "1"),
+    "n_wall_contacts": ("number of grains touching a side wall", "1"),
+}
+
+# name -> (long_name, reduced_units); data variables of fields.nc.
+FIELDS_VARIABLES: dict[str, tuple[str, str]] = {
+    "packing_fraction": ("packing fraction (x-averaged uniform-sphere kernel)", "1"),
+    "velocity_x": ("kernel-weighted mean velocity along x", "sqrt(g D)"),
+    "velocity_y": ("kernel-weighted mean velocity along y", "sqrt(g D)"),
+    "velocity_z": ("kernel-weighted mean velocity along z", "sqrt(g D)"),
+    "granular_temperature": ("granular temperature (<|v|^2> - |<v>|^2)/2", "g D"),
+    "packing_fraction_profile": ("packing fraction averaged over y, smoothed +-0.5 D in z",
+                                 "1"),
+    "velocity_x_profile": ("mass-weighted velocity along x averaged over y, smoothed "
+                           "+-0.5 D in z", "sqrt(g D)"),
+    "granular_temperature_profile": ("granular temperature averaged over y (weights: "
+                                     "packing fraction), smoothed +-0.5 D in z", "g D"),
+    "wall_normal_stress": ("normal stress of the grains on a side wall (mean of both), "
+                           "compressive positive", "m g/D^2"),
+    "wall_shear_stress_x": ("x part of the tangential stress of the grains on a side wall "
+                            "(mean of both)", "m g/D^2"),
+    "wall_shear_stress_z": ("z part of the tangential stress of the grains on a side wall "
+                            "(mean of both), positive upward", "m g/D^2"),
+    "wall_shear_stress": ("magnitude of the mean tangential stress on a side wall",
+                          "m g/D^2"),
+    "base_normal_stress": ("normal stress of the grains on the base, compressive positive",
+                           "m g/D^2"),
+    "base_shear_stress_x": ("x part of the tangential stress of the grains on the base",
+                            "m g/D^2"),
+    "base_shear_stress_y": ("y part of the tangential stress of the grains on the base",
+                            "m g/D^2"),
+    "wall_friction": ("global side-wall friction |F_t|/|F_n| over both walls", "1"),
+    "base_normal_force": ("total normal force of the grains on the base", "m g"),
+    "base_shear_force_x": ("total x force of the grains on the base", "m g"),
+    "wall_normal_force": ("total normal force of the grains on both side walls", "m g"),
+    "wall_shear_force_x": ("total x force of the grains on both side walls", "m g"),
+    "wall_shear_force_z": ("total z force of the grains on both side walls", "m g"),
+    "weight": ("total weight of the flowing grains", "m g"),
+    "pressure": ("pressure on the plane z from the force balance of the slab above it",
+                 "m g/D^2"),
+    "kinetic_energy": ("window mean of the translational kinetic energy per grain",
+                       "m g D"),
+    "n_samples": ("number of samples in the window", "1"),
+}
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("chute-study")
+    except Exception:  # not installed (running from a source tree)
+        return "unknown"
+
+
+def clean_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
+    """Attributes netCDF can store: bool -> int, None dropped, mappings -> JSON text.
+
+    Args:
+        attrs (Mapping): candidate attributes.
+
+    Returns:
+        dict: str, int, float or 1-D numeric arrays only.
+    """
+    out: dict[str, Any] = {}
+    for key, value in attrs.items():
+        if value is None:
+            continue
+        if isinstance(value, (bool, np.bool_)):
+            value = int(value)
+        elif isinstance(value, Path):
+            value = str(value)
+        elif isinstance(value, Mapping):
+            value = json.dumps(value, default=str, sort_keys=True)
+        elif isinstance(value, (list, tuple)):
+            arr = np.asarray(value)
+            value = arr if arr.dtype.kind in "iuf" else json.dumps(list(value), default=str)
+        elif isinstance(value, np.generic):
+            value = value.item()
+        out[str(key)] = value
+    return out
+
+
+def global_attributes(ctx: Any = None, **extra: Any) -> dict[str, Any]:
+    """Global attributes of both files.
+
+    Starts from the defaults (Conventions, title, source, history, references), adds the
+    run's convenience attributes from `ctx` (theta_deg, L, W, grain_density, n_grains,
+    side_walls, dt), then `ctx.attrs` (seed, scene, mass_holdup, base, source, ... given
+    by the driver; they override the defaults), then `extra` (e.g. outcome).
+    `Conventions` is always CF-1.8.
+
+    Args:
+        ctx (SamplingContext or None): the run.
+        **extra: more attributes.
+
+    Returns:
+        dict: netCDF-safe attributes.
+    """
+    now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+    attrs: dict[str, Any] = {
+        "title": TITLE,
+        "source": f"chute-study {_version()}",
+        "history": f"{now} created by chute-study {_version()}",
+        "references": REFERENCES,
+    }
+    if ctx is not None:
+        attrs.update(theta_deg=float(ctx.theta_deg), L=float(ctx.L), W=float(ctx.W),
+                     grain_density=float(ctx.grain_density), n_grains=int(ctx.n_grains),
+                     side_walls=int(bool(ctx.side_walls)), dt=float(ctx.dt))
+        attrs.update(dict(ctx.attrs or {}))
+    attrs.update(extra)
+    attrs["Conventions"] = CONVENTIONS
+    return clean_attrs(attrs)
+
+
+def annotate(ds: xr.Dataset, variables: Mapping[str, tuple[str, str]]) -> xr.Dataset:
+    """Set long_name, units = "1", reduced_units (and axis on coordinates) in place.
+
+    Args:
+        ds (xarray.Dataset): the dataset.
+        variables (Mapping): name -> (long_name, reduced_units) for its data variables.
+
+    Returns:
+        xarray.Dataset: `ds`.
+
+    Raises:
+        KeyError: a data variable or coordinate has no metadata entry.
+    """
+    for name in ds.coords:
+        long_name, reduced, axis = COORDINATES[name]
+        ds[name].attrs.update(long_name=long_name, units="1", reduced_units=reduced,
+                              axis=axis)
+    for name in ds.data_vars:
+        long_name, reduced = variables[name]
+        ds[name].attrs.update(long_name=long_name, units="1", reduced_units=reduced)
+    return ds
+
+
+def record_dim(ds: xr.Dataset) -> str:
+    """The record dimension of one of our files: "time" or "window"."""
+    for dim in ("time", "window"):
+        if dim in ds.dims:
+            return dim
+    raise ValueError(f"dataset has neither a 'time' nor a 'window' dimension: {dict(ds.sizes)}")
+
+
+def read(path: str | os.PathLike) -> xr.Dataset:
+    """Load a file fully into memory and close it (safe to replace afterwards).
+
+    Encodings are dropped so that a re-write does not inherit stale chunk sizes.
+    """
+    with xr.open_dataset(path, engine="netcdf4", decode_cf=True,
+                         mask_and_scale=True) as ds:
+        ds = ds.load()
+    ds.encoding = {}
+    for var in ds.variables.values():
+        var.encoding = {}
+    return ds
+
+
+def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write `ds` to `path` through a temporary file in the same directory and rename.
+
+    Args:
+        ds (xarray.Dataset): the data.
+        path (path-like): target file; its directory is created if needed.
+
+    Returns:
+        Path: the target.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Append the records of `ds` to the file at `path` (or create it), atomically.
+
+    The record dimension is `time` or `window`. The coordinates that do not depend on it
+    (`y`, `z`) must match the file's. Global attributes come from `ds` (so `outcome` can
+    change), except `history`, which keeps the file's.
+
+    Args:
+        ds (xarray.Dataset): new records.
+        path (path-like): the file.
+
+    Returns:
+        Path: the file.
+
+    Raises:
+        ValueError: the static coordinates differ from the file's.
+    """
+    path = Path(path)
+    if not path.exists():
+        return write_atomic(ds, path)
+    old = read(path)
+    dim = record_dim(ds)
+    for name in ds.coords:
+        if dim not in ds[name].dims and name in old.coords:
+            if not np.array_equal(old[name].values, ds[name].values):
+                raise ValueError(f"cannot append to {path}: coordinate {name!r} differs "
+                                 "from the file's (different grid?)")
+    if ds.sizes[dim] == 0:
+        merged = old
+    else:
+        merged = xr.concat([old, ds], dim=dim, data_vars="minimal", coords="minimal",
+                           compat="override", combine_attrs="override")
+    attrs = dict(ds.attrs)
+    if "history" in old.attrs:
+        attrs["history"] = old.attrs["history"]
+    merged.attrs = attrs
+    return write_atomic(merged, path)
+
+
+def truncate_after(path: str | os.PathLike, value: float, coord: str = "time") -> int:
+    """Drop the records whose `coord` exceeds `value` (used at resume).
+
+    Args:
+        path (path-like): a timeseries.nc or fields.nc file; missing files are ignored.
+        value (float): last value to keep (a step, a time [sqrt(D/g)], a window index).
+        coord (str): a variable along the record dimension: "step" or "time" in
+            timeseries.nc; "window", "window_end" or "time" (= window_end) in fields.nc.
+            Times compare with a tolerance of 1e-9 relative, so that recomputed times
+            (step * dt) match.
+
+    Returns:
+        int: number of records kept (0 when the file does not exist).
+    """
+    path = Path(path)
+    if not path.exists():
+        return 0
+    ds = read(path)
+    dim = record_dim(ds)
+    if coord == "time" and dim == "window":
+        coord = "window_end"
+    if coord not in ds.variables or ds[coord].dims != (dim,):
+        raise ValueError(f"{path}: no variable {coord!r} along {dim!r}")
+    values = ds[coord].values
+    if values.dtype.kind == "f":
+        keep = values <= value + 1e-9 * max(1.0, abs(float(value)))
+    else:
+        keep = values <= value
+    if keep.all():
+        return int(keep.size)
+    ds = ds.isel({dim: np.flatnonzero(keep)})
+    write_atomic(ds, path)
+    return int(keep.sum())

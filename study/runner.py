@@ -1,0 +1,145 @@
+"""Run a scene to completion in a run directory: `chute run` and `chute sweep` use this.
+
+run.until = "time": run until run.duration.
+run.until = "steady": run until the kinetic energy shows no drift over run.steady_span
+(the test in `study.steady`), checked at every checkpoint; then record
+run.windows_after_steady complete averaging windows; stop at run.duration at the latest.
+The outcome (steady, arrested, accelerating, oscillating) is classified from the
+kinetic-energy time series at the end, written to run_info.json and fields.nc.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .errors import SceneError
+from .scene import Scene
+from .simulation import Simulation, latest_checkpoint
+
+COMPLETE = "complete.json"
+
+
+def is_complete(out: str | Path) -> bool:
+    return (Path(out) / COMPLETE).is_file()
+
+
+def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool = False,
+              progress: bool | None = None, comm=None) -> dict:
+    """Run (or resume) `scene` in directory `out`; returns the run record."""
+    out = Path(out)
+    if not resume and latest_checkpoint(out) is not None:
+        raise SceneError(f"--out {out} already holds a run (checkpoints found); continue it with "
+                         f"--resume, or choose another --out")
+    if resume and latest_checkpoint(out) is None:
+        resume = False  # nothing to resume yet: a fresh start is the same thing
+    sim = Simulation(scene, out, resume=resume, comm=comm, echo=echo, progress=progress)
+    try:
+        _announce(sim)
+        if scene.run.until == "time":
+            remaining = scene.run.duration - sim.time
+            if remaining > 0.5 * scene.dt:
+                sim.run(remaining)
+        else:
+            _run_until_steady(sim)
+        sim.outcome = _classify(sim)
+        _set_outcome(sim)
+        sim.finish()
+        record = {"outcome": sim.outcome, "time": sim.time, "step": sim.step,
+                  "wall_seconds": sim._wall, "mpi_ranks": sim.size}
+        if sim.rank == 0:
+            (out / COMPLETE).write_text(json.dumps(record, indent=1))
+        return record
+    finally:
+        sim.close()
+
+
+def _announce(sim: Simulation) -> None:
+    if sim.rank != 0:
+        return
+    s = sim.scene
+    print(f"chute: scene {s.name!r}: {sim.n_flowing} grains, theta = {s.channel.theta_deg:g} deg, "
+          f"{s.numerics.pair_model} pair model, k_n = {s.material.grain_grain.k_n:g} m g/D, "
+          f"dt = {s.dt:.4g} sqrt(D/g) ({s.mean_contact_time / s.dt:.0f} steps per contact), "
+          f"{sim.size} MPI rank(s)", flush=True)
+    try:
+        from .fidelity import describe
+
+        print(describe(s), flush=True)
+    except ImportError:
+        pass
+
+
+def _ke_series(sim: Simulation):
+    for smp in sim.samplers:
+        if hasattr(smp, "kinetic_energy_series"):
+            return smp.kinetic_energy_series()
+    return None
+
+
+def _run_until_steady(sim: Simulation) -> None:
+    from . import steady
+
+    s = sim.scene
+    check = s.run.checkpoint_every
+    steady_at = None
+    while sim.time < s.run.duration - 0.5 * s.dt:
+        if steady_at is None:
+            sim.run(min(check, s.run.duration - sim.time))
+            series = _ke_series(sim)
+            if series is None:
+                raise SceneError("run.until = \"steady\" needs sampling.enabled = true "
+                                 "(the kinetic-energy time series decides)")
+            t, ke = series
+            if sim.rank == 0:
+                verdict = steady.is_steady(t, ke, span=s.run.steady_span)
+            else:
+                verdict = None
+            verdict = sim.comm.bcast(verdict, root=0)
+            if verdict:
+                steady_at = sim.time
+                w = s.sampling.window
+                # the window in progress, then windows_after_steady complete ones
+                end = (int(sim.time // w) + 1 + s.run.windows_after_steady) * w
+                remaining = min(end, s.run.duration) - sim.time
+                if sim.rank == 0:
+                    print(f"chute: steady at t = {sim.time:g} sqrt(D/g); recording "
+                          f"{s.run.windows_after_steady} window(s) of {w:g}", flush=True)
+                if remaining > 0.5 * s.dt:
+                    sim.run(remaining)
+                break
+            if _hopeless(sim, t, ke):
+                break
+    sim.steady_at = steady_at
+
+
+def _hopeless(sim, t, ke) -> bool:
+    """Stop early when the flow has clearly stopped (arrested): nothing more to measure."""
+    from . import steady
+
+    verdict = None
+    if sim.rank == 0:
+        verdict = steady.classify_outcome(t, ke, span=sim.scene.run.steady_span) == "arrested"
+    return bool(sim.comm.bcast(verdict, root=0))
+
+
+def _classify(sim: Simulation) -> str:
+    series = _ke_series(sim)
+    if series is None:
+        return "unknown"
+    from . import steady
+
+    t, ke = series
+    outcome = None
+    if sim.rank == 0:
+        outcome = steady.classify_outcome(t, ke, span=sim.scene.run.steady_span)
+    return sim.comm.bcast(outcome, root=0)
+
+
+def _set_outcome(sim: Simulation) -> None:
+    for smp in sim.samplers:
+        if hasattr(smp, "set_attrs"):
+            smp.set_attrs({"outcome": sim.outcome,
+                           "steady_since": getattr(sim, "steady_at", None) or -1.0})
+    if sim.rank == 0:
+        print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g)", flush=True)

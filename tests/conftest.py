@@ -1,0 +1,38 @@
+"""Shared fixtures: tiny scenes for LAMMPS tests (a few hundred grains at most)."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "inputs" / "brodu2013" / "reference.toml"
+VENV_BIN = Path(__import__("sys").executable).parent
+
+
+def mpirun() -> str | None:
+    """The venv's mpirun (mpich wheel), else one on PATH."""
+    for cand in (VENV_BIN / "mpirun", shutil.which("mpirun")):
+        if cand and Path(cand).exists():
+            return str(cand)
+    return None
+
+
+def single_grain_overrides(theta_deg: float, drop_height: float = 0.5) -> dict:
+    """One mono grain (D = 1, m = 1) in a 4 x 4 channel, released at rest."""
+    L = W = 4.0
+    return {
+        "channel.L": L, "channel.W": W, "channel.theta_deg": theta_deg,
+        "channel.mass_holdup": (math.pi / 6) / (L * W),
+        "grains.distribution": "mono", "grains.polydispersity": 0.0,
+        "initial.drop_height": drop_height, "initial.velocity": 0.0, "initial.jitter": 0.0,
+        "sampling.enabled": False,
+    }
+
+
+@pytest.fixture
+def reference_path() -> Path:
+    return REFERENCE

@@ -1,0 +1,99 @@
+"""Scenes: TOML loading, overrides, resolved output, and refusal of bad input."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from study import SceneError, load_scene
+from study.scene import Scene, tomllib
+
+
+def test_reference_scene_is_table_I(reference_path):
+    s = load_scene(reference_path)
+    gg, gw = s.material.grain_grain, s.material.grain_wall
+    assert (gg.e_n, gg.e_t, gg.mu, gg.k_n) == (0.972, 0.25, 0.33, 2.0e5)
+    assert (gw.e_n, gw.e_t, gw.mu, gw.k_n) == (0.8, 0.35, 0.596, 2.0e5)
+    assert s.dt == 1.0e-4
+    c = s.channel
+    assert (c.L, c.W, c.mass_holdup, c.base, c.side_walls) == (20.0, 68.0, 4.0, "flat", True)
+    assert s.grains.polydispersity == 0.10
+
+
+def test_grain_count_from_holdup(reference_path):
+    s = load_scene(reference_path)
+    # <D^3> of D uniform in [0.9, 1.1] is 1.01; the paper quotes 10,288 grains
+    expected = 4.0 * 20.0 * 68.0 / (math.pi / 6 * 1.01)
+    assert abs(s.n_grains - expected) <= 1
+    assert abs(s.n_grains - 10288) / 10288 < 0.01
+
+
+def test_override_sets_key(reference_path):
+    s = load_scene(reference_path, ["channel.theta_deg=18", "numerics.pair_model=hooke/history"])
+    assert s.channel.theta_deg == 18.0
+    assert s.numerics.pair_model == "hooke/history"
+
+
+def test_steps_per_contact_replaces_dt(reference_path):
+    s = load_scene(reference_path, ["numerics.dt=none", "numerics.steps_per_contact=25"])
+    assert s.dt == pytest.approx(s.mean_contact_time / 25, rel=1e-12)
+
+
+def test_resolved_scene_round_trips(reference_path):
+    s = load_scene(reference_path, ["channel.theta_deg=21"])
+    again = Scene.from_dict(tomllib.loads(s.to_toml()))
+    assert again == s
+
+
+@pytest.mark.parametrize("override, key", [
+    ("channel.thta_deg=18", "channel.thta_deg"),                  # unknown key
+    ("bogus.x=1", "bogus"),                                        # unknown section
+    ("channel.theta_deg=\"steep\"", "channel.theta_deg"),          # wrong type
+    ("channel.side_walls=1", "channel.side_walls"),                # wrong type (int for bool)
+    ("material.grain_grain.e_n=1.2", "material.grain_grain.e_n"),  # e outside (0, 1]
+    ("material.grain_wall.e_n=0", "material.grain_wall.e_n"),
+    ("material.grain_grain.e_t=-0.1", "material.grain_grain.e_t"),
+    ("material.grain_wall.mu=-0.2", "material.grain_wall.mu"),     # mu < 0
+    ("channel.theta_deg=0", "channel.theta_deg"),                  # theta outside (0, 90)
+    ("channel.theta_deg=90", "channel.theta_deg"),
+    ("channel.W=1.5", "channel.W"),                                # W < 2 D
+    ("numerics.dt=2e-3", "numerics.dt"),                           # past the stability bound
+    ("channel.mass_holdup=0", "channel.mass_holdup"),              # holdup <= 0
+    ("channel.mass_holdup=-1", "channel.mass_holdup"),
+    ("channel.base=\"rough\"", "channel.base"),
+    ("numerics.steps_per_contact=10", "numerics"),                 # both dt and steps given
+])
+def test_bad_input_is_refused_naming_the_key(reference_path, override, key):
+    with pytest.raises(SceneError) as exc:
+        load_scene(reference_path, [override])
+    assert key in str(exc.value)
+
+
+def test_unstable_dt_message_gives_the_bound(reference_path):
+    import re
+
+    with pytest.raises(SceneError) as exc:
+        load_scene(reference_path, ["numerics.dt=2e-3"])
+    bound = float(re.search(r"stability bound ([0-9.e+-]+)", str(exc.value)).group(1))
+    # Independent: the shortest contact is grain/grain between two 0.9 D grains,
+    # m_eff = 0.9^3 / 2, tau = pi / sqrt(k_n / m_eff * (1 - zeta^2)); bound = tau / 5.
+    le = math.log(0.972)
+    zeta2 = le**2 / (math.pi**2 + le**2)
+    tau = math.pi / math.sqrt(2.0e5 / (0.9**3 / 2) * (1 - zeta2))
+    assert bound == pytest.approx(tau / 5, rel=1e-3)  # message prints 4 significant digits
+
+
+def test_unsafe_dt_allowed_when_asked(reference_path):
+    s = load_scene(reference_path, ["numerics.dt=2e-3", "numerics.allow_unsafe_dt=true"])
+    assert s.dt == 2e-3
+
+
+def test_missing_file_is_a_scene_error(tmp_path):
+    with pytest.raises(SceneError, match="not found"):
+        load_scene(tmp_path / "nope.toml")
+
+
+def test_demo_scene_loads():
+    s = load_scene(None)
+    assert s.name == "demo" and s.n_grains > 100
