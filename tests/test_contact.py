@@ -68,13 +68,14 @@ def test_e_t_grain_grain_converges_with_dt(reference):
 
 def test_hooke_history_e_n_exact_only_for_mean_pair(reference):
     s = reference.replace(**{"numerics.pair_model": "hooke/history"})
-    mean = collide.grain_grain(s, d1=1.0, d2=1.0).e_n
-    assert mean == pytest.approx(0.972, rel=2e-3)  # 48 steps per contact: O(1e-3) offset
+    # dt = 1e-5 (480 steps per contact) so the integration offset is below 1e-4
+    mean = collide.grain_grain(s, d1=1.0, d2=1.0, dt=1e-5).e_n
+    assert mean == pytest.approx(0.972, rel=2e-4)
     # 0.9/1.1 pair: m_eff 0.471 != 0.5: its damping ratio is off by sqrt(0.942)
-    off = collide.grain_grain(s, d1=0.9, d2=1.1).e_n
+    off = collide.grain_grain(s, d1=0.9, d2=1.1, dt=1e-5).e_n
     zeta = -math.log(0.972) / math.sqrt(math.pi**2 + math.log(0.972) ** 2)
     m = 0.9**3 * 1.1**3 / (0.9**3 + 1.1**3)
     z = zeta * math.sqrt(m / 0.5)
     expected = math.exp(-math.pi * z / math.sqrt(1 - z * z))
     # compare the change between the two pairs: the integration offset cancels
-    assert off / mean == pytest.approx(expected / 0.972, rel=2e-4)
+    assert off / mean == pytest.approx(expected / 0.972, rel=1e-4)
