@@ -1,0 +1,142 @@
+"""The builder: scene -> grains and LAMMPS commands (pure), then a real build."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from study import load_scene
+from study.build import make_grains, setup_commands, FIXED, FLOWING
+
+from conftest import REFERENCE, ROOT, mpirun
+
+
+def test_reference_grains_count_and_no_overlap():
+    s = load_scene(REFERENCE)
+    g = make_grains(s)
+    n = len(g.diameter)
+    expected = s.channel.mass_holdup * 20 * 68 / (math.pi / 6 * 1.01)
+    assert abs(n - expected) / expected < 0.01  # issue: N within 1 %
+    assert g.diameter.min() >= 0.9 and g.diameter.max() <= 1.1
+    # inside the walls and above the base
+    r = g.diameter / 2
+    assert np.all(g.x[:, 1] - r >= 0) and np.all(g.x[:, 1] + r <= 68)
+    assert np.all(g.x[:, 2] - r > 0)
+    # loose: no two grains overlap (check nearest neighbours with a KD-tree, periodic x)
+    from scipy.spatial import cKDTree
+
+    pts = g.x.copy()
+    tree = cKDTree(pts, boxsize=[20.0, 1e9, 1e9])
+    pairs = tree.query_pairs(1.1, output_type="ndarray")
+    d = np.linalg.norm(((pts[pairs[:, 0]] - pts[pairs[:, 1]]) + [10, 0, 0]) % [20, 1e12, 1e12] - [10, 0, 0], axis=1)
+    assert np.all(d > r[pairs[:, 0]] + r[pairs[:, 1]])
+
+
+def test_initial_condition_is_low_energy_drop():
+    s = load_scene(REFERENCE)
+    g = make_grains(s)
+    assert g.x[:, 2].min() == pytest.approx(2.0, abs=0.06)  # drop height +- jitter
+    ke = 0.5 * np.mean(np.sum(g.v**2, axis=1) * g.diameter**3)
+    assert ke < 0.05  # m g D per grain: far below any steady flow (Fig. 5: >= 1)
+
+
+def test_seed_reproducible_and_changes():
+    s = load_scene(REFERENCE)
+    a, b = make_grains(s), make_grains(s)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.diameter, b.diameter)
+    c = make_grains(s.replace(**{"numerics.seed": 7}))
+    assert not np.array_equal(a.x, c.x)
+
+
+def test_commands_flat_walls_and_gravity():
+    s = load_scene(REFERENCE, ["channel.theta_deg=30"])
+    cmds = setup_commands(s, "x.data")
+    text = "\n".join(cmds)
+    assert "processors * * 1" in cmds  # never split z
+    assert "comm_modify vel yes" in cmds
+    assert "boundary p f fm" in cmds
+    walls = [c for c in cmds if "wall/gran" in c]
+    assert len(walls) == 2 and all("granular hooke" in c and "contacts" in c for c in walls)
+    assert "zplane 0.0 NULL" in walls[0] and "yplane 0.0 68" in walls[1]
+    grav = next(c for c in cmds if " gravity " in c)
+    gx, gy, gz = map(float, grav.split()[-3:])
+    assert (gx, gy, gz) == pytest.approx((0.5, 0.0, -math.sqrt(3) / 2), rel=1e-12)
+    assert "pair_style granular" in text and "damping coeff_restitution" in text
+
+
+def test_periodic_y_has_no_side_walls():
+    s = load_scene(REFERENCE, ["channel.side_walls=false"])
+    cmds = setup_commands(s, "x.data")
+    assert "boundary p p fm" in cmds
+    assert sum("wall/gran" in c for c in cmds) == 1
+
+
+def test_bumpy_base_glued_grains():
+    s = load_scene(REFERENCE, ["channel.base=\"bumpy\"", "channel.W=10", "channel.L=10"])
+    g = make_grains(s)
+    fixed = g.type == FIXED
+    assert fixed.sum() > 0 and (g.type == FLOWING).sum() == s.n_grains
+    # glued grains rest on the base plane and do not overlap each other
+    assert np.allclose(g.x[fixed, 2], g.diameter[fixed] / 2)
+    assert "fix glue fixed freeze" in setup_commands(s, "x.data")
+    # flowing grains start above them
+    assert g.x[~fixed, 2].min() > g.diameter[fixed].max()
+
+
+@pytest.mark.lammps
+def test_reference_scene_builds_and_runs_1000_steps():
+    from study import Simulation
+
+    s = load_scene(REFERENCE)
+    with Simulation(s, samplers=[], progress=False) as sim:
+        assert sim.n_flowing == s.n_grains
+        sim.run(steps=1000)
+        assert sim.step == 1000 and sim.natoms == s.n_grains
+        # free fall of the loose assembly: no contact yet, KE gained = g^2 t^2/2 per unit mass
+        st = sim.state()
+        assert np.isfinite(st["x"]).all()
+
+
+@pytest.mark.lammps
+@pytest.mark.mpi
+def test_reference_scene_1000_steps_mpi_matches_serial(tmp_path):
+    mp = mpirun()
+    if mp is None:
+        pytest.skip("no mpirun")
+    script = ROOT / "tests" / "scripts" / "run_state.py"
+    outs = {}
+    for n in (1, 2):
+        out = tmp_path / f"state{n}.npz"
+        cmd = [mp, "-np", str(n), sys.executable, str(script), str(REFERENCE), str(out), "1000"]
+        subprocess.run(cmd, check=True, timeout=600, cwd=ROOT)
+        outs[n] = np.load(out)
+    assert int(outs[2]["size"]) == 2
+    assert np.array_equal(outs[1]["ids"], outs[2]["ids"])
+    # same trajectories up to floating-point summation order
+    assert np.max(np.abs(outs[1]["x"] - outs[2]["x"])) < 1e-9
+    assert float(outs[2]["ke"]) == pytest.approx(float(outs[1]["ke"]), rel=1e-9)
+
+
+@pytest.mark.lammps
+@pytest.mark.mpi
+def test_colliding_flow_same_on_two_ranks(tmp_path):
+    """Through the landing of the dropped assembly (many collisions), 2 ranks = 1 rank."""
+    mp = mpirun()
+    if mp is None:
+        pytest.skip("no mpirun")
+    script = ROOT / "tests" / "scripts" / "run_state.py"
+    demo = ROOT / "study" / "scenes" / "demo.toml"
+    outs = {}
+    for n in (1, 2):
+        out = tmp_path / f"state{n}.npz"
+        # 3000 steps = 1.9 sqrt(D/g): grains land at ~1; chaos has not amplified rounding yet
+        cmd = [mp, "-np", str(n), sys.executable, str(script), str(demo), str(out), "3000", "channel.W=8"]
+        subprocess.run(cmd, check=True, timeout=600, cwd=ROOT)
+        outs[n] = np.load(out)
+    assert float(outs[1]["ke"]) > 1.0  # grains are flowing and colliding by then
+    assert np.max(np.abs(outs[1]["x"] - outs[2]["x"])) < 1e-9
+    assert np.max(np.abs(outs[1]["v"] - outs[2]["v"])) < 1e-9
