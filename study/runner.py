@@ -25,15 +25,20 @@ def is_complete(out: str | Path) -> bool:
 
 
 def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool = False,
-              progress: bool | None = None, comm=None) -> dict:
-    """Run (or resume) `scene` in directory `out`; returns the run record."""
+              progress: bool | None = None, comm=None, start_from: str | Path | None = None) -> dict:
+    """Run (or resume) `scene` in directory `out`; returns the run record.
+
+    start_from: a LAMMPS restart file of another run to start from instead of the
+    dropped assembly (sweeps with --chain).
+    """
     out = Path(out)
     if not resume and latest_checkpoint(out) is not None:
         raise SceneError(f"--out {out} already holds a run (checkpoints found); continue it with "
                          f"--resume, or choose another --out")
     if resume and latest_checkpoint(out) is None:
         resume = False  # nothing to resume yet: a fresh start is the same thing
-    sim = Simulation(scene, out, resume=resume, comm=comm, echo=echo, progress=progress)
+    sim = Simulation(scene, out, resume=resume, comm=comm, echo=echo, progress=progress,
+                     start_from=None if resume else start_from)
     try:
         _announce(sim)
         if scene.run.until == "time":

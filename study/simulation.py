@@ -56,11 +56,14 @@ class Simulation:
             sampling.enabled, else none.
         echo (bool): print LAMMPS's screen output.
         progress (bool | None): draw a progress bar (default: when stderr is a TTY).
+        start_from (str | Path | None): a LAMMPS restart file (e.g. another run's
+            checkpoint) to start from instead of the dropped assembly; this scene's
+            gravity, walls and numerics apply from step 0.
     """
 
     def __init__(self, scene: Scene, out_dir: str | Path | None = None, *, resume: bool = False,
                  comm=None, samplers: list | None = None, echo: bool = False,
-                 progress: bool | None = None):
+                 progress: bool | None = None, start_from: str | Path | None = None):
         self.scene = scene
         self.comm = comm if comm is not None else _lammps.comm_world()
         self.rank = self.comm.Get_rank()
@@ -96,6 +99,8 @@ class Simulation:
             if self.out_dir is None:
                 raise SceneError("resume needs out_dir: the run directory holding checkpoints")
             self._resume()
+        elif start_from is not None:
+            self._start_from(Path(start_from))
         else:
             self._build()
 
@@ -152,6 +157,24 @@ class Simulation:
                 self.comm.Barrier()
                 if self.rank == 0:
                     shutil.rmtree(tmp, ignore_errors=True)
+        if self.scene.output.dump_every and self.out_dir is not None:
+            self._add_dump()
+
+    def _start_from(self, restart: Path) -> None:
+        if not restart.is_file():
+            raise SceneError(f"start_from: restart file {restart} not found")
+        if self.out_dir is not None and self.rank == 0:
+            (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
+            (self.out_dir / "started_from.txt").write_text(str(restart.resolve()) + "\n")
+        self.commands(resume_commands(self.scene, restart))
+        self.command("reset_timestep 0")
+        self._n_total = self.natoms
+        types = self._gather_local("type")
+        self.n_flowing = int(self.comm.allreduce(int(np.count_nonzero(types == FLOWING))))
+        if self.n_flowing != self.scene.n_grains:
+            raise SceneError(f"start_from: {restart} holds {self.n_flowing} grains but the scene "
+                             f"makes {self.scene.n_grains}; start only from a run of the same "
+                             f"channel and holdup")
         if self.scene.output.dump_every and self.out_dir is not None:
             self._add_dump()
 
@@ -342,7 +365,16 @@ class Simulation:
             while self.step < target:
                 next_sample = (self.step // every + 1) * every
                 chunk = min(next_sample, target) - self.step
-                self.command(f"run {chunk} pre {'yes' if self._first_run else 'no'} post no")
+                try:
+                    self.command(f"run {chunk} pre {'yes' if self._first_run else 'no'} post no")
+                except LammpsError as exc:
+                    if "Lost atoms" in exc.message:
+                        raise RunError(
+                            f"lost grains between steps {self.step} and {self.step + chunk} "
+                            f"(t = {self.time:g} sqrt(D/g)): {exc.message.splitlines()[0]}. "
+                            f"Overlaps exploded: lower numerics.dt (now {self.scene.dt:.4g}) "
+                            f"or raise k_n") from exc
+                    raise
                 self._first_run = False
                 self.step += chunk
                 self._check_health()

@@ -1,0 +1,186 @@
+"""Steady-state detection on the kinetic-energy time series (pure functions, numpy only).
+
+The drift test (`drift_test`):
+
+1. Take the last `span` of the series, [t_end - span, t_end], and cut it into `n_blocks`
+   blocks of equal duration; average the samples of each block (block means B_j at the
+   block's mean time t_j). Blocks much longer than the correlation time of the kinetic
+   energy make the B_j nearly independent, which is what the t-test below assumes.
+2. Fit B_j = a + b t_j by least squares; the standard error of the slope is
+   se = sqrt(sum res_j^2 / (n_blocks - 2) / sum (t_j - mean t)^2), t = b / se.
+3. The drift over the span is b * span. The series is *steady* when
+       |b span| <= k se span          (no drift significant at k standard errors), and
+       |b span| <= rel_tol |mean B|   (and, significant or not, the drift is small).
+   Equality counts as steady, so that an exactly constant series is steady.
+
+`classify_outcome` then names the state of a run, checking in this order:
+
+- "running": the series is shorter than `span` (or a block is empty), or none of the
+  rules below applies (e.g. a significant decrease: still relaxing);
+- "arrested": the last block's mean is below ARREST_KINETIC_ENERGY per grain and the
+  kinetic energy is not significantly increasing (b <= 0 or |t| <= k);
+- "accelerating": significant positive drift, t > k and b span > rel_tol |mean|;
+- "oscillating": the block means scatter about the fitted line by more than
+  OSCILLATION_REL_STD |mean| (relative standard deviation of the residuals) in both the
+  first and the second half of the blocks (persistent, not one burst);
+- "steady": the drift test passes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Default span of the test [sqrt(D/g)]: the paper's averaging time in steady state.
+DEFAULT_SPAN = 500.0
+#: Default number of blocks the span is cut into.
+N_BLOCKS = 10
+#: A slope is significant beyond this many standard errors (two-sided p ~ 0.017 for a
+#: Student t with 8 degrees of freedom, i.e. 10 blocks).
+DRIFT_K = 3.0
+#: Largest drift over the span, relative to the mean, that still counts as steady.
+DRIFT_REL_TOL = 0.05
+#: Kinetic energy per grain below which a flow counts as arrested [m g D] (a grain of
+#: mass m moving at 0.045 sqrt(g D); flowing states in the paper have ~1 to 100 m g D).
+ARREST_KINETIC_ENERGY = 1e-3
+#: Relative standard deviation of the block means (about the fitted line) above which
+#: a flow counts as oscillating.
+OSCILLATION_REL_STD = 0.10
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriftTest:
+    """Result of `drift_test` (see the module docstring for the procedure).
+
+    Attributes:
+        enough (bool): the series spans `span` and every block has a sample.
+        span (float): tested duration [sqrt(D/g)].
+        block_times (ndarray (n_blocks,)): mean time of each block [sqrt(D/g)].
+        block_means (ndarray (n_blocks,)): block means [units of the series].
+        mean (float): mean of the block means.
+        slope (float): fitted slope b [units / sqrt(D/g)].
+        stderr (float): its standard error.
+        t (float): b / stderr (0 when both vanish, +-inf when only stderr does).
+        drift (float): b * span, the fitted change over the span.
+        rel_std (float): std of the residuals of the block means / |mean|.
+        rel_std_halves (tuple[float, float]): the same over the first / second half.
+        significant (bool): |t| > k.
+        steady (bool): |drift| <= k stderr span and |drift| <= rel_tol |mean|.
+    """
+
+    enough: bool
+    span: float
+    block_times: np.ndarray
+    block_means: np.ndarray
+    mean: float
+    slope: float
+    stderr: float
+    t: float
+    drift: float
+    rel_std: float
+    rel_std_halves: tuple[float, float]
+    significant: bool
+    steady: bool
+
+
+def _not_enough(span: float, n_blocks: int) -> DriftTest:
+    nan = float("nan")
+    return DriftTest(enough=False, span=span, block_times=np.full(n_blocks, nan),
+                     block_means=np.full(n_blocks, nan), mean=nan, slope=nan, stderr=nan,
+                     t=nan, drift=nan, rel_std=nan, rel_std_halves=(nan, nan),
+                     significant=False, steady=False)
+
+
+def drift_test(times, values, *, span: float = DEFAULT_SPAN, n_blocks: int = N_BLOCKS,
+               k: float = DRIFT_K, rel_tol: float = DRIFT_REL_TOL) -> DriftTest:
+    """Block-mean linear-regression test for a drift over the last `span`.
+
+    Args:
+        times (array (n,)): increasing sample times [sqrt(D/g)].
+        values (array (n,)): the series (e.g. kinetic energy per grain [m g D]).
+        span (float): duration tested, ending at the last sample [sqrt(D/g)].
+        n_blocks (int): number of equal-duration blocks (>= 4).
+        k (float): significance threshold in standard errors.
+        rel_tol (float): largest relative drift over the span that counts as steady.
+
+    Returns:
+        DriftTest
+    """
+    if n_blocks < 4:
+        raise ValueError(f"drift_test needs n_blocks >= 4 (2 dof left after the fit and "
+                         f"two halves of 2), got {n_blocks}")
+    times = np.asarray(times, dtype=float)
+    values = np.asarray(values, dtype=float)
+    ok = np.isfinite(times) & np.isfinite(values)
+    times, values = times[ok], values[ok]
+    # 1e-9 relative so that a series of exactly `span` (t = 0 .. span) is long enough.
+    if times.size < n_blocks or times[-1] - times[0] < span * (1.0 - 1e-9):
+        return _not_enough(span, n_blocks)
+    t_end = times[-1]
+    t_start = t_end - span
+    sel = times >= t_start - 1e-9 * span
+    t, v = times[sel], values[sel]
+    block = np.minimum(((t - t_start) / span * n_blocks).astype(np.int64), n_blocks - 1)
+    block = np.maximum(block, 0)
+    count = np.bincount(block, minlength=n_blocks)
+    if (count == 0).any():
+        return _not_enough(span, n_blocks)
+    bt = np.bincount(block, weights=t, minlength=n_blocks) / count
+    bm = np.bincount(block, weights=v, minlength=n_blocks) / count
+    mean = float(bm.mean())
+    dt = bt - bt.mean()
+    sxx = float(np.dot(dt, dt))
+    slope = float(np.dot(dt, bm - mean) / sxx)
+    res = bm - (mean + slope * dt)
+    stderr = float(np.sqrt(np.dot(res, res) / (n_blocks - 2) / sxx))
+    if stderr > 0:
+        tstat = slope / stderr
+    else:
+        tstat = 0.0 if slope == 0 else float(np.copysign(np.inf, slope))
+    drift = slope * span
+    scale = abs(mean)
+    half = n_blocks // 2
+
+    def rel(r: np.ndarray) -> float:
+        return float(np.std(r) / scale) if scale > 0 else float("inf")
+
+    steady = abs(drift) <= k * stderr * span and abs(drift) <= rel_tol * scale
+    return DriftTest(enough=True, span=float(span), block_times=bt, block_means=bm,
+                     mean=mean, slope=slope, stderr=stderr, t=float(tstat), drift=drift,
+                     rel_std=rel(res), rel_std_halves=(rel(res[:half]), rel(res[half:])),
+                     significant=bool(abs(tstat) > k), steady=bool(steady))
+
+
+def classify_outcome(times, kinetic_energy, *, span: float = DEFAULT_SPAN,
+                     n_blocks: int = N_BLOCKS, k: float = DRIFT_K,
+                     rel_tol: float = DRIFT_REL_TOL,
+                     arrest_kinetic_energy: float = ARREST_KINETIC_ENERGY,
+                     oscillation_rel_std: float = OSCILLATION_REL_STD) -> str:
+    """Name the state of a run from its kinetic-energy time series.
+
+    Args:
+        times (array (n,)): sample times [sqrt(D/g)].
+        kinetic_energy (array (n,)): translational kinetic energy per grain [m g D].
+        span, n_blocks, k, rel_tol: see `drift_test`.
+        arrest_kinetic_energy (float): arrest threshold per grain [m g D].
+        oscillation_rel_std (float): oscillation threshold (relative std of block means).
+
+    Returns:
+        str: "steady", "arrested", "accelerating", "oscillating" or "running" (rules and
+        their order in the module docstring).
+    """
+    r = drift_test(times, kinetic_energy, span=span, n_blocks=n_blocks, k=k,
+                   rel_tol=rel_tol)
+    if not r.enough:
+        return "running"
+    increasing = r.slope > 0 and r.significant
+    if r.block_means[-1] < arrest_kinetic_energy and not increasing:
+        return "arrested"
+    if increasing and r.drift > rel_tol * abs(r.mean):
+        return "accelerating"
+    if min(r.rel_std_halves) > oscillation_rel_std:
+        return "oscillating"
+    if r.steady:
+        return "steady"
+    return "running"
