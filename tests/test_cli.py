@@ -1,0 +1,52 @@
+"""The `chute` command line, run as a user would (subprocess)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REFERENCE, ROOT, VENV_BIN
+
+
+def chute(*args, timeout=600):
+    exe = VENV_BIN / "chute"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "study.cli"]
+    return subprocess.run(cmd + list(args), capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def test_contact_json_keys_and_values():
+    r = chute("contact", str(REFERENCE), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for k in ("k_t_grain_grain", "k_t_grain_wall", "contact_time", "steps_per_contact"):
+        assert k in d
+    # contact time of two mean grains: pi sqrt(m_eff / k_n) / sqrt(1 - zeta^2) ~ 4.97e-3
+    assert d["contact_time"] == pytest.approx(4.9675e-3, rel=1e-3)
+    assert d["steps_per_contact"] == pytest.approx(49.7, rel=1e-2)
+
+
+@pytest.mark.lammps
+def test_contact_measure_json():
+    r = chute("contact", str(REFERENCE), "--measure", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["e_n_grain_grain"] == pytest.approx(0.972, rel=5e-3)
+    assert d["e_n_grain_wall"] == pytest.approx(0.8, rel=1e-2)
+    # e_t at dt = 1e-4: within 5 % of the targets (convergence is tested in test_contact)
+    assert d["e_t_grain_grain"] == pytest.approx(0.25, rel=5e-2)
+    assert d["e_t_grain_wall"] == pytest.approx(0.35, rel=5e-2)
+
+
+def test_bad_override_exit_code_and_message(tmp_path):
+    r = chute("run", str(REFERENCE), "--out", str(tmp_path / "x"), "--set", "channel.theta_deg=95")
+    assert r.returncode == 2
+    assert "channel.theta_deg" in r.stderr and "0 < theta_deg < 90" in r.stderr
+
+
+def test_unknown_key_lists_allowed(tmp_path):
+    r = chute("run", "--out", str(tmp_path / "x"), "--set", "channel.angle=20")
+    assert r.returncode == 2
+    assert "channel.angle" in r.stderr and "theta_deg" in r.stderr
