@@ -158,19 +158,24 @@ def steady_mean(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) ->
     idx = steady_windows(ds, windows)
     sub = ds.isel(window=idx)
     w = window_weights(sub)
+    wv = np.ones(len(idx)) if w is None else np.asarray(w.values, dtype=float)
     out = {}
     for name, var in sub.data_vars.items():
         if "window" not in var.dims:
             out[name] = var
         elif np.issubdtype(var.dtype, np.number):
-            if w is None:
-                out[name] = var.mean("window", skipna=True)
-            else:  # n_samples-weighted, ignoring windows where the node is empty (NaN)
-                good = var.notnull()
-                num = (var.fillna(0.0) * w).sum("window")
-                den = (w * good).sum("window")
-                out[name] = num / den.where(den > 0)
-            out[name].attrs = var.attrs
+            # n_samples-weighted, ignoring windows where a node is empty (NaN); numpy
+            # rather than xarray arithmetic because this runs once per measurement
+            dims = [d for d in var.dims if d != "window"]
+            a = np.moveaxis(np.asarray(var.values, dtype=float), var.dims.index("window"), 0)
+            good = np.isfinite(a)
+            ww = wv.reshape((-1,) + (1,) * (a.ndim - 1))
+            num = (np.where(good, a, 0.0) * ww).sum(axis=0)
+            den = (good * ww).sum(axis=0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+            out[name] = xr.DataArray(mean, dims=dims, coords={d: sub[d] for d in dims if d in sub.coords},
+                                     attrs=var.attrs)
     res = xr.Dataset(out, attrs=ds.attrs)
     drop = [c for c in res.coords if "window" in res[c].dims]
     return res.drop_vars(drop)

@@ -41,8 +41,9 @@ def bagnold_fit(profile: xr.DataArray | xr.Dataset, H_p: float | None = None, z0
         profile: v_x(z) [sqrt(g D)], or a fields Dataset (its `velocity_x_profile` is used).
         H_p: hydrostatic height [D]; when given, H' = (H_p - z0) is fixed, otherwise fitted.
         z0: top of the basal layer [D].
-        z_top: top of the fit range [D]; default min(H_p, height of the velocity maximum)
-            (above the maximum the dilute ballistic top bends the profile, Fig. 13).
+        z_top: top of the fit range [D]; default min(H_p, height of the velocity maximum),
+            or (height of the maximum - 0.5 D) without H_p (above the maximum the dilute
+            ballistic top bends the profile, Fig. 13).
 
     Returns:
         Dataset of scalars: `A` [1], `H_prime` [1], `V_s_fit` [sqrt(g D)],
@@ -57,7 +58,9 @@ def bagnold_fit(profile: xr.DataArray | xr.Dataset, H_p: float | None = None, z0
     finite = np.isfinite(v_all)
     if z_top is None:
         z_max = float(z_all[finite][np.nanargmax(v_all[finite])])
-        z_top = z_max if H_p is None else min(H_p, z_max)
+        # without H_p, stop half a grain below the maximum: the node holding the
+        # maximum may already lie in the ballistic top
+        z_top = z_max - 0.5 if H_p is None else min(H_p, z_max)
     sel = finite & (z_all >= z0 - 1e-9) & (z_all <= z_top + 1e-9)
     z, v = z_all[sel], v_all[sel]
     if z.size < 4:
@@ -76,11 +79,16 @@ def bagnold_fit(profile: xr.DataArray | xr.Dataset, H_p: float | None = None, z0
         names = ["A", "V_s"]
     else:
         def resid(p):
-            return bagnold_velocity(z, p[0], p[1], p[2], z0) - v
-        H0 = max(zp_max * 1.2, 0.5)
-        x0 = [max((v.max() - V_s_meas) / H0 ** 1.5, 1e-3), H0, V_s_meas]
-        res = least_squares(resid, x0, bounds=([-np.inf, zp_max, -np.inf], [np.inf, np.inf, np.inf]),
-                            xtol=1e-15, ftol=1e-15, gtol=1e-15, method="trf")
+            # (H' - z')^{3/2} is clipped at 0, so any H' > 0 is a valid profile
+            return bagnold_velocity(z, p[0], abs(p[1]), p[2], z0) - v
+        best = None
+        for H0 in (zp_max, 1.1 * zp_max, 1.5 * zp_max):  # a few starts: H' is the nonlinear one
+            x0 = [max((v.max() - V_s_meas) / H0 ** 1.5, 1e-3), H0, V_s_meas]
+            r = least_squares(resid, x0, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+            if best is None or r.cost < best.cost:
+                best = r
+        res = best
+        res.x[1] = abs(res.x[1])
         A, H_prime, V_s = res.x
         names = ["A", "H_prime", "V_s"]
     dof = max(z.size - len(res.x), 1)

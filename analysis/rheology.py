@@ -33,17 +33,17 @@ def strain_rate_tensor(fields: xr.Dataset) -> xr.DataArray:
     velocity) give NaN.
     """
     f = one_window(fields)
-    v = {c: f[f"velocity_{c}"].transpose("y", "z") for c in COMPONENTS}
-    zeros = xr.zeros_like(v["x"])
+    v = {c: np.asarray(f[f"velocity_{c}"].transpose("y", "z").values, dtype=float) for c in COMPONENTS}
+    y = np.asarray(f["y"].values, dtype=float)
+    z = np.asarray(f["z"].values, dtype=float)
     grad = {}  # grad[(i, j)] = d_i v_j
     for j in COMPONENTS:
-        grad[("x", j)] = zeros
-        grad[("y", j)] = v[j].differentiate("y")
-        grad[("z", j)] = v[j].differentiate("z")
-    rows = []
-    for i in COMPONENTS:
-        rows.append(xr.concat([grad[(i, j)] + grad[(j, i)] for j in COMPONENTS], dim="j"))
-    out = xr.concat(rows, dim="i").assign_coords(i=list(COMPONENTS), j=list(COMPONENTS))
+        grad[("x", j)] = np.zeros_like(v[j])
+        grad[("y", j)] = np.gradient(v[j], y, axis=0)
+        grad[("z", j)] = np.gradient(v[j], z, axis=1)
+    arr = np.array([[grad[(i, j)] + grad[(j, i)] for j in COMPONENTS] for i in COMPONENTS])
+    out = xr.DataArray(arr, dims=("i", "j", "y", "z"),
+                       coords={"i": list(COMPONENTS), "j": list(COMPONENTS), "y": f["y"], "z": f["z"]})
     out.attrs = attrs("strain-rate tensor d_i v_j + d_j v_i", "1/sqrt(D/g)")
     return out.rename("strain_rate")
 

@@ -188,3 +188,48 @@ def estimate_dataset(estimates: dict[str, tuple[Estimate, str, str]]) -> xr.Data
         out[f"{name}_error"] = xr.DataArray(
             est.error, attrs=attrs(f"standard error of {long_name}", unit))
     return xr.Dataset(out)
+
+
+def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.Dataset,
+                     windows: Sequence[int] | slice | None = None,
+                     fallback_errors: Callable[[xr.Dataset], dict[str, float]] | None = None
+                     ) -> dict[str, Estimate]:
+    """Like `window_estimate` for a measurement returning several named scalars.
+
+    With fewer than two usable windows the errors come from `fallback_errors` applied
+    to the pooled data (e.g. least-squares fit errors), else NaN.
+    """
+    from ._common import steady_mean
+
+    pooled = fields if "window" not in fields.dims else steady_mean(fields, windows)
+    values = func(pooled)
+    idx = steady_windows(fields, windows) if "window" in fields.dims else []
+    per: dict[str, list[float]] = {k: [] for k in values}
+    if len(idx) >= 2:
+        for i in idx:
+            one = fields.isel(window=i)
+            one = one.drop_vars([c for c in ("window", "window_start", "window_end") if c in one.coords])
+            try:
+                got = func(one)
+            except (ValueError, RuntimeError, FloatingPointError, KeyError):
+                got = {}
+            for k in values:
+                per[k].append(float(got.get(k, np.nan)))
+    fb = {}
+    if fallback_errors is not None and len(idx) < 2:
+        try:
+            fb = fallback_errors(pooled)
+        except (ValueError, RuntimeError, KeyError):
+            fb = {}
+    out = {}
+    for k, v in values.items():
+        a = np.array(per[k], dtype=float)
+        a = a[np.isfinite(a)]
+        if a.size >= 2:
+            out[k] = Estimate(value=float(v), error=float(a.std(ddof=1) / np.sqrt(a.size)), n=int(a.size),
+                              method=f"block average over {a.size} windows")
+        elif k in fb:
+            out[k] = Estimate(value=float(v), error=float(fb[k]), n=1, method="fit standard error (one window)")
+        else:
+            out[k] = Estimate(value=float(v), error=float("nan"), n=1, method="single window: no error estimate")
+    return out

@@ -344,7 +344,7 @@ def make_timeseries(flow: SyntheticFlow, dt_sample: float = 1.0) -> xr.Dataset:
         ar[k] = phi * ar[k - 1] + math.sqrt(1 - phi ** 2) * e[k]
     ke = flow.kinetic_energy * (1 - np.exp(-t / 300.0)) * (
         1 + flow.ke_oscillation * np.sin(2 * np.pi * t / flow.ke_period) + flow.ke_noise * ar)
-    ke = ke + flow.ke_growth * t + 1e-3
+    ke = ke + flow.ke_growth * t + 1e-7  # a settled pile still jiggles a little
     v = np.sqrt(2 * ke)
     dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
     data = {
@@ -381,6 +381,7 @@ def write_sweep(sweep_dir: str | Path, thetas=(16.0, 18.0, 20.0), **kw) -> Path:
     """A three-regime synthetic sweep: theta < 18 unidirectional, 18 <= theta < 19
     oscillating, theta >= 19 convective; one `theta_deg=<value>` directory each."""
     sweep_dir = Path(sweep_dir)
+    kw.setdefault("noise", 0.003)  # so that the window-to-window errors are not zero
     for k, th in enumerate(thetas):
         if th < 18:
             flow = SyntheticFlow.unidirectional(th, seed=2013 + k, **kw)

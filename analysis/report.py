@@ -1,0 +1,413 @@
+"""`write_report(sweep_dir)`: report.md comparing a sweep with the paper's numbers.
+
+The comparison table holds EVERY entry of `analysis/data/targets.toml` (a copy of
+the paper's numbers): our value +- standard error when the sweep measures it, the
+scene's value for model inputs, and "not measured" otherwise -- never a guess.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import regimes, rheology
+from ._common import Z0
+from .figures import draw_run_figures
+from .summary import QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours, summary_dataset
+
+NOT_MEASURED = "not measured"
+#: Entries the paper states as upper bounds ("at most", "worst case", "less than"):
+#: the report says whether ours is within the bound besides the difference in sigma.
+UPPER_BOUNDS = {"walls.wall_weight_ratio_max", "velocity.bagnold_fit_worst_error",
+                "rheology.deviator_norm_difference_max"}
+
+
+def load_targets() -> dict:
+    """The paper's numbers (analysis/data/targets.toml) as a dict."""
+    text = importlib.resources.files("analysis").joinpath("data/targets.toml").read_text()
+    return tomllib.loads(text)
+
+
+def flatten_targets(targets: dict) -> dict[str, object]:
+    """{"section.key": value} with inline tables flattened ("rheology.convective.mu_s")."""
+    out: dict[str, object] = {}
+
+    def walk(prefix: str, d: dict) -> None:
+        for k, v in d.items():
+            key = f"{prefix}.{k}" if prefix else k
+            if isinstance(v, dict):
+                walk(key, v)
+            else:
+                out[key] = v
+    walk("", targets)
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ours:
+    """Our side of a comparison row.
+
+    value: a number, or a string for categorical results; error: standard error (NaN
+    unknown, 0 for exact inputs); kind: "measured", "input" (from the scene) or
+    "definition" (a choice of the analysis); note: how it was obtained."""
+
+    value: object
+    error: float = float("nan")
+    kind: str = "measured"
+    note: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Row:
+    key: str
+    paper: object
+    ours: Ours | None
+
+
+# ---------------------------------------------------------------------------- context
+
+class _Context:
+    def __init__(self, summaries: list[RunSummary]):
+        self.all = summaries
+        # the paper's main configuration: flat base with side walls
+        self.main = [s for s in summaries if str(s.run.attr("base", "flat")) == "flat"
+                     and int(s.run.attr("side_walls", 1)) == 1]
+        self.thetas = sorted({s.run.theta_deg for s in self.main})
+
+    def regime(self, name: str, group=None) -> list[RunSummary]:
+        return [s for s in (group if group is not None else self.main) if s.regime == name]
+
+    def spacing(self, theta: float, group=None) -> float:
+        th = sorted({s.run.theta_deg for s in (group if group is not None else self.main)})
+        if len(th) < 2:
+            return float("nan")
+        i = th.index(theta)
+        gaps = [abs(th[j] - theta) for j in (i - 1, i + 1) if 0 <= j < len(th)]
+        return 0.5 * min(gaps)
+
+
+def _mean_est(ss: list[RunSummary], key: str) -> Ours | None:
+    vals = [(s.estimates[key].value, s.estimates[key].error) for s in ss if key in s.estimates]
+    if not vals:
+        return None
+    v = np.array([a for a, _ in vals])
+    e = np.array([b for _, b in vals])
+    err = float(np.sqrt(np.sum(e ** 2)) / len(v)) if np.all(np.isfinite(e)) else float("nan")
+    if len(v) > 1:  # the spread between runs is part of the uncertainty of the mean
+        err = float(np.sqrt(np.nan_to_num(err) ** 2 + v.std(ddof=1) ** 2 / len(v)))
+    th = ", ".join(f"{s.run.theta_deg:g}" for s in ss if key in s.estimates)
+    return Ours(value=float(v.mean()), error=err, note=f"mean over θ = {th}")
+
+
+def _max_est(ss: list[RunSummary], key: str) -> Ours | None:
+    cand = [s for s in ss if key in s.estimates]
+    if not cand:
+        return None
+    s = max(cand, key=lambda s: s.estimates[key].value)
+    return Ours(value=s.estimates[key].value, error=s.estimates[key].error,
+                note=f"max over runs, at θ = {s.run.theta_deg:g}")
+
+
+def _scene_value(ctx: _Context, path: str, attr: str | None = None) -> Ours | None:
+    vals = []
+    for s in ctx.main or ctx.all:
+        d: object = s.run.scene
+        for part in path.split("."):
+            d = d.get(part) if isinstance(d, dict) else None
+        if d is None and attr is not None:
+            d = s.run.attr(attr)
+        if d is not None:
+            vals.append(d)
+    if not vals:
+        return None
+    uniq = sorted({str(v) for v in vals})
+    v = vals[0] if len(uniq) == 1 else ", ".join(uniq)
+    return Ours(value=v, error=0.0, kind="input", note=f"scene.toml [{path}]")
+
+
+def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
+    """Smallest angle that flows; +- half the spacing when an arrested angle is below."""
+    if not group:
+        return None
+    flowing = sorted(s.run.theta_deg for s in group if s.regime not in (None, "arrested"))
+    stopped = sorted(s.run.theta_deg for s in group if s.regime == "arrested")
+    if not flowing:
+        return Ours(value=f"> {max(stopped):g}", note="no run flows")
+    t = flowing[0]
+    below = [x for x in stopped if x < t]
+    if not below:
+        return Ours(value=f"<= {t:g}", note="no arrested run below: only an upper bound")
+    return Ours(value=0.5 * (t + max(below)), error=0.5 * (t - max(below)),
+                note=f"between arrested {max(below):g} and flowing {t:g}")
+
+
+def _onset(ctx: _Context, name: str) -> Ours | None:
+    ss = ctx.regime(name)
+    if not ctx.main:
+        return None
+    if not ss:
+        return Ours(value="none", note=f"no run classified {name}")
+    t = min(s.run.theta_deg for s in ss)
+    return Ours(value=t, error=ctx.spacing(t), note=f"smallest θ classified {name} (+- half the angle step)")
+
+
+def _angles_of(ctx: _Context, name: str) -> Ours | None:
+    if not ctx.main:
+        return None
+    th = sorted(s.run.theta_deg for s in ctx.regime(name))
+    if not th:
+        return Ours(value="none", note=f"no run classified {name}")
+    if len(th) == 1:
+        return Ours(value=th[0], error=ctx.spacing(th[0]), note=f"θ classified {name}")
+    return Ours(value=f"[{th[0]:g}, {th[-1]:g}]", note=f"θ classified {name}: {', '.join(f'{t:g}' for t in th)}")
+
+
+def _shape(ctx: _Context, regime: str) -> Ours | None:
+    ss = [s for s in ctx.regime(regime) if s.surface_shape]
+    if not ss:
+        return None
+    shapes = [s.surface_shape for s in ss]
+    common = max(set(shapes), key=shapes.count)
+    return Ours(value=common, note=f"{shapes.count(common)}/{len(shapes)} {regime} runs")
+
+
+def _ke_at(group: list[RunSummary], lo: float, hi: float) -> Ours | None:
+    ss = [s for s in group if lo <= s.run.theta_deg <= hi and "kinetic_energy" in s.estimates]
+    return _mean_est(ss, "kinetic_energy") if ss else None
+
+
+def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
+    ss = [s for s in ctx.regime(regime) if {"mean_inertial_number", "mu_eff"} <= set(s.estimates)]
+    if len(ss) < 4:
+        return None
+    x = [s.estimates["mean_inertial_number"].value for s in ss]
+    y = [s.estimates["mu_eff"].value for s in ss]
+    e = [s.estimates["mu_eff"].error for s in ss]
+    sig = e if all(np.isfinite(e)) and all(v > 0 for v in e) else None
+    try:
+        fit = rheology.fit_mu_of_I(x, y, sig)
+    except (RuntimeError, ValueError):
+        return None
+    return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]),
+                note=f"curve_fit over {len(ss)} {regime} runs")
+
+
+def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
+    h: dict[str, Callable[[], Ours | None]] = {}
+    for t, path in {"e_n_grain_grain": "material.grain_grain.e_n", "e_t_grain_grain": "material.grain_grain.e_t",
+                    "e_n_grain_wall": "material.grain_wall.e_n", "e_t_grain_wall": "material.grain_wall.e_t",
+                    "mu_grain_grain": "material.grain_grain.mu", "mu_grain_wall": "material.grain_wall.mu",
+                    "k_n_grain_grain": "material.grain_grain.k_n", "k_n_grain_wall": "material.grain_wall.k_n"}.items():
+        h[f"table_I.{t}"] = (lambda p=path: _scene_value(ctx, p))
+    h["table_I.dt"] = lambda: _scene_value(ctx, "numerics.dt", attr="dt")
+    h["setup.L"] = lambda: _scene_value(ctx, "channel.L", attr="L")
+    h["setup.W"] = lambda: _scene_value(ctx, "channel.W", attr="W")
+    h["setup.mass_holdup"] = lambda: _mean_est(ctx.main, "mass_holdup")
+    h["setup.polydispersity"] = lambda: _scene_value(ctx, "grains.polydispersity")
+    h["setup.initial_drop_height"] = lambda: _scene_value(ctx, "initial.drop_height")
+    h["setup.angles_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input",
+                                          error=0.0, note="angles of this sweep") if ctx.thetas else None)
+    h["setup.averaging_time"] = lambda: _mean_est(ctx.main, "averaging_time")
+    h["regimes.theta_min_side_walls"] = lambda: _threshold_angle(ctx, ctx.main)
+    periodic = [s for s in ctx.all if int(s.run.attr("side_walls", 1)) == 0]
+    h["regimes.theta_min_periodic_y"] = lambda: _threshold_angle(ctx, periodic)
+    h["regimes.unidirectional_layered"] = lambda: _angles_of(ctx, "unidirectional")
+    h["regimes.oscillating"] = lambda: _angles_of(ctx, "oscillating")
+    h["regimes.convective_rolls_from"] = lambda: _onset(ctx, "convective")
+    h["regimes.surface_unidirectional"] = lambda: _shape(ctx, "unidirectional")
+    h["regimes.surface_convective"] = lambda: _shape(ctx, "convective")
+    h["regimes.flow_height_convective"] = lambda: _mean_est(ctx.regime("convective"), "surface_height")
+    bumpy = [s for s in ctx.all if str(s.run.attr("base", "flat")) == "bumpy"]
+    h["regimes.bumpy_base_flows_from"] = lambda: _threshold_angle(ctx, bumpy)
+    h["regimes.bumpy_base_kinetic_energy"] = lambda: _ke_at(bumpy, 22, 23)
+    h["regimes.flat_base_kinetic_energy"] = lambda: _ke_at(ctx.main, 22, 23)
+    h["packing.bulk_packing_fraction_unidirectional"] = lambda: _mean_est(ctx.regime("unidirectional"), "nu_bar")
+    h["walls.theta_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input", error=0.0,
+                                         note="our angles (abscissa of global_wall_friction)") if ctx.thetas else None)
+    h["walls.wall_weight_ratio_max"] = lambda: _max_est(ctx.main, "wall_weight_ratio")
+    h["walls.wall_share_of_vertical_balance"] = lambda: _max_est(ctx.main, "wall_share_of_vertical_balance")
+    h["velocity.wall_shear_layer_fraction"] = lambda: _mean_est(ctx.regime("unidirectional"), "wall_shear_layer_fraction")
+    h["velocity.z0"] = lambda: Ours(value=Z0, error=0.0, kind="definition", note="analysis._common.Z0")
+    h["velocity.bagnold_fit_worst_error"] = lambda: _max_est(ctx.main, "bagnold_max_relative_error")
+    h["rheology.I_average_range"] = lambda: Ours(value=list(rheology.I_AVERAGE_RANGE), error=0.0,
+                                                 kind="definition", note="rheology.I_AVERAGE_RANGE")
+    h["rheology.deviator_norm_difference_max"] = lambda: _max_est(ctx.main, "deviator_norm_difference")
+    for reg in ("convective", "unidirectional"):
+        for p in ("mu_s", "mu_2", "I_0"):
+            h[f"rheology.{reg}.{p}"] = (lambda r=reg, q=p: _mu_fit(ctx, r, q))
+    return h
+
+
+def comparison_rows(summaries: list[RunSummary], targets: dict | None = None) -> list[Row]:
+    """One row per targets.toml entry (per-angle lists expanded to one row per angle)."""
+    targets = targets if targets is not None else load_targets()
+    flat = flatten_targets(targets)
+    ctx = _Context(summaries)
+    handlers = _handlers(ctx)
+    rows: list[Row] = []
+    for key, paper in flat.items():
+        if key == "walls.global_wall_friction":
+            for th, mu in zip(flat.get("walls.theta_deg", []), paper):
+                match = [s for s in ctx.main if abs(s.run.theta_deg - th) < 1e-6 and "wall_friction" in s.estimates]
+                ours = None
+                if match:
+                    e = match[0].estimates["wall_friction"]
+                    ours = Ours(value=e.value, error=e.error, note=e.method)
+                rows.append(Row(key=f"{key}[θ={th:g}]", paper=mu, ours=ours))
+            continue
+        fn = handlers.get(key)
+        ours = fn() if fn is not None else None
+        rows.append(Row(key=key, paper=paper, ours=ours))
+    return rows
+
+
+# ---------------------------------------------------------------------------- formatting
+
+def _fmt_num(x: float) -> str:
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    return f"{x:.4g}"
+
+
+def _fmt_paper(v) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt_num(float(a)) if isinstance(a, (int, float)) else str(a) for a in v) + "]"
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return _fmt_num(float(v))
+    return str(v)
+
+
+def _fmt_ours(o: Ours | None) -> str:
+    if o is None:
+        return NOT_MEASURED
+    if isinstance(o.value, (int, float)) and not isinstance(o.value, bool):
+        s = _fmt_num(float(o.value))
+        if o.kind == "measured":
+            s += f" ± {_fmt_num(o.error)}" if math.isfinite(o.error) else " ± n/a"
+        return s
+    if isinstance(o.value, list):
+        return _fmt_paper(o.value)
+    return str(o.value)
+
+
+def _fmt_diff(paper, o: Ours | None) -> str:
+    if o is None or isinstance(paper, (list, str, bool)) or not isinstance(o.value, (int, float)):
+        if o is not None and isinstance(paper, str) and isinstance(o.value, str):
+            return "same" if paper == o.value else "differs"
+        return "—"
+    d = float(o.value) - float(paper)
+    if o.kind != "measured" or o.error == 0:
+        return "exact" if abs(d) <= 1e-12 * max(1.0, abs(float(paper))) else f"differs by {_fmt_num(d)}"
+    if not math.isfinite(o.error):
+        return "— (no error)"
+    return f"{d / o.error:+.1f} σ"
+
+
+def _table(rows: list[Row]) -> list[str]:
+    out = ["| entry | paper | ours | (ours − paper)/σ | how |", "|---|---|---|---|---|"]
+    for r in rows:
+        how = "" if r.ours is None else (r.ours.kind + (f": {r.ours.note}" if r.ours.note else ""))
+        diff = _fmt_diff(r.paper, r.ours)
+        if r.key in UPPER_BOUNDS and r.ours is not None and isinstance(r.ours.value, float):
+            diff += " (within the paper's bound)" if r.ours.value <= float(r.paper) else " (ABOVE the paper's bound)"
+        out.append(f"| `{r.key}` | {_fmt_paper(r.paper)} | {_fmt_ours(r.ours)} | {diff} | {how} |")
+    return out
+
+
+def _per_run_tables(summaries: list[RunSummary]) -> list[str]:
+    out = []
+    for name, (long_name, unit) in QUANTITIES.items():
+        have = [s for s in summaries if name in s.estimates]
+        if not have:
+            continue
+        out += [f"#### `{name}`: {long_name} [{unit}]", "", "| θ [deg] | value ± error | error from |", "|---|---|---|"]
+        for s in have:
+            e = s.estimates[name]
+            err = _fmt_num(e.error) if math.isfinite(e.error) else "n/a"
+            out.append(f"| {s.run.theta_deg:g} | {_fmt_num(e.value)} ± {err} | {e.method} |")
+        out.append("")
+    return out
+
+
+def write_report(sweep_dir) -> Path:
+    """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
+    `sweep_dir/summary.nc`) and return the report's path. A single run directory is
+    treated as a sweep of one."""
+    sweep_dir = Path(sweep_dir)
+    runs = load_runs(sweep_dir)
+    if not runs:
+        raise FileNotFoundError(f"{sweep_dir}: no run directories (fields.nc / timeseries.nc) found")
+    summaries = [measure_run(r) for r in runs]
+    targets = load_targets()
+    rows = comparison_rows(summaries, targets)
+    figs = draw_run_figures(runs, sweep_dir / "figures", summaries)
+    try:
+        summary_dataset(summaries).to_netcdf(sweep_dir / "summary.nc")
+    except (ValueError, OSError):
+        pass
+
+    L: list[str] = [f"# chute-study report: `{sweep_dir.name}`", "",
+                    "Comparison with Brodu, Richard & Delannay, PRE 87, 022202 (2013) "
+                    "(doi:10.1103/PhysRevE.87.022202). Reduced units: D, m, g. Errors are one "
+                    "standard error (block averages over the steady averaging windows; fit errors "
+                    "for a single window; the larger of block and autocorrelation errors for "
+                    "time-series means). \"not measured\" means this sweep's data does not give "
+                    "the quantity; nothing is filled in.", ""]
+    L += ["## Runs", "", "| θ [deg] | regime | why | outcome (run) | n_grains | seed | base | side walls | windows | cost [core-h] |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        r = s.run
+        cost = run_cost_core_hours(r)
+        nwin = r.fields.sizes.get("window", 1) if r.fields is not None else 0
+        why = s.classification.reason if s.classification else "no fields.nc"
+        L.append(f"| {r.theta_deg:g} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | "
+                 f"{r.attr('n_grains', '—')} | {r.attr('seed', '—')} | {r.attr('base', '—')} | "
+                 f"{r.attr('side_walls', '—')} | {nwin} | {'unknown' if cost is None else f'{cost:.3g}'} |")
+    total = [run_cost_core_hours(s.run) for s in summaries]
+    if all(c is not None for c in total):
+        L += ["", f"Total cost: {sum(total):.3g} core-hours."]
+    L += ["", "Regime thresholds (analysis/regimes.py): "
+          f"arrested KE < {regimes.ARRESTED_KINETIC_ENERGY:g} m g D; accelerating trend > "
+          f"{regimes.ACCELERATING_N_SIGMA:g} σ and growth > {regimes.ACCELERATING_MIN_RELATIVE_GROWTH:g}; "
+          f"oscillating KE fluctuation > {regimes.OSCILLATING_RELATIVE_FLUCTUATION:g}; rolls |ψ| ≥ "
+          f"{regimes.ROLL_MIN_STREAMFUNCTION:g} sqrt(g D) D over ≥ {regimes.ROLL_MIN_WIDTH:g} D; "
+          f"layering amplitude ≥ {regimes.LAYERING_MIN_AMPLITUDE:g}.", ""]
+
+    L += ["## Comparison with the paper (every entry of targets.toml)", ""]
+    sections: dict[str, list[Row]] = {}
+    for row in rows:
+        sections.setdefault(row.key.split(".")[0], []).append(row)
+    for sec, rs in sections.items():
+        L += [f"### [{sec}]", ""] + _table(rs) + [""]
+
+    L += ["## Measured quantities per run", ""] + _per_run_tables(summaries)
+
+    L += ["## Figures", ""]
+    for p in figs:
+        L += [f"![{p.stem}]({p.relative_to(sweep_dir).as_posix()})", ""]
+    if figs.skipped:
+        L += ["Not drawn (the data does not support them):", ""]
+        L += [f"- {k}: {v}" for k, v in figs.skipped.items()] + [""]
+
+    L += ["## Provenance", ""]
+    for s in summaries:
+        r = s.run
+        L += [f"### θ = {r.theta_deg:g}: `{r.path.name}`", "",
+              f"- source: {r.attr('source', 'unknown')}",
+              f"- history: {r.attr('history', 'unknown')}"]
+        if r.info:
+            L.append(f"- run_info.json: `{r.info}`")
+        scene_text = (r.path / "scene.toml").read_text() if (r.path / "scene.toml").exists() else r.attr("scene")
+        if scene_text:
+            L += ["", "<details><summary>scene.toml</summary>", "", "```toml", str(scene_text).strip(), "```",
+                  "", "</details>"]
+        L.append("")
+    out = sweep_dir / "report.md"
+    out.write_text("\n".join(L))
+    return out

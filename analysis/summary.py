@@ -1,0 +1,293 @@
+"""Load run / sweep directories and measure every scalar of a run, with its error.
+
+A run directory holds `fields.nc` and/or `timeseries.nc` (+ `scene.toml`, optionally
+`run_info.json`); a sweep directory holds one run directory per state point.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import bagnold, profiles, regimes, rheology
+from ._common import Z0, attrs, steady_mean, steady_windows, width
+from .stats import Estimate, time_series_mean, window_estimates
+
+FIELDS_FILE = "fields.nc"
+TIMESERIES_FILE = "timeseries.nc"
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunData:
+    """One run directory, loaded into memory.
+
+    Attributes:
+        path (Path): the directory.
+        fields (xr.Dataset | None): fields.nc, or None when absent.
+        timeseries (xr.Dataset | None): timeseries.nc, or None when absent.
+        scene (dict): scene.toml parsed (empty when absent).
+        info (dict): run_info.json (empty when absent).
+    """
+
+    path: Path
+    fields: xr.Dataset | None = None
+    timeseries: xr.Dataset | None = None
+    scene: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def attrs(self) -> dict:
+        for ds in (self.fields, self.timeseries):
+            if ds is not None:
+                return dict(ds.attrs)
+        return {}
+
+    @property
+    def theta_deg(self) -> float:
+        a = self.attrs
+        if "theta_deg" in a:
+            return float(a["theta_deg"])
+        ch = self.scene.get("channel", {})
+        if "theta_deg" in ch:
+            return float(ch["theta_deg"])
+        m = re.search(r"theta_deg=([-+0-9.eE]+)", self.path.name)
+        return float(m.group(1)) if m else float("nan")
+
+    @property
+    def label(self) -> str:
+        return f"{self.theta_deg:g}°"
+
+    def attr(self, key: str, default=None):
+        return self.attrs.get(key, default)
+
+
+def is_run_dir(path: Path) -> bool:
+    return (path / FIELDS_FILE).exists() or (path / TIMESERIES_FILE).exists()
+
+
+def find_runs(path: str | Path) -> list[Path]:
+    """The run directories under `path`: [path] for a run directory, else its
+    subdirectories holding fields.nc or timeseries.nc, sorted by name."""
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path} is not a directory")
+    if is_run_dir(path):
+        return [path]
+    return sorted((p for p in path.iterdir() if p.is_dir() and is_run_dir(p)), key=lambda p: p.name)
+
+
+def load_run(path: str | Path) -> RunData:
+    """Load a run directory (missing files give None / {})."""
+    path = Path(path)
+    f = xr.load_dataset(path / FIELDS_FILE) if (path / FIELDS_FILE).exists() else None
+    t = xr.load_dataset(path / TIMESERIES_FILE) if (path / TIMESERIES_FILE).exists() else None
+    scene = {}
+    if (path / "scene.toml").exists():
+        scene = tomllib.loads((path / "scene.toml").read_text())
+    elif f is not None and isinstance(f.attrs.get("scene"), str):
+        try:
+            scene = tomllib.loads(f.attrs["scene"])
+        except tomllib.TOMLDecodeError:
+            scene = {}
+    info = {}
+    if (path / "run_info.json").exists():
+        try:
+            info = json.loads((path / "run_info.json").read_text())
+        except json.JSONDecodeError:
+            info = {}
+    return RunData(path=path, fields=f, timeseries=t, scene=scene, info=info)
+
+
+def load_runs(path: str | Path) -> list[RunData]:
+    """All runs under `path`, sorted by inclination."""
+    runs = [load_run(p) for p in find_runs(path)]
+    return sorted(runs, key=lambda r: (r.theta_deg, str(r.path)))
+
+
+# ---------------------------------------------------------------------------- measurement
+
+#: name -> (long_name, reduced_units) of every scalar `measure_run` can produce.
+QUANTITIES: dict[str, tuple[str, str]] = {
+    "H_p": ("hydrostatic flow height", "D"),
+    "nu_bar": ("bulk packing fraction (hydrostatic fit)", "1"),
+    "H_v": ("height of the velocity maximum", "D"),
+    "wall_shear_layer_width": ("wall shear layer width", "D"),
+    "wall_shear_layer_fraction": ("wall shear layer width / W", "1"),
+    "wall_friction": ("global wall friction mu_w_hat", "1"),
+    "wall_weight_ratio": ("mu_w_hat H_p / W", "1"),
+    "wall_share_of_vertical_balance": ("wall friction share of the vertical balance", "1"),
+    "V_s_measured": ("sliding velocity v_x(z0)", "sqrt(g D)"),
+    "V_s_fit": ("sliding velocity from the Bagnold fit", "sqrt(g D)"),
+    "A": ("Bagnold coefficient A", "1"),
+    "H_prime": ("Bagnold height H'", "1"),
+    "bagnold_max_relative_error": ("worst relative error of the Bagnold fit", "1"),
+    "mean_inertial_number": ("<I> over 1.5 < z/D < 6.5", "1"),
+    "deviator_norm_difference": ("max (|a| - |dev a|)/|a| of <gamma_dot>", "1"),
+    "mu_eff": ("effective friction tan(theta) - mu_w_hat (H_p - z0)/W", "1"),
+    "basal_temperature": ("granular temperature of the basal layer", "g D"),
+    "surface_curvature": ("surface height centre minus near-wall", "D"),
+    "surface_height": ("free-surface height, mean over y", "D"),
+    "mass_holdup": ("measured mass holdup", "1"),
+    "kinetic_energy": ("mean kinetic energy per grain (time series tail)", "m g D"),
+    "averaging_time": ("duration of one averaging window", "sqrt(D/g)"),
+}
+
+
+def _try(out: dict, fn: Callable[[], dict | float], name: str | None = None) -> None:
+    """Run one measurement; a missing variable or a failed fit leaves it out
+    ("not measured") instead of aborting the whole run."""
+    try:
+        got = fn()
+    except (KeyError, ValueError, RuntimeError, IndexError, ZeroDivisionError, np.linalg.LinAlgError):
+        return
+    if isinstance(got, dict):
+        out.update({k: float(v) for k, v in got.items()})
+    else:
+        out[name] = float(got)
+
+
+def _per_window(f: xr.Dataset) -> dict[str, float]:
+    out: dict[str, float] = {}
+    _try(out, lambda: {k: float(v) for k, v in profiles.hydrostatic_fit(f)[["H_p", "nu_bar"]].items()})
+    _try(out, lambda: profiles.velocity_height(f), "H_v")
+    _try(out, lambda: {k: float(v) for k, v in profiles.wall_shear_layer(f)[
+        ["wall_shear_layer_width", "wall_shear_layer_fraction"]].items()})
+    _try(out, lambda: profiles.global_wall_friction(f), "wall_friction")
+    _try(out, lambda: profiles.wall_share_of_vertical_balance(f), "wall_share_of_vertical_balance")
+    if "wall_friction" in out and "H_p" in out:
+        out["wall_weight_ratio"] = out["wall_friction"] * out["H_p"] / width(f)
+        out["mu_eff"] = rheology.effective_friction(float(f.attrs["theta_deg"]), out["wall_friction"],
+                                                    out["H_p"], width(f), Z0)
+
+    def bag():
+        b = bagnold.bagnold_fit(f, H_p=out.get("H_p"))
+        return {"V_s_measured": b["V_s_measured"], "V_s_fit": b["V_s_fit"], "A": b["A"],
+                "H_prime": b["H_prime"], "bagnold_max_relative_error": b["max_relative_error"]}
+    _try(out, bag)
+    _try(out, lambda: rheology.mean_inertial_number(f), "mean_inertial_number")
+    _try(out, lambda: rheology.max_deviator_difference(f), "deviator_norm_difference")
+    _try(out, lambda: profiles.basal_temperature(f), "basal_temperature")
+
+    def surf():
+        s = profiles.surface_shape(f)
+        return {"surface_curvature": s["surface_curvature"], "surface_height": s["surface_height_mean"]}
+    _try(out, surf)
+    _try(out, lambda: profiles.mass_holdup(f), "mass_holdup")
+    return {k: v for k, v in out.items() if np.isfinite(v)}
+
+
+def _fit_errors(f: xr.Dataset) -> dict[str, float]:
+    """Least-squares errors of the fitted scalars, used when there is one window."""
+    out = {}
+    h = profiles.hydrostatic_fit(f)
+    out["H_p"] = float(h["H_p_fit_error"])
+    out["nu_bar"] = float(h["nu_bar_fit_error"])
+    b = bagnold.bagnold_fit(f, H_p=float(h["H_p"]))
+    out["A"] = float(b["A_fit_error"])
+    out["V_s_fit"] = float(b["V_s_fit_error"])
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSummary:
+    """Scalars of one run with their errors, and its regime.
+
+    Attributes:
+        run (RunData): the run.
+        estimates (dict[str, Estimate]): keys from QUANTITIES; absent = not measured.
+        classification (regimes.Classification | None): None without data.
+        surface_shape (str | None): "convex", "concave" or "flat".
+    """
+
+    run: RunData
+    estimates: dict
+    classification: regimes.Classification | None = None
+    surface_shape: str | None = None
+
+    @property
+    def regime(self) -> str | None:
+        return self.classification.regime if self.classification else None
+
+
+def measure_run(run: RunData, windows=None) -> RunSummary:
+    """Every scalar of QUANTITIES that the run's data supports, with standard errors
+    (block averaging over the steady windows; fit errors for a single window; the
+    larger of block and autocorrelation errors for time-series means)."""
+    est: dict[str, Estimate] = {}
+    shape = None
+    cls = None
+    f = run.fields
+    if f is not None:
+        est.update(window_estimates(_per_window, f, windows, fallback_errors=_fit_errors))
+        if "window_start" in f.coords and "window" in f.dims:
+            idx = steady_windows(f, windows)
+            dur = (f["window_end"] - f["window_start"]).isel(window=idx)
+            est["averaging_time"] = Estimate(
+                value=float(dur.mean()), error=0.0, n=len(idx),
+                method=f"exact (window bounds); {len(idx)} steady windows, {float(dur.sum()):g} in all")
+        pooled = steady_mean(f, windows)
+        try:
+            s = profiles.surface_shape(pooled)
+            shape = s["surface_curvature"].attrs["shape"]
+        except (KeyError, ValueError):
+            shape = None
+        try:
+            cls = regimes.classify(pooled, run.timeseries)
+        except (KeyError, ValueError):
+            cls = None
+    if run.timeseries is not None and "kinetic_energy" in run.timeseries:
+        est["kinetic_energy"] = time_series_mean(run.timeseries["kinetic_energy"])
+    return RunSummary(run=run, estimates=est, classification=cls, surface_shape=shape)
+
+
+def summary_dataset(summaries: list[RunSummary]) -> xr.Dataset:
+    """The sweep's scalars as a Dataset with dim `run` (coords theta_deg, regime)."""
+    names = [n for n in QUANTITIES if any(n in s.estimates for s in summaries)]
+    data = {}
+    for n in names:
+        long_name, unit = QUANTITIES[n]
+        v = [s.estimates[n].value if n in s.estimates else np.nan for s in summaries]
+        e = [s.estimates[n].error if n in s.estimates else np.nan for s in summaries]
+        data[n] = ("run", np.array(v, dtype=float), attrs(long_name, unit))
+        data[f"{n}_error"] = ("run", np.array(e, dtype=float), attrs(f"standard error of {long_name}", unit))
+    coords = {
+        "theta_deg": ("run", [s.run.theta_deg for s in summaries], attrs("inclination", "1", units_note="degrees")),
+        "regime": ("run", [s.regime or "" for s in summaries]),
+        "path": ("run", [str(s.run.path) for s in summaries]),
+    }
+    return xr.Dataset(data, coords=coords)
+
+
+def run_cost_core_hours(run: RunData) -> float | None:
+    """Cost of a run in core-hours: the `cost` attribute (core-hours) of its netCDF
+    files, else run_info.json (`core_hours`, or `wall_seconds` x `n_procs`); None if
+    unknown."""
+    for key in ("cost", "cost_core_hours", "core_hours"):
+        if key in run.attrs:
+            try:
+                return float(run.attrs[key])
+            except (TypeError, ValueError):
+                pass
+    info = run.info
+    if "core_hours" in info:
+        return float(info["core_hours"])
+    wall = info.get("wall_seconds", info.get("wall_time", info.get("elapsed_seconds")))
+    procs = info.get("n_procs", info.get("nprocs", info.get("mpi_ranks")))
+    if wall is not None and procs is not None:
+        try:
+            return float(wall) * float(procs) / 3600.0
+        except (TypeError, ValueError):
+            return None
+    return None
+
+
+def is_finite(x) -> bool:
+    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)

@@ -1,0 +1,88 @@
+"""Averaged rheology of Sec. VI: strain-rate norms, I(z), mu(I) fit."""
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from analysis import rheology
+
+
+def shear_fields(gamma=0.7, extra=None):
+    y = np.arange(0.0, 20.01, 0.5)
+    z = np.arange(0.0, 10.01, 0.25)
+    Y, Z = np.meshgrid(y, z, indexing="ij")
+    vx = 2.0 + gamma * Z
+    vy = np.zeros_like(Z)
+    vz = np.zeros_like(Z)
+    if extra is not None:
+        vx, vy, vz = extra(Y, Z, vx, vy, vz)
+    rho = 6 / math.pi
+    P = np.clip(0.55 * rho * (9.0 - z), 0.0, None)
+    return xr.Dataset({"velocity_x": (("y", "z"), vx), "velocity_y": (("y", "z"), vy),
+                       "velocity_z": (("y", "z"), vz), "pressure": ("z", P)},
+                      coords={"y": y, "z": z}, attrs={"grain_density": rho, "W": 20.0, "theta_deg": 20.0})
+
+
+def test_simple_shear_norm_is_dv_dz_and_deviator_identical():
+    n = rheology.strain_rate_norms(shear_fields(0.7))
+    # a linear field: centred differences are exact; |a| = sqrt(2 g^2 / 2) = g
+    assert np.allclose(n["strain_rate_norm"].values, 0.7, rtol=1e-12)
+    assert np.allclose(n["deviator_norm_difference"].values, 0.0, atol=1e-12)
+
+
+def test_strain_rate_tensor_is_symmetric_with_d_dx_zero():
+    g = rheology.strain_rate_tensor(shear_fields(0.7))
+    assert np.allclose(g.sel(i="x", j="z"), 0.7) and np.allclose(g.sel(i="z", j="x"), 0.7)
+    assert np.allclose(g.sel(i="x", j="x"), 0.0)
+
+
+def test_compression_makes_the_deviator_smaller():
+    # v_z = -c z: tr = -2c, not deviatoric
+    def squeeze(Y, Z, vx, vy, vz):
+        return vx, vy, -0.1 * Z
+    n = rheology.strain_rate_norms(shear_fields(0.7, squeeze))
+    # |a|^2 = (2 g^2 + 4 c^2)/2, |dev a|^2 = |a|^2 - tr^2/6
+    g, c = 0.7, 0.1
+    a2 = (2 * g**2 + 4 * c**2) / 2
+    d2 = a2 - (2 * c) ** 2 / 6
+    assert np.allclose(n["deviator_norm"].values, math.sqrt(d2), rtol=1e-12)
+    assert np.allclose(n["deviator_norm_difference"].values, 1 - math.sqrt(d2 / a2), rtol=1e-10)
+
+
+def test_inertial_number_of_simple_shear_matches_its_definition():
+    f = shear_fields(0.7)
+    i_z = rheology.inertial_number_profile(f)
+    z = f["z"].values
+    ok = z < 9.0
+    expected = np.full(z.size, np.nan)
+    expected[ok] = 0.7 / np.sqrt(0.55 * (9.0 - z[ok]))  # P / rho_g = 0.55 (9 - z)
+    assert np.allclose(i_z.values[ok], expected[ok], rtol=1e-12)
+    mean = rheology.mean_inertial_number(f)
+    sel = (z > 1.5) & (z < 6.5)
+    assert mean == pytest.approx(expected[sel].mean(), rel=1e-12)
+
+
+def test_effective_friction_formula():
+    assert rheology.effective_friction(20.0, 0.36, 8.5, 68.0) == pytest.approx(
+        math.tan(math.radians(20.0)) - 0.36 * 7.0 / 68.0)
+
+
+def test_mu_of_I_fit_recovers_parameters_within_three_reported_sigma():
+    rng = np.random.default_rng(7)
+    true = dict(mu_s=0.16, mu_2=1.02, I_0=2.06)  # the paper's unidirectional branch
+    inertial = np.geomspace(0.1, 10.0, 40)
+    sigma = 0.004
+    mu = rheology.mu_of_I(inertial, **true) + sigma * rng.standard_normal(inertial.size)
+    fit = rheology.fit_mu_of_I(inertial, mu, np.full(inertial.size, sigma))
+    for k, v in true.items():
+        err = float(fit[f"{k}_error"])
+        assert 0 < err < 0.5 * abs(v) + 0.5  # a usable, finite error
+        # curve_fit errors are 1-sigma (absolute_sigma): 3 sigma fails ~0.3 % of seeds
+        assert abs(float(fit[k]) - v) < 3 * err, (k, float(fit[k]), err)
+
+
+def test_mu_of_I_fit_refuses_too_few_points():
+    with pytest.raises(ValueError):
+        rheology.fit_mu_of_I([0.1, 0.2, 0.3], [0.3, 0.35, 0.4])
