@@ -1,0 +1,369 @@
+"""Throughput of a flowing chute, chute-study's `Simulation` against a bare LAMMPS script.
+
+Everything is measured side by side in one invocation, from one restart file of a
+flowing state, each variant in its own process, one process (or one mpirun) at a time:
+
+    ours   x1   `Simulation(scene, resume from the restart, samplers=[])`, `run(steps=N)`
+    ours   x2   the same under `mpirun -np 2`
+    lmp    x1   `lmp -in in.bench`: `build.resume_commands(scene, restart)` + `run N`,
+                the script a user would write by hand
+    lmp    x2   the same under `mpirun -np 2`
+
+then the knobs a user should never have to turn (bare lmp, serial): pair style
+(granular / gran/hooke/history), neighbour skin (0.1, 0.2, 0.3, 0.5 D), `atom_modify
+sort`, and the chunk size (`run C pre no post no`, C = 100, 1000, 10000; for ours the
+chunk is `sampling.every`).
+
+Throughput is N_atoms * steps / seconds, in Matom-step/s. For ours the seconds are the
+Python wall time of `Simulation.run` (it includes the first chunk's `pre yes` setup and
+the per-chunk health checks); for lmp, the sum of LAMMPS's own "Loop time" lines
+(it excludes setup, a few ms for 10^4 grains). Ratios: ours / lmp at equal ranks, and
+2-rank parallel efficiency rate2 / (2 rate1).
+
+The state: the newest restart of `runs/warm21` (the 10,287-grain reference scene at
+21 deg) once it has one at t >= 30 sqrt(D/g); else, or with --from-scratch, a smaller
+scene (reference contact law, L = 10, W = 16: 1,210 grains, 21 deg) warmed up from the
+paper's initial condition for --warmup sqrt(D/g) and written to a restart.
+
+The machine is shared (2 cores, a background production run, other developers' tests):
+the load average is printed with every number; rerun on a quiet machine before
+quoting absolute rates. Ratios from one invocation are the meaningful output.
+
+    .venv/bin/python bench/throughput.py                  # all of it, ~5-10 min
+    .venv/bin/python bench/throughput.py --steps 2000 --no-knobs --json
+    .venv/bin/python bench/throughput.py --from-scratch
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+MPIRUN = str(BIN / "mpirun")
+LMP = str(BIN / "lmp")
+WARM_RUN = ROOT / "runs" / "warm21"
+MIN_FLOW_TIME = 30.0  # sqrt(D/g): the warm21 state must be at least this far into the flow
+
+LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+
+
+# -- workers (run in their own process) ---------------------------------------------
+
+def _load_scene(path: str, overrides: list[str]):
+    sys.path.insert(0, str(ROOT))
+    from study import load_scene
+
+    return load_scene(path, overrides)
+
+
+def worker_ours(args) -> None:
+    """Resume `Simulation` from a restart in a fresh run directory; time run(steps=N)."""
+    from study import Simulation
+    from study.simulation import CHECKPOINT_DIR
+
+    scene = _load_scene(args.scene, args.set)
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    run_dir = Path(args.run_dir)
+    if comm.Get_rank() == 0:
+        (run_dir / CHECKPOINT_DIR).mkdir(parents=True, exist_ok=True)
+        (run_dir / "scene.toml").write_text(scene.to_toml())
+        (run_dir / CHECKPOINT_DIR / "latest.json").write_text(json.dumps(
+            {"step": args.restart_step, "time": args.restart_step * scene.dt,
+             "restart": args.restart, "sampler": None, "wall_seconds": 0.0}))
+    comm.Barrier()
+    sim = Simulation(scene, run_dir, resume=True, samplers=[], progress=False)
+    try:
+        comm.Barrier()
+        t0 = time.perf_counter()
+        sim.run(steps=args.steps)
+        comm.Barrier()
+        wall = time.perf_counter() - t0
+        natoms = sim.natoms
+    finally:
+        sim.close()
+    if comm.Get_rank() == 0:
+        loops = parse_loops((run_dir / "log.lammps").read_text())
+        print("RESULT " + json.dumps({"wall": wall, "natoms": natoms, "steps": args.steps,
+                                      "lammps_loop": sum(l[0] for l in loops)}), flush=True)
+
+
+def worker_warmup(args) -> None:
+    """Build the scene from its initial condition, run --warmup, write a restart."""
+    from study import Simulation
+
+    scene = _load_scene(args.scene, args.set)
+    with Simulation(scene, samplers=[], progress=False) as sim:
+        sim.run(args.warmup)
+        sim.command(f"write_restart {args.restart}")
+        if sim.rank == 0:
+            print("RESULT " + json.dumps({"step": sim.step, "time": sim.time,
+                                          "ke": sim.kinetic_energy(), "natoms": sim.natoms}),
+                  flush=True)
+
+
+# -- the driver ----------------------------------------------------------------------
+
+def parse_loops(log: str) -> list[tuple[float, int, int, int]]:
+    """(seconds, procs, steps, atoms) of every 'Loop time' line of a LAMMPS log."""
+    return [(float(a), int(b), int(c), int(d)) for a, b, c, d in LOOP_RE.findall(log)]
+
+
+def _run(cmd: list[str], *, cwd: Path, timeout: float = 3600) -> str:
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
+    return p.stdout
+
+
+def _result(stdout: str) -> dict:
+    for line in stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[len("RESULT "):])
+    raise RuntimeError(f"worker printed no RESULT line:\n{stdout[-2000:]}")
+
+
+class Bench:
+    def __init__(self, work: Path, scene_path: Path, overrides: list[str], restart: Path,
+                 restart_step: int, steps: int, verbose: bool):
+        self.work, self.scene_path, self.overrides = work, scene_path, overrides
+        self.restart, self.restart_step, self.steps = restart, restart_step, steps
+        self.verbose = verbose
+        self.scene = _load_scene(str(scene_path), overrides)
+        self.results: list[dict] = []
+        self._n = 0
+
+    def _record(self, label: str, kind: str, ranks: int, seconds: float, natoms: int,
+                steps: int, **extra) -> dict:
+        rate = natoms * steps / seconds / 1e6
+        r = {"label": label, "kind": kind, "ranks": ranks, "seconds": seconds, "natoms": natoms,
+             "steps": steps, "rate": rate, "loadavg_1min": os.getloadavg()[0], **extra}
+        self.results.append(r)
+        if self.verbose:
+            print(f"  {label:<34s} {rate:7.3f} Matom-step/s  ({seconds:.2f} s, {steps} steps, "
+                  f"load {r['loadavg_1min']:.2f})", file=sys.stderr, flush=True)
+        return r
+
+    def ours(self, label: str, ranks: int = 1, set_: list[str] = (), steps: int | None = None):
+        steps = steps or self.steps
+        self._n += 1
+        run_dir = self.work / f"ours{self._n}"
+        cmd = [sys.executable, __file__, "--worker", "ours", "--scene", str(self.scene_path),
+               "--restart", str(self.restart), "--restart-step", str(self.restart_step),
+               "--steps", str(steps), "--run-dir", str(run_dir)]
+        for s in list(self.overrides) + list(set_):
+            cmd += ["--set", s]
+        if ranks > 1:
+            cmd = [MPIRUN, "-np", str(ranks)] + cmd
+        res = _result(_run(cmd, cwd=self.work))
+        shutil.rmtree(run_dir, ignore_errors=True)
+        return self._record(label, "ours", ranks, res["wall"], res["natoms"], steps,
+                            lammps_loop_seconds=res["lammps_loop"])
+
+    def script(self, *, skin: float | None = None, sort: str | None = None,
+               pair_model: str | None = None, chunk: int | None = None,
+               steps: int | None = None) -> list[str]:
+        """The bare-LAMMPS input: resume_commands + run N, with one knob changed."""
+        from study.build import pair_commands, resume_commands
+
+        steps = steps or self.steps
+        cmds = resume_commands(self.scene, self.restart)
+        if pair_model is not None:
+            alt = self.scene.replace(**{"numerics.pair_model": pair_model})
+            i = next(k for k, c in enumerate(cmds) if c.startswith("read_restart"))
+            cmds[i + 1:i + 1] = pair_commands(alt)
+        if skin is not None:
+            cmds = [f"neighbor {skin:g} bin" if c.startswith("neighbor ") else c for c in cmds]
+        if sort is not None:
+            cmds.append(f"atom_modify sort {sort}")
+        if chunk is None:
+            cmds.append(f"run {steps}")
+        else:
+            # set up once, then chunks without setup, as Simulation.run does
+            n = steps // chunk
+            cmds += ["run 0 post no", f"variable chunk loop {n}", "label next_chunk",
+                     f"run {chunk} pre no post no", "next chunk", "jump SELF next_chunk"]
+        return cmds
+
+    def lmp(self, label: str, ranks: int = 1, **knobs) -> dict:
+        self._n += 1
+        inp = self.work / f"in.bench{self._n}"
+        log = self.work / f"log.bench{self._n}"
+        header = (f"# bench/throughput.py: build.resume_commands(scene, restart) + run; "
+                  f"knobs {knobs or 'none'}\n")
+        inp.write_text(header + "\n".join(self.script(**knobs)) + "\n")
+        cmd = [LMP, "-nocite", "-screen", "none", "-log", str(log), "-in", str(inp)]
+        if ranks > 1:
+            cmd = [MPIRUN, "-np", str(ranks)] + cmd
+        _run(cmd, cwd=self.work)
+        loops = [l for l in parse_loops(log.read_text()) if l[2] > 0]
+        seconds = sum(l[0] for l in loops)
+        steps = sum(l[2] for l in loops)
+        return self._record(label, "lmp", ranks, seconds, loops[0][3], steps, knobs=knobs,
+                            input=inp.name)
+
+
+def find_warm_restart(min_time: float) -> dict | None:
+    rec = WARM_RUN / "checkpoints" / "latest.json"
+    if not rec.is_file():
+        return None
+    d = json.loads(rec.read_text())
+    if d.get("time", 0.0) < min_time - 1e-9 or not Path(d["restart"]).is_file():
+        return None
+    return d
+
+
+SMALL_SCENE = ["channel.L=10.0", "channel.W=16.0", "channel.theta_deg=21.0",
+               "sampling.enabled=false", 'run.until="time"']
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=3000, help="steps per measurement")
+    ap.add_argument("--from-scratch", action="store_true",
+                    help="use the small warmed-up scene, not runs/warm21")
+    ap.add_argument("--warmup", type=float, default=5.0,
+                    help="warm-up time of the small scene [sqrt(D/g)]")
+    ap.add_argument("--no-knobs", action="store_true", help="only the four main variants")
+    ap.add_argument("--chunk-steps", type=int, default=10_000,
+                    help="total steps of each chunk-size measurement (>= 10000)")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
+    ap.add_argument("--keep", action="store_true", help="keep the work directory")
+    # worker mode (internal)
+    ap.add_argument("--worker", choices=["ours", "warmup"], help=argparse.SUPPRESS)
+    ap.add_argument("--scene", help=argparse.SUPPRESS)
+    ap.add_argument("--set", action="append", default=[], help=argparse.SUPPRESS)
+    ap.add_argument("--restart", help=argparse.SUPPRESS)
+    ap.add_argument("--restart-step", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--run-dir", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+
+    if args.worker == "ours":
+        worker_ours(args)
+        return 0
+    if args.worker == "warmup":
+        worker_warmup(args)
+        return 0
+
+    sys.path.insert(0, str(ROOT))
+    work = Path(tempfile.mkdtemp(prefix="chute-bench-"))
+    log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        warm = None if args.from_scratch else find_warm_restart(MIN_FLOW_TIME)
+        restart = work / "flow.restart"
+        if warm is not None:
+            # copy now: the production run prunes its old restarts
+            shutil.copy(warm["restart"], restart)
+            scene_path, overrides = WARM_RUN / "scene.toml", ["sampling.enabled=false"]
+            step, t_state = int(warm["step"]), float(warm["time"])
+            source = f"runs/warm21 restart at t = {t_state:g} sqrt(D/g) (step {step})"
+        else:
+            scene_path = ROOT / "inputs" / "brodu2013" / "reference.toml"
+            overrides = list(SMALL_SCENE)
+            log(f"warming up the small scene for {args.warmup:g} sqrt(D/g) ...")
+            res = _result(_run([sys.executable, __file__, "--worker", "warmup", "--scene",
+                                str(scene_path), "--restart", str(restart), "--warmup",
+                                str(args.warmup)] + sum((["--set", s] for s in overrides), []),
+                               cwd=work))
+            step, t_state = int(res["step"]), float(res["time"])
+            source = (f"small scene (reference law, {' '.join(SMALL_SCENE[:3])}) warmed up "
+                      f"from scratch to t = {t_state:g} sqrt(D/g)")
+        log(f"state: {source}")
+        b = Bench(work, scene_path, overrides, restart, step, args.steps, verbose=True)
+
+        log("main variants:")
+        o1 = b.ours("ours, 1 rank", 1)
+        l1 = b.lmp("lmp, 1 rank", 1)
+        o2 = b.ours("ours, 2 ranks", 2)
+        l2 = b.lmp("lmp, 2 ranks", 2)
+        ratios = {
+            "ours/lmp 1 rank": o1["rate"] / l1["rate"],
+            "ours/lmp 2 ranks": o2["rate"] / l2["rate"],
+            "ours 2-rank efficiency": o2["rate"] / (2 * o1["rate"]),
+            "lmp 2-rank efficiency": l2["rate"] / (2 * l1["rate"]),
+            "ours 2 ranks / 1 rank": o2["rate"] / o1["rate"],
+            "lmp 2 ranks / 1 rank": l2["rate"] / l1["rate"],
+        }
+        knobs = {}
+        if not args.no_knobs:
+            log("knobs (bare lmp, 1 rank; ratio to the baseline measured just before):")
+            base = b.lmp("lmp baseline (granular, skin 0.2)", 1)
+
+            def rel(r):
+                return r["rate"] / base["rate"]
+
+            knobs["pair_style gran/hooke/history"] = rel(b.lmp("pair gran/hooke/history", 1,
+                                                               pair_model="hooke/history"))
+            for skin in (0.1, 0.3, 0.5):
+                knobs[f"skin {skin:g}"] = rel(b.lmp(f"skin {skin:g} D", 1, skin=skin))
+            knobs["skin 0.2 (repeat)"] = rel(b.lmp("skin 0.2 D (repeat of baseline)", 1, skin=0.2))
+            for sort in ("0 0.0", "100 0.0", "10000 0.0"):
+                knobs[f"atom_modify sort {sort}"] = rel(b.lmp(f"atom_modify sort {sort}", 1, sort=sort))
+            n = max(args.chunk_steps, 10_000)
+            chunks = {}
+            for c in (100, 1000, 10_000):
+                chunks[f"lmp chunk {c}"] = b.lmp(f"lmp run {c} pre no post no", 1, chunk=c, steps=n)
+            for c in (100, 1000, 10_000):
+                chunks[f"ours chunk {c}"] = b.ours(f"ours sampling.every={c}", 1,
+                                                   [f"sampling.every={c}"], steps=n)
+            ref_l, ref_o = chunks["lmp chunk 10000"]["rate"], chunks["ours chunk 10000"]["rate"]
+            for c in (100, 1000):
+                knobs[f"lmp chunk {c} / chunk 10000"] = chunks[f"lmp chunk {c}"]["rate"] / ref_l
+                knobs[f"ours chunk {c} / chunk 10000"] = chunks[f"ours chunk {c}"]["rate"] / ref_o
+            knobs["ours chunk 10000 / lmp chunk 10000"] = ref_o / ref_l
+
+        out = {
+            "date": _dt.datetime.now().isoformat(timespec="seconds"),
+            "caveat": "shared 2-core machine (background production run + other tests): "
+                      "absolute rates are lower bounds; compare ratios",
+            "state": source, "natoms": o1["natoms"], "steps": args.steps,
+            "lammps": _lammps_version(), "cpu_count": os.cpu_count(),
+            "results": b.results, "ratios": ratios, "knobs": knobs,
+        }
+        if args.json:
+            print(json.dumps(out, indent=1))
+        else:
+            print(f"# {out['date']}  {out['caveat']}")
+            print(f"# state: {source}; {out['natoms']} atoms; {args.steps} steps per measurement")
+            print(f"{'variant':<36s} {'Matom-step/s':>12s} {'seconds':>8s} {'load':>5s}")
+            for r in b.results:
+                print(f"{r['label']:<36s} {r['rate']:12.3f} {r['seconds']:8.2f} {r['loadavg_1min']:5.2f}")
+            print("\nratios:")
+            for k, v in ratios.items():
+                print(f"  {k:<40s} {v:6.3f}")
+            if knobs:
+                print("\nknobs (rate relative to the bare-lmp baseline / the 10000-step chunk):")
+                for k, v in knobs.items():
+                    print(f"  {k:<40s} {v:6.3f}")
+        return 0
+    finally:
+        if args.keep:
+            log(f"work directory kept: {work}")
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def _lammps_version() -> str:
+    try:
+        from study import _lammps
+
+        return _lammps.version()
+    except Exception as exc:  # version is informative only
+        return f"unknown ({exc})"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
