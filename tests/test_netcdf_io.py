@@ -1,0 +1,248 @@
+"""netCDF output: attribute round trip, atomic writes, append, truncate and exact resume."""
+
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from study import netcdf
+from study.samplers import FieldSampler, TimeSeriesSampler, snapshot_from_arrays
+from study.snapshot import SamplingContext
+
+RHO = 6.0 / np.pi
+
+
+def make_ctx(**kw):
+    base = dict(comm=None, L=6.0, W=8.0, theta_deg=20.0, side_walls=True, dt=1e-3,
+                every=10, window_steps=50, grid=0.5, z_max=6.0, n_grains=120,
+                total_mass=120.0, grain_density=RHO,
+                attrs={"seed": 42, "scene": "[scene]\ntheta_deg = 20.0\n", "base": "flat",
+                       "mass_holdup": 4.0, "source": "chute-study test, LAMMPS none",
+                       "flag": True, "nothing": None})
+    base.update(kw)
+    return SamplingContext(**base)
+
+
+class Assembly:
+    """A deterministic moving assembly with base and wall contacts (same for any run)."""
+
+    def __init__(self, n=120, seed=0, L=6.0, W=8.0):
+        rng = np.random.default_rng(seed)
+        self.L, self.W = L, W
+        self.r = rng.uniform(0.45, 0.55, n)
+        self.x0 = np.column_stack([rng.uniform(0, L, n), rng.uniform(self.r, W - self.r),
+                                   rng.uniform(self.r, 4.0, n)])
+        self.v0 = rng.normal(0, 1, (n, 3))
+
+    def snapshot(self, step, dt=1e-3):
+        t = step * dt
+        rng = np.random.default_rng(step)
+        v = self.v0 + rng.normal(0, 0.3, self.v0.shape)
+        unwrapped = self.x0[:, 0] + 0.5 * t + 0.1 * np.sin(step)
+        image = np.floor(unwrapped / self.L).astype(np.int64)
+        x = self.x0.copy()
+        x[:, 0] = unwrapped - image * self.L
+        x[:, 1] = np.clip(x[:, 1] + 0.05 * np.sin(step + np.arange(len(x))), self.r,
+                          self.W - self.r)
+        n = len(x)
+        bc = np.zeros((n, 8))
+        on = x[:, 2] < 0.6
+        bc[on, 0] = 1
+        bc[on, 1:4] = np.column_stack([-0.1 * np.ones(on.sum()), rng.normal(0, 0.05, on.sum()),
+                                       np.ones(on.sum())])
+        bc[:, 4:6] = x[:, :2]
+        bc[:, 7] = self.r
+        wc = np.zeros((n, 8))
+        near = x[:, 1] < 0.6
+        wc[near, 0] = 1
+        wc[near, 1:4] = [-0.05, 0.3, 0.02]
+        wc[near, 4] = x[near, 0]
+        wc[near, 6] = x[near, 2]
+        wc[:, 7] = self.r
+        return snapshot_from_arrays(
+            step=step, time=t, x=x, v=v, radius=self.r, omega=0.5 * v,
+            image=np.column_stack([image, 0 * image, 0 * image]), base_contact=bc,
+            wall_contact=wc)
+
+
+def run(samplers, asm, steps, out_dir=None, flush_at=()):
+    for s in steps:
+        snap = asm.snapshot(s)
+        for sm in samplers:
+            sm.sample(snap)
+        if s in flush_at:
+            for sm in samplers:
+                sm.flush(out_dir)
+
+
+def npz_roundtrip(state, path):
+    """What the driver does with state_dict(): np.savez, then np.load at resume."""
+    np.savez(path, **state)
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
+def test_roundtrip_keeps_every_attribute(tmp_path):
+    ctx = make_ctx()
+    asm = Assembly()
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    run([ts, fs], asm, range(0, 151, 10))
+    fs.outcome = "steady"
+    ts.flush(tmp_path)
+    fs.flush(tmp_path)
+    for mem, name in ((ts.to_dataset(), "timeseries.nc"), (fs.to_dataset(), "fields.nc")):
+        disk = netcdf.read(tmp_path / name)
+        assert set(disk.variables) == set(mem.variables)
+        for var in mem.variables:
+            assert disk[var].attrs == mem[var].attrs, var
+            assert disk[var].dims == mem[var].dims
+            np.testing.assert_array_equal(disk[var].values, mem[var].values)
+        # history carries the creation time: compare the rest exactly.
+        a = {k: v for k, v in mem.attrs.items() if k != "history"}
+        b = {k: v for k, v in disk.attrs.items() if k != "history"}
+        assert a.keys() == b.keys()
+        for key in a:
+            np.testing.assert_equal(b[key], a[key])
+        assert disk.attrs["Conventions"] == "CF-1.8"
+        assert disk.attrs["flag"] == 1 and "nothing" not in disk.attrs
+        assert disk.attrs["scene"].startswith("[scene]")
+    assert netcdf.read(tmp_path / "fields.nc").attrs["outcome"] == "steady"
+
+
+def test_atomic_write_leaves_no_temporary_and_keeps_old_file_on_failure(tmp_path):
+    path = tmp_path / "a.nc"
+    ds = xr.Dataset({"kinetic_energy": ("time", [1.0, 2.0])}, coords={"time": [0.0, 1.0]})
+    netcdf.write_atomic(ds, path)
+    bad = ds.assign(kinetic_energy=("time", np.array([object(), object()])))
+    with pytest.raises(Exception):
+        netcdf.write_atomic(bad, path)
+    assert os.listdir(tmp_path) == ["a.nc"]
+    np.testing.assert_array_equal(netcdf.read(path).kinetic_energy, [1.0, 2.0])
+
+
+def test_append_then_truncate_gives_no_duplicate_no_gap(tmp_path):
+    path = tmp_path / "timeseries.nc"
+
+    def rows(steps):
+        steps = np.asarray(steps)
+        return xr.Dataset({"kinetic_energy": ("time", steps * 0.5)},
+                          coords={"time": steps * 1e-3, "step": ("time", steps)})
+
+    netcdf.append(rows(range(0, 50, 10)), path)
+    netcdf.append(rows(range(50, 100, 10)), path)
+    # Crash: the checkpoint was at step 60; steps 70..90 were written after it.
+    assert netcdf.truncate_after(path, 60, coord="step") == 7
+    netcdf.append(rows(range(70, 120, 10)), path)
+    got = netcdf.read(path).step.values
+    np.testing.assert_array_equal(got, np.arange(0, 120, 10))
+    # By time, with recomputed float times (step * dt) and a missing file.
+    assert netcdf.truncate_after(path, 30 * 1e-3) == 4
+    assert netcdf.truncate_after(tmp_path / "missing.nc", 0.0) == 0
+
+
+def test_append_refuses_a_different_grid(tmp_path):
+    path = tmp_path / "f.nc"
+    a = xr.Dataset({"pressure": (("window", "z"), np.zeros((1, 3)))},
+                   coords={"window": [0], "z": [0.0, 0.5, 1.0]})
+    netcdf.append(a, path)
+    b = a.assign_coords(window=[1], z=[0.0, 0.25, 0.5])
+    with pytest.raises(ValueError, match="differs"):
+        netcdf.append(b, path)
+
+
+def test_crash_and_resume_mid_window_reproduces_the_uninterrupted_files(tmp_path):
+    # Uninterrupted reference: 0..400 every 10, windows of 50 (8 windows), flushes at
+    # 130 and 270 and at the end.
+    ctx = make_ctx()
+    asm = Assembly()
+    steps = list(range(0, 401, 10))
+    ref = tmp_path / "ref"
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    run([ts, fs], asm, steps, ref, flush_at=(130, 270))
+    ts.flush(ref)
+    fs.flush(ref)
+
+    # Crashing run: checkpoint at 130 (flush, then state), mid-window 2 (100, 150].
+    out = tmp_path / "run"
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    run([ts, fs], asm, [s for s in steps if s <= 130], out, flush_at=(130,))
+    state = npz_roundtrip(ts.state_dict() | fs.state_dict(), tmp_path / "sampler.130.npz")
+    # ... it goes on, flushes at 270 (windows up to 5 and rows up to 270 on disk) and
+    # crashes at 300 before the next checkpoint.
+    run([ts, fs], asm, [s for s in steps if 130 < s <= 300], out, flush_at=(270,))
+    assert netcdf.read(out / "fields.nc").sizes["window"] == 5
+
+    # Resume from the checkpoint at 130.
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    ts.load_state_dict(state)
+    fs.load_state_dict(state)
+    run([ts, fs], asm, [s for s in steps if s > 130], out, flush_at=(270,))
+    ts.flush(out)
+    fs.flush(out)
+
+    for name in ("timeseries.nc", "fields.nc"):
+        a, b = netcdf.read(ref / name), netcdf.read(out / name)
+        for var in a.variables:
+            # Serial: the resumed sums are the same floats added in the same order.
+            np.testing.assert_array_equal(b[var].values, a[var].values, err_msg=var)
+    got = netcdf.read(out / "timeseries.nc").step.values
+    np.testing.assert_array_equal(got, steps)          # no duplicate, no gap
+    assert list(netcdf.read(out / "fields.nc").window.values) == list(range(8))
+    # The resumed time series keeps the whole history in memory.
+    assert len(ts.to_dataset().time) == len(steps)
+
+
+def test_resume_from_state_taken_before_the_checkpoint_flush(tmp_path):
+    # Same as above but the driver takes the state *before* flushing at the checkpoint:
+    # the rows up to the checkpoint are then in the state, not yet on disk.
+    ctx = make_ctx()
+    asm = Assembly()
+    steps = list(range(0, 201, 10))
+    ref = tmp_path / "ref"
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    run([ts, fs], asm, steps)
+    ts.flush(ref)
+    fs.flush(ref)
+
+    out = tmp_path / "run"
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    run([ts, fs], asm, [s for s in steps if s <= 60], out, flush_at=(40,))
+    state = npz_roundtrip(ts.state_dict() | fs.state_dict(), tmp_path / "s.npz")
+    ts.flush(out)
+    fs.flush(out)
+    run([ts, fs], asm, [s for s in steps if 60 < s <= 120], out, flush_at=(120,))
+
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    ts.load_state_dict(state)
+    fs.load_state_dict(state)
+    run([ts, fs], asm, [s for s in steps if s > 60])
+    ts.flush(out)
+    fs.flush(out)
+    for name in ("timeseries.nc", "fields.nc"):
+        a, b = netcdf.read(ref / name), netcdf.read(out / name)
+        for var in a.variables:
+            np.testing.assert_array_equal(b[var].values, a[var].values, err_msg=var)
+
+
+def test_fresh_run_replaces_a_stale_file(tmp_path):
+    ctx = make_ctx()
+    asm = Assembly()
+    for _ in range(2):
+        ts = TimeSeriesSampler().prepare(ctx)
+        run([ts], asm, range(0, 51, 10))
+        ts.flush(tmp_path)
+    np.testing.assert_array_equal(netcdf.read(tmp_path / "timeseries.nc").step,
+                                  np.arange(0, 51, 10))
+
+
+def test_empty_fields_file_is_valid_before_the_first_window(tmp_path):
+    ctx = make_ctx()
+    fs = FieldSampler().prepare(ctx)
+    run([fs], Assembly(), range(0, 31, 10))
+    fs.flush(tmp_path)
+    ds = netcdf.read(tmp_path / "fields.nc")
+    assert ds.sizes["window"] == 0 and ds.sizes["y"] == fs.grid.ny
+    run([fs], Assembly(), range(40, 101, 10))
+    fs.flush(tmp_path)
+    assert list(netcdf.read(tmp_path / "fields.nc").window.values) == [0, 1]
