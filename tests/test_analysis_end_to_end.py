@@ -1,0 +1,109 @@
+"""draw_figures / write_report end to end on a synthetic three-angle sweep on disk,
+and analysis importable without LAMMPS."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from analysis import cli
+from analysis.figures import FIGURE_NUMBERS, draw_figures, figure_name
+from analysis.report import NOT_MEASURED, flatten_targets, load_targets
+from analysis.synthetic import write_sweep
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    write_sweep(root, thetas=(16.0, 18.0, 20.0))
+    assert cli.report_main([str(root)]) == 0
+    return root
+
+
+def _rows(report: str) -> dict[str, list[str]]:
+    rows = {}
+    for line in report.splitlines():
+        m = re.match(r"\| `([^`]+)` \|(.*)\|\s*$", line)
+        if m:
+            rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
+    return rows
+
+
+def test_report_table_lists_every_targets_entry(sweep):
+    rows = _rows((sweep / "report.md").read_text())
+    flat = flatten_targets(load_targets())
+    for key, value in flat.items():
+        if key == "walls.global_wall_friction":  # expanded to one row per angle
+            for th in flat["walls.theta_deg"]:
+                assert f"{key}[θ={th:g}]" in rows
+            continue
+        assert key in rows, key
+        ours = rows[key][1]
+        assert ours, key  # a value or "not measured", never empty
+
+
+def test_report_measures_what_the_synthetic_sweep_holds(sweep):
+    rows = _rows((sweep / "report.md").read_text())
+    # regimes prescribed by write_sweep: 16 unidirectional, 18 oscillating, 20 convective
+    assert rows["regimes.oscillating"][1].startswith("18")
+    assert rows["regimes.convective_rolls_from"][1].startswith("20")
+    assert rows["regimes.surface_unidirectional"][1] == "convex"
+    assert rows["regimes.surface_convective"][1] == "concave"
+    # global wall friction of the 16 deg run is the synthetic input 0.31
+    assert rows["walls.global_wall_friction[θ=16]"][1].startswith("0.31")
+    # quantities the sweep cannot give stay unmeasured
+    assert rows["regimes.bumpy_base_flows_from"][1] == NOT_MEASURED
+    assert rows["rheology.convective.mu_s"][1] == NOT_MEASURED  # 1 convective run < 4 points
+    assert rows["table_I.k_n_material"][1] == NOT_MEASURED
+
+
+def test_report_has_provenance_and_embeds_figures(sweep):
+    text = (sweep / "report.md").read_text()
+    assert "Total cost: 4.5 core-hours." in text
+    assert "[material.grain_grain]" in text
+    embedded = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert embedded and all((sweep / p).exists() for p in embedded)
+
+
+def test_sweep_figures_are_all_drawn(sweep):
+    for n in FIGURE_NUMBERS:
+        assert (sweep / "figures" / f"{figure_name(n)}.png").stat().st_size > 1000
+
+
+def test_draw_figures_on_one_run_directory(sweep, tmp_path):
+    figs = draw_figures(sweep / "theta_deg=20", out_dir=tmp_path)
+    assert len(figs) == len(FIGURE_NUMBERS) and not figs.skipped
+    assert all(p.suffix == ".png" and p.exists() for p in figs)
+
+
+def test_draw_figures_skips_and_lists_what_a_timeseries_only_run_cannot_support(sweep, tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "timeseries.nc").write_bytes((sweep / "theta_deg=16" / "timeseries.nc").read_bytes())
+    figs = draw_figures(run)
+    assert [p.name for p in figs] == [f"{figure_name(5)}.png"]
+    assert set(figs.skipped) == {figure_name(n) for n in FIGURE_NUMBERS if n != 5}
+    assert "fig06" in (run / "figures" / "skipped.txt").read_text()
+
+
+def test_figures_cli_returns_zero_and_two_on_a_missing_directory(sweep, tmp_path):
+    assert cli.figures_main([str(sweep / "theta_deg=16"), "--out", str(tmp_path)]) == 0
+    assert cli.figures_main([str(tmp_path / "nothing")]) == 2
+
+
+def test_analysis_imports_without_lammps():
+    code = ("import sys; sys.modules['lammps'] = None\n"
+            "import analysis, analysis.figures, analysis.report, analysis.cli, analysis.synthetic\n"
+            "assert 'study' not in sys.modules, 'analysis must not import study'\n")
+    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_analysis_sources_never_import_lammps_or_study():
+    for path in (REPO / "analysis").glob("*.py"):
+        src = path.read_text()
+        assert not re.search(r"^\s*(import|from)\s+(lammps|study)\b", src, re.M), path

@@ -1,0 +1,84 @@
+"""Regime classification (Sec. IV B) on synthetic runs of each kind."""
+
+import numpy as np
+import pytest
+
+from analysis import regimes
+from analysis._common import one_window
+from analysis.synthetic import SyntheticFlow, make_fields, make_timeseries
+
+
+def classify(flow):
+    return regimes.classify(make_fields(flow), make_timeseries(flow))
+
+
+def test_counter_rotating_pair_is_convective_with_two_rolls():
+    res = classify(SyntheticFlow.convective(n_windows=1))
+    assert res.regime == "convective"
+    assert res.n_rolls == 2
+    a, b = res.rolls
+    assert a.sense == -b.sense
+    # the synthetic pair is mirror-symmetric about y = W/2: equal and opposite
+    # circulations, up to the half-node asymmetry of the grid (~ dy / W ~ 1 %)
+    assert abs(a.circulation + b.circulation) < 0.01 * abs(a.circulation)
+    assert abs(a.y_end - 34.0) < 1.0  # the rolls meet in the middle
+
+
+def test_four_rolls_are_counted():
+    f = make_fields(SyntheticFlow.convective(n_windows=1, n_rolls=4, roll_strength=0.6))
+    rolls = regimes.find_rolls(f)
+    assert len(rolls) == 4
+    assert [r.sense for r in rolls] in ([1, -1, 1, -1], [-1, 1, -1, 1])
+
+
+def test_layered_flow_without_rolls_is_unidirectional():
+    res = classify(SyntheticFlow.unidirectional(n_windows=1))
+    assert res.regime == "unidirectional"
+    assert res.n_rolls == 0
+    # prescribed layering amplitude 0.06; the tanh surface and the quadratic
+    # detrend take a few percent of it, hence 15 %
+    assert res.measurements["layering_amplitude"] == pytest.approx(0.06, rel=0.15)
+
+
+def test_unlayered_flow_without_rolls_is_not_forced_into_a_class():
+    res = classify(SyntheticFlow.convective(n_windows=1, n_rolls=0, roll_strength=0.0))
+    assert res.regime == "unclassified"
+
+
+def test_large_kinetic_energy_fluctuations_are_oscillating():
+    res = classify(SyntheticFlow.oscillating(n_windows=1))
+    assert res.regime == "oscillating"
+    # a sine of relative amplitude 0.2 has relative std 0.2 / sqrt(2) = 0.141
+    assert res.measurements["ke_relative_fluctuation"] == pytest.approx(0.2 / np.sqrt(2), rel=0.05)
+
+
+def test_growing_kinetic_energy_is_accelerating():
+    res = classify(SyntheticFlow.unidirectional(n_windows=1, ke_growth=0.05))
+    assert res.regime == "accelerating"
+    assert res.measurements["ke_trend_sigmas"] > regimes.ACCELERATING_N_SIGMA
+
+
+def test_steady_noise_is_not_accelerating():
+    m = regimes.kinetic_energy_statistics(make_timeseries(SyntheticFlow.unidirectional()))
+    # AR(1) noise only: the trend is within a few sigma of zero
+    assert abs(m["ke_trend_sigmas"]) < regimes.ACCELERATING_N_SIGMA
+
+
+def test_resting_pile_is_arrested():
+    res = classify(SyntheticFlow.unidirectional(n_windows=1, kinetic_energy=0.0))
+    assert res.regime == "arrested"
+
+
+def test_classification_exports_a_dataset_with_units():
+    ds = classify(SyntheticFlow.convective(n_windows=1)).to_dataset()
+    assert ds.attrs["regime"] == "convective"
+    for v in ds.data_vars.values():
+        assert v.attrs["units"] == "1" and "reduced_units" in v.attrs
+
+
+def test_streamfunction_vanishes_at_both_walls_for_closed_rolls():
+    f = one_window(make_fields(SyntheticFlow.convective(n_windows=1)))
+    psi = regimes.streamfunction(f)
+    # no net vertical mass flux across any z: psi(W) = psi(0) = 0 up to the
+    # trapezoid error of integrating a sine over 272 intervals (~1e-4 of the peak)
+    assert float(abs(psi.isel(y=-1)).max()) < 1e-3 * float(abs(psi).max())

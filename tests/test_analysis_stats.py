@@ -1,0 +1,90 @@
+"""Standard errors: block averaging and the integrated autocorrelation time."""
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from analysis import stats
+from analysis.synthetic import SyntheticFlow, make_fields
+
+
+def ar1(n, phi, rng):
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0]
+    a = math.sqrt(1 - phi**2)
+    for k in range(1, n):
+        x[k] = phi * x[k - 1] + a * e[k]
+    return x
+
+
+def test_block_average_of_white_noise_matches_sigma_over_sqrt_n():
+    rng = np.random.default_rng(11)
+    sigma, n, nb = 2.0, 200_000, 400
+    est = stats.block_average(sigma * rng.standard_normal(n), n_blocks=nb)
+    expected = sigma / math.sqrt(n)
+    # the SE estimated from nb blocks has relative standard deviation 1/sqrt(2 (nb - 1))
+    # = 3.5 %; allow 4 of those
+    assert est.error == pytest.approx(expected, rel=4 / math.sqrt(2 * (nb - 1)))
+    assert abs(est.value) < 4 * expected
+
+
+def test_autocorrelation_error_of_white_noise_matches_sigma_over_sqrt_n():
+    rng = np.random.default_rng(12)
+    sigma, n = 1.5, 100_000
+    x = sigma * rng.standard_normal(n)
+    assert stats.integrated_autocorrelation_time(x) == pytest.approx(0.5, abs=0.05)
+    est = stats.autocorrelation_error(x)
+    # tau_int of white noise is estimated to ~ sqrt(2 (2M+1) / n) ~ 1 % (M ~ 3); 5 % allowed
+    assert est.error == pytest.approx(sigma / math.sqrt(n), rel=0.05)
+
+
+def test_integrated_autocorrelation_time_of_ar1():
+    rng = np.random.default_rng(13)
+    phi = 0.8
+    x = ar1(200_000, phi, rng)
+    tau = (1 + phi) / (2 * (1 - phi))  # = 4.5 samples
+    # Sokal: var(tau_hat)/tau^2 ~ 2 (2M + 1) / n with M ~ 5 tau: ~ 2 %; 4 sigma allowed
+    assert stats.integrated_autocorrelation_time(x) == pytest.approx(tau, rel=0.08)
+
+
+def test_block_and_autocorrelation_errors_agree_on_correlated_data():
+    rng = np.random.default_rng(14)
+    x = ar1(200_000, 0.8, rng)
+    expected = math.sqrt(2 * 4.5 / x.size)  # unit variance, tau_int = 4.5
+    b = stats.block_average(x, n_blocks=200)  # blocks of 1000 >> tau: unbiased
+    a = stats.autocorrelation_error(x)
+    # block SE from 200 blocks: 5 % relative scatter -> 4 sigma = 20 %
+    assert b.error == pytest.approx(expected, rel=0.2)
+    assert a.error == pytest.approx(expected, rel=0.1)
+
+
+def test_block_error_curve_plateaus_at_the_correlated_error():
+    rng = np.random.default_rng(15)
+    x = ar1(2**17, 0.9, rng)
+    sizes, errs = stats.block_error_curve(x)
+    assert errs[0] < errs[-3]  # naive (block size 1) error underestimates
+    tau = 1.9 / 0.2 / 2
+    assert errs[-4] == pytest.approx(math.sqrt(2 * tau / x.size), rel=0.25)
+
+
+def test_window_estimate_uses_windows_as_blocks():
+    flow = SyntheticFlow.unidirectional(n_windows=6, noise=0.01)
+    f = make_fields(flow)
+    per = []
+    for i in range(f.sizes["window"]):
+        per.append(float(f["pressure"].isel(window=i, z=0)))
+    est = stats.window_estimate(lambda d: float(d["pressure"].isel(z=0)), f, windows=range(6))
+    # equal n_samples: the pooled value is the mean of the windows, the error the SE of it
+    assert est.value == pytest.approx(np.mean(per), rel=1e-12)
+    assert est.error == pytest.approx(np.std(per, ddof=1) / math.sqrt(6), rel=1e-12)
+
+
+def test_time_series_mean_uses_the_second_half():
+    t = np.arange(1000.0)
+    x = np.where(t < 500, 100.0, 1.0) + 0.01 * np.random.default_rng(3).standard_normal(t.size)
+    est = stats.time_series_mean(xr.DataArray(x, coords={"time": t}, dims="time"))
+    assert est.value == pytest.approx(1.0, abs=0.01)
+    assert np.isfinite(est.error)
