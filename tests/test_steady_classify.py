@@ -1,0 +1,92 @@
+"""Steady-state detector (study/steady.py) on synthetic kinetic-energy series."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from study import steady
+
+T = np.arange(0.0, 1000.0, 0.5)     # 1000 sqrt(D/g), sampled every 0.5: two default spans
+
+
+def ar1(rng, n, sigma, tau, dt=0.5):
+    """Correlated noise (correlation time tau), stationary std sigma."""
+    a = np.exp(-dt / tau)
+    e = rng.normal(0, sigma * np.sqrt(1 - a * a), n)
+    out = np.empty(n)
+    out[0] = rng.normal(0, sigma)
+    for i in range(1, n):
+        out[i] = a * out[i - 1] + e[i]
+    return out
+
+
+def test_noisy_plateau_is_steady():
+    rng = np.random.default_rng(0)
+    ke = 50.0 + ar1(rng, T.size, sigma=2.0, tau=5.0)
+    assert steady.classify_outcome(T, ke) == "steady"
+    r = steady.drift_test(T, ke)
+    assert r.enough and r.steady and not r.significant
+
+
+def test_exactly_constant_series_is_steady():
+    assert steady.classify_outcome(T, np.full(T.size, 3.0)) == "steady"
+
+
+def test_growing_energy_is_accelerating():
+    rng = np.random.default_rng(1)
+    ke = 20.0 + 0.05 * T + rng.normal(0, 2.0, T.size)   # +25 over the span (~40 %)
+    assert steady.classify_outcome(T, ke) == "accelerating"
+
+
+def test_energy_decaying_to_rest_is_arrested():
+    rng = np.random.default_rng(2)
+    ke = 1e-2 * np.exp(-T / 50.0) + np.abs(rng.normal(0, 1e-6, T.size))
+    assert steady.classify_outcome(T, ke) == "arrested"
+
+
+def test_persistent_oscillation_is_oscillating():
+    rng = np.random.default_rng(3)
+    # Period 150 vs blocks of 50: block means keep ~80 % of the 30 % amplitude.
+    ke = 50.0 + 15.0 * np.sin(2 * np.pi * T / 150.0) + rng.normal(0, 2.0, T.size)
+    assert steady.classify_outcome(T, ke) == "oscillating"
+
+
+def test_one_burst_is_not_a_persistent_oscillation():
+    rng = np.random.default_rng(4)
+    ke = 50.0 + rng.normal(0, 1.0, T.size)
+    ke[(T > 560) & (T < 620)] += 30.0          # one event in the first half of the span
+    assert steady.classify_outcome(T, ke) != "oscillating"
+
+
+def test_short_or_relaxing_series_is_running():
+    rng = np.random.default_rng(5)
+    short = T < 300
+    assert steady.classify_outcome(T[short], 50 + rng.normal(0, 1, short.sum())) == "running"
+    relaxing = 20.0 + 100.0 * np.exp(-T / 300.0) + rng.normal(0, 0.5, T.size)
+    assert steady.classify_outcome(T, relaxing) == "running"
+
+
+def test_slope_estimate_is_unbiased_within_its_standard_error():
+    # Known drift plus white noise: the fitted slope lies within 4 standard errors of the
+    # truth (a 4-sigma bound of a Student t with 8 dof fails with p ~ 0.004).
+    rng = np.random.default_rng(6)
+    ke = 50.0 + 0.004 * T + rng.normal(0, 2.0, T.size)
+    r = steady.drift_test(T, ke)
+    assert abs(r.slope - 0.004) < 4 * r.stderr
+
+
+def test_false_drift_rate_on_white_noise_matches_the_t_distribution():
+    # 400 stationary series: the fraction flagged significant at k = 3 should be
+    # P(|t_8| > 3) = 0.017; the binomial standard error is 0.0065, so 0.017 + 4 se.
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 500.0, 2.0)
+    flagged = [steady.drift_test(t, 10 + rng.normal(0, 1, t.size)).significant
+               for _ in range(400)]
+    p = 2 * stats.t.sf(steady.DRIFT_K, steady.N_BLOCKS - 2)
+    se = np.sqrt(p * (1 - p) / 400)
+    assert np.mean(flagged) < p + 4 * se
+
+
+def test_drift_test_rejects_too_few_blocks():
+    with pytest.raises(ValueError, match="n_blocks"):
+        steady.drift_test(T, T, n_blocks=3)
