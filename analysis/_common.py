@@ -122,10 +122,11 @@ def window_weights(ds: xr.Dataset) -> xr.DataArray | None:
 def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> list[int]:
     """Indices (positions along `window`) of the windows to treat as steady.
 
-    Default: the windows that start in the second half of the recorded time
-    (`window_start >= max(window_end) / 2`), and at least the last one. The schema
-    has no per-window "steady" flag (see the report's open points), so this is the
-    conservative automatic choice; pass `windows` to override.
+    Default: when the global attribute `steady_since` (written by study/runner.py,
+    the time the steady-state detector fired; -1 if never) is >= 0, the windows that
+    start at or after it; otherwise the windows that start in the second half of the
+    recorded time (`window_start >= max(window_end) / 2`); and at least the last one.
+    Pass `windows` to override.
     """
     if "window" not in ds.dims:
         return []
@@ -138,8 +139,14 @@ def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None)
     if "window_start" in ds.coords or "window_start" in ds:
         start = np.asarray(ds["window_start"].values, dtype=float)
         end = np.asarray(ds["window_end"].values, dtype=float) if "window_end" in ds else start
-        t_half = 0.5 * float(np.nanmax(end))
-        idx = [i for i in range(n) if start[i] >= t_half - 1e-9]
+        t_from = 0.5 * float(np.nanmax(end))
+        try:
+            since = float(ds.attrs.get("steady_since", -1.0))
+        except (TypeError, ValueError):
+            since = -1.0
+        if since >= 0 and np.any(start >= since - 1e-9):
+            t_from = since
+        idx = [i for i in range(n) if start[i] >= t_from - 1e-9]
         if "n_samples" in ds:
             ns = np.asarray(ds["n_samples"].values)
             idx = [i for i in idx if ns[i] > 0]

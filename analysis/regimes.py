@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from ._common import Z0, attrs, one_window, scalar, width
+from ._common import Z0, attrs, one_window, scalar
 from .profiles import surface_height
 from .stats import integrated_autocorrelation_time
 
@@ -278,9 +278,7 @@ def classify(fields: xr.Dataset, timeseries: xr.Dataset | None = None,
     f = one_window(fields)
     rolls = find_rolls(f)
     m["layering_amplitude"] = layering_amplitude(f)
-    W = width(f)
     m["roll_streamfunction_peak"] = max((abs(r.streamfunction_peak) for r in rolls), default=0.0)
-    del W
     if np.isfinite(m["ke_relative_fluctuation"]) and m["ke_relative_fluctuation"] > OSCILLATING_RELATIVE_FLUCTUATION:
         return Classification(regime="oscillating", measurements=m, rolls=rolls, reason=(
             f"KE fluctuation {m['ke_relative_fluctuation']:.3f} > {OSCILLATING_RELATIVE_FLUCTUATION:g} of the mean"))

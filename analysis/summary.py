@@ -260,16 +260,17 @@ def summary_dataset(summaries: list[RunSummary]) -> xr.Dataset:
         data[f"{n}_error"] = ("run", np.array(e, dtype=float), attrs(f"standard error of {long_name}", unit))
     coords = {
         "theta_deg": ("run", [s.run.theta_deg for s in summaries], attrs("inclination", "1", units_note="degrees")),
-        "regime": ("run", [s.regime or "" for s in summaries]),
-        "path": ("run", [str(s.run.path) for s in summaries]),
+        "regime": ("run", [s.regime or "" for s in summaries],
+                   attrs("flow regime (analysis.regimes)", "1")),
+        "path": ("run", [str(s.run.path) for s in summaries], attrs("run directory", "1")),
     }
     return xr.Dataset(data, coords=coords)
 
 
 def run_cost_core_hours(run: RunData) -> float | None:
     """Cost of a run in core-hours: the `cost` attribute (core-hours) of its netCDF
-    files, else run_info.json (`core_hours`, or `wall_seconds` x `n_procs`); None if
-    unknown."""
+    files, else run_info.json (`core_hours`, `core_seconds`, or `wall_seconds` x
+    `mpi_ranks`); None if unknown."""
     for key in ("cost", "cost_core_hours", "core_hours"):
         if key in run.attrs:
             try:
@@ -279,6 +280,8 @@ def run_cost_core_hours(run: RunData) -> float | None:
     info = run.info
     if "core_hours" in info:
         return float(info["core_hours"])
+    if info.get("core_seconds") is not None:  # study/simulation.py writes this
+        return float(info["core_seconds"]) / 3600.0
     wall = info.get("wall_seconds", info.get("wall_time", info.get("elapsed_seconds")))
     procs = info.get("n_procs", info.get("nprocs", info.get("mpi_ranks")))
     if wall is not None and procs is not None:

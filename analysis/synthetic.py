@@ -194,7 +194,6 @@ def _one_window(flow: SyntheticFlow, rng: np.random.Generator, rho: float) -> di
     phi = 0.05      # the wall drag points slightly downward (grains drag the wall down)
     f_t = flow.wall_friction * f_n
     f_tx, f_tz = f_t * math.cos(phi), -f_t * math.sin(phi)
-    dz = flow.grid
     F_n = 2 * flow.L * np.trapezoid(f_n, z)
     F_tx = 2 * flow.L * np.trapezoid(f_tx, z)
     F_tz = 2 * flow.L * np.trapezoid(f_tz, z)
@@ -203,7 +202,6 @@ def _one_window(flow: SyntheticFlow, rng: np.random.Generator, rho: float) -> di
         base_ns = base_ns * (1 + 5 * flow.noise * rng.standard_normal(base_ns.shape))
     holdup = np.trapezoid(nu.mean(axis=0), z)
     weight = rho * flow.L * W * holdup
-    del dz
     return dict(nu=nu, vx=vx, vy=vy, vz=vz, T=T, P=P, f_n=f_n, f_tx=f_tx, f_tz=f_tz,
                 F_n=F_n, F_tx=F_tx, F_tz=F_tz, base_ns=base_ns, weight=weight, holdup=holdup,
                 mu_w=math.hypot(F_tx, F_tz) / F_n)
@@ -292,7 +290,6 @@ def make_fields(flow: SyntheticFlow) -> xr.Dataset:
         "y": ("y", y, attrs("transverse position", "D", axis="Y")),
         "z": ("z", z, attrs("height above the base", "D", axis="Z")),
     }
-    cos_t = math.cos(math.radians(flow.theta_deg))
     ke = flow.kinetic_energy + flow.ke_growth * (start + flow.window / 2)
     data = {
         "packing_fraction": (wyz, stack("nu"), attrs("packing fraction", "1")),
@@ -326,7 +323,6 @@ def make_fields(flow: SyntheticFlow) -> xr.Dataset:
         attrs("mass-weighted v_x averaged over y, smoothed +-0.5 D", "sqrt(g D)"))
     ds["granular_temperature_profile"] = smooth(weighted_mean(ds["granular_temperature"], nu, "y"), "z", 0.5).assign_attrs(
         attrs("granular temperature averaged over y, smoothed +-0.5 D", "g D"))
-    del cos_t
     return ds
 
 

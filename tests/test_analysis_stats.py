@@ -88,3 +88,13 @@ def test_time_series_mean_uses_the_second_half():
     est = stats.time_series_mean(xr.DataArray(x, coords={"time": t}, dims="time"))
     assert est.value == pytest.approx(1.0, abs=0.01)
     assert np.isfinite(est.error)
+
+
+def test_steady_windows_follow_the_steady_since_attribute():
+    from analysis._common import steady_windows
+    f = make_fields(SyntheticFlow.unidirectional(n_windows=5, t_steady=0.0))
+    assert steady_windows(f) == [3, 4]  # no attribute: second half (start >= 1250)
+    f.attrs["steady_since"] = 600.0
+    assert steady_windows(f) == [2, 3, 4]  # windows starting at 1000, 1500, 2000
+    f.attrs["steady_since"] = 400.0
+    assert steady_windows(f) == [1, 2, 3, 4]
