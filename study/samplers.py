@@ -5,14 +5,19 @@ method is collective unless said otherwise)::
 
     ts, fs = make_samplers(config)          # or TimeSeriesSampler(), FieldSampler()
     ts.prepare(ctx); fs.prepare(ctx)        # once, with the SamplingContext
-    [ts.load_state_dict(d); ...]            # at --resume, after prepare()
-    every ctx.every steps:  ts.sample(snap); fs.sample(snap)
-    at checkpoints / end:   ts.flush(out_dir); fs.flush(out_dir)   (rank 0 writes)
-                            d = ts.state_dict() | fs.state_dict()  (keys are prefixed)
-    in a notebook:          ts.to_dataset(), fs.to_dataset()
+    at --resume, after prepare():           ts.load_state_dict(d)  (d used from rank 0)
+                                            ts.truncate_outputs(out_dir)  (rank 0, optional)
+    every ctx.every steps:                  ts.sample(snap); fs.sample(snap)
+    at checkpoints and at the end:          d = ts.state_dict()   (fs: collective)
+                                            ts.flush(out_dir)     (rank 0 writes)
+    steady-state detector:                  t, ke = ts.kinetic_energy_series()
+    when the outcome is known:              fs.set_attrs({"outcome": ...}); then flush
+    in a notebook:                          ts.to_dataset(), fs.to_dataset()
 
 Reductions use Allreduce, so every rank holds the same rows, windows and state, and any
-rank may run the steady-state detector on `ts.kinetic_energy` and reach the same decision.
+rank may run the steady-state detector on `ts.kinetic_energy_series()` and reach the same
+decision. State keys are prefixed ("ts_", "fs_"); values are numpy arrays or scalars
+(np.savez / np.load safe, no pickle).
 
 Windows: with s0 = ctx.start_step and Nw = ctx.window_steps, window w holds the samples
 taken at steps s0 + w Nw < s <= s0 + (w+1) Nw (a sample at s0 itself belongs to no window;
@@ -72,7 +77,81 @@ def _scalar(value: Any) -> Any:
     return np.asarray(value).item()
 
 
-class TimeSeriesSampler:
+class _Sampler:
+    """What both samplers share: the context, output flags, resume truncation, attributes.
+
+    Subclasses set `_coord` (the record coordinate truncate_after uses: "step" or
+    "window") and keep `_marker`, the last record on disk (None = nothing).
+    """
+
+    _coord = "step"
+
+    def _bind(self, ctx: SamplingContext) -> None:
+        self._ctx = ctx
+        self._comm = _Comm(ctx.comm)
+        self._marker: int | None = None     # last record in the file
+        self._resumed = False               # file may hold records after _marker
+        self._fresh = True                  # next write replaces any stale file
+        self._attrs: dict[str, Any] = {}
+        self._written_attrs: dict[str, Any] | None = None
+
+    def _require(self) -> SamplingContext:
+        if getattr(self, "_ctx", None) is None:
+            raise RuntimeError(f"{type(self).__name__}: call prepare(ctx) before "
+                               "sample(), flush(), state_dict() or load_state_dict()")
+        return self._ctx
+
+    def set_attrs(self, attrs: dict[str, Any]) -> None:
+        """Extra global attributes for the next writes (e.g. outcome, steady_since).
+
+        Not collective; call it on every rank (or at least rank 0, which writes).
+        """
+        self._require()
+        self._attrs.update(attrs)
+
+    def _global_attrs(self) -> dict[str, Any]:
+        return netcdf.global_attributes(self._ctx, **self._attrs)
+
+    def _restore_marker(self, marker: int) -> None:
+        """After load_state_dict: what the state says is on disk."""
+        if marker >= 0:
+            self._marker, self._resumed, self._fresh = int(marker), True, False
+        else:
+            self._marker, self._resumed, self._fresh = None, False, True
+
+    def truncate_outputs(self, out_dir: str | Path | None, step: int | None = None) -> None:
+        """Drop the records a crashed run wrote after the state was taken (rank 0 only).
+
+        Called by the driver right after `load_state_dict`; not collective. Truncates
+        to the last record the state knows to be on disk (never later than `step`, the
+        checkpoint step, which is only informative). Without this call the first
+        `flush()` after `load_state_dict` does the same.
+        """
+        self._require()
+        if out_dir is None or not self._resumed:
+            return
+        netcdf.truncate_after(Path(out_dir) / self.filename, self._marker, coord=self._coord)
+        self._resumed = False
+
+    def _write(self, out_dir: str | Path | None, ds: xr.Dataset, n_new: int) -> Path | None:
+        """Write/append `ds` (the new records) on rank 0 and update the flags everywhere."""
+        if out_dir is None:     # interactive run: nothing goes to disk
+            return None
+        path = Path(out_dir) / self.filename
+        if self._comm.rank == 0:
+            if self._resumed:
+                netcdf.truncate_after(path, self._marker, coord=self._coord)
+                netcdf.append(ds, path)
+            elif self._fresh or not path.exists():
+                netcdf.write_atomic(ds, path)
+            elif n_new or self._written_attrs != self._attrs:
+                netcdf.append(ds, path)
+        self._resumed = self._fresh = False
+        self._written_attrs = dict(self._attrs)
+        return path if self._comm.rank == 0 else None
+
+
+class TimeSeriesSampler(_Sampler):
     """Scalar time series of timeseries.nc (one row per sample).
 
     Rows: time [sqrt(D/g)], step, kinetic_energy = sum m v^2/2 / N and rotational_energy =
@@ -102,25 +181,15 @@ class TimeSeriesSampler:
 
     def prepare(self, ctx: SamplingContext) -> TimeSeriesSampler:
         """Bind to a run (collective). Resets all rows."""
-        self._ctx = ctx
-        self._comm = _Comm(ctx.comm)
+        self._bind(ctx)
         self._rows: dict[str, list] = {k: [] for k in self._columns()}
         self._x0: float | None = None
         self._n_written = 0          # rows of self._rows already in the file
-        self._flushed_step: int | None = None
-        self._resumed = False        # next flush truncates the file, then appends
-        self._fresh = True           # next flush replaces any stale file
         return self
 
     @staticmethod
     def _columns() -> tuple[str, ...]:
         return ("time", "step") + tuple(netcdf.TIMESERIES_VARIABLES)
-
-    def _require(self) -> SamplingContext:
-        if self._ctx is None:
-            raise RuntimeError(f"{type(self).__name__}: call prepare(ctx) before "
-                               "sample(), flush(), state_dict() or load_state_dict()")
-        return self._ctx
 
     def sample(self, snap: Snapshot) -> TimeSeriesSampler:
         """Add one row (collective: one Allreduce of 9 numbers and one max)."""
@@ -165,39 +234,33 @@ class TimeSeriesSampler:
             self._rows[key].append(value)
         return self
 
-    def flush(self, out_dir: str | Path) -> Path | None:
-        """Write the rows not yet on disk to out_dir/filename (rank 0; collective call).
+    def flush(self, out_dir: str | Path | None) -> Path | None:
+        """Write the rows not yet on disk to out_dir/filename (rank 0 writes; collective).
 
-        The first flush of a fresh run replaces any stale file; the first flush after
+        The first write of a fresh run replaces any stale file; the first write after
         `load_state_dict` first truncates the file to the rows that were on disk when the
-        state was taken, so that no row is duplicated or lost.
+        state was taken (unless `truncate_outputs` did it), so that no row is duplicated
+        or lost. out_dir None (interactive run) writes nothing.
 
         Returns:
-            Path or None: the file on rank 0, None on the other ranks.
+            Path or None: the file on rank 0, None on the other ranks or without out_dir.
         """
         self._require()
-        path = Path(out_dir) / self.filename
-        new = self._dataset(self._n_written)
-        if self._comm.rank == 0:
-            if self._resumed:
-                netcdf.truncate_after(path, self._flushed_step, coord="step")
-                netcdf.append(new, path)
-            elif self._fresh:
-                netcdf.write_atomic(new, path)
-            else:
-                netcdf.append(new, path)
-        self._resumed = self._fresh = False
+        if out_dir is None:
+            return None
+        n_new = len(self._rows["step"]) - self._n_written
+        path = self._write(out_dir, self._dataset(self._n_written), n_new)
         self._n_written = len(self._rows["step"])
         if self._n_written:
-            self._flushed_step = int(self._rows["step"][-1])
-        return path if self._comm.rank == 0 else None
+            self._marker = int(self._rows["step"][-1])
+        return path
 
     def state_dict(self) -> dict[str, Any]:
         """All rows, the x reference and what is on disk; keys start with "ts_"."""
         self._require()
         d: dict[str, Any] = {f"ts_{k}": np.asarray(v) for k, v in self._rows.items()}
         d["ts_x0"] = np.nan if self._x0 is None else self._x0
-        d["ts_flushed_step"] = -1 if self._flushed_step is None else self._flushed_step
+        d["ts_flushed_step"] = -1 if self._marker is None else self._marker
         return d
 
     def load_state_dict(self, d: dict[str, Any]) -> TimeSeriesSampler:
@@ -211,21 +274,17 @@ class TimeSeriesSampler:
         self._x0 = None if np.isnan(x0) else x0
         flushed = int(_scalar(d["ts_flushed_step"]))
         steps = np.asarray(self._rows["step"], dtype=np.int64)
-        if flushed >= 0:
-            self._flushed_step = flushed
-            self._n_written = int((steps <= flushed).sum())
-            self._resumed, self._fresh = True, False
-        else:
-            self._flushed_step = None
-            self._n_written = 0
-            self._resumed, self._fresh = False, True
+        self._restore_marker(flushed)
+        self._n_written = int((steps <= flushed).sum()) if flushed >= 0 else 0
         return self
 
     # -- results ------------------------------------------------------------------------
 
-    @property
-    def kinetic_energy(self) -> tuple[np.ndarray, np.ndarray]:
-        """(time [sqrt(D/g)], kinetic_energy per grain [m g D]) of all rows so far."""
+    def kinetic_energy_series(self) -> tuple[np.ndarray, np.ndarray]:
+        """(time [sqrt(D/g)], kinetic_energy per grain [m g D]) of all rows so far.
+
+        Identical on every rank (Allreduced), including the rows before a resume.
+        """
         self._require()
         return (np.asarray(self._rows["time"], dtype=float),
                 np.asarray(self._rows["kinetic_energy"], dtype=float))
@@ -243,7 +302,7 @@ class TimeSeriesSampler:
         ds = xr.Dataset(
             {k: ("time", arr[k]) for k in netcdf.TIMESERIES_VARIABLES},
             coords={"time": ("time", arr["time"]), "step": ("time", arr["step"])},
-            attrs=netcdf.global_attributes(self._ctx))
+            attrs=self._global_attrs())
         return netcdf.annotate(ds, netcdf.TIMESERIES_VARIABLES)
 
 
@@ -258,7 +317,7 @@ _SCALARS = ("count", "mass", "kinetic", "base_normal", "base_shear_x", "base_she
             "wall_normal", "wall_shear_x", "wall_shear_z", "has_base", "has_walls")
 
 
-class FieldSampler:
+class FieldSampler(_Sampler):
     """Window-averaged fields of fields.nc on the (y, z) node grid.
 
     Per sample, each rank adds its grains' kernel sums (`kernels.chord_sums`), the binned
@@ -301,7 +360,6 @@ class FieldSampler:
         self.smoothing = float(smoothing)
         self.keep_windows = keep_windows
         self._ctx: SamplingContext | None = None
-        self._outcome = "running"
 
     # -- life cycle ---------------------------------------------------------------------
 
@@ -310,8 +368,8 @@ class FieldSampler:
         if ctx.window_steps <= 0 or ctx.every <= 0:
             raise ValueError(f"FieldSampler: window_steps ({ctx.window_steps}) and every "
                              f"({ctx.every}) must be positive")
-        self._ctx = ctx
-        self._comm = _Comm(ctx.comm)
+        self._bind(ctx)
+        self._attrs["outcome"] = "running"
         self.grid = NodeGrid.make(L=ctx.L, W=ctx.W, grid=ctx.grid, z_max=ctx.z_max,
                                   periodic_y=not ctx.side_walls)
         g = self.grid
@@ -333,28 +391,29 @@ class FieldSampler:
         self._acc_window = -1        # window being accumulated, -1 = none
         self._acc_n = 0              # samples in it
         self._windows: list[dict[str, Any]] = []   # completed windows, in order
-        self._flushed_window = -1    # last window index in the file
-        self._resumed = False
-        self._fresh = True
-        self._written_outcome: str | None = None
         return self
 
-    def _require(self) -> SamplingContext:
-        if self._ctx is None:
-            raise RuntimeError(f"{type(self).__name__}: call prepare(ctx) before "
-                               "sample(), flush(), state_dict() or load_state_dict()")
-        return self._ctx
+    _coord = "window"
 
     @property
     def outcome(self) -> str:
-        """Global attribute `outcome` of fields.nc; the driver sets it (default "running")."""
-        return self._outcome
+        """Global attribute `outcome` of fields.nc (default "running"); checked here.
+
+        `set_attrs({"outcome": ...})` sets it too, unchecked.
+        """
+        self._require()
+        return self._attrs["outcome"]
 
     @outcome.setter
     def outcome(self, value: str) -> None:
+        self._require()
         if value not in OUTCOMES:
             raise ValueError(f"outcome must be one of {OUTCOMES}, got {value!r}")
-        self._outcome = value
+        self._attrs["outcome"] = value
+
+    @property
+    def _flushed_window(self) -> int:
+        return -1 if self._marker is None else self._marker
 
     def window_of(self, step: int) -> int:
         """Window index of a sample at `step` (-1 for steps <= start_step)."""
@@ -479,34 +538,26 @@ class FieldSampler:
             "kinetic_energy": s["kinetic"] / s["count"] if s["count"] else nan,
         }
 
-    def flush(self, out_dir: str | Path) -> Path | None:
+    def flush(self, out_dir: str | Path | None) -> Path | None:
         """Append the completed windows not yet on disk to out_dir/filename (rank 0).
 
-        Also rewrites the file when only `outcome` changed. The partial window is not
-        written (it is in `state_dict()`). See TimeSeriesSampler.flush for resume.
+        Collective call. Also rewrites the file when only the attributes (outcome)
+        changed. The partial window is not written (it is in `state_dict()`). Resume and
+        out_dir None as in TimeSeriesSampler.flush.
 
         Returns:
-            Path or None: the file on rank 0, None on the other ranks.
+            Path or None: the file on rank 0, None on the other ranks or without out_dir.
         """
         self._require()
-        path = Path(out_dir) / self.filename
+        if out_dir is None:
+            return None
         pending = [row for row in self._windows if row["window"] > self._flushed_window]
-        if self._comm.rank == 0:
-            ds = self._dataset(pending)
-            if self._resumed:
-                netcdf.truncate_after(path, self._flushed_window, coord="window")
-                netcdf.append(ds, path)
-            elif self._fresh or not path.exists():
-                netcdf.write_atomic(ds, path)
-            elif pending or self._written_outcome != self._outcome:
-                netcdf.append(ds, path)
-        self._resumed = self._fresh = False
-        self._written_outcome = self._outcome
+        path = self._write(out_dir, self._dataset(pending), len(pending))
         if pending:
-            self._flushed_window = int(pending[-1]["window"])
+            self._marker = int(pending[-1]["window"])
         if not self.keep_windows:
             self._windows = [r for r in self._windows if r["window"] > self._flushed_window]
-        return path if self._comm.rank == 0 else None
+        return path
 
     def state_dict(self) -> dict[str, Any]:
         """Partial window sums (Allreduced: collective), pending windows; keys "fs_"."""
@@ -549,7 +600,7 @@ class FieldSampler:
         self._acc[:] = np.asarray(d["fs_acc"]) if self._comm.rank == 0 else 0.0
         self._acc_window = int(_scalar(d["fs_acc_window"]))
         self._acc_n = int(_scalar(d["fs_acc_n"]))
-        self._flushed_window = int(_scalar(d["fs_flushed_window"]))
+        flushed = int(_scalar(d["fs_flushed_window"]))
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
         n_pending = len(np.asarray(d["fs_pending_window"]))
         self._windows = []
@@ -559,10 +610,7 @@ class FieldSampler:
                 val = np.asarray(d[f"fs_pending_{key}"])[i]
                 row[key] = val.item() if val.ndim == 0 else val.copy()
             self._windows.append(row)
-        if self._flushed_window >= 0:
-            self._resumed, self._fresh = True, False
-        else:
-            self._resumed, self._fresh = False, True
+        self._restore_marker(flushed)
         return self
 
     # -- results ------------------------------------------------------------------------
@@ -593,7 +641,7 @@ class FieldSampler:
             "y": ("y", g.y), "z": ("z", g.z),
         }
         ds = xr.Dataset(data, coords=coords,
-                        attrs=netcdf.global_attributes(self._ctx, outcome=self._outcome))
+                        attrs=self._global_attrs())
         return netcdf.annotate(ds, netcdf.FIELDS_VARIABLES)
 
 

@@ -184,3 +184,8 @@ def classify_outcome(times, kinetic_energy, *, span: float = DEFAULT_SPAN,
     if r.steady:
         return "steady"
     return "running"
+
+
+def is_steady(times, kinetic_energy, **kwargs) -> bool:
+    """classify_outcome(times, kinetic_energy, **kwargs) == "steady"."""
+    return classify_outcome(times, kinetic_energy, **kwargs) == "steady"

@@ -193,9 +193,11 @@ def test_crash_and_resume_mid_window_reproduces_the_uninterrupted_files(tmp_path
     assert len(ts.to_dataset().time) == len(steps)
 
 
-def test_resume_from_state_taken_before_the_checkpoint_flush(tmp_path):
-    # Same as above but the driver takes the state *before* flushing at the checkpoint:
-    # the rows up to the checkpoint are then in the state, not yet on disk.
+@pytest.mark.parametrize("driver_truncates", [False, True])
+def test_resume_from_state_taken_before_the_checkpoint_flush(tmp_path, driver_truncates):
+    # What Simulation.checkpoint does: state_dict() first, then flush(); the rows up to
+    # the checkpoint are in the state and on disk. At resume it may call
+    # truncate_outputs(out_dir, step) on rank 0 right after load_state_dict.
     ctx = make_ctx()
     asm = Assembly()
     steps = list(range(0, 201, 10))
@@ -216,6 +218,10 @@ def test_resume_from_state_taken_before_the_checkpoint_flush(tmp_path):
     ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
     ts.load_state_dict(state)
     fs.load_state_dict(state)
+    if driver_truncates:
+        ts.truncate_outputs(out, 60)
+        fs.truncate_outputs(out, 60)
+        assert netcdf.read(out / "timeseries.nc").step.values[-1] == 40
     run([ts, fs], asm, [s for s in steps if s > 60])
     ts.flush(out)
     fs.flush(out)
@@ -246,3 +252,18 @@ def test_empty_fields_file_is_valid_before_the_first_window(tmp_path):
     run([fs], Assembly(), range(40, 101, 10))
     fs.flush(tmp_path)
     assert list(netcdf.read(tmp_path / "fields.nc").window.values) == [0, 1]
+
+
+def test_outcome_change_rewrites_attributes_and_no_out_dir_writes_nothing(tmp_path):
+    ctx = make_ctx()
+    ts, fs = TimeSeriesSampler().prepare(ctx), FieldSampler().prepare(ctx)
+    run([ts, fs], Assembly(), range(0, 101, 10))
+    assert ts.flush(None) is None and fs.flush(None) is None
+    assert list(tmp_path.iterdir()) == []
+    fs.flush(tmp_path)
+    assert netcdf.read(tmp_path / "fields.nc").attrs["outcome"] == "running"
+    fs.set_attrs({"outcome": "steady", "steady_since": 12.5})
+    fs.flush(tmp_path)
+    ds = netcdf.read(tmp_path / "fields.nc")
+    assert ds.attrs["outcome"] == "steady" and ds.attrs["steady_since"] == 12.5
+    assert ds.sizes["window"] == 2

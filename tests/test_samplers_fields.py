@@ -236,7 +236,7 @@ def test_time_series_energies_velocity_and_unwrapped_distance():
     np.testing.assert_allclose(ds.distance, u * ds.time.values, rtol=0, atol=1e-12)
     assert list(ds.step.values) == [0, 1000, 2000, 3000, 4000]
     np.testing.assert_allclose(ds.max_overlap, 0.0)
-    times, ke = ts.kinetic_energy
+    times, ke = ts.kinetic_energy_series()
     assert len(times) == 5 and ke[0] == pytest.approx(u * u / 2)
 
 
