@@ -461,7 +461,7 @@ class FieldSampler(_Sampler):
             sc[10] += 1
 
     def _close_window(self) -> None:
-        ctx, g = self._ctx, self.grid
+        ctx = self._ctx
         tot = self._comm.sum(self._acc)
         t = {}
         off = 0
