@@ -241,5 +241,13 @@ def setup_commands(scene: Scene, data_file: str | Path) -> list[str]:
 
 
 def resume_commands(scene: Scene, restart_file: str | Path) -> list[str]:
-    """Commands to continue from a restart file (pair style and history are stored in it)."""
-    return preamble_commands(scene) + [f"read_restart {restart_file}"] + model_commands(scene)
+    """Commands to continue from a restart file.
+
+    The pair style is re-issued: the granular pair style that read_restart restores by
+    itself (LAMMPS 22 Jul 2025) injects energy (a 600-grain flow went from KE 0.2 to 30
+    m g D per grain in 1,500 steps), while re-specifying it continues the run as if
+    never interrupted. The contact histories (fix NEIGH_HISTORY, wall fixes) are
+    restored from the restart file by fix ID.
+    """
+    return (preamble_commands(scene) + [f"read_restart {restart_file}"] + pair_commands(scene)
+            + model_commands(scene))

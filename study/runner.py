@@ -103,15 +103,15 @@ def _run_until_steady(sim: Simulation) -> None:
             verdict = sim.comm.bcast(verdict, root=0)
             if verdict:
                 steady_at = sim.time
-                w = s.sampling.window
-                # the window in progress, then windows_after_steady complete ones
-                end = (int(sim.time // w) + 1 + s.run.windows_after_steady) * w
-                remaining = min(end, s.run.duration) - sim.time
+                nw = sim.window_steps
+                # finish the window in progress, then windows_after_steady complete ones
+                end = (sim.step // nw + 1 + s.run.windows_after_steady) * nw
+                end = min(end, s.steps(s.run.duration))
                 if sim.rank == 0:
                     print(f"chute: steady at t = {sim.time:g} sqrt(D/g); recording "
-                          f"{s.run.windows_after_steady} window(s) of {w:g}", flush=True)
-                if remaining > 0.5 * s.dt:
-                    sim.run(remaining)
+                          f"{s.run.windows_after_steady} window(s) of {nw * s.dt:g}", flush=True)
+                if end > sim.step:
+                    sim.run(steps=end - sim.step)
                 break
             if _hopeless(sim, t, ke):
                 break
@@ -131,7 +131,7 @@ def _hopeless(sim, t, ke) -> bool:
 def _classify(sim: Simulation) -> str:
     series = _ke_series(sim)
     if series is None:
-        return "unknown"
+        return "running"  # no time series: nothing to classify
     from . import steady
 
     t, ke = series

@@ -104,8 +104,11 @@ class Simulation:
         else:
             self._build()
 
-        self.samplers = self._default_samplers() if samplers is None else list(samplers)
-        self._prepare_samplers()
+        if samplers is None:
+            self.samplers = self._default_samplers()  # prepared by make_samplers
+        else:
+            self.samplers = list(samplers)
+            self._prepare_samplers()
         if resume:
             self._load_sampler_state()
 
@@ -227,9 +230,15 @@ class Simulation:
         return SamplingContext(
             comm=self.comm, L=s.channel.L, W=s.channel.W, theta_deg=s.channel.theta_deg,
             side_walls=s.channel.side_walls, dt=s.dt, every=s.sampling.every,
-            window_steps=s.steps(s.sampling.window), grid=s.sampling.grid, z_max=s.sampling.z_max,
+            window_steps=self.window_steps, grid=s.sampling.grid, z_max=s.sampling.z_max,
             n_grains=self.n_flowing, total_mass=total_mass, grain_density=GRAIN_DENSITY,
             attrs=self.global_attrs(), start_step=0)
+
+    @property
+    def window_steps(self) -> int:
+        """Averaging window in steps, rounded to a whole number of sampling intervals."""
+        every = self.scene.sampling.every
+        return max(every, int(round(self.scene.steps(self.scene.sampling.window) / every)) * every)
 
     def global_attrs(self) -> dict:
         s = self.scene
@@ -308,15 +317,17 @@ class Simulation:
         image = np.column_stack([(img & mask) - imax, ((img >> bits) & mask) - imax, (img >> bits2) - imax])
         base = self._fix_array(BASE_WALL_FIX, nlocal)[sel]
         wall = self._fix_array(SIDE_WALL_FIX, nlocal)[sel] if self.scene.channel.side_walls else None
-        xg = lmp.numpy.extract_atom("x", nelem=nlocal + nghost)
-        rg = lmp.numpy.extract_atom("radius", nelem=nlocal + nghost)
+        xg = np.asarray(lmp.numpy.extract_atom("x", nelem=nlocal + nghost)[: nlocal + nghost])
+        rg = np.asarray(lmp.numpy.extract_atom("radius", nelem=nlocal + nghost)[: nlocal + nghost])
+        # owned flowing grains first: overlap measures count pairs with one of them
+        order = np.concatenate([np.flatnonzero(sel), np.flatnonzero(~sel),
+                                np.arange(nlocal, nlocal + nghost)])
         return Snapshot(
             step=self.step, time=self.time, ids=get("id").astype(np.int64), x=get("x"),
             image=image, v=get("v"), omega=get("omega"), radius=get("radius"), mass=get("rmass"),
             base_contact=base, wall_contact=wall,
-            x_ghost=np.array(xg[: nlocal + nghost], copy=True),
-            radius_ghost=np.array(rg[: nlocal + nghost], copy=True),
-            n_local_ghost_owned=nlocal)
+            x_ghost=xg[order], radius_ghost=rg[order],
+            n_local_ghost_owned=int(np.count_nonzero(sel)))
 
     def state(self) -> dict[str, np.ndarray] | None:
         """All flowing grains gathered on rank 0, sorted by id (None on other ranks).
