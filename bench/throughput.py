@@ -220,9 +220,12 @@ def find_warm_restart(min_time: float) -> dict | None:
     if not rec.is_file():
         return None
     d = json.loads(rec.read_text())
-    if d.get("time", 0.0) < min_time - 1e-9 or not Path(d["restart"]).is_file():
+    restart = Path(d["restart"])
+    if not restart.is_absolute():  # the CLI records it relative to the repository root
+        restart = ROOT / restart
+    if d.get("time", 0.0) < min_time - 1e-9 or not restart.is_file():
         return None
-    return d
+    return {**d, "restart": str(restart)}
 
 
 SMALL_SCENE = ["channel.L=10.0", "channel.W=16.0", "channel.theta_deg=21.0",
