@@ -56,6 +56,7 @@ WARM_RUN = ROOT / "runs" / "warm21"
 MIN_FLOW_TIME = 30.0  # sqrt(D/g): the warm21 state must be at least this far into the flow
 
 LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+CPU_RE = re.compile(r"([0-9.]+)% CPU use with")
 
 
 # -- workers (run in their own process) ---------------------------------------------
@@ -95,9 +96,11 @@ def worker_ours(args) -> None:
     finally:
         sim.close()
     if comm.Get_rank() == 0:
-        loops = parse_loops((run_dir / "log.lammps").read_text())
+        text = (run_dir / "log.lammps").read_text()
+        loops = parse_loops(text)
         print("RESULT " + json.dumps({"wall": wall, "natoms": natoms, "steps": args.steps,
-                                      "lammps_loop": sum(l[0] for l in loops)}), flush=True)
+                                      "lammps_loop": sum(l[0] for l in loops),
+                                      "cpu_share": cpu_share(text, loops)}), flush=True)
 
 
 def worker_warmup(args) -> None:
@@ -119,6 +122,19 @@ def worker_warmup(args) -> None:
 def parse_loops(log: str) -> list[tuple[float, int, int, int]]:
     """(seconds, procs, steps, atoms) of every 'Loop time' line of a LAMMPS log."""
     return [(float(a), int(b), int(c), int(d)) for a, b, c, d in LOOP_RE.findall(log)]
+
+
+def cpu_share(log: str, loops) -> float:
+    """Loop-time-weighted mean of LAMMPS's "% CPU use" lines / 100.
+
+    Below 1 when the ranks did not have their cores to themselves (a shared machine):
+    the rate divided by it estimates what an idle machine would give.
+    """
+    cpu = [float(c) / 100 for c in CPU_RE.findall(log)]
+    if len(cpu) != len(loops) or not loops:
+        return float("nan")
+    w = [l[0] for l in loops]
+    return sum(c * t for c, t in zip(cpu, w)) / sum(w)
 
 
 def _run(cmd: list[str], *, cwd: Path, timeout: float = 3600) -> str:
@@ -153,7 +169,8 @@ class Bench:
         self.results.append(r)
         if self.verbose:
             print(f"  {label:<34s} {rate:7.3f} Matom-step/s  ({seconds:.2f} s, {steps} steps, "
-                  f"load {r['loadavg_1min']:.2f})", file=sys.stderr, flush=True)
+                  f"load {r['loadavg_1min']:.2f}, LAMMPS CPU use {100 * r.get('cpu_share', float('nan')):.0f}%)",
+                  file=sys.stderr, flush=True)
         return r
 
     def ours(self, label: str, ranks: int = 1, set_: list[str] = (), steps: int | None = None):
@@ -170,7 +187,7 @@ class Bench:
         res = _result(_run(cmd, cwd=self.work))
         shutil.rmtree(run_dir, ignore_errors=True)
         return self._record(label, "ours", ranks, res["wall"], res["natoms"], steps,
-                            lammps_loop_seconds=res["lammps_loop"])
+                            lammps_loop_seconds=res["lammps_loop"], cpu_share=res["cpu_share"])
 
     def script(self, *, skin: float | None = None, sort: str | None = None,
                pair_model: str | None = None, chunk: int | None = None,
@@ -208,11 +225,14 @@ class Bench:
         if ranks > 1:
             cmd = [MPIRUN, "-np", str(ranks)] + cmd
         _run(cmd, cwd=self.work)
-        loops = [l for l in parse_loops(log.read_text()) if l[2] > 0]
+        text = log.read_text()
+        loops = parse_loops(text)
+        share = cpu_share(text, loops)
+        loops = [l for l in loops if l[2] > 0]
         seconds = sum(l[0] for l in loops)
         steps = sum(l[2] for l in loops)
         return self._record(label, "lmp", ranks, seconds, loops[0][3], steps, knobs=knobs,
-                            input=inp.name)
+                            input=inp.name, cpu_share=share)
 
 
 def find_warm_restart(min_time: float) -> dict | None:
@@ -241,6 +261,8 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=float, default=5.0,
                     help="warm-up time of the small scene [sqrt(D/g)]")
     ap.add_argument("--no-knobs", action="store_true", help="only the four main variants")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="interleaved repeats of the four main variants (best is kept)")
     ap.add_argument("--chunk-steps", type=int, default=10_000,
                     help="total steps of each chunk-size measurement (>= 10000)")
     ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
@@ -287,11 +309,15 @@ def main(argv=None) -> int:
         log(f"state: {source}")
         b = Bench(work, scene_path, overrides, restart, step, args.steps, verbose=True)
 
-        log("main variants:")
-        o1 = b.ours("ours, 1 rank", 1)
-        l1 = b.lmp("lmp, 1 rank", 1)
-        o2 = b.ours("ours, 2 ranks", 2)
-        l2 = b.lmp("lmp, 2 ranks", 2)
+        log("main variants (interleaved, best of --repeat):")
+        best = {}
+        for i in range(args.repeat):
+            for key, fn, n in (("o1", b.ours, 1), ("l1", b.lmp, 1), ("o2", b.ours, 2), ("l2", b.lmp, 2)):
+                name = {"o": "ours", "l": "lmp"}[key[0]]
+                r = fn(f"{name}, {n} rank{'s' if n > 1 else ''} (#{i + 1})", n)
+                if key not in best or r["rate"] > best[key]["rate"]:
+                    best[key] = r
+        o1, l1, o2, l2 = best["o1"], best["l1"], best["o2"], best["l2"]
         ratios = {
             "ours/lmp 1 rank": o1["rate"] / l1["rate"],
             "ours/lmp 2 ranks": o2["rate"] / l2["rate"],
@@ -302,24 +328,22 @@ def main(argv=None) -> int:
         }
         knobs = {}
         if not args.no_knobs:
-            log("knobs (bare lmp, 1 rank; ratio to the baseline measured just before):")
-            base = b.lmp("lmp baseline (granular, skin 0.2)", 1)
+            log("knobs (bare lmp, 1 rank; each paired with a baseline measured just before it):")
 
-            def rel(r):
-                return r["rate"] / base["rate"]
+            def paired(label, **kw):
+                base = b.lmp(f"  baseline for {label}", 1)
+                return b.lmp(label, 1, **kw)["rate"] / base["rate"]
 
-            knobs["pair_style gran/hooke/history"] = rel(b.lmp("pair gran/hooke/history", 1,
-                                                               pair_model="hooke/history"))
-            for skin in (0.1, 0.3, 0.5):
-                knobs[f"skin {skin:g}"] = rel(b.lmp(f"skin {skin:g} D", 1, skin=skin))
-            knobs["skin 0.2 (repeat)"] = rel(b.lmp("skin 0.2 D (repeat of baseline)", 1, skin=0.2))
+            knobs["pair_style gran/hooke/history"] = paired("pair gran/hooke/history",
+                                                            pair_model="hooke/history")
+            for skin in (0.1, 0.2, 0.3, 0.5):
+                knobs[f"skin {skin:g}"] = paired(f"skin {skin:g} D", skin=skin)
             for sort in ("0 0.0", "100 0.0", "10000 0.0"):
-                knobs[f"atom_modify sort {sort}"] = rel(b.lmp(f"atom_modify sort {sort}", 1, sort=sort))
+                knobs[f"atom_modify sort {sort}"] = paired(f"atom_modify sort {sort}", sort=sort)
             n = max(args.chunk_steps, 10_000)
             chunks = {}
-            for c in (100, 1000, 10_000):
+            for c in (100, 1000, 10_000):  # interleaved: slow drifts of the load hit both alike
                 chunks[f"lmp chunk {c}"] = b.lmp(f"lmp run {c} pre no post no", 1, chunk=c, steps=n)
-            for c in (100, 1000, 10_000):
                 chunks[f"ours chunk {c}"] = b.ours(f"ours sampling.every={c}", 1,
                                                    [f"sampling.every={c}"], steps=n)
             ref_l, ref_o = chunks["lmp chunk 10000"]["rate"], chunks["ours chunk 10000"]["rate"]
@@ -341,9 +365,10 @@ def main(argv=None) -> int:
         else:
             print(f"# {out['date']}  {out['caveat']}")
             print(f"# state: {source}; {out['natoms']} atoms; {args.steps} steps per measurement")
-            print(f"{'variant':<36s} {'Matom-step/s':>12s} {'seconds':>8s} {'load':>5s}")
+            print(f"{'variant':<36s} {'Matom-step/s':>12s} {'seconds':>8s} {'load':>5s} {'CPU use':>7s}")
             for r in b.results:
-                print(f"{r['label']:<36s} {r['rate']:12.3f} {r['seconds']:8.2f} {r['loadavg_1min']:5.2f}")
+                print(f"{r['label']:<36s} {r['rate']:12.3f} {r['seconds']:8.2f} {r['loadavg_1min']:5.2f} "
+                      f"{100 * r.get('cpu_share', float('nan')):6.0f}%")
             print("\nratios:")
             for k, v in ratios.items():
                 print(f"  {k:<40s} {v:6.3f}")
