@@ -1,0 +1,57 @@
+"""Conservation checks of the wall-force measurement in a real (small) chute flow.
+
+Newton on the whole flowing mass, time-averaged over windows:
+  along z: base normal force + upward friction of the side walls = weight cos(theta)
+           (the flow neither lifts off nor sinks on average);
+  along x: base shear + side-wall shear = weight sin(theta) once the flow is steady.
+Both use only the wall fixes' per-contact forces, so they test the contact binning,
+the sign conventions and the MPI-free reduction end to end.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from study import Simulation, load_scene
+
+pytestmark = pytest.mark.lammps
+
+THETA = 17.0  # W = 16 D: a slow steady flow within ~10 sqrt(D/g) (KE ~0.2 m g D)
+
+
+@pytest.fixture(scope="module")
+def flow():
+    s = load_scene(None, [f"channel.theta_deg={THETA}", "sampling.window=10.0", "sampling.every=100"])
+    with Simulation(s, None, progress=False) as sim:
+        sim.run(70.0)
+        ts, fs = sim.samplers
+        return ts.to_dataset(), fs.to_dataset()
+
+
+def test_normal_force_balance_every_window(flow):
+    _, f = flow
+    c = math.cos(math.radians(THETA))
+    ratio = (f.base_normal_force - f.wall_shear_force_z) / (f.weight * c)
+    # windows after the landing transient; the issue's tolerance: 2 %
+    assert np.all(np.abs(ratio.values[1:] - 1) < 0.02), ratio.values
+
+
+def test_flow_is_steady_and_flowing(flow):
+    _, f = flow
+    ke = f.kinetic_energy.values[1:]
+    assert ke.min() > 0.05  # flowing, not arrested (arrest threshold 1e-3 m g D)
+    half = len(ke) // 2
+    # no drift: the two halves agree within their window-to-window scatter
+    err = ke.std(ddof=1) * math.sqrt(1 / half + 1 / (len(ke) - half))
+    assert abs(ke[:half].mean() - ke[half:].mean()) < 3 * err
+
+
+def test_shear_force_balance_in_steady_flow(flow):
+    _, f = flow
+    s = math.sin(math.radians(THETA))
+    ratio = ((f.base_shear_force_x + f.wall_shear_force_x) / (f.weight * s)).values[1:]
+    assert abs(ratio.mean() - 1) < 0.03, ratio  # the issue's tolerance: 3 %
+
