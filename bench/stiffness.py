@@ -1,10 +1,12 @@
 """Overlaps and bulk packing fraction against the contact stiffness k_n.
 
 A small flowing scene (reference contact law and polydispersity, L = W = 8 D with flat
-frictional side walls, mass holdup 4: 484 grains, theta = 22 deg) is run from the
-paper's initial condition at k_n = 2e5, 5e4, 2e4, 5e3 m g/D (both contact types), with
-dt following the contact time at the reference's 49.675 steps per mean contact. From
-t_start to t_end it is sampled every `--every` sqrt(D/g):
+frictional side walls, mass holdup 4: 484 grains, theta = 24 deg) is warmed up from
+the paper's initial condition at k_n = 2e5 (t_warm); from that one flowing state it is
+continued at k_n = 2e5, 5e4, 2e4, 5e3 m g/D (both contact types; dt following the
+contact time at the reference's 49.675 steps per mean contact), relaxed for t_relax
+and sampled every `--every` sqrt(D/g) for t_sample (a common start, so that the
+comparison is not one of four different transients):
 
   overlap: delta = r_i + r_j - |x_i - x_j| of every touching pair and r - distance for
       every base / side-wall contact; the maximum over all samples and the mean over
@@ -44,7 +46,7 @@ from study import Simulation, load_scene  # noqa: E402
 REFERENCE = ROOT / "inputs" / "brodu2013" / "reference.toml"
 STIFFNESSES = (2.0e5, 5.0e4, 2.0e4, 5.0e3)
 STEPS_PER_CONTACT = 49.675  # the reference's dt = 1e-4 at k_n = 2e5
-SMALL = {"channel.L": 8.0, "channel.W": 8.0, "channel.theta_deg": 22.0,
+SMALL = {"channel.L": 8.0, "channel.W": 8.0, "channel.theta_deg": 24.0,
          "sampling.enabled": False, "run.until": "time", "numerics.dt": None,
          "numerics.steps_per_contact": STEPS_PER_CONTACT}
 
@@ -84,26 +86,51 @@ def block_mean(series: np.ndarray, blocks: int) -> tuple[float, float]:
     return float(series.mean()), float(means.std(ddof=1) / math.sqrt(blocks))
 
 
-def run_one(k_n: float, t_start: float, t_end: float, every: float) -> dict:
-    scene = load_scene(REFERENCE, {**SMALL, "material.grain_grain.k_n": k_n,
-                                   "material.grain_wall.k_n": k_n})
+def _scene(k_n: float, theta: float):
+    return load_scene(REFERENCE, {**SMALL, "channel.theta_deg": theta,
+                                  "material.grain_grain.k_n": k_n, "material.grain_wall.k_n": k_n})
+
+
+def warm_up(theta: float, t_warm: float, work: Path) -> tuple[Path, int]:
+    """The common flowing state: the scene at k_n = 2e5 run from its initial condition."""
+    scene = _scene(STIFFNESSES[0], theta)
+    restart = work / "flow.restart"
+    with Simulation(scene, samplers=[], progress=False) as sim:
+        sim.run(t_warm)
+        sim.command(f"write_restart {restart}")
+        return restart, sim.step
+
+
+def run_one(k_n: float, theta: float, restart: Path, step0: int, t_relax: float,
+            t_sample: float, every: float, work: Path) -> dict:
+    """Continue the common state at stiffness k_n (dt following), relax, then sample."""
+    from study.build import pair_commands
+    from study.simulation import CHECKPOINT_DIR
+
+    scene = _scene(k_n, theta)
     L, W = scene.channel.L, scene.channel.W
+    run_dir = work / f"kn{k_n:g}"
+    (run_dir / CHECKPOINT_DIR).mkdir(parents=True)
+    (run_dir / "scene.toml").write_text(scene.to_toml())
+    # the restart's step count is kept; Simulation only checks it against this record
+    (run_dir / CHECKPOINT_DIR / "latest.json").write_text(json.dumps(
+        {"step": step0, "time": 0.0, "restart": str(restart), "sampler": None}))
     phi, ov_max, ov_mean, vx, ke = [], 0.0, [], [], []
     t0 = time.perf_counter()
-    with Simulation(scene, samplers=[], progress=False) as sim:
-        sim.run(t_start)
-        while sim.time < t_end - 0.5 * scene.dt:
+    with Simulation(scene, run_dir, resume=True, samplers=[], progress=False) as sim:
+        # the restart holds the k_n = 2e5 pair coefficients: issue this scene's
+        sim.commands(pair_commands(scene)[1:])
+        sim.run(t_relax)
+        for _ in range(max(1, int(round(t_sample / every)))):
             sim.run(every)
             st = sim.state()
-            if st is None:
-                continue
             ov = overlaps(st["x"], st["radius"], L, W)
             ov_max = max(ov_max, float(ov.max()))
             ov_mean.append(float(ov.mean()))
             phi.append(bulk_packing_fraction(st["x"], st["radius"], L, W))
             vx.append(float(st["v"][:, 0].mean()))
             ke.append(sim.kinetic_energy())
-        n, steps = sim.n_flowing, sim.step
+        n, steps = sim.n_flowing, sim.step - step0
     wall = time.perf_counter() - t0
     return {"k_n": k_n, "dt": scene.dt, "steps": steps, "n_grains": n, "wall_seconds": wall,
             "phi": phi, "overlap_max": ov_max, "overlap_mean": float(np.mean(ov_mean)),
@@ -113,18 +140,32 @@ def run_one(k_n: float, t_start: float, t_end: float, every: float) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--t-start", type=float, default=10.0, help="[sqrt(D/g)]")
-    ap.add_argument("--t-end", type=float, default=30.0, help="[sqrt(D/g)]")
+    ap.add_argument("--theta", type=float, default=SMALL["channel.theta_deg"], help="[deg]")
+    ap.add_argument("--t-warm", type=float, default=15.0,
+                    help="warm-up at k_n = 2e5 from the initial condition [sqrt(D/g)]")
+    ap.add_argument("--t-relax", type=float, default=5.0,
+                    help="relaxation after switching k_n, not sampled [sqrt(D/g)]")
+    ap.add_argument("--t-sample", type=float, default=15.0, help="sampled span [sqrt(D/g)]")
     ap.add_argument("--every", type=float, default=0.25, help="sampling interval [sqrt(D/g)]")
     ap.add_argument("--blocks", type=int, default=8)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
+    import shutil
+    import tempfile
+
     rows = []
-    for k in STIFFNESSES:
-        r = run_one(k, args.t_start, args.t_end, args.every)
+    work = Path(tempfile.mkdtemp(prefix="chute-stiff-"))
+    try:
+        restart, step0 = warm_up(args.theta, args.t_warm, work)
+        for k in STIFFNESSES:
+            rows.append(run_one(k, args.theta, restart, step0, args.t_relax, args.t_sample,
+                                args.every, work))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    for r in rows:
+        k = r["k_n"]
         r["phi_mean"], r["phi_se"] = block_mean(np.array(r["phi"]), args.blocks)
-        rows.append(r)
         print(f"  k_n = {k:8.0f}: dt = {r['dt']:.4g}, {r['steps']} steps, {r['wall_seconds']:.0f} s; "
               f"<vx> = {r['vx_mean']:.2f} sqrt(gD); phi = {r['phi_mean']:.4f} +- {r['phi_se']:.4f}",
               file=sys.stderr, flush=True)
@@ -140,22 +181,25 @@ def main(argv=None) -> int:
         r["static_overlap_estimate"] = 4.0 / (r["k_n"])  # h ~ 4 D of grains above
     out = {"date": _dt.datetime.now().isoformat(timespec="seconds"),
            "caveat": "shared 2-core machine; short runs of a developing flow, not steady",
-           "scene": "reference law, " + ", ".join(f"{k}={v}" for k, v in SMALL.items()),
-           "t_start": args.t_start, "t_end": args.t_end, "every": args.every, "blocks": args.blocks,
+           "scene": "reference law, " + ", ".join(f"{k}={v}" for k, v in
+                                                  {**SMALL, "channel.theta_deg": args.theta}.items()),
+           "t_warm": args.t_warm, "t_relax": args.t_relax, "t_sample": args.t_sample,
+           "every": args.every, "blocks": args.blocks,
            "rows": [{k: v for k, v in r.items() if k != "phi"} for r in rows]}
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
     print(f"# {out['date']}  {out['caveat']}")
-    print(f"# {out['scene']}; sampled every {args.every:g} from t = {args.t_start:g} to {args.t_end:g}")
-    print(f"{'k_n':>8s} {'dt':>9s} {'max ovl':>9s} {'mean ovl':>9s} {'m g h/k':>8s} {'<vx>':>6s} "
+    print(f"# {out['scene']}; common state warmed up {args.t_warm:g} at k_n = 2e5, then per k_n "
+          f"{args.t_relax:g} relaxation + {args.t_sample:g} sampled every {args.every:g} sqrt(D/g)")
+    print(f"{'k_n':>8s} {'dt':>9s} {'max ovl':>9s} {'mean ovl':>9s} {'m g h/k':>8s} {'<vx>':>6s} {'vx0':>5s} {'vx1':>5s} "
           f"{'phi':>7s} {'+-se':>6s} {'dphi/phi':>9s} {'+-se':>6s}  flag")
     for r in rows:
         flag = ""
         if r["over_1pct"]:
             flag = "> 1 %" + (" (significant, > 2 se)" if r["significant_2se"] else " (within 2 se)")
         print(f"{r['k_n']:8.0f} {r['dt']:9.3e} {r['overlap_max']:9.2e} {r['overlap_mean']:9.2e} "
-              f"{r['static_overlap_estimate']:8.1e} {r['vx_mean']:6.2f} {r['phi_mean']:7.4f} "
+              f"{r['static_overlap_estimate']:8.1e} {r['vx_mean']:6.2f} {r['vx_first']:5.2f} {r['vx_last']:5.2f} {r['phi_mean']:7.4f} "
               f"{r['phi_se']:6.4f} {100 * r['dphi_rel']:8.2f}% {100 * r['dphi_se'] / ref['phi_mean']:5.2f}%  {flag}")
     return 0
 
