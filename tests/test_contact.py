@@ -79,3 +79,25 @@ def test_hooke_history_e_n_exact_only_for_mean_pair(reference):
     expected = math.exp(-math.pi * z / math.sqrt(1 - z * z))
     # compare the change between the two pairs: the integration offset cancels
     assert off / mean == pytest.approx(expected / 0.972, rel=1e-4)
+
+
+def test_e_t_grain_wall_converges_to_its_oscillator_value(reference):
+    # The tangential spring-dashpot alone (Coulomb limit out of reach: mu = 100) gives
+    # e_t = 0.35 as dt -> 0: the mapping (k_t, xgammat) is right.
+    s = reference.replace(**{"material.grain_wall.mu": 100.0})
+    ratio = collide.sticking_ratio(reference, "grain_wall")
+    errs = [abs(collide.grain_wall(s, dt=dt, tangential=ratio).e_t - 0.35) for dt in (1e-4, 1e-5, 5e-6)]
+    assert errs[-1] < 0.35 * 2e-3  # measured 0.3499 at 5e-6 (1400 steps per contact)
+    assert errs[-1] < errs[0]
+
+
+def test_coulomb_cap_at_the_attractive_tail_raises_grain_wall_e_t(reference):
+    # With the real mu = 0.596 the linear dashpot makes the total normal force cross zero
+    # just before the grain leaves the wall; |F_t| <= mu |F_n| then truncates the
+    # tangential spring, and e_t converges to ~0.375 instead of 0.35 (a property of the
+    # paper's model with Coulomb on the total normal force, which LAMMPS granular uses).
+    ratio = collide.sticking_ratio(reference, "grain_wall")
+    e_small_dt = collide.grain_wall(reference, dt=2e-6, tangential=ratio).e_t
+    assert 0.365 < e_small_dt < 0.385
+    # at the paper's dt = 1e-4 the step rarely lands in the tail: within 2 % of 0.35
+    assert collide.grain_wall(reference, dt=1e-4, tangential=ratio).e_t == pytest.approx(0.35, rel=0.02)
