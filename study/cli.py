@@ -5,6 +5,7 @@
     chute figures RUN_OR_SWEEP_DIR
     chute report SWEEP_DIR
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR
+    chute fidelity SCENE.toml --out DIR [--start-from RESTART]
 
 `chute run` with no scene runs the packaged demo. Under `mpirun -np 2 chute run ...`
 every rank runs the same command; only rank 0 prints.
@@ -128,6 +129,12 @@ def cmd_sweep(args) -> int:
     return run_sweep(args)
 
 
+def cmd_fidelity(args) -> int:
+    from .fidelity import run_ladder
+
+    return run_ladder(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="chute", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command")
@@ -160,6 +167,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start each angle from the final state of the previous, lower one")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_sweep)
+    fl = sub.add_parser("fidelity", help="run the fidelity ladder of a scene (cost vs accuracy)")
+    _add_scene_args(fl)
+    fl.add_argument("--out", required=True, help="ladder directory (one subdirectory per level)")
+    fl.add_argument("--levels", nargs="*", help="level TOML files (default: inputs/fidelity/*.toml)")
+    fl.add_argument("--start-from", help="restart file of a developed flow of the same channel")
+    fl.add_argument("--settle", type=float, default=20.0,
+                    help="re-equilibration time of each level [sqrt(D/g)] (default 20)")
+    fl.add_argument("--measure", type=float, default=100.0,
+                    help="measured time after settling [sqrt(D/g)] (default 100)")
+    fl.add_argument("--windows", type=int, default=5, help="averaging windows in --measure")
+    fl.add_argument("--quiet", action="store_true")
+    fl.set_defaults(func=cmd_fidelity)
     return p
 
 

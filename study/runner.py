@@ -25,11 +25,14 @@ def is_complete(out: str | Path) -> bool:
 
 
 def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool = False,
-              progress: bool | None = None, comm=None, start_from: str | Path | None = None) -> dict:
+              progress: bool | None = None, comm=None, start_from: str | Path | None = None,
+              steady_since: float | None = None) -> dict:
     """Run (or resume) `scene` in directory `out`; returns the run record.
 
     start_from: a LAMMPS restart file of another run to start from instead of the
     dropped assembly (sweeps with --chain).
+    steady_since: for until = "time", the time from which the windows count as steady
+    (the fidelity ladder's re-equilibration time); recorded as the steady_since attribute.
     """
     out = Path(out)
     if not resume and latest_checkpoint(out) is not None:
@@ -47,6 +50,8 @@ def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool
                 sim.run(remaining)
         else:
             _run_until_steady(sim)
+        if steady_since is not None and sim.steady_at is None:
+            sim.steady_at = steady_since
         sim.outcome = _classify(sim)
         _set_outcome(sim)
         sim.finish()

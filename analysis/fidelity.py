@@ -1,0 +1,155 @@
+"""Cost against accuracy: compile a fidelity-ladder directory and chart it.
+
+A ladder directory (written by `chute fidelity`) holds one run directory per level;
+`paper` is the most faithful one. For each level we take its cost (core-seconds per
+sqrt(D/g), from run_info.json) and the key observables with their standard errors
+(`analysis.summary.measure_run`): mean kinetic energy per grain, bulk packing fraction
+nu_bar, global wall friction, H_p, V_s, <I>, and the regime. The error of a level is
+its relative difference from `paper`, with the combined standard error, so a
+difference below the noise is not mistaken for an effect.
+
+Averaging-time levels (`window*.toml`) need no run: `averaging_time_errors` computes,
+from the faithful level's time series, how far a mean over a shorter time strays from
+the full-time mean.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ._common import attrs
+
+FAITHFUL = "paper"
+
+#: observable -> key in analysis.summary.QUANTITIES
+OBSERVABLES = {
+    "kinetic_energy": "kinetic_energy",
+    "packing_fraction": "nu_bar",
+    "wall_friction": "wall_friction",
+    "H_p": "H_p",
+    "V_s": "V_s_measured",
+    "inertial_number": "mean_inertial_number",
+}
+
+
+def _cost(run_dir: Path) -> float:
+    try:
+        info = json.loads((run_dir / "run_info.json").read_text())
+    except (OSError, ValueError):
+        return float("nan")
+    c = info.get("core_seconds_per_time")
+    return float(c) if c is not None else float("nan")
+
+
+def compile_ladder(path: str | Path) -> xr.Dataset:
+    """fidelity.nc content: dim `level`; value, error, relative error (+ its error)."""
+    from .summary import load_run, measure_run
+
+    root = Path(path)
+    levels = sorted([p for p in root.iterdir() if (p / "fields.nc").exists()],
+                    key=lambda p: (p.name != FAITHFUL, p.name))
+    if not levels or levels[0].name != FAITHFUL:
+        raise FileNotFoundError(f"{root}: no '{FAITHFUL}' level with fields.nc; run chute fidelity")
+    summ = {p.name: measure_run(load_run(p)) for p in levels}
+    names = [p.name for p in levels]
+    ref = summ[FAITHFUL].estimates
+    data = {}
+    cost = np.array([_cost(p) for p in levels])
+    data["cost"] = ("level", cost, attrs("cost per unit simulated time", "core-seconds per sqrt(D/g)"))
+    data["speedup"] = ("level", cost[0] / cost, attrs("cost of the paper level / cost of this level", "1"))
+    worst = np.zeros(len(levels))
+    for obs, key in OBSERVABLES.items():
+        v = np.full(len(levels), np.nan)
+        e = np.full(len(levels), np.nan)
+        for i, n in enumerate(names):
+            est = summ[n].estimates.get(key)
+            if est is not None:
+                v[i], e[i] = est.value, est.error
+        r0, e0 = (ref[key].value, ref[key].error) if key in ref else (np.nan, np.nan)
+        rel = v / r0 - 1.0
+        rel_err = np.sqrt((e / r0) ** 2 + (v * e0 / r0**2) ** 2)
+        rel_err[0] = e0 / abs(r0) if np.isfinite(r0) else np.nan  # the paper level's own noise
+        data[obs] = ("level", v, attrs(obs.replace("_", " "), "1", source=key))
+        data[f"{obs}_error"] = ("level", e, attrs(f"standard error of {obs}", "1"))
+        data[f"{obs}_relative_error"] = ("level", rel, attrs(f"relative difference of {obs} from the paper level", "1"))
+        data[f"{obs}_relative_error_sigma"] = ("level", rel_err, attrs(f"standard error of that difference", "1"))
+        worst = np.fmax(worst, np.abs(np.nan_to_num(rel, nan=0.0)))
+    data["max_relative_error"] = ("level", worst, attrs("largest |relative error| over the observables", "1"))
+    regime = [summ[n].regime or "" for n in names]
+    ds = xr.Dataset(data, coords={"level": names, "regime": ("level", regime)})
+    ds.attrs.update({"title": "chute-study fidelity ladder", "faithful_level": FAITHFUL,
+                     "Conventions": "CF-1.8"})
+    return ds
+
+
+def averaging_time_errors(timeseries: xr.Dataset, spans=(50.0, 100.0, 200.0, 500.0),
+                          t_from: float = 0.0) -> xr.Dataset:
+    """Relative scatter of the kinetic-energy mean over `span` sub-intervals.
+
+    For each span, the record after t_from is cut into consecutive pieces of that span;
+    the standard deviation of their means over the full mean is the typical relative
+    error of an average over that time (NaN when fewer than 2 pieces fit).
+    """
+    t = timeseries["time"].values
+    ke = timeseries["kinetic_energy"].values
+    keep = t >= t_from
+    t, ke = t[keep], ke[keep]
+    full = ke.mean() if ke.size else np.nan
+    out = []
+    for span in spans:
+        n = int((t[-1] - t[0]) // span) if t.size else 0
+        if n < 2:
+            out.append(np.nan)
+            continue
+        means = [ke[(t >= t[0] + i * span) & (t < t[0] + (i + 1) * span)].mean() for i in range(n)]
+        out.append(float(np.std(means, ddof=1) / full))
+    return xr.Dataset({"kinetic_energy_relative_scatter": ("span", np.array(out),
+                                                          attrs("relative scatter of the kinetic-energy mean", "1"))},
+                      coords={"span": ("span", np.array(spans, float), attrs("averaging time", "sqrt(D/g)"))})
+
+
+def plot_chart(ds: xr.Dataset, ax=None):
+    """Cost (x) against the largest relative error (y), one point per level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    cost = ds["cost"].values
+    err = ds["max_relative_error"].values
+    for i, name in enumerate(ds["level"].values):
+        paper = name == FAITHFUL
+        ax.scatter(cost[i], max(err[i], 1e-4), marker="*" if paper else "o", s=140 if paper else 40,
+                   color="crimson" if paper else "tab:blue", zorder=3)
+        ax.annotate(str(name), (cost[i], max(err[i], 1e-4)), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.axhline(0.03, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("cost [core-seconds per sqrt(D/g)]")
+    ax.set_ylabel("largest relative error vs paper settings [1]")
+    ax.set_title("fidelity ladder (star: the paper's settings; dashed: 3 %)")
+    return ax
+
+
+def write_ladder(path: str | Path) -> tuple[Path, Path]:
+    """Write DIR/fidelity.nc and DIR/fidelity.png; returns both paths."""
+    import matplotlib.pyplot as plt
+
+    root = Path(path)
+    ds = compile_ladder(root)
+    nc = root / "fidelity.nc"
+    tmp = root / ".fidelity.nc.tmp"
+    ds.to_netcdf(tmp)
+    tmp.replace(nc)
+    ax = plot_chart(ds)
+    png = root / "fidelity.png"
+    ax.figure.savefig(png, dpi=120)
+    plt.close(ax.figure)
+    return nc, png

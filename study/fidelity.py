@@ -1,0 +1,154 @@
+"""The fidelity ladder: one scene at cheaper models and numerics, each against the most
+faithful level (the paper's own settings).
+
+    chute fidelity SCENE.toml --out DIR [--levels inputs/fidelity/*.toml]
+                   [--start-from RESTART] [--settle 20] [--measure 100] [--windows 5]
+
+Each level file (TOML) holds only the keys that differ from SCENE (e.g.
+`[material.grain_grain] k_n = 5e4` ...); the faithful level, `paper`, has none. Every
+level runs in `DIR/<level>/` for `settle + measure` sqrt(D/g): with `--start-from` (a
+restart file of a developed flow of the same channel, e.g. a checkpoint of a long
+faithful run) the level first re-equilibrates for `settle` with its own model, then
+`measure` is split into `--windows` averaging windows whose spread gives each
+observable's standard error. Levels that change the grain count (L, holdup) cannot
+start from that state and start from the dropped assembly instead (then `settle` must
+cover the transient; their time to steady is an observable of its own).
+A complete level is skipped, a partial one resumes. `analysis.fidelity` turns the level
+directories into `DIR/fidelity.nc` and the cost/accuracy chart.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from .errors import SceneError
+from .scene import Scene, load_scene
+
+FAITHFUL = "paper"
+
+#: Level keys that need no run of their own.
+POST_PROCESSING_KEYS = {"sampling.window"}
+
+#: The paper's own numerics (Table I), against which `describe` reports a scene.
+PAPER = {"k_n": 2.0e5, "dt": 1.0e-4, "pair_model": "granular", "L": 20.0, "W": 68.0}
+
+
+def flatten(d: dict, prefix: str = "") -> dict:
+    """{"a": {"b": 1}} -> {"a.b": 1}."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def load_level(path: Path) -> dict:
+    data = tomllib.loads(Path(path).read_text())
+    data.pop("description", None)
+    data.pop("name", None)
+    return flatten(data)
+
+
+def default_levels() -> list[Path]:
+    root = Path(__file__).resolve().parents[1] / "inputs" / "fidelity"
+    return sorted(p for p in root.glob("*.toml") if p.stem != "rules")
+
+
+def level_scene(base: Scene, overrides: dict, *, settle: float, measure: float,
+                windows: int) -> Scene:
+    """The level's scene: base + overrides, with the ladder's run/sampling settings."""
+    d = dict(overrides)
+    if "numerics.steps_per_contact" in d and "numerics.dt" not in d:
+        d["numerics.dt"] = None
+    if "numerics.dt" in d and "numerics.steps_per_contact" not in d:
+        d["numerics.steps_per_contact"] = None
+    w = measure / windows
+    if settle % w > 1e-9 * w and abs(settle % w - w) > 1e-9 * w:
+        raise SceneError(f"--settle {settle:g} must be a whole number of windows "
+                         f"(--measure / --windows = {w:g})")
+    d.update({"run.until": "time", "run.duration": settle + measure, "sampling.window": w,
+              "run.checkpoint_every": min(base.run.checkpoint_every, w)})
+    return base.replace(**d)
+
+
+def run_ladder(args) -> int:
+    from .runner import is_complete, run_scene
+    from .simulation import latest_checkpoint
+
+    base = load_scene(args.scene, args.overrides)
+    levels = [Path(p) for p in args.levels] if args.levels else default_levels()
+    plan = [(FAITHFUL, {})]
+    for p in levels:
+        ov = load_level(p)
+        if set(ov) <= POST_PROCESSING_KEYS:
+            # averaging time is a choice of analysis: analysis.fidelity evaluates it
+            # from the faithful level's record, no run needed
+            print(f"chute fidelity: {p.stem}: post-processing level, evaluated from "
+                  f"{FAITHFUL!r}", flush=True)
+            continue
+        plan.append((p.stem, ov))
+    root = Path(args.out)
+    for name, overrides in plan:
+        scene = level_scene(base, overrides, settle=args.settle, measure=args.measure,
+                            windows=args.windows)
+        d = root / name
+        if is_complete(d):
+            print(f"chute fidelity: {name}: complete, skipped", flush=True)
+            continue
+        start = args.start_from if scene.n_grains == base.n_grains else None
+        if args.start_from and start is None:
+            print(f"chute fidelity: {name}: {scene.n_grains} grains != {base.n_grains}: starts "
+                  f"from the dropped assembly", flush=True)
+        resume = latest_checkpoint(d) is not None
+        print(f"chute fidelity: {name}: {'resuming' if resume else 'starting'} "
+              f"({', '.join(f'{k}={v}' for k, v in overrides.items()) or 'paper settings'})",
+              flush=True)
+        run_scene(scene, d, resume=resume, start_from=start, steady_since=args.settle,
+                  progress=None if not args.quiet else False)
+    from .simulation import _lammps  # noqa: F401  (MPI is up: rank known)
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.Get_rank() == 0:
+        from analysis.fidelity import write_ladder
+
+        nc, png = write_ladder(root)
+        print(f"chute fidelity: wrote {nc} and {png}", flush=True)
+    return 0
+
+
+def describe(scene: Scene) -> str:
+    """One line: how far the scene's numerics are from the paper's, and what it costs in
+    accuracy according to the measured ladder (inputs/fidelity/rules.toml)."""
+    gg = scene.material.grain_grain
+    parts = [f"k_n = {gg.k_n:g} m g/D (paper {PAPER['k_n']:g})",
+             f"dt = {scene.dt:.3g} = tau_c/{scene.mean_contact_time / scene.dt:.0f} "
+             f"(paper {PAPER['dt']:g})",
+             f"pair model {scene.numerics.pair_model} (paper {PAPER['pair_model']})"]
+    faithful = (gg.k_n == PAPER["k_n"] and abs(scene.dt - PAPER["dt"]) < 1e-12
+                and scene.numerics.pair_model == PAPER["pair_model"])
+    note = expected_error(scene)
+    head = "fidelity: paper settings" if faithful else "fidelity: " + ", ".join(parts)
+    return f"chute: {head}; {note}"
+
+
+def expected_error(scene: Scene) -> str:
+    """The ladder's measured error for the closest level, or an honest 'not measured'."""
+    rules = Path(__file__).resolve().parents[1] / "inputs" / "fidelity" / "rules.toml"
+    if not rules.is_file():
+        return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
+    data = tomllib.loads(rules.read_text())
+    k = scene.material.grain_grain.k_n
+    best = None
+    for name, lv in data.get("levels", {}).items():
+        if lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model:
+            best = (name, lv)
+    if best is None:
+        return "expected error vs the paper's settings: no measured ladder level matches this scene"
+    name, lv = best
+    return (f"expected error vs the paper's settings (ladder level {name!r}): "
+            f"{lv.get('max_relative_error', float('nan')):.1%} at most, "
+            f"{lv.get('speedup', float('nan')):.1f}x cheaper")
