@@ -127,8 +127,8 @@ def parse_loops(log: str) -> list[tuple[float, int, int, int]]:
 def cpu_share(log: str, loops) -> float:
     """Loop-time-weighted mean of LAMMPS's "% CPU use" lines / 100.
 
-    Below 1 when the ranks did not have their cores to themselves (a shared machine):
-    the rate divided by it estimates what an idle machine would give.
+    Below 1 when the ranks did not have their cores to themselves (a shared machine).
+    NaN when a run printed no such line (`post no`).
     """
     cpu = [float(c) / 100 for c in CPU_RE.findall(log)]
     if len(cpu) != len(loops) or not loops:
@@ -169,7 +169,7 @@ class Bench:
         self.results.append(r)
         if self.verbose:
             print(f"  {label:<34s} {rate:7.3f} Matom-step/s  ({seconds:.2f} s, {steps} steps, "
-                  f"load {r['loadavg_1min']:.2f}, LAMMPS CPU use {100 * r.get('cpu_share', float('nan')):.0f}%)",
+                  f"load {r['loadavg_1min']:.2f}, LAMMPS CPU use {_pct(r.get('cpu_share'))})",
                   file=sys.stderr, flush=True)
         return r
 
@@ -368,12 +368,12 @@ def main(argv=None) -> int:
             print(f"{'variant':<36s} {'Matom-step/s':>12s} {'seconds':>8s} {'load':>5s} {'CPU use':>7s}")
             for r in b.results:
                 print(f"{r['label']:<36s} {r['rate']:12.3f} {r['seconds']:8.2f} {r['loadavg_1min']:5.2f} "
-                      f"{100 * r.get('cpu_share', float('nan')):6.0f}%")
+                      f"{_pct(r.get('cpu_share')):>7s}")
             print("\nratios:")
             for k, v in ratios.items():
                 print(f"  {k:<40s} {v:6.3f}")
             if knobs:
-                print("\nknobs (rate relative to the bare-lmp baseline / the 10000-step chunk):")
+                print("\nknobs (rate relative to the bare-lmp baseline run just before each / the 10000-step chunk):")
                 for k, v in knobs.items():
                     print(f"  {k:<40s} {v:6.3f}")
         return 0
@@ -382,6 +382,11 @@ def main(argv=None) -> int:
             log(f"work directory kept: {work}")
         else:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def _pct(share) -> str:
+    # `run ... post no` (Simulation's chunks) prints no "% CPU use" line: unknown then
+    return "n/a" if share is None or share != share else f"{100 * share:.0f}%"
 
 
 def _lammps_version() -> str:
