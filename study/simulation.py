@@ -442,8 +442,9 @@ class Simulation:
                 tmp = ck / f".sampler.{self.step}.tmp.npz"
                 np.savez(tmp, **state)
                 os.replace(tmp, sampler_file)
-            record = {"step": self.step, "time": self.time, "restart": str(restart),
-                      "sampler": str(sampler_file) if sampler_file else None,
+            # file names relative to the checkpoint directory: the run directory may move
+            record = {"step": self.step, "time": self.time, "restart": restart.name,
+                      "sampler": sampler_file.name if sampler_file else None,
                       "wall_seconds": self._wall, "mpi_ranks": self.size, "outcome": self.outcome}
             _atomic_write(ck / "latest.json", json.dumps(record, indent=1))
             self._write_run_info()
@@ -495,6 +496,10 @@ def latest_checkpoint(out_dir: str | Path) -> dict | None:
     if not rec.is_file():
         return None
     d = json.loads(rec.read_text())
+    ck = rec.parent
+    d["restart"] = str(ck / Path(d["restart"]).name)
+    if d.get("sampler"):
+        d["sampler"] = str(ck / Path(d["sampler"]).name)
     if not Path(d["restart"]).is_file():
         return None
     return d
