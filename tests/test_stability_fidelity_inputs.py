@@ -14,7 +14,9 @@ import pytest
 from study.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-LADDER = sorted((ROOT / "inputs" / "fidelity").glob("*.toml"))
+LADDER = sorted(p for p in (ROOT / "inputs" / "fidelity").glob("*.toml") if p.stem != "rules")
+#: Top-level keys of a level file that are not scene keys (read by study.fidelity).
+LEVEL_META = ("description", "name")
 REFERENCE = ROOT / "inputs" / "brodu2013" / "reference.toml"
 
 
@@ -25,8 +27,15 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
+def _level(path: Path) -> dict:
+    data = tomllib.loads(path.read_text())
+    for k in LEVEL_META:
+        data.pop(k, None)
+    return data
+
+
 def _load(path: Path) -> Scene:
-    return Scene.from_dict(_merge(tomllib.loads(REFERENCE.read_text()), tomllib.loads(path.read_text())))
+    return Scene.from_dict(_merge(tomllib.loads(REFERENCE.read_text()), _level(path)))
 
 
 def test_the_ladder_has_every_planned_level():
@@ -45,7 +54,7 @@ def test_override_file_loads_onto_the_reference(path):
 @pytest.mark.parametrize("path", LADDER, ids=lambda p: p.stem)
 def test_override_file_only_names_keys_the_reference_has(path):
     ref = tomllib.loads(REFERENCE.read_text())
-    over = tomllib.loads(path.read_text())
+    over = _level(path)
     allowed = Scene().to_dict()
     for section, table in over.items():
         assert section in allowed, section
@@ -63,3 +72,14 @@ def test_stiffness_levels_keep_steps_per_contact():
         assert s.material.grain_grain.k_n == s.material.grain_wall.k_n == k
         # dt follows the contact time: the reference's 1e-4 at 2e5, scaled by sqrt(2e5 / k)
         assert s.dt == pytest.approx(ref.dt * (2e5 / k) ** 0.5, rel=1e-4)
+
+
+@pytest.mark.parametrize("path", LADDER, ids=lambda p: p.stem)
+def test_level_loads_through_the_ladder_runner(path):
+    # the way `chute fidelity` reads a level: flattened overrides on the base scene
+    from study import fidelity
+
+    base = Scene.from_dict(tomllib.loads(REFERENCE.read_text()))
+    scene = fidelity.level_scene(base, fidelity.load_level(path), settle=20.0, measure=100.0,
+                                 windows=5)
+    assert scene.dt > 0
