@@ -110,11 +110,13 @@ def run_one(k_n: float, theta: float, restart: Path, step0: int, t_relax: float,
     scene = _scene(k_n, theta)
     L, W = scene.channel.L, scene.channel.W
     run_dir = work / f"kn{k_n:g}"
-    (run_dir / CHECKPOINT_DIR).mkdir(parents=True)
+    ck = run_dir / CHECKPOINT_DIR
+    ck.mkdir(parents=True)
     (run_dir / "scene.toml").write_text(scene.to_toml())
-    # the restart's step count is kept; Simulation only checks it against this record
-    (run_dir / CHECKPOINT_DIR / "latest.json").write_text(json.dumps(
-        {"step": step0, "time": 0.0, "restart": str(restart), "sampler": None}))
+    # a checkpoint record names a file in its own directory: link the common state there
+    (ck / f"restart.{step0}").symlink_to(restart.resolve())
+    (ck / "latest.json").write_text(json.dumps(
+        {"step": step0, "time": 0.0, "restart": f"restart.{step0}", "sampler": None}))
     phi, ov_max, ov_mean, vx, ke = [], 0.0, [], [], []
     t0 = time.perf_counter()
     with Simulation(scene, run_dir, resume=True, samplers=[], progress=False) as sim:

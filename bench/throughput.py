@@ -79,11 +79,15 @@ def worker_ours(args) -> None:
     comm = MPI.COMM_WORLD
     run_dir = Path(args.run_dir)
     if comm.Get_rank() == 0:
-        (run_dir / CHECKPOINT_DIR).mkdir(parents=True, exist_ok=True)
+        ck = run_dir / CHECKPOINT_DIR
+        ck.mkdir(parents=True, exist_ok=True)
         (run_dir / "scene.toml").write_text(scene.to_toml())
-        (run_dir / CHECKPOINT_DIR / "latest.json").write_text(json.dumps(
+        # checkpoint records name files inside the checkpoint directory: link it there
+        link = ck / f"restart.{args.restart_step}"
+        link.symlink_to(Path(args.restart).resolve())
+        (ck / "latest.json").write_text(json.dumps(
             {"step": args.restart_step, "time": args.restart_step * scene.dt,
-             "restart": args.restart, "sampler": None, "wall_seconds": 0.0}))
+             "restart": link.name, "sampler": None, "wall_seconds": 0.0}))
     comm.Barrier()
     sim = Simulation(scene, run_dir, resume=True, samplers=[], progress=False)
     try:
@@ -236,16 +240,13 @@ class Bench:
 
 
 def find_warm_restart(min_time: float) -> dict | None:
-    rec = WARM_RUN / "checkpoints" / "latest.json"
-    if not rec.is_file():
+    """The production run's newest checkpoint record if it is at t >= min_time."""
+    from study.simulation import latest_checkpoint
+
+    d = latest_checkpoint(WARM_RUN)
+    if d is None or d.get("time", 0.0) < min_time - 1e-9:
         return None
-    d = json.loads(rec.read_text())
-    restart = Path(d["restart"])
-    if not restart.is_absolute():  # the CLI records it relative to the repository root
-        restart = ROOT / restart
-    if d.get("time", 0.0) < min_time - 1e-9 or not restart.is_file():
-        return None
-    return {**d, "restart": str(restart)}
+    return d
 
 
 SMALL_SCENE = ["channel.L=10.0", "channel.W=16.0", "channel.theta_deg=21.0",
