@@ -140,3 +140,23 @@ def test_colliding_flow_same_on_two_ranks(tmp_path):
     assert float(outs[1]["ke"]) > 1.0  # grains are flowing and colliding by then
     assert np.max(np.abs(outs[1]["x"] - outs[2]["x"])) < 1e-9
     assert np.max(np.abs(outs[1]["v"] - outs[2]["v"])) < 1e-9
+
+
+@pytest.mark.lammps
+def test_bumpy_base_grains_stay_glued_and_carry_the_flow():
+    from study import Simulation
+
+    s = load_scene(ROOT / "study" / "scenes" / "demo.toml", ["channel.base=\"bumpy\"", "channel.W=8"])
+    g = make_grains(s)
+    fixed0 = g.x[g.type == FIXED]
+    with Simulation(s, None, progress=False) as sim:
+        sim.run(3.0)
+        nlocal = int(sim.lmp.extract_setting("nlocal"))
+        typ = np.array(sim.lmp.numpy.extract_atom("type")[:nlocal])
+        ids = np.array(sim.lmp.numpy.extract_atom("id")[:nlocal])
+        x = np.array(sim.lmp.numpy.extract_atom("x")[:nlocal])
+        order = np.argsort(ids[typ == FIXED])
+        np.testing.assert_array_equal(x[typ == FIXED][order], fixed0)  # not moved at all
+        ts = sim.samplers[0].to_dataset()
+    assert int(ts.n_base_contacts.values[-1]) == 0  # the glued layer keeps grains off the plane
+    assert float(ts.kinetic_energy.values[-1]) > 0.1
