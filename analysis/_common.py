@@ -20,6 +20,13 @@ DEFAULT_GRAIN_DENSITY = 6.0 / math.pi
 #: Top of the basal rolling layer, z0 [D] (Sec. V C: "velocity ... at z0 = 1.5 D").
 Z0 = 1.5
 
+#: Nodes (or y-averaged heights) with a packing fraction below this are the dilute
+#: ballistic top or the empty edge next to a wall: a handful of fast grains passing
+#: through, whose kernel-weighted velocity and temperature are noise (the demo run's
+#: v_x doubles and I(z) reaches 100 there). Figures mask them; `velocity_height`
+#: looks for the velocity maximum only above it. A bulk flow has nu ~ 0.5-0.6.
+DILUTE_PACKING_FRACTION = 0.1
+
 
 def attrs(long_name: str, reduced_units: str, **extra) -> dict:
     """The attribute dict every produced variable carries."""
@@ -73,17 +80,29 @@ def width(ds: xr.Dataset) -> float:
 def smooth(da: xr.DataArray, dim: str, half_width: float) -> xr.DataArray:
     """Running mean over [c - half_width, c + half_width] along coordinate `dim`.
 
-    Nodes whose window runs past the data edge average over the part inside (the
-    window is truncated, not padded). NaNs are ignored. Attributes are kept.
+    Each node stands for its cell (half way to its neighbours) and is weighted by the
+    length of the cell inside the window, so the window is exactly 2 half_width long
+    (for half_width a multiple of the spacing the end nodes get half weight, the
+    trapezoidal rule). A signal whose period divides 2 half_width -- e.g. the 1 D
+    spacing of the basal grain rows seen by the base stress -- is averaged out
+    exactly; a plain mean over the 2 half_width/dy + 1 nodes would leave 1/(n nodes)
+    of it. Nodes whose window runs past the data edge average over the part inside
+    (truncated, not padded). NaNs are ignored. Attributes are kept.
 
     Args:
-        da: any DataArray with a 1-d coordinate `dim`.
+        da: any DataArray with a 1-d, increasing coordinate `dim`.
         dim: dimension to smooth along.
         half_width: half width of the boxcar [same unit as the coordinate, D].
     """
     c = np.asarray(da[dim].values, dtype=float)
-    kernel = (np.abs(c[:, None] - c[None, :]) <= half_width + 1e-9 * max(1.0, half_width))
-    kernel = kernel.astype(float)
+    if half_width <= 0 or c.size < 2:
+        return da.copy()
+    mid = 0.5 * (c[1:] + c[:-1])
+    lo = np.concatenate([[c[0]], mid])
+    hi = np.concatenate([mid, [c[-1]]])
+    # kernel[i, j]: length of node j's cell inside the window centred on node i
+    kernel = np.clip(np.minimum(hi[None, :], c[:, None] + half_width)
+                     - np.maximum(lo[None, :], c[:, None] - half_width), 0.0, None)
 
     def _apply(a: np.ndarray) -> np.ndarray:
         good = np.isfinite(a)
@@ -95,6 +114,21 @@ def smooth(da: xr.DataArray, dim: str, half_width: float) -> xr.DataArray:
     out = xr.apply_ufunc(_apply, da, input_core_dims=[[dim]], output_core_dims=[[dim]],
                          keep_attrs=True)
     return out.transpose(*da.dims)
+
+
+def cell_mean(da: xr.DataArray, dim: str) -> xr.DataArray:
+    """Mean over the coordinate range of `dim` by the trapezoidal rule (each node
+    weighted by its cell, so the two edge nodes count half) -- the mean over the
+    width that the field represents. A plain mean over the nodes over-weights the
+    edge nodes, which hold almost no grains at a wall: with 65 nodes across 16 D it
+    reads the mass holdup 1.5 % low. NaN nodes are skipped."""
+    c = np.asarray(da[dim].values, dtype=float)
+    if c.size < 2:
+        return da.mean(dim, skipna=True)
+    mid = 0.5 * (c[1:] + c[:-1])
+    w = np.concatenate([mid, [c[-1]]]) - np.concatenate([[c[0]], mid])
+    wd = xr.DataArray(w, coords={dim: da[dim]}, dims=dim)
+    return weighted_mean(da, wd.broadcast_like(da), dim)
 
 
 def weighted_mean(da: xr.DataArray, weights: xr.DataArray | None, dim) -> xr.DataArray:
@@ -153,6 +187,34 @@ def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None)
         if idx:
             return idx
     return [n - 1]
+
+
+def steady_windows_note(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> str:
+    """Which windows `steady_windows` picks and why, in words (for titles and reports),
+    e.g. "windows 3-4 (t = 75-125): no steady state detected (outcome 'running'),
+    fallback = second half of the run"."""
+    if "window" not in ds.dims:
+        return "one averaging window"
+    idx = steady_windows(ds, windows)
+    n = ds.sizes["window"]
+    span = f"window {idx[0]}" if len(idx) == 1 else f"windows {idx[0]}-{idx[-1]}"
+    if "window_start" in ds.coords or "window_start" in ds:
+        t0 = float(ds["window_start"].values[idx[0]])
+        t1 = float(ds["window_end"].values[idx[-1]]) if "window_end" in ds else float("nan")
+        span += f" of {n} (t = {t0:.3g}-{t1:.3g})"
+    if windows is not None:
+        return span + ": chosen by the caller"
+    try:
+        since = float(ds.attrs.get("steady_since", -1.0))
+    except (TypeError, ValueError):
+        since = -1.0
+    outcome = ds.attrs.get("outcome")
+    if since >= 0 and "window_start" in ds and np.any(ds["window_start"].values >= since - 1e-9):
+        return span + f": steady since t = {since:.3g}"
+    why = "no steady state detected" if since < 0 else f"steady since t = {since:.3g} but no window after it"
+    if outcome is not None:
+        why += f" (outcome '{outcome}')"
+    return span + f": {why}, fallback = second half of the run"
 
 
 def steady_mean(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> xr.Dataset:

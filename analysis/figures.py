@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -22,7 +23,8 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from . import bagnold, profiles, rheology  # noqa: E402
-from ._common import Z0, axis_label, one_window  # noqa: E402
+from ._common import (DILUTE_PACKING_FRACTION, axis_label, cell_mean, one_window,  # noqa: E402
+                      steady_windows, steady_windows_note)
 from .summary import RunData, RunSummary, load_runs, measure_run  # noqa: E402
 
 FIGURE_NUMBERS = (5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20)
@@ -50,6 +52,22 @@ def _label(da: xr.DataArray | None, name: str, unit: str) -> str:
     return f"{name} [{unit}]"
 
 
+def _short(symbol: str, da: xr.DataArray | None = None, unit: str | None = None) -> str:
+    """A short axis label "symbol [unit]", the unit from the variable's
+    `reduced_units` (long names are in the docstrings and output-format.md; spelled
+    out on an axis they do not fit)."""
+    if unit is None:
+        unit = da.attrs.get("reduced_units", "1") if da is not None else "1"
+    return f"{symbol} [{unit}]"
+
+
+Z_LABEL = "z [D]"
+Y_LABEL = "y [D]"
+#: Heights whose y-averaged packing fraction is below this hold no grains worth
+#: plotting: the z axis of the profiles stops 1 D above the last such height.
+GRAIN_TOP_PACKING_FRACTION = 0.01
+
+
 def _colors(runs: Sequence[RunData]):
     thetas = [r.theta_deg for r in runs]
     lo, hi = min(thetas), max(thetas)
@@ -57,9 +75,13 @@ def _colors(runs: Sequence[RunData]):
     return [cmap(0.0 if hi == lo else 0.9 * (t - lo) / (hi - lo)) for t in thetas]
 
 
+def _new_fig(figsize=(6, 4.2), **kw):
+    return plt.subplots(figsize=figsize, layout="constrained", **kw)
+
+
 def _ax(ax):
     if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4.2))
+        _, ax = _new_fig()
     return ax
 
 
@@ -75,36 +97,66 @@ def _fields(runs: Sequence[RunData], *need: str) -> list[tuple[RunData, xr.Datas
     return out
 
 
-def _legend(ax, n):
+def _legend(ax, n, **kw):
     if n <= 14:
-        ax.legend(fontsize=7, frameon=False)
+        ax.legend(fontsize=7, frameon=False, **kw)
 
 
-def _zlabel(f: xr.Dataset) -> str:
-    return _label(f["z"] if "z" in f.coords else None, "height above the base z", "D")
+def _grain_top(f: xr.Dataset) -> float:
+    """Highest z [D] whose y-averaged packing fraction reaches GRAIN_TOP_PACKING_FRACTION."""
+    nu = cell_mean(f["packing_fraction"], "y") if "packing_fraction" in f else None
+    if nu is None:
+        return float(f["z"].max())
+    z = nu["z"].values[np.nan_to_num(nu.values) >= GRAIN_TOP_PACKING_FRACTION]
+    return float(z.max()) if z.size else float(f["z"].max())
 
 
-def _ylabel(f: xr.Dataset) -> str:
-    return _label(f["y"] if "y" in f.coords else None, "transverse position y", "D")
+def _zlim(ax, fs: Sequence[xr.Dataset], axis: str = "y") -> None:
+    """Restrict the z axis to where grains are (0 to 1 D above the grain top)."""
+    top = max(_grain_top(f) for f in fs)
+    top = min(top + 1.0, max(float(f["z"].max()) for f in fs))
+    (ax.set_ylim if axis == "y" else ax.set_xlim)(0, top)
+
+
+def _dense(f: xr.Dataset) -> xr.DataArray:
+    """Boolean over z: the y-averaged packing fraction >= DILUTE_PACKING_FRACTION."""
+    return cell_mean(f["packing_fraction"], "y") >= DILUTE_PACKING_FRACTION
+
+
+def _run_label(r: RunData) -> str:
+    return r.label if (r.path / "complete.json").exists() or not r.path.exists() else f"{r.label} (in progress)"
 
 
 # ---------------------------------------------------------------------------- figures
 
-def plot_fig05(runs: Sequence[RunData], ax=None):
-    """Fig. 5: kinetic energy vs distance travelled."""
+def plot_fig05(runs: Sequence[RunData], ax=None, averaged: dict | None = None):
+    """Fig. 5: kinetic energy vs distance travelled; the stretch averaged for the
+    other figures (`averaged`: {run path: (t_from, t_to)}) is drawn thicker."""
     rs = [r for r in runs if r.timeseries is not None
           and {"kinetic_energy", "distance"} <= set(r.timeseries.data_vars)]
     if not rs:
         raise Unsupported("no timeseries.nc with kinetic_energy and distance")
     ax = _ax(ax)
+    dmax = 0.0
     for r, c in zip(rs, _colors(rs)):
         ts = r.timeseries
-        ax.plot(ts["distance"], ts["kinetic_energy"], color=c, lw=1, label=r.label)
+        ax.plot(ts["distance"], ts["kinetic_energy"], color=c, lw=0.8, label=_run_label(r))
+        dmax = max(dmax, float(ts["distance"].max()))
+        span = (averaged or {}).get(str(r.path))
+        if span is not None:
+            sel = (ts["time"] >= span[0]) & (ts["time"] <= span[1])
+            ax.plot(ts["distance"].where(sel), ts["kinetic_energy"].where(sel), color=c, lw=2.5)
     ax.set_yscale("log")
-    ax.axvline(EXPERIMENT_CHUTE_LENGTH, color="k", ls="--", lw=0.8)
-    ax.set_xlabel(_label(rs[0].timeseries["distance"], "distance travelled", "D"))
-    ax.set_ylabel(_label(rs[0].timeseries["kinetic_energy"], "kinetic energy", "m g D"))
-    _legend(ax, len(rs))
+    if dmax > 0.3 * EXPERIMENT_CHUTE_LENGTH:
+        ax.axvline(EXPERIMENT_CHUTE_LENGTH, color="k", ls="--", lw=0.8, label="experimental chute (3 m)")
+    else:
+        ax.text(0.99, 0.02, f"experimental chute length: {EXPERIMENT_CHUTE_LENGTH:g} D (off scale)",
+                transform=ax.transAxes, ha="right", fontsize=7)
+    ax.set_xlabel(_short("distance travelled along x", rs[0].timeseries["distance"], "D"))
+    ax.set_ylabel(_short("kinetic energy per grain", rs[0].timeseries["kinetic_energy"], "m g D"))
+    if averaged:
+        ax.plot([], [], color="0.4", lw=2.5, label="averaged windows")
+    _legend(ax, len(rs) + 2)
     return ax
 
 
@@ -113,9 +165,11 @@ def plot_fig06(runs, ax=None):
     rf = _fields(runs, "packing_fraction_profile")
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
-        ax.plot(f["packing_fraction_profile"], f["z"], color=c, label=r.label)
-    ax.set_xlabel(axis_label(rf[0][1]["packing_fraction_profile"]))
-    ax.set_ylabel(_zlabel(rf[0][1]))
+        ax.plot(f["packing_fraction_profile"], f["z"], color=c, label=_run_label(r))
+    ax.set_xlabel(_short("ν, y-averaged, ±0.5 D in z", rf[0][1]["packing_fraction_profile"]))
+    ax.set_ylabel(Z_LABEL)
+    ax.set_xlim(left=0)
+    _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf))
     return ax
 
@@ -126,23 +180,32 @@ def plot_packing_map(run: RunData, ax=None):
     ax = _ax(ax)
     nu = f["packing_fraction"].transpose("z", "y")
     m = ax.pcolormesh(f["y"], f["z"], nu, shading="auto", cmap="magma", vmin=0, vmax=0.7)
-    ax.figure.colorbar(m, ax=ax, label=axis_label(f["packing_fraction"]))
-    ax.set_ylim(0, min(float(f["z"].max()), 1.6 * float(profiles.surface_height(f).max())))
-    ax.set_title(run.label, fontsize=9)
-    ax.set_xlabel(_ylabel(f))
-    ax.set_ylabel(_zlabel(f))
+    ax.figure.colorbar(m, ax=ax, label=_short("ν", f["packing_fraction"]))
+    _zlim(ax, [f])
+    ax.set_title(_run_label(run), fontsize=9)
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(Z_LABEL)
     return ax
 
 
+#: Fig. 9: f_t and f_n are smoothed over +-this [D] in z before the ratio, and
+#: heights where the smoothed f_n is below WALL_MIN_RELATIVE_NORMAL_STRESS of its
+#: maximum (the dilute top: a few contacts) are not drawn.
+WALL_FRICTION_HALF_WIDTH = 0.5
+WALL_MIN_RELATIVE_NORMAL_STRESS = 0.05
+
+
 def plot_fig09(runs, ax=None):
-    """Fig. 9: local wall friction mu_w(z)."""
+    """Fig. 9: local wall friction mu_w(z) (f_t, f_n smoothed +-0.5 D in z)."""
     rf = _fields(runs, "wall_normal_stress")
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
-        mu = profiles.wall_friction_profile(f)
-        ax.plot(mu, mu["z"], color=c, label=f"{r.label}, μ̂_w = {profiles.global_wall_friction(f):.3f}")
-    ax.set_xlabel(axis_label(mu))
-    ax.set_ylabel(_zlabel(rf[0][1]))
+        mu = profiles.wall_friction_profile(f, half_width=WALL_FRICTION_HALF_WIDTH,
+                                            min_relative_normal_stress=WALL_MIN_RELATIVE_NORMAL_STRESS)
+        ax.plot(mu, mu["z"], color=c, label=f"{_run_label(r)}, μ̂_w = {profiles.global_wall_friction(f):.3f}")
+    ax.set_xlabel(_short(f"μ_w(z) = |f_t|/|f_n|, ±{WALL_FRICTION_HALF_WIDTH:g} D", mu))
+    ax.set_ylabel(Z_LABEL)
+    _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf))
     return ax
 
@@ -153,10 +216,12 @@ def plot_fig10(runs, ax=None, summaries: Sequence[RunSummary] | None = None):
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         p = profiles.normalized_pressure(f)
-        ax.plot(p, p["z"], color=c, label=r.label)
-    ax.set_xlabel(axis_label(p))
-    ax.set_ylabel(_zlabel(rf[0][1]))
-    _legend(ax, len(rf))
+        ax.plot(p, p["z"], color=c, label=_run_label(r))
+    ax.set_xlabel(_short("P(z), normalised: P(0) = H̃", p))
+    ax.set_ylabel(Z_LABEL)
+    ax.set_xlim(left=0)
+    _zlim(ax, [f for _, f in rf])
+    _legend(ax, len(rf), loc="lower left")
     if summaries:
         ins = ax.inset_axes([0.6, 0.55, 0.35, 0.35])
         th = [s.run.theta_deg for s in summaries]
@@ -177,10 +242,11 @@ def plot_fig11(runs, ax=None):
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         pb = profiles.base_pressure_profile(f)
-        ax.plot(pb["y"], pb, color=c, label=r.label)
-    ax.set_xlabel(_ylabel(rf[0][1]))
-    ax.set_ylabel(axis_label(pb))
-    _legend(ax, len(rf))
+        ax.plot(pb["y"], pb, color=c, label=_run_label(r))
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(_short("P_B(y), ±1 D, mean = H̃", pb))
+    ax.set_ylim(bottom=0)
+    _legend(ax, len(rf), loc="lower center")
     return ax
 
 
@@ -190,23 +256,28 @@ def plot_fig12(runs, ax=None):
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         v = profiles.transverse_velocity_profile(f)
-        ax.plot(v["y"], v, color=c, label=r.label)
-    ax.set_xlabel(_ylabel(rf[0][1]))
-    ax.set_ylabel(axis_label(v))
-    _legend(ax, len(rf))
+        ax.plot(v["y"], v, color=c, label=_run_label(r))
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(_short("v_x, z-averaged, ±2.5 D in y", v))
+    ax.set_ylim(bottom=0)
+    _legend(ax, len(rf), loc="lower center")
     return ax
 
 
 def plot_fig13(runs, ax=None):
-    """Fig. 13: v_x(z) in the central part."""
+    """Fig. 13: v_x(z) in the central part (heights with nu < 0.1 not drawn)."""
     rf = _fields(runs, "velocity_x", "packing_fraction")
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
-        v = profiles.central_velocity_profile(f)
-        ax.plot(v, v["z"], color=c, label=r.label)
-    ax.set_xlabel(axis_label(v))
-    ax.set_ylabel(_zlabel(rf[0][1]))
+        v = profiles.central_velocity_profile(f, min_packing_fraction=DILUTE_PACKING_FRACTION)
+        ax.plot(v, v["z"], color=c, label=_run_label(r))
+    ax.set_xlabel(_short("v_x, central third of the width", v))
+    ax.set_ylabel(Z_LABEL)
+    ax.set_xlim(left=0)
+    _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf))
+    ax.text(0.99, 0.02, f"heights with ν < {DILUTE_PACKING_FRACTION:g} not drawn", transform=ax.transAxes,
+            ha="right", fontsize=7)
     return ax
 
 
@@ -222,7 +293,7 @@ def plot_fig14(runs, ax=None):
         except ValueError:
             continue
         zeta, vv = bagnold.collapse(f["velocity_x_profile"], fit)
-        ax.plot(zeta, vv, ".", color=c, ms=3, label=r.label)
+        ax.plot(zeta, vv, ".", color=c, ms=3, label=_run_label(r))
         th.append(math.tan(math.radians(r.theta_deg)))
         vm.append(float(fit["V_s_measured"]))
         vf.append(float(fit["V_s_fit"]))
@@ -230,9 +301,9 @@ def plot_fig14(runs, ax=None):
         raise Unsupported("no Bagnold fit succeeded")
     s = np.linspace(0, 1, 101)
     ax.plot(s, 1 - (1 - s) ** 1.5, "k-", lw=1, label="1 - (1 - ζ)^{3/2}")
-    ax.set_xlabel("z' / H' [1]")
+    ax.set_xlabel("ζ = z' / H' [1]")
     ax.set_ylabel("V'_x / (A H'^{3/2}) [1]")
-    _legend(ax, len(rf) + 1)
+    _legend(ax, len(rf) + 1, loc="upper left")
     ins = ax.inset_axes([0.62, 0.12, 0.33, 0.33])
     ins.plot(th, vm, "o", ms=3, label="V_s at z0")
     ins.plot(th, vf, "x", ms=4, label="V_s fitted")
@@ -244,16 +315,22 @@ def plot_fig14(runs, ax=None):
 
 
 def plot_fig15(runs, ax=None):
-    """Fig. 15: T(z) above z0, with the basal-layer value as a separate point."""
+    """Fig. 15: T(z) above z0 (heights with nu < 0.1 not drawn), with the basal-layer
+    value as a separate point."""
     rf = _fields(runs, "granular_temperature", "packing_fraction")
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
-        t = profiles.temperature_profile(f)
-        ax.plot(t, t["z"], color=c, label=r.label)
+        t = profiles.temperature_profile(f, min_packing_fraction=DILUTE_PACKING_FRACTION)
+        ax.plot(t, t["z"], color=c, label=_run_label(r))
         ax.plot([profiles.basal_temperature(f)], [0.5], "o", color=c, ms=4)
-    ax.set_xlabel(axis_label(t))
-    ax.set_ylabel(_zlabel(rf[0][1]))
-    _legend(ax, len(rf))
+    ax.plot([], [], "o", color="0.4", ms=4, label=f"basal layer, z ≤ {profiles.BASAL_LAYER_TOP:g} D")
+    ax.set_xlabel(_short("T, y-averaged", t))
+    ax.set_ylabel(Z_LABEL)
+    ax.set_xlim(left=0)
+    _zlim(ax, [f for _, f in rf])
+    _legend(ax, len(rf) + 1)
+    ax.text(0.99, 0.02, f"heights with ν < {DILUTE_PACKING_FRACTION:g} not drawn", transform=ax.transAxes,
+            ha="right", fontsize=7)
     return ax
 
 
@@ -263,50 +340,80 @@ def plot_fig16(runs, ax=None):
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         t = profiles.base_temperature_profile(f)
-        ax.plot(t["y"], t, color=c, label=r.label)
-    ax.set_xlabel(_ylabel(rf[0][1]))
-    ax.set_ylabel(axis_label(t))
-    _legend(ax, len(rf))
+        ax.plot(t["y"], t, color=c, label=_run_label(r))
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(_short(f"T, basal layer z ≤ {profiles.BASAL_LAYER_TOP:g} D, ±2.5 D", t))
+    ax.set_ylim(bottom=0)
+    _legend(ax, len(rf), loc="lower center")
     return ax
 
 
+#: Fig. 17 arrows: about this many across the width...
+ARROWS_ACROSS = 24
+#: ... scaled so that this percentile of the in-plane speed spans one arrow spacing;
+#: longer arrows are clipped to twice that (a few fast grains at the surface or in
+#: a wall corner would otherwise hide the rolls).
+ARROW_REFERENCE_PERCENTILE = 90.0
+ARROW_CLIP = 2.0
+
+
 def plot_temperature_map(run: RunData, ax=None, stride: int | None = None):
-    """Fig. 17 panel: T(y, z) with the in-plane (v_y, v_z) vectors."""
+    """Fig. 17 panel: T(y, z) with the in-plane (v_y, v_z) vectors.
+
+    Nodes with nu < DILUTE_PACKING_FRACTION (the dilute top, the empty wall edges)
+    are masked, both in colour and arrows; arrows are scaled on the 90th percentile
+    of the speed of the remaining nodes and clipped at twice it (see ARROW_*)."""
     f = one_window(run.fields)
     ax = _ax(ax)
-    T = f["granular_temperature"].transpose("z", "y")
-    m = ax.pcolormesh(f["y"], f["z"], T, shading="auto", cmap="inferno")
-    ax.figure.colorbar(m, ax=ax, label=axis_label(f["granular_temperature"]))
+    dense = f["packing_fraction"] >= DILUTE_PACKING_FRACTION
+    T = f["granular_temperature"].where(dense).transpose("z", "y")
+    good = T.values[np.isfinite(T.values)]
+    vmax = float(np.percentile(good, 99)) if good.size else None
+    cmap = plt.get_cmap("inferno").with_extremes(bad="0.85")  # masked (dilute) nodes in grey
+    m = ax.pcolormesh(f["y"], f["z"], T, shading="auto", cmap=cmap, vmin=0, vmax=vmax)
+    ax.figure.colorbar(m, ax=ax, label=_short("T", f["granular_temperature"]))
+    dy = float(np.diff(f["y"].values).mean())
     if stride is None:
-        stride = max(1, int(round(2.0 / float(np.diff(f["y"].values).mean()))))
+        stride = max(1, int(round(float(f["y"].max() - f["y"].min()) / ARROWS_ACROSS / dy)))
     sub = f.isel(y=slice(None, None, stride), z=slice(None, None, stride))
-    speed = float(np.nanmax(np.hypot(sub["velocity_y"], sub["velocity_z"]))) if sub.sizes["y"] else 0.0
-    if np.isfinite(speed) and speed > 0:
-        ax.quiver(sub["y"], sub["z"], sub["velocity_y"].transpose("z", "y").fillna(0),
-                  sub["velocity_z"].transpose("z", "y").fillna(0), color="c", angles="xy",
-                  width=0.002)
-        ax.text(0.01, 0.92, f"max in-plane speed {speed:.3g} sqrt(g D)", transform=ax.transAxes,
-                fontsize=7, color="w")
-    ax.set_ylim(0, min(float(f["z"].max()), 1.6 * float(profiles.surface_height(f).max())))
-    ax.set_title(run.label, fontsize=9)
-    ax.set_xlabel(_ylabel(f))
-    ax.set_ylabel(_zlabel(f))
+    keep = sub["packing_fraction"] >= DILUTE_PACKING_FRACTION
+    vy = sub["velocity_y"].where(keep).transpose("z", "y").values
+    vz = sub["velocity_z"].where(keep).transpose("z", "y").values
+    speed = np.hypot(vy, vz)
+    ok = np.isfinite(speed)
+    if ok.any() and np.nanmax(speed) > 0:
+        ref = float(np.percentile(speed[ok], ARROW_REFERENCE_PERCENTILE))
+        ref = ref if ref > 0 else float(np.nanmax(speed))
+        clip = np.where(speed > ARROW_CLIP * ref, ARROW_CLIP * ref / np.where(speed > 0, speed, 1), 1.0)
+        Y, Z = np.meshgrid(sub["y"].values, sub["z"].values)
+        q = ax.quiver(Y[ok], Z[ok], (vy * clip)[ok], (vz * clip)[ok], color="c", angles="xy",
+                      scale_units="xy", scale=ref / (stride * dy), width=0.003)
+        n_clip = int(np.sum(speed[ok] > ARROW_CLIP * ref))
+        ax.quiverkey(q, 0.99, 1.02, ref, f"{ref:.2g} sqrt(g D)" + (f"; {n_clip} clipped" if n_clip else ""),
+                     labelpos="W", coordinates="axes", fontproperties={"size": 7})
+    _zlim(ax, [f])
+    ax.set_title(_run_label(run), fontsize=9, loc="left")
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(Z_LABEL)
     return ax
 
 
 def plot_fig18(runs, ax=None):
-    """Fig. 18: inertial number profile I(z)."""
+    """Fig. 18: inertial number profile I(z) (heights with nu < 0.1 not drawn)."""
     rf = _fields(runs, "velocity_x", "velocity_y", "velocity_z", "pressure")
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         i_z = rheology.inertial_number_profile(f)
-        ax.plot(i_z, i_z["z"], color=c, label=f"{r.label}, <I> = {rheology.mean_inertial_number(f):.3g}")
-    for z in rheology.I_AVERAGE_RANGE:
-        ax.axhline(z, color="k", lw=0.5, ls=":")
+        if "packing_fraction" in f:
+            i_z = i_z.where(_dense(f))
+        ax.plot(i_z, i_z["z"], color=c, label=f"{_run_label(r)}, <I> = {rheology.mean_inertial_number(f):.3g}")
+    for k, z in enumerate(rheology.I_AVERAGE_RANGE):
+        ax.axhline(z, color="k", lw=0.5, ls=":", label="range of <I>" if k == 0 else None)
     ax.set_xscale("log")
-    ax.set_xlabel(axis_label(i_z))
-    ax.set_ylabel(_zlabel(rf[0][1]))
-    _legend(ax, len(rf))
+    ax.set_xlabel(_short("I(z)", i_z))
+    ax.set_ylabel(Z_LABEL)
+    _zlim(ax, [f for _, f in rf])
+    _legend(ax, len(rf) + 1)
     return ax
 
 
@@ -321,13 +428,13 @@ def plot_fig19(runs, ax=None):
         except ValueError:
             continue
         rel = fit["relative_error"]
-        ax.plot(rel["z_fit"], rel, color=c, label=f"{r.label}, max {float(fit['max_relative_error']):.3f}")
+        ax.plot(rel["z_fit"], rel, color=c, label=f"{_run_label(r)}, max {float(fit['max_relative_error']):.3f}")
         n += 1
     if not n:
         raise Unsupported("no Bagnold fit succeeded")
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("height above the base z [D]")
-    ax.set_ylabel(axis_label(rel))
+    ax.set_xlabel(Z_LABEL)
+    ax.set_ylabel("(V_fit - V_x)/|V_x| [1]")
     _legend(ax, n)
     return ax
 
@@ -336,14 +443,11 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
     """Fig. 20: (a) mu vs <I> with mu(I) fits per regime, (b) nu_bar vs <I>."""
     if summaries is None:
         summaries = [measure_run(r) for r in runs if r.fields is not None]
-    # plot the steady mean, computed once per run
-    runs = [dataclasses.replace(r, fields=one_window(r.fields)) if r.fields is not None else r
-            for r in runs]
     pts = [s for s in summaries if {"mean_inertial_number", "mu_eff", "nu_bar"} <= set(s.estimates)]
     if not pts:
         raise Unsupported("no run gives <I>, mu and nu_bar (needs velocity, pressure and wall forces)")
     if axes is None:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        fig, axes = _new_fig(figsize=(10, 4), ncols=2)
     a, b = axes
     groups: dict[str, list[RunSummary]] = {}
     for s in pts:
@@ -356,7 +460,10 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
         nu = [s.estimates["nu_bar"].value for s in ss]
         nue = np.nan_to_num([s.estimates["nu_bar"].error for s in ss])
         line = a.errorbar(x, y, xerr=xe, yerr=ye, fmt="o", ms=4, label=name)
-        b.errorbar(x, nu, xerr=xe, yerr=nue, fmt="o", ms=4, label=name)
+        b.errorbar(x, nu, xerr=xe, yerr=nue, fmt="o", ms=4, label=name, color=line[0].get_color())
+        for s, xx, yy, nn in zip(ss, x, y, nu):
+            a.annotate(s.run.label, (xx, yy), textcoords="offset points", xytext=(4, 4), fontsize=7)
+            b.annotate(s.run.label, (xx, nn), textcoords="offset points", xytext=(4, 4), fontsize=7)
         if len(ss) >= 4:
             try:
                 fit = rheology.fit_mu_of_I(x, y)
@@ -365,15 +472,38 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
                        "-", lw=0.8, color=line[0].get_color())
             except (RuntimeError, ValueError):
                 pass
+    for ax in (a, b):
+        ax.margins(0.3)
     a.set_xlabel("<I> [1]")
     a.set_ylabel("μ = tan θ - μ̂_w (H_p - z0)/W [1]")
     b.set_xlabel("<I> [1]")
-    b.set_ylabel("ν̄ [1]")
-    a.legend(fontsize=7, frameon=False)
+    b.set_ylabel("ν̄ (hydrostatic fit) [1]")
+    a.legend(fontsize=7, frameon=False, title="regime", title_fontsize=7)
+    if len(pts) < 4:
+        a.text(0.99, 0.02, f"{len(pts)} point(s): no μ(I) fit (needs ≥ 4 per regime)", transform=a.transAxes,
+               ha="right", fontsize=7)
     return axes
 
 
 # ---------------------------------------------------------------------------- driver
+
+def averaging_note(runs: Sequence[RunData]) -> str:
+    """The scene and the windows averaged, for a figure title ("" without fields):
+    one line per distinct statement, angles grouped."""
+    by_note: dict[str, list[str]] = {}
+    for r in runs:
+        if r.fields is None:
+            continue
+        by_note.setdefault(steady_windows_note(r.fields), []).append(f"{r.theta_deg:g}")
+    if not by_note:
+        return ""
+    scenes = sorted({str(r.attr("title", "")).replace("chute-study run of ", "") for r in runs} - {""})
+    head = f" — {', '.join(scenes)}" if scenes else ""
+    lines = [f"θ = {', '.join(th)}°: averaged {txt}" for txt, th in by_note.items()]
+    if len(lines) > 3:  # many angles: keep the title short
+        lines = lines[:2] + [f"... ({len(lines) - 2} more, see report.md)"]
+    return head + "\n" + "\n".join(lines)
+
 
 def _panel_figure(runs: Sequence[RunData], need: Sequence[str], panel: Callable):
     rs = [r for r in runs if r.fields is not None and all(v in r.fields for v in need)]
@@ -381,7 +511,7 @@ def _panel_figure(runs: Sequence[RunData], need: Sequence[str], panel: Callable)
         raise Unsupported(f"no run has fields.nc with {', '.join(need)}")
     ncol = min(3, len(rs))
     nrow = math.ceil(len(rs) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 2.8 * nrow), squeeze=False)
+    fig, axes = _new_fig(figsize=(5.5 * ncol, 3.0 * nrow + 0.6), nrows=nrow, ncols=ncol, squeeze=False)
     for ax, r in zip(axes.flat, rs):
         panel(r, ax=ax)
     for ax in list(axes.flat)[len(rs):]:
@@ -428,11 +558,18 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
     if summaries is None:
         summaries = [measure_run(r) for r in runs if r.fields is not None]
     summaries = [s for s in summaries if s.run.fields is not None]
+    note = averaging_note(runs)
+    averaged = {}
+    for r in runs:
+        if r.fields is not None and "window_start" in r.fields.coords and "window" in r.fields.dims:
+            idx = steady_windows(r.fields)
+            averaged[str(r.path)] = (float(r.fields["window_start"].values[idx[0]]),
+                                     float(r.fields["window_end"].values[idx[-1]]))
     # plot the steady mean, computed once per run
     runs = [dataclasses.replace(r, fields=one_window(r.fields)) if r.fields is not None else r
             for r in runs]
     makers: dict[int, Callable[[], object]] = {
-        5: lambda: plot_fig05(runs), 6: lambda: plot_fig06(runs),
+        5: lambda: plot_fig05(runs, averaged=averaged), 6: lambda: plot_fig06(runs),
         7: lambda: _panel_figure(runs, ["packing_fraction"], plot_packing_map),
         9: lambda: plot_fig09(runs), 10: lambda: plot_fig10(runs, summaries=summaries),
         11: lambda: plot_fig11(runs), 12: lambda: plot_fig12(runs), 13: lambda: plot_fig13(runs),
@@ -456,8 +593,10 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
             continue
         fig = res.figure if hasattr(res, "figure") else (
             res if hasattr(res, "savefig") else np.asarray(res).flat[0].figure)
-        fig.suptitle(f"Fig. {n} (cf. Brodu et al. 2013)", fontsize=9)
-        fig.tight_layout()
+        width_chars = int(fig.get_figwidth() * 15)  # ~15 characters per inch at 8 pt
+        title = "\n".join(textwrap.fill(line, width_chars) for line in
+                          f"Fig. {n} (cf. Brodu et al. 2013){note}".splitlines())
+        fig.suptitle(title, fontsize=8)
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)

@@ -22,8 +22,8 @@ import math
 import numpy as np
 import xarray as xr
 
-from ._common import (Z0, attrs, central_band, grain_density, one_window, scalar, smooth,
-                      theta_deg, weighted_mean, width)
+from ._common import (DILUTE_PACKING_FRACTION, Z0, attrs, cell_mean, central_band, grain_density,
+                      one_window, scalar, smooth, theta_deg, weighted_mean, width)
 
 #: Fraction of the width, centred on y = W/2, that is the "central part" (Figs 13, 17).
 CENTRAL_FRACTION = 1.0 / 3.0
@@ -129,21 +129,33 @@ def normalized_pressure(fields: xr.Dataset) -> xr.DataArray:
 
 # ---------------------------------------------------------------------------- velocity
 
-def central_velocity_profile(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION) -> xr.DataArray:
-    """v_x(z) averaged (packing-fraction weighted) over the central part (Fig. 13) [sqrt(g D)]."""
+def central_velocity_profile(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION,
+                             min_packing_fraction: float | None = None) -> xr.DataArray:
+    """v_x(z) averaged (packing-fraction weighted) over the central part (Fig. 13) [sqrt(g D)].
+
+    With `min_packing_fraction`, heights where the central part's mean packing
+    fraction is below it (the dilute top) are NaN."""
     f = _w(fields)
     band = central_band(f, central_fraction)
     vx = f["velocity_x"].where(band, drop=True)
     nu = f["packing_fraction"].where(band, drop=True)
     out = weighted_mean(vx, nu, "y")
+    if min_packing_fraction is not None:
+        out = out.where(nu.mean("y") >= min_packing_fraction)
     return out.assign_attrs(attrs("streamwise velocity, central part", "sqrt(g D)")).rename(
         "velocity_x_central")
 
 
-def velocity_height(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION) -> float:
+def velocity_height(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION,
+                    min_packing_fraction: float = DILUTE_PACKING_FRACTION) -> float:
     """H_v [D]: height of the maximum of the central v_x(z) (Fig. 10 inset), refined by
-    a parabola through the maximum and its two neighbours."""
-    v = central_velocity_profile(fields, central_fraction)
+    a parabola through the maximum and its two neighbours.
+
+    Only heights where the central packing fraction is >= `min_packing_fraction`
+    count: above, a few ballistic grains give a noisy, often larger, v_x (in the
+    demo run the maximum of the unmasked profile sat at nu = 1e-4, 1.5 D above the
+    surface). When v_x still grows at the top of the dense flow, H_v is that top."""
+    v = central_velocity_profile(fields, central_fraction, min_packing_fraction)
     z = v["z"].values
     a = v.values
     if not np.any(np.isfinite(a)):
@@ -219,16 +231,30 @@ def wall_shear_layer(fields: xr.Dataset, level: float = SHEAR_LAYER_LEVEL,
 
 # ---------------------------------------------------------------------------- walls
 
-def wall_friction_profile(fields: xr.Dataset, min_normal_stress: float = 1e-6) -> xr.DataArray:
-    """Local wall friction mu_w(z) = |f_t|(z) / |f_n|(z) (Fig. 9); NaN where the normal
-    stress is below `min_normal_stress` [m g/D^2] (no grains)."""
+def wall_friction_profile(fields: xr.Dataset, min_normal_stress: float = 1e-6,
+                          half_width: float = 0.0, min_relative_normal_stress: float = 0.0) -> xr.DataArray:
+    """Local wall friction mu_w(z) = |f_t|(z) / |f_n|(z) (Fig. 9).
+
+    Args:
+        fields: one window of fields.nc.
+        min_normal_stress: NaN where |f_n| is below this [m g/D^2] (no grains).
+        half_width: smooth f_t and f_n over +-half_width in z before the ratio [D]:
+            wall contacts come in layers ~1 D apart, so on a 0.25 D grid the raw
+            ratio jumps between nodes that hold a layer and nodes that hold almost none.
+        min_relative_normal_stress: also NaN where |f_n| is below this fraction of
+            its maximum (the dilute top, where a few contacts make mu_w noise).
+    """
     f = _w(fields)
     if "wall_shear_stress" in f:
         ft = f["wall_shear_stress"]
     else:
         ft = np.hypot(f["wall_shear_stress_x"], f["wall_shear_stress_z"])
     fn = np.abs(f["wall_normal_stress"])
-    mu = (np.abs(ft) / fn).where(fn > min_normal_stress)
+    ft = np.abs(ft)
+    if half_width > 0:
+        ft, fn = smooth(ft, "z", half_width), smooth(fn, "z", half_width)
+    floor = max(min_normal_stress, min_relative_normal_stress * float(fn.max()))
+    mu = (ft / fn).where(fn > floor)
     return mu.assign_attrs(attrs("local wall friction |f_t|/|f_n|", "1")).rename("wall_friction_profile")
 
 
@@ -259,16 +285,22 @@ def base_pressure_profile(fields: xr.Dataset, half_width: float = 1.0) -> xr.Dat
     f = _w(fields)
     pb = smooth(f["base_normal_stress"], "y", half_width)
     holdup = float(f.attrs.get("mass_holdup", 1.0))
-    return (pb * holdup / float(pb.mean())).assign_attrs(
+    return (pb * holdup / float(cell_mean(pb, "y"))).assign_attrs(
         attrs("base pressure normalised to the mass holdup", "1")).rename("base_pressure_normalized")
 
 
 # ---------------------------------------------------------------------------- temperature
 
-def temperature_profile(fields: xr.Dataset, z0: float = Z0) -> xr.DataArray:
-    """T(z) averaged over the width (packing-fraction weighted), for z >= z0 (Fig. 15) [g D]."""
+def temperature_profile(fields: xr.Dataset, z0: float = Z0,
+                        min_packing_fraction: float | None = None) -> xr.DataArray:
+    """T(z) averaged over the width (packing-fraction weighted), for z >= z0 (Fig. 15) [g D].
+
+    With `min_packing_fraction`, heights whose y-averaged packing fraction is below
+    it (the dilute top) are NaN."""
     f = _w(fields)
     t = weighted_mean(f["granular_temperature"], f["packing_fraction"], "y")
+    if min_packing_fraction is not None:
+        t = t.where(cell_mean(f["packing_fraction"], "y") >= min_packing_fraction)
     t = t.where(t["z"] >= z0 - 1e-9, drop=True)
     return t.assign_attrs(attrs("granular temperature averaged over y", "g D")).rename(
         "granular_temperature_bulk")
@@ -298,7 +330,7 @@ def base_temperature_profile(fields: xr.Dataset, z_top: float = BASAL_LAYER_TOP,
 def bulk_packing_fraction_profile(fields: xr.Dataset) -> float:
     """Mean of the y-averaged packing fraction over `SURFACE_BULK_RANGE`."""
     f = _w(fields)
-    nu = f["packing_fraction"].mean("y")
+    nu = cell_mean(f["packing_fraction"], "y")
     lo, hi = SURFACE_BULK_RANGE
     return float(nu.where((nu["z"] >= lo) & (nu["z"] <= hi)).mean())
 
@@ -357,7 +389,8 @@ def surface_shape(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION
 
 
 def mass_holdup(fields: xr.Dataset) -> float:
-    """Measured mass holdup H~ = integral of the y-averaged packing fraction over z / D."""
+    """Measured mass holdup H~ = integral of the y-averaged packing fraction over z / D
+    (trapezoidal mean over y: see `cell_mean`)."""
     f = _w(fields)
-    nu = f["packing_fraction"].mean("y").fillna(0.0)
+    nu = cell_mean(f["packing_fraction"].fillna(0.0), "y")
     return float(np.trapezoid(nu.values, nu["z"].values))

@@ -7,7 +7,7 @@ import pytest
 import xarray as xr
 
 from analysis import profiles
-from analysis._common import one_window, smooth
+from analysis._common import cell_mean, one_window, smooth
 from analysis.synthetic import SyntheticFlow, make_fields
 
 
@@ -60,9 +60,12 @@ def test_wall_shear_layer_width_follows_its_definition():
                      "packing_fraction": (("y", "z"), np.full((y.size, z.size), 0.5))},
                     coords={"y": y, "z": z}, attrs={"W": 68.0})
     res = profiles.wall_shear_layer(ds, level=0.95, half_width=half)
-    # away from the wall, the discrete +-2.5 D boxcar maps exp(-d/ell) to k exp(-d/ell)
+    # away from the wall, the discrete +-2.5 D boxcar (trapezoidal: end nodes half
+    # weight, see _common.smooth) maps exp(-d/ell) to k exp(-d/ell)
     offs = np.arange(-10, 11) * grid
-    k = np.mean(np.exp(-offs / ell))
+    w = np.ones(offs.size)
+    w[[0, -1]] = 0.5
+    k = np.sum(w * np.exp(-offs / ell)) / np.sum(w)
     prof = V * (1 - k * np.exp(-d / ell))
     vc = prof[np.abs(y - 34.0) <= 68.0 / 6 + 1e-9].mean()
     expected = ell * math.log(k * V / (V - 0.95 * vc))
@@ -80,7 +83,8 @@ def test_wall_friction_local_and_global_recover_prescribed_mu_w(uni):
 
 def test_base_pressure_is_normalised_to_the_holdup_and_peaks_in_the_centre(uni):
     pb = profiles.base_pressure_profile(uni)
-    assert float(pb.mean()) == pytest.approx(4.0, rel=1e-12)  # normalisation is exact
+    # the mean over the width (trapezoidal, as the normalisation) is exact
+    assert float(cell_mean(pb, "y")) == pytest.approx(4.0, rel=1e-12)
     assert abs(float(pb["y"][int(np.argmax(pb.values))]) - 34.0) < 1.0
 
 
@@ -101,6 +105,22 @@ def test_temperature_profiles_start_at_z0_and_basal_value_is_a_weighted_mean():
     assert float(t["z"].min()) == pytest.approx(1.5)
     assert profiles.basal_temperature(ds) == pytest.approx(0.3, rel=1e-12)
     assert np.allclose(profiles.base_temperature_profile(ds).values, 0.3)
+
+
+def test_smooth_averages_out_a_period_that_divides_the_window():
+    # base stress of rows of basal grains 1 D apart, sampled every 0.25 D: a +-1 D
+    # window holds exactly two periods, so the smoothed profile is flat (round-off)
+    y = np.arange(0, 16.01, 0.25)
+    da = xr.DataArray(5.0 + 4.0 * np.cos(2 * np.pi * y), coords={"y": y}, dims="y")
+    s = smooth(da, "y", 1.0)
+    assert np.allclose(s.values[4:-4], 5.0, atol=1e-12)
+
+
+def test_cell_mean_counts_edge_nodes_half():
+    y = np.arange(0, 16.01, 0.25)
+    da = xr.DataArray(np.where((y == 0) | (y == 16), 0.0, 1.0), coords={"y": y}, dims="y")
+    # exact mean of the piecewise-linear field: 1 - (0.125 + 0.125)/16 with half cells at the edges
+    assert float(cell_mean(da, "y")) == pytest.approx(1.0 - 0.25 / 16.0, rel=1e-12)
 
 
 def test_smooth_is_a_truncated_boxcar():
