@@ -17,11 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from . import regimes, rheology
-from ._common import Z0
+from ._common import Z0, steady_windows_note
 from .figures import draw_run_figures
 from .summary import QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours, summary_dataset
 
 NOT_MEASURED = "not measured"
+#: Regimes in which a run has not reached the steady flow the paper's numbers describe
+#: ("accelerating" also hides which steady regime the run would settle in).
+UNSTEADY_REGIMES = ("accelerating",)
 #: Entries the paper states as upper bounds ("at most", "worst case", "less than"):
 #: the report says whether ours is within the bound besides the difference in sigma.
 UPPER_BOUNDS = {"walls.wall_weight_ratio_max", "velocity.bagnold_fit_worst_error",
@@ -79,6 +82,14 @@ class _Context:
         self.main = [s for s in summaries if str(s.run.attr("base", "flat")) == "flat"
                      and int(s.run.attr("side_walls", 1)) == 1]
         self.thetas = sorted({s.run.theta_deg for s in self.main})
+        #: runs whose state is not a steady flow the paper's numbers refer to
+        self.unsteady = [s for s in self.main if s.regime in UNSTEADY_REGIMES or s.regime is None]
+
+    def unsteady_note(self) -> str:
+        if not self.unsteady:
+            return ""
+        return "; NOT STEADY: " + ", ".join(f"{s.run.theta_deg:g}° {s.regime or 'unclassified'}"
+                                            for s in self.unsteady)
 
     def regime(self, name: str, group=None) -> list[RunSummary]:
         return [s for s in (group if group is not None else self.main) if s.regime == name]
@@ -131,6 +142,19 @@ def _scene_value(ctx: _Context, path: str, attr: str | None = None) -> Ours | No
     return Ours(value=v, error=0.0, kind="input", note=f"scene.toml [{path}]")
 
 
+def _holdup(ctx: _Context) -> Ours | None:
+    """The scene's mass holdup (an input), with the measured integral of nu as a check."""
+    inp = _scene_value(ctx, "channel.mass_holdup", attr="mass_holdup")
+    meas = _mean_est(ctx.main, "mass_holdup")
+    if inp is None:
+        return meas
+    if meas is not None:
+        inp = Ours(value=inp.value, error=0.0, kind="input",
+                   note=f"{inp.note}; check: measured ∫ν dz = {_fmt_num(float(meas.value))} "
+                        "(kernel on the field grid)")
+    return inp
+
+
 def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
     """Smallest angle that flows; +- half the spacing when an arrested angle is below."""
     if not group:
@@ -147,10 +171,23 @@ def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
                 note=f"between arrested {max(below):g} and flowing {t:g}")
 
 
+def _unclassifiable(ctx: _Context, name: str) -> Ours | None:
+    """"not measured" (with the reason) when no run is `name` but some runs never
+    reached a state the classifier can place: "none" would then be a claim the data
+    cannot support."""
+    if ctx.regime(name) or not ctx.unsteady:
+        return None
+    th = ", ".join(f"{s.run.theta_deg:g}" for s in ctx.unsteady)
+    return Ours(value=NOT_MEASURED, note=f"no run classified {name}, but θ = {th} not steady "
+                                         f"({', '.join(sorted({s.regime or 'unclassified' for s in ctx.unsteady}))})")
+
+
 def _onset(ctx: _Context, name: str) -> Ours | None:
     ss = ctx.regime(name)
     if not ctx.main:
         return None
+    if _unclassifiable(ctx, name):
+        return _unclassifiable(ctx, name)
     if not ss:
         return Ours(value="none", note=f"no run classified {name}")
     t = min(s.run.theta_deg for s in ss)
@@ -160,6 +197,8 @@ def _onset(ctx: _Context, name: str) -> Ours | None:
 def _angles_of(ctx: _Context, name: str) -> Ours | None:
     if not ctx.main:
         return None
+    if _unclassifiable(ctx, name):
+        return _unclassifiable(ctx, name)
     th = sorted(s.run.theta_deg for s in ctx.regime(name))
     if not th:
         return Ours(value="none", note=f"no run classified {name}")
@@ -175,6 +214,20 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
     shapes = [s.surface_shape for s in ss]
     common = max(set(shapes), key=shapes.count)
     return Ours(value=common, note=f"{shapes.count(common)}/{len(shapes)} {regime} runs")
+
+
+def _regime_mean(ctx: _Context, regime: str, key: str) -> Ours | None:
+    """Mean of `key` over the runs of `regime`; without any, "not measured" with the
+    per-run values (measured in other states) in the note."""
+    got = _mean_est(ctx.regime(regime), key)
+    if got is not None or not ctx.main:
+        return got
+    others = [f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}): {_fmt_num(s.estimates[key].value)}"
+              for s in ctx.main if key in s.estimates]
+    note = f"no run classified {regime}"
+    if others:
+        note += "; in the other runs " + ", ".join(others)
+    return Ours(value=NOT_MEASURED, note=note)
 
 
 def _ke_at(group: list[RunSummary], lo: float, hi: float) -> Ours | None:
@@ -198,6 +251,12 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
                 note=f"curve_fit over {len(ss)} {regime} runs")
 
 
+def _with_note(o: Ours | None, note: str) -> Ours | None:
+    if o is None or not note:
+        return o
+    return Ours(value=o.value, error=o.error, kind=o.kind, note=f"{o.note}; {note}" if o.note else note)
+
+
 def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h: dict[str, Callable[[], Ours | None]] = {}
     for t, path in {"e_n_grain_grain": "material.grain_grain.e_n", "e_t_grain_grain": "material.grain_grain.e_t",
@@ -208,7 +267,7 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["table_I.dt"] = lambda: _scene_value(ctx, "numerics.dt", attr="dt")
     h["setup.L"] = lambda: _scene_value(ctx, "channel.L", attr="L")
     h["setup.W"] = lambda: _scene_value(ctx, "channel.W", attr="W")
-    h["setup.mass_holdup"] = lambda: _mean_est(ctx.main, "mass_holdup")
+    h["setup.mass_holdup"] = lambda: _holdup(ctx)
     h["setup.polydispersity"] = lambda: _scene_value(ctx, "grains.polydispersity")
     h["setup.initial_drop_height"] = lambda: _scene_value(ctx, "initial.drop_height")
     h["setup.angles_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input",
@@ -222,17 +281,20 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["regimes.convective_rolls_from"] = lambda: _onset(ctx, "convective")
     h["regimes.surface_unidirectional"] = lambda: _shape(ctx, "unidirectional")
     h["regimes.surface_convective"] = lambda: _shape(ctx, "convective")
-    h["regimes.flow_height_convective"] = lambda: _mean_est(ctx.regime("convective"), "surface_height")
+    h["regimes.flow_height_convective"] = lambda: _regime_mean(ctx, "convective", "surface_height")
     bumpy = [s for s in ctx.all if str(s.run.attr("base", "flat")) == "bumpy"]
     h["regimes.bumpy_base_flows_from"] = lambda: _threshold_angle(ctx, bumpy)
     h["regimes.bumpy_base_kinetic_energy"] = lambda: _ke_at(bumpy, 22, 23)
     h["regimes.flat_base_kinetic_energy"] = lambda: _ke_at(ctx.main, 22, 23)
-    h["packing.bulk_packing_fraction_unidirectional"] = lambda: _mean_est(ctx.regime("unidirectional"), "nu_bar")
+    h["packing.bulk_packing_fraction_unidirectional"] = lambda: _regime_mean(ctx, "unidirectional", "nu_bar")
     h["walls.theta_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input", error=0.0,
                                          note="our angles (abscissa of global_wall_friction)") if ctx.thetas else None)
-    h["walls.wall_weight_ratio_max"] = lambda: _max_est(ctx.main, "wall_weight_ratio")
+    h["walls.wall_weight_ratio_max"] = lambda: _with_note(
+        _max_est(ctx.main, "wall_weight_ratio"),
+        f"∝ 1/W: W = {_fmt_paper(_scene_value(ctx, 'channel.W', attr='W').value)} D here, 68 D in the paper"
+        if _scene_value(ctx, "channel.W", attr="W") is not None else "")
     h["walls.wall_share_of_vertical_balance"] = lambda: _max_est(ctx.main, "wall_share_of_vertical_balance")
-    h["velocity.wall_shear_layer_fraction"] = lambda: _mean_est(ctx.regime("unidirectional"), "wall_shear_layer_fraction")
+    h["velocity.wall_shear_layer_fraction"] = lambda: _regime_mean(ctx, "unidirectional", "wall_shear_layer_fraction")
     h["velocity.z0"] = lambda: Ours(value=Z0, error=0.0, kind="definition", note="analysis._common.Z0")
     h["velocity.bagnold_fit_worst_error"] = lambda: _max_est(ctx.main, "bagnold_max_relative_error")
     h["rheology.I_average_range"] = lambda: Ours(value=list(rheology.I_AVERAGE_RANGE), error=0.0,
@@ -259,11 +321,19 @@ def comparison_rows(summaries: list[RunSummary], targets: dict | None = None) ->
                 if match:
                     e = match[0].estimates["wall_friction"]
                     ours = Ours(value=e.value, error=e.error, note=e.method)
+                    ours = _with_note(ours, "" if match[0] not in ctx.unsteady
+                                      else f"NOT STEADY: {match[0].regime}")
                 rows.append(Row(key=f"{key}[θ={th:g}]", paper=mu, ours=ours))
             continue
         fn = handlers.get(key)
         ours = fn() if fn is not None else None
         rows.append(Row(key=key, paper=paper, ours=ours))
+    # a number measured on runs that are not steady is not the paper's quantity: say so
+    flag = ctx.unsteady_note()
+    if flag:
+        rows = [Row(key=r.key, paper=r.paper, ours=_with_note(r.ours, flag.lstrip("; ")))
+                if r.ours is not None and r.ours.kind == "measured" and isinstance(r.ours.value, (int, float))
+                and not r.key.startswith("walls.global_wall_friction[") else r for r in rows]
     return rows
 
 
@@ -335,6 +405,52 @@ def _per_run_tables(summaries: list[RunSummary]) -> list[str]:
     return out
 
 
+def scene_caveats(summaries: list[RunSummary], rows: list[Row]) -> list[str]:
+    """Markdown lines saying how this sweep differs from the paper's scene and state
+    (inputs that differ, averaging time, runs not steady or not complete): the
+    reader must see this before any number."""
+    scenes = sorted({str(s.run.scene.get("name", "")) or str(s.run.attr("title", "?")) for s in summaries})
+    out = ["## How this sweep differs from the paper", "",
+           f"Scene(s): {', '.join(f'`{n}`' for n in scenes)}. Every difference below limits the "
+           "comparison; a σ column is a statistical distance only, not a claim that the "
+           "paper's setup was reproduced.", ""]
+    diffs = []
+    for r in rows:
+        o = r.ours
+        if o is None or o.kind != "input" or isinstance(r.paper, (list, str)):
+            continue
+        try:
+            same = abs(float(o.value) - float(r.paper)) <= 1e-9 * max(1.0, abs(float(r.paper)))
+        except (TypeError, ValueError):
+            same = str(o.value) == str(r.paper)
+        if not same:
+            diffs.append(f"`{r.key}` = {_fmt_ours(o)} (paper {_fmt_paper(r.paper)})")
+    if diffs:
+        out.append("- inputs that differ from the paper: " + "; ".join(diffs) + ".")
+    avg = [s.estimates["averaging_time"].value for s in summaries if "averaging_time" in s.estimates]
+    if avg:
+        span = _fmt_num(min(avg)) if max(avg) - min(avg) < 1e-6 else f"{_fmt_num(min(avg))}-{_fmt_num(max(avg))}"
+        out.append(f"- averaged over {span} sqrt(D/g) per run "
+                   "(paper: 500 sqrt(D/g) in steady state).")
+    unsteady = [s for s in summaries if s.regime in UNSTEADY_REGIMES or s.regime is None]
+    if unsteady:
+        out.append("- runs NOT in a steady state: " + ", ".join(
+            f"θ = {s.run.theta_deg:g}° ({s.regime or 'unclassified'}; outcome "
+            f"'{s.run.attr('outcome', '?')}')" for s in unsteady)
+                   + ". Their numbers describe a transient, averaged over the windows named in the "
+                   "Runs table; regime rows that need a steady state are \"not measured\".")
+    incomplete = [s for s in summaries if not (s.run.path / "complete.json").exists()]
+    if incomplete:
+        out.append("- runs without complete.json (in progress or stopped): "
+                   + ", ".join(f"θ = {s.run.theta_deg:g}°" for s in incomplete) + ".")
+    few = [s for s in summaries if "averaging_time" in s.estimates and s.estimates["averaging_time"].n < 5]
+    if few:
+        out.append("- errors are block averages over fewer than 5 windows for θ = "
+                   + ", ".join(f"{s.run.theta_deg:g}°" for s in few)
+                   + ": such a standard error is itself uncertain by a factor of 2 or more.")
+    return out + [""]
+
+
 def write_report(sweep_dir) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
@@ -359,16 +475,18 @@ def write_report(sweep_dir) -> Path:
                     "for a single window; the larger of block and autocorrelation errors for "
                     "time-series means). \"not measured\" means this sweep's data does not give "
                     "the quantity; nothing is filled in.", ""]
-    L += ["## Runs", "", "| θ [deg] | regime | why | outcome (run) | n_grains | seed | base | side walls | windows | cost [core-h] |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+    L += scene_caveats(summaries, rows)
+    L += ["## Runs", "", "| θ [deg] | regime | why | outcome (run) | complete | n_grains | seed | base | "
+          "side walls | windows averaged | cost [core-h] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summaries:
         r = s.run
         cost = run_cost_core_hours(r)
-        nwin = r.fields.sizes.get("window", 1) if r.fields is not None else 0
+        avg = steady_windows_note(r.fields) if r.fields is not None else "no fields.nc"
         why = s.classification.reason if s.classification else "no fields.nc"
-        L.append(f"| {r.theta_deg:g} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | "
+        done = "yes" if (r.path / "complete.json").exists() else "**no (in progress or stopped)**"
+        L.append(f"| {r.theta_deg:g} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | {done} | "
                  f"{r.attr('n_grains', '—')} | {r.attr('seed', '—')} | {r.attr('base', '—')} | "
-                 f"{r.attr('side_walls', '—')} | {nwin} | {'unknown' if cost is None else f'{cost:.3g}'} |")
+                 f"{r.attr('side_walls', '—')} | {avg} | {'unknown' if cost is None else f'{cost:.3g}'} |")
     total = [run_cost_core_hours(s.run) for s in summaries]
     if all(c is not None for c in total):
         L += ["", f"Total cost: {sum(total):.3g} core-hours."]

@@ -137,7 +137,7 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "surface_height": ("free-surface height, mean over y", "D"),
     "mass_holdup": ("measured mass holdup", "1"),
     "kinetic_energy": ("mean kinetic energy per grain (time series tail)", "m g D"),
-    "averaging_time": ("duration of one averaging window", "sqrt(D/g)"),
+    "averaging_time": ("total duration of the averaged (steady) windows", "sqrt(D/g)"),
 }
 
 
@@ -230,9 +230,11 @@ def measure_run(run: RunData, windows=None) -> RunSummary:
         if "window_start" in f.coords and "window" in f.dims:
             idx = steady_windows(f, windows)
             dur = (f["window_end"] - f["window_start"]).isel(window=idx)
+            # the paper's "averaging time" is the span averaged over: our windows
+            # are pooled, so it is their total
             est["averaging_time"] = Estimate(
-                value=float(dur.mean()), error=0.0, n=len(idx),
-                method=f"exact (window bounds); {len(idx)} steady windows, {float(dur.sum()):g} in all")
+                value=float(dur.sum()), error=0.0, n=len(idx),
+                method=f"exact (window bounds): {len(idx)} windows of {float(dur.mean()):.4g}")
         pooled = steady_mean(f, windows)
         try:
             s = profiles.surface_shape(pooled)
