@@ -45,10 +45,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-#: Velocity Verlet is unstable for omega dt > 2 on a harmonic contact; we refuse time
-#: steps with fewer than this many steps in the SHORTEST contact of the scene (omega dt =
-#: pi / 5 ~ 0.63, well inside the bound). Override with numerics.allow_unsafe_dt = true.
-MIN_STEPS_PER_CONTACT = 5.0
+#: Velocity Verlet is unstable for omega dt > 2 on a harmonic contact (dt/tau_c = 0.64),
+#: but measured binary collisions (bench/stability_dt.py) CREATE energy (e_n > 1) between
+#: two smallest grains from dt/tau_c = 0.17 (6 steps per contact). We refuse time steps
+#: with fewer than this many steps in the SHORTEST contact of the scene (dt/tau_c = 0.125).
+#: Override with numerics.allow_unsafe_dt = true (stability studies).
+MIN_STEPS_PER_CONTACT = 8.0
+
+#: Below this many steps in the shortest contact the measured e_n is off by more than
+#: 1 % (grain/grain: 12 steps; grain/wall needs 34): `chute run` warns.
+ACCURATE_STEPS_PER_CONTACT = 12.0
 
 
 def damping_ratio(e: float) -> float:

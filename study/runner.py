@@ -72,12 +72,15 @@ def _announce(sim: Simulation) -> None:
           f"{s.numerics.pair_model} pair model, k_n = {s.material.grain_grain.k_n:g} m g/D, "
           f"dt = {s.dt:.4g} sqrt(D/g) ({s.mean_contact_time / s.dt:.0f} steps per contact), "
           f"{sim.size} MPI rank(s)", flush=True)
-    try:
-        from .fidelity import describe
+    from .contact import ACCURATE_STEPS_PER_CONTACT
+    from .fidelity import describe
 
-        print(describe(s), flush=True)
-    except ImportError:
-        pass
+    print(describe(s), flush=True)
+    steps = s.shortest_contact_time / s.dt
+    if steps < ACCURATE_STEPS_PER_CONTACT:
+        print(f"chute: warning: {steps:.1f} steps in the shortest contact: binary-collision "
+              f"e_n is off by more than 1 % below {ACCURATE_STEPS_PER_CONTACT:g} "
+              f"(bench/stability_dt.py)", flush=True)
 
 
 def _ke_series(sim: Simulation):

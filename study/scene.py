@@ -139,8 +139,9 @@ class Numerics:
         (neither: the paper's 1e-4).
     steps_per_contact (float | None): dt = (mean grain/grain contact time) / this.
     pair_model (str): "granular" (per-pair constant e_n, e_t: the paper) or
-        "hooke/history" (LAMMPS gran/hooke/history, ~1.7x faster, exact e only for
-        two mean grains).
+        "hooke/history" (LAMMPS gran/hooke/history, exact e only for two mean grains;
+        1.6-1.8x faster in isolated tests, but 0.99-1.01x in the flowing reference
+        scene, bench/README.md).
     skin (float): neighbour-list skin [D].
     seed (int): seed of every random draw (diameters, positions, velocities).
     allow_unsafe_dt (bool): accept dt past the stability bound (stability studies).

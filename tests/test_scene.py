@@ -77,11 +77,12 @@ def test_unstable_dt_message_gives_the_bound(reference_path):
         load_scene(reference_path, ["numerics.dt=2e-3"])
     bound = float(re.search(r"stability bound ([0-9.e+-]+)", str(exc.value)).group(1))
     # Independent: the shortest contact is grain/grain between two 0.9 D grains,
-    # m_eff = 0.9^3 / 2, tau = pi / sqrt(k_n / m_eff * (1 - zeta^2)); bound = tau / 5.
+    # m_eff = 0.9^3 / 2, tau = pi / sqrt(k_n / m_eff * (1 - zeta^2)); bound = tau / 8
+    # (measured: e_n > 1 from tau / 6, bench/stability_dt.py).
     le = math.log(0.972)
     zeta2 = le**2 / (math.pi**2 + le**2)
     tau = math.pi / math.sqrt(2.0e5 / (0.9**3 / 2) * (1 - zeta2))
-    assert bound == pytest.approx(tau / 5, rel=1e-3)  # message prints 4 significant digits
+    assert bound == pytest.approx(tau / 8, rel=1e-3)  # message prints 4 significant digits
 
 
 def test_unsafe_dt_allowed_when_asked(reference_path):
