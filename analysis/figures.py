@@ -357,7 +357,21 @@ ARROW_REFERENCE_PERCENTILE = 90.0
 ARROW_CLIP = 2.0
 
 
-def plot_temperature_map(run: RunData, ax=None, stride: int | None = None):
+def _temperature_vmax(runs: Sequence[RunData]) -> float | None:
+    """One colour scale for all panels of Fig. 17: the 99th percentile of T over the
+    dense nodes of every run (so that angles can be compared by colour)."""
+    vals = []
+    for r in runs:
+        if r.fields is None or "granular_temperature" not in r.fields:
+            continue
+        f = one_window(r.fields)
+        t = f["granular_temperature"].where(f["packing_fraction"] >= DILUTE_PACKING_FRACTION).values
+        vals.append(t[np.isfinite(t)])
+    vals = np.concatenate(vals) if vals else np.array([])
+    return float(np.percentile(vals, 99)) if vals.size else None
+
+
+def plot_temperature_map(run: RunData, ax=None, stride: int | None = None, vmax: float | None = None):
     """Fig. 17 panel: T(y, z) with the in-plane (v_y, v_z) vectors.
 
     Nodes with nu < DILUTE_PACKING_FRACTION (the dilute top, the empty wall edges)
@@ -368,7 +382,8 @@ def plot_temperature_map(run: RunData, ax=None, stride: int | None = None):
     dense = f["packing_fraction"] >= DILUTE_PACKING_FRACTION
     T = f["granular_temperature"].where(dense).transpose("z", "y")
     good = T.values[np.isfinite(T.values)]
-    vmax = float(np.percentile(good, 99)) if good.size else None
+    if vmax is None:
+        vmax = float(np.percentile(good, 99)) if good.size else None
     cmap = plt.get_cmap("inferno").with_extremes(bad="0.85")  # masked (dilute) nodes in grey
     m = ax.pcolormesh(f["y"], f["z"], T, shading="auto", cmap=cmap, vmin=0, vmax=vmax)
     ax.figure.colorbar(m, ax=ax, label=_short("T", f["granular_temperature"]))
@@ -575,7 +590,7 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
         11: lambda: plot_fig11(runs), 12: lambda: plot_fig12(runs), 13: lambda: plot_fig13(runs),
         14: lambda: plot_fig14(runs), 15: lambda: plot_fig15(runs), 16: lambda: plot_fig16(runs),
         17: lambda: _panel_figure(runs, ["granular_temperature", "velocity_y", "velocity_z"],
-                                  plot_temperature_map),
+                                  lambda r, ax: plot_temperature_map(r, ax=ax, vmax=_temperature_vmax(runs))),
         18: lambda: plot_fig18(runs), 19: lambda: plot_fig19(runs),
         20: lambda: plot_fig20(runs, summaries=summaries),
     }
