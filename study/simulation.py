@@ -236,9 +236,10 @@ class Simulation:
 
     @property
     def window_steps(self) -> int:
-        """Averaging window in steps, rounded to a whole number of sampling intervals."""
+        """Averaging window in steps: a whole number of sampling intervals, rounded down
+        so that a run.duration that is a multiple of sampling.window holds all its windows."""
         every = self.scene.sampling.every
-        return max(every, int(round(self.scene.steps(self.scene.sampling.window) / every)) * every)
+        return max(every, (self.scene.steps(self.scene.sampling.window) // every) * every)
 
     def global_attrs(self) -> dict:
         s = self.scene
