@@ -171,15 +171,19 @@ class Simulation:
             (self.out_dir / "started_from.txt").write_text(str(restart.resolve()) + "\n")
         self.commands(resume_commands(self.scene, restart))
         self.command("reset_timestep 0")
-        self._n_total = self.natoms
-        types = self._gather_local("type")
-        self.n_flowing = int(self.comm.allreduce(int(np.count_nonzero(types == FLOWING))))
+        self._count_grains()
         if self.n_flowing != self.scene.n_grains:
             raise SceneError(f"start_from: {restart} holds {self.n_flowing} grains but the scene "
                              f"makes {self.scene.n_grains}; start only from a run of the same "
                              f"channel and holdup")
         if self.scene.output.dump_every and self.out_dir is not None:
             self._add_dump()
+
+    def _count_grains(self) -> None:
+        """Atoms in the box and flowing grains among them (after read_restart)."""
+        self._n_total = self.natoms
+        types = self._gather_local("type")
+        self.n_flowing = int(self.comm.allreduce(int(np.count_nonzero(types == FLOWING))))
 
     def _add_dump(self) -> None:
         d = self.out_dir / "dump"
@@ -204,9 +208,7 @@ class Simulation:
         if self.step != ckpt["step"]:
             raise RunError(f"restart file {ckpt['restart']} is at step {self.step}, "
                            f"its checkpoint record says {ckpt['step']}")
-        self._n_total = self.natoms
-        types = self._gather_local("type")
-        self.n_flowing = int(self.comm.allreduce(int(np.count_nonzero(types == FLOWING))))
+        self._count_grains()
         self._wall = float(ckpt.get("wall_seconds", 0.0))
         self.outcome = ckpt.get("outcome", "running")
         self._resume_record = ckpt

@@ -101,9 +101,8 @@ def test_reference_scene_builds_and_runs_1000_steps():
         assert np.isfinite(st["x"]).all()
 
 
-@pytest.mark.lammps
-@pytest.mark.mpi
-def test_reference_scene_1000_steps_mpi_matches_serial(tmp_path):
+def _states_on_1_and_2_ranks(tmp_path, scene, steps, *sets):
+    """Gathered grain states after `steps` steps, run serial and under mpirun -np 2."""
     mp = mpirun()
     if mp is None:
         pytest.skip("no mpirun")
@@ -111,35 +110,33 @@ def test_reference_scene_1000_steps_mpi_matches_serial(tmp_path):
     outs = {}
     for n in (1, 2):
         out = tmp_path / f"state{n}.npz"
-        cmd = [mp, "-np", str(n), sys.executable, str(script), str(REFERENCE), str(out), "1000"]
+        cmd = [mp, "-np", str(n), sys.executable, str(script), str(scene), str(out), str(steps), *sets]
         subprocess.run(cmd, check=True, timeout=600, cwd=ROOT)
         outs[n] = np.load(out)
     assert int(outs[2]["size"]) == 2
     assert np.array_equal(outs[1]["ids"], outs[2]["ids"])
+    return outs[1], outs[2]
+
+
+@pytest.mark.lammps
+@pytest.mark.mpi
+def test_reference_scene_1000_steps_mpi_matches_serial(tmp_path):
+    a, b = _states_on_1_and_2_ranks(tmp_path, REFERENCE, 1000)
     # same trajectories up to floating-point summation order
-    assert np.max(np.abs(outs[1]["x"] - outs[2]["x"])) < 1e-9
-    assert float(outs[2]["ke"]) == pytest.approx(float(outs[1]["ke"]), rel=1e-9)
+    assert np.max(np.abs(a["x"] - b["x"])) < 1e-9
+    assert float(b["ke"]) == pytest.approx(float(a["ke"]), rel=1e-9)
 
 
 @pytest.mark.lammps
 @pytest.mark.mpi
 def test_colliding_flow_same_on_two_ranks(tmp_path):
     """Through the landing of the dropped assembly (many collisions), 2 ranks = 1 rank."""
-    mp = mpirun()
-    if mp is None:
-        pytest.skip("no mpirun")
-    script = ROOT / "tests" / "scripts" / "run_state.py"
-    demo = ROOT / "study" / "scenes" / "demo.toml"
-    outs = {}
-    for n in (1, 2):
-        out = tmp_path / f"state{n}.npz"
-        # 3000 steps = 1.9 sqrt(D/g): grains land at ~1; chaos has not amplified rounding yet
-        cmd = [mp, "-np", str(n), sys.executable, str(script), str(demo), str(out), "3000", "channel.W=8"]
-        subprocess.run(cmd, check=True, timeout=600, cwd=ROOT)
-        outs[n] = np.load(out)
-    assert float(outs[1]["ke"]) > 1.0  # grains are flowing and colliding by then
-    assert np.max(np.abs(outs[1]["x"] - outs[2]["x"])) < 1e-9
-    assert np.max(np.abs(outs[1]["v"] - outs[2]["v"])) < 1e-9
+    # 3000 steps = 1.9 sqrt(D/g): grains land at ~1; chaos has not amplified rounding yet
+    a, b = _states_on_1_and_2_ranks(tmp_path, ROOT / "study" / "scenes" / "demo.toml", 3000,
+                                    "channel.W=8")
+    assert float(a["ke"]) > 1.0  # grains are flowing and colliding by then
+    assert np.max(np.abs(a["x"] - b["x"])) < 1e-9
+    assert np.max(np.abs(a["v"] - b["v"])) < 1e-9
 
 
 @pytest.mark.lammps
