@@ -18,21 +18,11 @@ import json
 import sys
 from pathlib import Path
 
+from .console import say
 from .errors import LammpsError, RunError, SceneError
 
 
-def _rank() -> int:
-    import os
-
-    for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
-        if var in os.environ:
-            return int(os.environ[var])
-    return 0
-
-
-def _print(*a, **k):
-    if _rank() == 0:
-        print(*a, **k)
+_print = say
 
 
 def _add_scene_args(p: argparse.ArgumentParser, optional: bool = False) -> None:

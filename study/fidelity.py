@@ -22,6 +22,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+from .console import say
 from .errors import SceneError
 from .scene import Scene, load_scene
 
@@ -87,8 +88,8 @@ def run_ladder(args) -> int:
         if set(ov) <= POST_PROCESSING_KEYS:
             # averaging time is a choice of analysis: analysis.fidelity evaluates it
             # from the faithful level's record, no run needed
-            print(f"chute fidelity: {p.stem}: post-processing level, evaluated from "
-                  f"{FAITHFUL!r}", flush=True)
+            say(f"chute fidelity: {p.stem}: post-processing level, evaluated from "
+                  f"{FAITHFUL!r}")
             continue
         plan.append((p.stem, ov))
     root = Path(args.out)
@@ -97,26 +98,24 @@ def run_ladder(args) -> int:
                             windows=args.windows)
         d = root / name
         if is_complete(d):
-            print(f"chute fidelity: {name}: complete, skipped", flush=True)
+            say(f"chute fidelity: {name}: complete, skipped")
             continue
         start = args.start_from if scene.n_grains == base.n_grains else None
         if args.start_from and start is None:
-            print(f"chute fidelity: {name}: {scene.n_grains} grains != {base.n_grains}: starts "
-                  f"from the dropped assembly", flush=True)
+            say(f"chute fidelity: {name}: {scene.n_grains} grains != {base.n_grains}: starts "
+                f"from the dropped assembly")
         resume = latest_checkpoint(d) is not None
-        print(f"chute fidelity: {name}: {'resuming' if resume else 'starting'} "
-              f"({', '.join(f'{k}={v}' for k, v in overrides.items()) or 'paper settings'})",
-              flush=True)
+        say(f"chute fidelity: {name}: {'resuming' if resume else 'starting'} "
+            f"({', '.join(f'{k}={v}' for k, v in overrides.items()) or 'paper settings'})")
         run_scene(scene, d, resume=resume, start_from=start, steady_since=args.settle,
                   progress=None if not args.quiet else False)
-    from .simulation import _lammps  # noqa: F401  (MPI is up: rank known)
-    from mpi4py import MPI
+    from .console import rank
 
-    if MPI.COMM_WORLD.Get_rank() == 0:
+    if rank() == 0:
         from analysis.fidelity import write_ladder
 
         nc, png = write_ladder(root)
-        print(f"chute fidelity: wrote {nc} and {png}", flush=True)
+        say(f"chute fidelity: wrote {nc} and {png}")
     return 0
 
 

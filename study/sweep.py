@@ -16,6 +16,7 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
+from .console import say
 from .errors import SceneError
 from .scene import load_scene, parse_value
 
@@ -73,7 +74,7 @@ def run_sweep(args) -> int:
     for name, scene in points:
         d = root / name
         if is_complete(d):
-            print(f"chute sweep: {name}: complete, skipped", flush=True)
+            say(f"chute sweep: {name}: complete, skipped")
             previous = d
             continue
         resume = latest_checkpoint(d) is not None
@@ -81,8 +82,8 @@ def run_sweep(args) -> int:
         if args.chain and previous is not None and not resume:
             ck = latest_checkpoint(previous)
             start = ck["restart"] if ck else None
-        print(f"chute sweep: {name}: {'resuming' if resume else 'starting'}"
-              f"{' from ' + str(previous) if start else ''}", flush=True)
+        say(f"chute sweep: {name}: {'resuming' if resume else 'starting'}"
+            f"{' from ' + str(previous) if start else ''}")
         run_scene(scene, d, resume=resume, start_from=start,
                   progress=None if not args.quiet else False)
         previous = d
