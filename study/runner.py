@@ -19,6 +19,13 @@ from .simulation import Simulation, latest_checkpoint
 
 COMPLETE = "complete.json"
 
+OUTCOME_NOTES = {
+    "running": (" (no verdict yet: the kinetic energy over the last run.steady_span is neither "
+                "steady nor clearly accelerating, arrested or oscillating; continue with "
+                "--resume and a larger run.duration)"),
+    "steady": " (no kinetic-energy drift over run.steady_span)",
+}
+
 
 def is_complete(out: str | Path) -> bool:
     return (Path(out) / COMPLETE).is_file()
@@ -155,4 +162,5 @@ def _set_outcome(sim: Simulation) -> None:
             smp.set_attrs({"outcome": sim.outcome,
                            "steady_since": getattr(sim, "steady_at", None) or -1.0})
     if sim.rank == 0:
-        print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g)", flush=True)
+        why = OUTCOME_NOTES.get(sim.outcome, "")
+        print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g){why}", flush=True)
