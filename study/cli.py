@@ -80,6 +80,9 @@ def cmd_contact(args) -> int:
 
         m = collide.measure(scene)
         out.update({k: m[k] for k in targets})
+        if args.dt:
+            out["dt_scan"] = [{"dt": dt, **{k: v for k, v in collide.measure(scene, dt=dt).items()
+                                            if k in targets}} for dt in args.dt]
         out["measured_with"] = ("grain/grain: D = 0.9 and 1.1 head-on and oblique; grain/wall: "
                                 "D = 1 on the base; oblique at v_t/v_n = "
                                 f"{collide.STICKING_FRACTION:g} of the sticking limit")
@@ -98,6 +101,11 @@ def cmd_contact(args) -> int:
         _print("  measured in LAMMPS (binary collisions) vs target:")
         for k, t in targets.items():
             _print(f"    {k:16s} {out[k]:.5f}  target {t:g}  ({100 * (out[k] / t - 1):+.2f}%)")
+        if args.dt:
+            _print("  convergence with dt (steps per contact = contact time / dt):")
+            _print("    " + f"{'dt':>9s} " + " ".join(f"{k:>16s}" for k in targets))
+            for row in out["dt_scan"]:
+                _print("    " + f"{row['dt']:9.2e} " + " ".join(f"{row[k]:16.5f}" for k in targets))
     return 0
 
 
@@ -141,6 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scene_args(c, optional=True)
     c.add_argument("--measure", action="store_true", help="measure e_n, e_t in LAMMPS collisions")
     c.add_argument("--json", action="store_true", help="print JSON")
+    c.add_argument("--dt", type=lambda v: [float(x) for x in v.split(",")], default=None,
+                   help="with --measure: also measure at these time steps, e.g. 1e-4,2.5e-5,1e-5")
     c.set_defaults(func=cmd_contact)
 
     f = sub.add_parser("figures", help="draw the paper's figures from a run or sweep directory")
