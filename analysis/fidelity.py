@@ -113,6 +113,17 @@ def averaging_time_errors(timeseries: xr.Dataset, spans=(50.0, 100.0, 200.0, 500
                       coords={"span": ("span", np.array(spans, float), attrs("averaging time", "sqrt(D/g)"))})
 
 
+def worst_sigma(ds: xr.Dataset) -> np.ndarray:
+    """Per level: the standard error of the observable that sets max_relative_error
+    (for the paper level: the largest relative standard error of its observables)."""
+    obs = list(OBSERVABLES)
+    rel = np.stack([np.abs(np.nan_to_num(ds[f"{o}_relative_error"].values, nan=0.0)) for o in obs])
+    sig = np.stack([np.nan_to_num(ds[f"{o}_relative_error_sigma"].values, nan=0.0) for o in obs])
+    out = sig[np.argmax(rel, axis=0), np.arange(rel.shape[1])]
+    out[0] = sig[:, 0].max()
+    return out
+
+
 def plot_chart(ds: xr.Dataset, ax=None):
     """Cost (x) against the largest relative error (y), one point per level."""
     import matplotlib
@@ -124,11 +135,16 @@ def plot_chart(ds: xr.Dataset, ax=None):
         _, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
     cost = ds["cost"].values
     err = ds["max_relative_error"].values
+    sig = worst_sigma(ds)
     for i, name in enumerate(ds["level"].values):
         paper = name == FAITHFUL
-        ax.scatter(cost[i], max(err[i], 1e-4), marker="*" if paper else "o", s=140 if paper else 40,
-                   color="crimson" if paper else "tab:blue", zorder=3)
-        ax.annotate(str(name), (cost[i], max(err[i], 1e-4)), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        # the paper level has zero error by construction: plot its own noise instead
+        y = sig[i] if paper else err[i]
+        ax.errorbar(cost[i], y, yerr=None if paper else [[min(sig[i], 0.9 * y)], [sig[i]]],
+                    fmt="*" if paper else "o", ms=12 if paper else 6,
+                    color="crimson" if paper else "tab:blue", zorder=3, capsize=2)
+        label = f"{name} (its noise)" if paper else str(name)
+        ax.annotate(label, (cost[i], y), textcoords="offset points", xytext=(4, 4), fontsize=8)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.axhline(0.03, color="grey", lw=0.8, ls="--")

@@ -135,19 +135,30 @@ def describe(scene: Scene) -> str:
 
 
 def expected_error(scene: Scene) -> str:
-    """The ladder's measured error for the closest level, or an honest 'not measured'."""
+    """The measured ladder entry matching this scene's numerics, or an honest 'not measured'.
+
+    Entries live in inputs/fidelity/rules.toml, per scene class; a level matches when its
+    k_n and pair model are the scene's and its steps per contact within 10 %.
+    """
     rules = Path(__file__).resolve().parents[1] / "inputs" / "fidelity" / "rules.toml"
     if not rules.is_file():
         return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
     data = tomllib.loads(rules.read_text())
     k = scene.material.grain_grain.k_n
-    best = None
-    for name, lv in data.get("levels", {}).items():
-        if lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model:
-            best = (name, lv)
-    if best is None:
-        return "expected error vs the paper's settings: no measured ladder level matches this scene"
-    name, lv = best
-    return (f"expected error vs the paper's settings (ladder level {name!r}): "
-            f"{lv.get('max_relative_error', float('nan')):.1%} at most, "
-            f"{lv.get('speedup', float('nan')):.1f}x cheaper")
+    spc = scene.mean_contact_time / scene.dt
+    found = []
+    for cname, cls in data.get("classes", {}).items():
+        for name, lv in cls.get("levels", {}).items():
+            if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
+                    and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1):
+                found.append(f"{lv['max_relative_error']:.0%} at most, {lv['speedup']:.1f}x cheaper "
+                             f"(level {name!r} of class {cname!r}; measured on a reduced scene, "
+                             f"inputs/fidelity/rules.toml)")
+    if not found:
+        faithful = (k == PAPER["k_n"] and scene.numerics.pair_model == PAPER["pair_model"]
+                    and abs(scene.dt / PAPER["dt"] - 1) < 1e-9)
+        if faithful:
+            return "the reference level of every ladder"
+        return ("expected error vs the paper's settings: not measured for these numerics "
+                "(no ladder level matches; see inputs/fidelity/rules.toml)")
+    return "expected error vs the paper's settings: " + "; ".join(found)
