@@ -562,7 +562,24 @@ def draw_figures(path, out_dir=None) -> list[Path]:
     runs = load_runs(path)
     if not runs:
         raise FileNotFoundError(f"{path}: no fields.nc / timeseries.nc in it or its subdirectories")
-    return draw_run_figures(runs, out)
+    drawn = draw_run_figures(runs, out)
+    if (path / "fidelity.nc").exists():  # a fidelity-ladder directory: the speed/accuracy chart
+        drawn.append(_fidelity_chart(path / "fidelity.nc", out))
+    return drawn
+
+
+def _fidelity_chart(nc: Path, out: Path) -> Path:
+    import xarray as xr
+
+    from .fidelity import plot_chart
+
+    with xr.open_dataset(nc) as ds:
+        ax = plot_chart(ds.load())
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / "speed_accuracy.png"
+    ax.figure.savefig(png, dpi=120)
+    plt.close(ax.figure)
+    return png
 
 
 def draw_run_figures(runs: Sequence[RunData], out: Path,

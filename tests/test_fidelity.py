@@ -40,3 +40,21 @@ def test_ladder_runs_compiles_and_charts(tmp_path):
     # a rerun skips complete levels
     r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r2.stdout.count("complete, skipped") == 3
+
+
+def test_figures_on_a_ladder_dir_draw_the_speed_accuracy_chart():
+    """`chute figures` on a ladder directory adds the speed/accuracy chart (no LAMMPS)."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from analysis.figures import draw_figures
+    from analysis.synthetic import write_sweep  # synthetic run dirs with the schema
+
+    src = ROOT / "bench" / "results" / "mini-ladder-18p5deg" / "fidelity.nc"
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        write_sweep(d, thetas=(18.0,))
+        shutil.copy(src, d / "fidelity.nc")
+        drawn = draw_figures(d)
+        assert d / "figures" / "speed_accuracy.png" in drawn
