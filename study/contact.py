@@ -142,3 +142,38 @@ def m_eff(m_i: float, m_j: float | None) -> float:
     if m_j is None:
         return m_i
     return m_i * m_j / (m_i + m_j)
+
+
+def wall_collision_reference(law: ContactLaw, v_n: float, v_t: float, *, m: float = 1.0,
+                             dt: float = 1e-7, coulomb: bool = True) -> tuple[float, float]:
+    """Independent integration of the paper's contact model for a sphere hitting a wall.
+
+    Not LAMMPS: a plain semi-implicit Euler integration with a tiny step of the normal
+    spring-dashpot (F_n = k_n delta + gamma_n delta', total force, attractive allowed)
+    and of the tangential spring-dashpot at the contact point ((2/7) m u' = F_t,
+    s' = u, F_t = -k_t s - gamma_t u), capped at |F_t| <= mu |F_n| with the spring
+    reset to the capped force (as LAMMPS granular does). Used to check what the LAMMPS
+    collisions converge to.
+
+    Args:
+        law: the grain/wall contact law.
+        v_n, v_t: approach speeds, normal and tangential [sqrt(gD)].
+        m: grain mass [m]; dt: integration step [sqrt(D/g)].
+        coulomb: apply the Coulomb cap (False: the bare tangential oscillator).
+    Returns:
+        (e_n, e_t) of the collision.
+    """
+    gn, gt, kn, kt = law.gamma_n(m), law.gamma_t(m), law.k_n, law.k_t
+    d, v, u, s = 0.0, v_n, v_t, 0.0
+    while True:
+        fn = kn * d + gn * v
+        fs = -kt * s - gt * u
+        if coulomb and abs(fs) > law.mu * abs(fn):
+            fs = math.copysign(law.mu * abs(fn), fs)
+            s = -(fs + gt * u) / kt
+        v -= fn / m * dt
+        d += v * dt
+        u += 3.5 / m * fs * dt
+        s += u * dt
+        if d < 0.0:
+            return -v / v_n, -u / v_t

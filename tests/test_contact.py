@@ -82,13 +82,29 @@ def test_hooke_history_e_n_exact_only_for_mean_pair(reference):
 
 
 def test_e_t_grain_wall_converges_to_its_oscillator_value(reference):
-    # The tangential spring-dashpot alone (Coulomb limit out of reach: mu = 100) gives
-    # e_t = 0.35 as dt -> 0: the mapping (k_t, xgammat) is right.
+    # The tangential spring-dashpot alone gives e_t = 0.35: the mapping (k_t, xgammat) is
+    # right. mu = 100 keeps the Coulomb limit out of reach at these steps (only a step
+    # landing within ~1e-2 of the instant F_n = 0 would clip; as dt -> 0 any finite mu does).
     s = reference.replace(**{"material.grain_wall.mu": 100.0})
     ratio = collide.sticking_ratio(reference, "grain_wall")
     errs = [abs(collide.grain_wall(s, dt=dt, tangential=ratio).e_t - 0.35) for dt in (1e-4, 1e-5, 5e-6)]
     assert errs[-1] < 0.35 * 2e-3  # measured 0.3499 at 5e-6 (1400 steps per contact)
     assert errs[-1] < errs[0]
+
+
+def test_independent_integration_of_the_model_confirms_the_coulomb_tail(reference):
+    """A plain integration of the paper's model (not LAMMPS) gives the same two limits."""
+    from study.contact import wall_collision_reference
+
+    law = reference.material.grain_wall.law()
+    ratio = collide.sticking_ratio(reference, "grain_wall")
+    e_n, e_t_bare = wall_collision_reference(law, 1.0, ratio, coulomb=False)
+    assert e_n == pytest.approx(0.8, rel=1e-4)      # dt = 1e-7: 70,000 steps per contact
+    assert e_t_bare == pytest.approx(0.35, rel=1e-3)
+    _, e_t_model = wall_collision_reference(law, 1.0, ratio, coulomb=True)
+    lammps = collide.grain_wall(reference, dt=2e-6, tangential=ratio).e_t
+    assert 0.37 < e_t_model < 0.385            # measured 0.3767
+    assert lammps == pytest.approx(e_t_model, rel=0.015)  # LAMMPS 0.3738 at 3,500 steps per contact
 
 
 def test_coulomb_cap_at_the_attractive_tail_raises_grain_wall_e_t(reference):
