@@ -142,7 +142,9 @@ class Numerics:
         "hooke/history" (LAMMPS gran/hooke/history, exact e only for two mean grains;
         1.6-1.8x faster in isolated tests, but 0.99-1.01x in the flowing reference
         scene, bench/README.md).
-    skin (float): neighbour-list skin [D].
+    skin (float): neighbour-list skin [D]; 0.1 measured 10 % faster than 0.2 and 0.3
+        in the flowing reference (bench/README.md); rebuilds are checked every step, so
+        the skin never changes the physics.
     seed (int): seed of every random draw (diameters, positions, velocities).
     allow_unsafe_dt (bool): accept dt past the stability bound (stability studies).
     """
@@ -150,7 +152,7 @@ class Numerics:
     dt: float | None = None
     steps_per_contact: float | None = None
     pair_model: str = "granular"
-    skin: float = 0.2
+    skin: float = 0.1
     seed: int = 2013
     allow_unsafe_dt: bool = False
 

@@ -518,11 +518,16 @@ def _prune_checkpoints(ck: Path, keep: int) -> None:
 
 #: Sections a resumed run may change (how long to run, how to stop, logging, dumps).
 RESUMABLE_CHANGES = ("run", "output")
+#: Single keys a resumed run may change: they set speed only, never the physics.
+RESUMABLE_KEYS = (("numerics", "skin"),)
 
 
 def check_resumable(saved: Scene, new: Scene) -> None:
     """Refuse to resume a run directory with a scene that differs in its physics."""
     a, b = saved.to_dict(), new.to_dict()
+    for section, key in RESUMABLE_KEYS:
+        a[section].pop(key, None)
+        b[section].pop(key, None)
     for section in a:
         if section in RESUMABLE_CHANGES or section == "name":
             continue

@@ -94,3 +94,12 @@ def test_resume_refuses_changed_physics(tmp_path):
     r = subprocess.run(chute_cmd(out, "--resume", "--set", "channel.theta_deg=25"), timeout=600,
                        capture_output=True, text=True)
     assert r.returncode == 2 and "channel.theta_deg" in r.stderr
+
+
+def test_resume_accepts_a_speed_only_change(tmp_path):
+    out = tmp_path / "r"
+    subprocess.run(chute_cmd(out, "--set", "run.duration=1.0"), check=True, timeout=600,
+                   capture_output=True)
+    r = subprocess.run(chute_cmd(out, "--resume", "--set", "run.duration=1.5", "--set",
+                                 "numerics.skin=0.3"), timeout=600, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
