@@ -216,24 +216,14 @@ def _state(lmp):
 
 def mechanical_energy(scene, x, v, w, r, m) -> tuple[float, float, float, float]:
     """(E, KE, max overlap, mean overlap): normal springs only [m g D], [D]."""
-    from scipy.spatial import cKDTree
+    from _overlaps import contact_overlaps
 
     L, W = scene.channel.L, scene.channel.W
     k_gg, k_gw = scene.material.grain_grain.k_n, scene.material.grain_wall.k_n
     ke = 0.5 * float(np.sum(m * np.sum(v * v, axis=1)))
     ke_rot = 0.5 * float(np.sum(0.4 * m * r * r * np.sum(w * w, axis=1)))
     pe = float(np.sum(m * x[:, 2]))
-    pts = x.copy()
-    pts[:, 0] %= L
-    tree = cKDTree(pts, boxsize=[L, 1e9, 1e9])
-    pairs = tree.query_pairs(2.0 * r.max(), output_type="ndarray")
-    d = pts[pairs[:, 0]] - pts[pairs[:, 1]]
-    d[:, 0] -= L * np.round(d[:, 0] / L)
-    dist = np.linalg.norm(d, axis=1)
-    ov = r[pairs[:, 0]] + r[pairs[:, 1]] - dist
-    ov = ov[ov > 0]
-    wall = np.concatenate([r - x[:, 2], r - x[:, 1], r - (W - x[:, 1])])
-    wall = wall[wall > 0]
+    ov, wall = contact_overlaps(x, r, L, W)
     el = 0.5 * k_gg * float(np.sum(ov**2)) + 0.5 * k_gw * float(np.sum(wall**2))
     allov = np.concatenate([ov, wall])
     return (ke + ke_rot + pe + el, ke + ke_rot,

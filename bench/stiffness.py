@@ -53,17 +53,9 @@ SMALL = {"channel.L": 8.0, "channel.W": 8.0, "channel.theta_deg": 24.0,
 
 def overlaps(x: np.ndarray, r: np.ndarray, L: float, W: float) -> np.ndarray:
     """Overlaps of every grain/grain (periodic x) and grain/wall contact [D]."""
-    from scipy.spatial import cKDTree
+    from _overlaps import contact_overlaps
 
-    pts = x.copy()
-    pts[:, 0] %= L
-    tree = cKDTree(pts, boxsize=[L, 1e9, 1e9])
-    pairs = tree.query_pairs(2.0 * r.max(), output_type="ndarray")
-    d = pts[pairs[:, 0]] - pts[pairs[:, 1]]
-    d[:, 0] -= L * np.round(d[:, 0] / L)
-    gg = r[pairs[:, 0]] + r[pairs[:, 1]] - np.linalg.norm(d, axis=1)
-    gw = np.concatenate([r - x[:, 2], r - x[:, 1], r - (W - x[:, 1])])
-    return np.concatenate([gg[gg > 0], gw[gw > 0]])
+    return np.concatenate(contact_overlaps(x, r, L, W))
 
 
 def slab_volume(z: np.ndarray, r: np.ndarray, a: float, b: float) -> float:
