@@ -37,13 +37,18 @@ OBSERVABLES = {
 }
 
 
-def _cost(run_dir: Path) -> float:
+def _cost(run_dir: Path) -> tuple[float, str]:
+    """(cost per unit time, basis): CPU seconds received by all ranks when recorded
+    (immune to time stolen by the host of a shared VM), else wall seconds x ranks."""
     try:
         info = json.loads((run_dir / "run_info.json").read_text())
     except (OSError, ValueError):
-        return float("nan")
-    c = info.get("core_seconds_per_time")
-    return float(c) if c is not None else float("nan")
+        return float("nan"), "none"
+    for key, basis in (("cpu_seconds_per_time", "cpu"), ("core_seconds_per_time", "wall")):
+        c = info.get(key)
+        if c is not None:
+            return float(c), basis
+    return float("nan"), "none"
 
 
 def compile_ladder(path: str | Path) -> xr.Dataset:
@@ -59,8 +64,13 @@ def compile_ladder(path: str | Path) -> xr.Dataset:
     names = [p.name for p in levels]
     ref = summ[FAITHFUL].estimates
     data = {}
-    cost = np.array([_cost(p) for p in levels])
-    data["cost"] = ("level", cost, attrs("cost per unit simulated time", "core-seconds per sqrt(D/g)"))
+    costs = [_cost(p) for p in levels]
+    cost = np.array([c for c, _ in costs])
+    basis = sorted({b for _, b in costs})
+    data["cost"] = ("level", cost, attrs("cost per unit simulated time", "core-seconds per sqrt(D/g)",
+                                         basis=("CPU seconds received by all ranks" if basis == ["cpu"]
+                                                else "wall seconds x MPI ranks" if basis == ["wall"]
+                                                else "mixed: " + ", ".join(basis))))
     data["speedup"] = ("level", cost[0] / cost, attrs("cost of the paper level / cost of this level", "1"))
     worst = np.zeros(len(levels))
     for obs, key in OBSERVABLES.items():

@@ -73,6 +73,10 @@ class Simulation:
         self._first_run = True
         self._closed = False
         self._wall = 0.0
+        # CPU time this process received (excludes time stolen by the host: on a shared
+        # VM, wall time overstates the cost), and the all-rank total of earlier sessions
+        self._cpu_local = 0.0
+        self._cpu_before = 0.0
         self._history: list[str] = []
         self.outcome = "running"
         self.steady_at: float | None = None
@@ -210,6 +214,7 @@ class Simulation:
                            f"its checkpoint record says {ckpt['step']}")
         self._count_grains()
         self._wall = float(ckpt.get("wall_seconds", 0.0))
+        self._cpu_before = float(ckpt.get("cpu_seconds", 0.0))
         self.outcome = ckpt.get("outcome", "running")
         self._resume_record = ckpt
         if self.rank == 0:
@@ -373,7 +378,9 @@ class Simulation:
         ck_every = self.scene.steps(self.scene.run.checkpoint_every)
         next_ck = (self.step // ck_every + 1) * ck_every
         t0 = _time.perf_counter()
+        c0 = _time.process_time()
         wall0 = self._wall
+        cpu0 = self._cpu_local
         self.progress.start(self.time, target * self.scene.dt)
         try:
             while self.step < target:
@@ -393,6 +400,7 @@ class Simulation:
                 self.step += chunk
                 self._check_health()
                 self._wall = wall0 + (_time.perf_counter() - t0)
+                self._cpu_local = cpu0 + (_time.process_time() - c0)
                 at_sample = self.step % every == 0
                 if at_sample:
                     self._sample()
@@ -438,6 +446,7 @@ class Simulation:
                 state.update({f"{i}:{k}": np.asarray(v) for k, v in d.items()})
         for smp in self.samplers:
             smp.flush(self.out_dir)
+        cpu = self.cpu_seconds()  # collective
         if self.rank == 0:
             sampler_file = None
             if state:
@@ -448,19 +457,30 @@ class Simulation:
             # file names relative to the checkpoint directory: the run directory may move
             record = {"step": self.step, "time": self.time, "restart": restart.name,
                       "sampler": sampler_file.name if sampler_file else None,
-                      "wall_seconds": self._wall, "mpi_ranks": self.size, "outcome": self.outcome}
+                      "wall_seconds": self._wall, "cpu_seconds": cpu, "mpi_ranks": self.size,
+                      "outcome": self.outcome}
             _atomic_write(ck / "latest.json", json.dumps(record, indent=1))
-            self._write_run_info()
+            self._write_run_info(cpu)
             _prune_checkpoints(ck, keep=KEEP_CHECKPOINTS)
         self.comm.Barrier()
         return restart
 
-    def _write_run_info(self) -> None:
+    def cpu_seconds(self) -> float:
+        """CPU seconds received by all ranks since step 0 of this run (collective).
+
+        Unlike wall time x ranks, this leaves out time the host stole from the virtual
+        CPUs, so costs measured on a shared machine stay comparable.
+        """
+        return self._cpu_before + float(self.comm.allreduce(self._cpu_local))
+
+    def _write_run_info(self, cpu: float) -> None:
         info = {
             "scene": self.scene.name, "step": self.step, "time": self.time,
             "n_grains": self.n_flowing, "mpi_ranks": self.size, "wall_seconds": self._wall,
             "core_seconds": self._wall * self.size,
             "core_seconds_per_time": self._wall * self.size / self.time if self.time else None,
+            "cpu_seconds": cpu,
+            "cpu_seconds_per_time": cpu / self.time if self.time else None,
             "outcome": self.outcome, "chute_study": __version__, "lammps": self.lammps_version,
         }
         _atomic_write(self.out_dir / "run_info.json", json.dumps(info, indent=1))
