@@ -34,7 +34,13 @@ OBSERVABLES = {
     "H_p": "H_p",
     "V_s": "V_s_measured",
     "inertial_number": "mean_inertial_number",
+    # only in ladders run with `chute fidelity --until-steady` (NaN otherwise)
+    "time_to_steady": "time_to_steady",
 }
+
+#: recorded with its absolute difference from the paper level (it is ~0 in a steady
+#: flow, where a relative error means nothing), not part of max_relative_error
+TRANSIENT = {"kinetic_energy_growth_rate": "kinetic_energy_growth_rate"}
 
 
 def _cost(run_dir: Path) -> tuple[float, str]:
@@ -89,6 +95,18 @@ def compile_ladder(path: str | Path) -> xr.Dataset:
         data[f"{obs}_relative_error"] = ("level", rel, attrs(f"relative difference of {obs} from the paper level", "1"))
         data[f"{obs}_relative_error_sigma"] = ("level", rel_err, attrs(f"standard error of that difference", "1"))
         worst = np.fmax(worst, np.abs(np.nan_to_num(rel, nan=0.0)))
+    for obs, key in TRANSIENT.items():
+        v = np.full(len(levels), np.nan)
+        e = np.full(len(levels), np.nan)
+        for i, n in enumerate(names):
+            est = summ[n].estimates.get(key)
+            if est is not None:
+                v[i], e[i] = est.value, est.error
+        data[obs] = ("level", v, attrs(obs.replace("_", " "), "sqrt(g/D)", source=key))
+        data[f"{obs}_error"] = ("level", e, attrs(f"standard error of {obs}", "sqrt(g/D)"))
+        data[f"{obs}_difference"] = ("level", v - v[0], attrs(f"{obs} minus the paper level's", "sqrt(g/D)"))
+        data[f"{obs}_difference_sigma"] = ("level", np.hypot(e, e[0]),
+                                           attrs("standard error of that difference", "sqrt(g/D)"))
     data["max_relative_error"] = ("level", worst, attrs("largest |relative error| over the observables", "1"))
     regime = [summ[n].regime or "" for n in names]
     ds = xr.Dataset(data, coords={"level": names, "regime": ("level", regime)})
@@ -126,7 +144,7 @@ def averaging_time_errors(timeseries: xr.Dataset, spans=(50.0, 100.0, 200.0, 500
 def worst_sigma(ds: xr.Dataset) -> np.ndarray:
     """Per level: the standard error of the observable that sets max_relative_error
     (for the paper level: the largest relative standard error of its observables)."""
-    obs = list(OBSERVABLES)
+    obs = [o for o in OBSERVABLES if f"{o}_relative_error" in ds]  # older files lack some
     rel = np.stack([np.abs(np.nan_to_num(ds[f"{o}_relative_error"].values, nan=0.0)) for o in obs])
     sig = np.stack([np.nan_to_num(ds[f"{o}_relative_error_sigma"].values, nan=0.0) for o in obs])
     out = sig[np.argmax(rel, axis=0), np.arange(rel.shape[1])]

@@ -136,7 +136,11 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "surface_curvature": ("surface height centre minus near-wall", "D"),
     "surface_height": ("free-surface height, mean over y", "D"),
     "mass_holdup": ("measured mass holdup", "1"),
-    "kinetic_energy": ("mean kinetic energy per grain (time series tail)", "m g D"),
+    "kinetic_energy": ("mean kinetic energy per grain (time series, steady part)", "m g D"),
+    "kinetic_energy_growth_rate": ("d ln(kinetic energy)/dt over the steady part (0 when steady)",
+                                   "sqrt(g/D)"),
+    "time_to_steady": ("time to a steady state: start of the first drift-free run.steady_span",
+                       "sqrt(D/g)"),
     "averaging_time": ("total duration of the averaged (steady) windows", "sqrt(D/g)"),
 }
 
@@ -246,8 +250,65 @@ def measure_run(run: RunData, windows=None) -> RunSummary:
         except (KeyError, ValueError):
             cls = None
     if run.timeseries is not None and "kinetic_energy" in run.timeseries:
-        est["kinetic_energy"] = time_series_mean(run.timeseries["kinetic_energy"])
+        since = _attr_float(run, "steady_since")
+        t_from = since if since is not None and since >= 0 else None
+        ke = run.timeseries["kinetic_energy"]
+        est["kinetic_energy"] = time_series_mean(ke, t_from=t_from)
+        try:
+            est["kinetic_energy_growth_rate"] = growth_rate(ke, t_from=t_from)
+        except ValueError:
+            pass
+    tts = time_to_steady(run)
+    if tts is not None:
+        est["time_to_steady"] = tts
     return RunSummary(run=run, estimates=est, classification=cls, surface_shape=shape)
+
+
+def _attr_float(run: RunData, key: str) -> float | None:
+    try:
+        return float(run.attrs[key])
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def time_to_steady(run: RunData) -> Estimate | None:
+    """When the run's drift test fired (attribute `steady_detected_at`, until = "steady"
+    runs only), minus run.steady_span: the start of the first drift-free span. The test is
+    made at every checkpoint, so the error is half the checkpoint interval. None when the
+    run never became steady or was not run until steady."""
+    at = _attr_float(run, "steady_detected_at")
+    if at is None or at < 0:
+        return None
+    r = run.scene.get("run", {})
+    span = float(r.get("steady_span", 0.0))
+    check = float(r.get("checkpoint_every", 0.0))
+    return Estimate(value=max(at - span, 0.0), error=0.5 * check, n=1,
+                    method=f"drift test at checkpoints (every {check:g}) minus steady_span {span:g}")
+
+
+def growth_rate(ts: xr.DataArray, t_from: float | None = None, n_blocks: int = 10) -> Estimate:
+    """d ln y / dt from `t_from` on (default: second half): the least-squares slope of
+    `n_blocks` block means divided by the mean, with the slope's standard error from the
+    scatter of the block means about the line (blocks of a correlated series are closer to
+    independent than single samples). The transient observable of an accelerating flow."""
+    t = ts["time"].values
+    if t_from is None:
+        t_from = t[0] + 0.5 * (t[-1] - t[0])
+    keep = t >= t_from
+    t, y = t[keep], ts.values[keep]
+    if t.size < 2 * n_blocks:
+        raise ValueError(f"growth_rate: {t.size} samples, need {2 * n_blocks}")
+    tb = np.array([b.mean() for b in np.array_split(t, n_blocks)])
+    yb = np.array([b.mean() for b in np.array_split(y, n_blocks)])
+    A = np.vstack([tb - tb.mean(), np.ones_like(tb)]).T
+    (slope, mean), res, *_ = np.linalg.lstsq(A, yb, rcond=None)
+    resid = yb - A @ np.array([slope, mean])
+    s2 = float(resid @ resid) / (n_blocks - 2)
+    slope_err = math.sqrt(s2 / float(((tb - tb.mean()) ** 2).sum()))
+    if mean == 0:
+        raise ValueError("growth_rate: zero mean")
+    return Estimate(value=float(slope / mean), error=float(slope_err / abs(mean)), n=n_blocks,
+                    method=f"least squares on {n_blocks} block means")
 
 
 def summary_dataset(summaries: list[RunSummary]) -> xr.Dataset:

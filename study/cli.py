@@ -177,6 +177,10 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--measure", type=float, default=100.0,
                     help="measured time after settling [sqrt(D/g)] (default 100)")
     fl.add_argument("--windows", type=int, default=5, help="averaging windows in --measure")
+    fl.add_argument("--until-steady", type=float, metavar="MAX",
+                    help="run each level until its kinetic energy is steady (at most MAX "
+                         "sqrt(D/g); --settle is then unused), recording its time to steady, "
+                         "then --measure in --windows windows")
     fl.add_argument("--quiet", action="store_true")
     fl.set_defaults(func=cmd_fidelity)
     return p

@@ -60,17 +60,28 @@ def default_levels() -> list[Path]:
 
 
 def level_scene(base: Scene, overrides: dict, *, settle: float, measure: float,
-                windows: int) -> Scene:
-    """The level's scene: base + overrides, with the ladder's run/sampling settings."""
+                windows: int, until_steady: float | None = None) -> Scene:
+    """The level's scene: base + overrides, with the ladder's run/sampling settings.
+
+    until_steady: None for a fixed horizon (settle, then measure); else the longest run
+    [sqrt(D/g)]: each level runs until its kinetic energy is steady (run.until = "steady",
+    the scene's run.steady_span), which measures its time to steady, then records
+    `windows` windows of measure / windows.
+    """
     d = dict(overrides)
     if "numerics.steps_per_contact" in d and "numerics.dt" not in d:
         d["numerics.dt"] = None
     if "numerics.dt" in d and "numerics.steps_per_contact" not in d:
         d["numerics.steps_per_contact"] = None
     w = measure / windows
-    if settle % w > 1e-9 * w and abs(settle % w - w) > 1e-9 * w:
+    if until_steady is None and settle % w > 1e-9 * w and abs(settle % w - w) > 1e-9 * w:
         raise SceneError(f"--settle {settle:g} must be a whole number of windows "
                          f"(--measure / --windows = {w:g})")
+    if until_steady is not None:
+        d.update({"run.until": "steady", "run.duration": until_steady, "sampling.window": w,
+                  "run.windows_after_steady": windows,
+                  "run.checkpoint_every": min(base.run.checkpoint_every, w)})
+        return base.replace(**d)
     d.update({"run.until": "time", "run.duration": settle + measure, "sampling.window": w,
               "run.checkpoint_every": min(base.run.checkpoint_every, w)})
     return base.replace(**d)
@@ -94,8 +105,9 @@ def run_ladder(args) -> int:
         plan.append((p.stem, ov))
     root = Path(args.out)
     for name, overrides in plan:
+        until = getattr(args, "until_steady", None)
         scene = level_scene(base, overrides, settle=args.settle, measure=args.measure,
-                            windows=args.windows)
+                            windows=args.windows, until_steady=until)
         d = root / name
         if is_complete(d):
             say(f"chute fidelity: {name}: complete, skipped")
@@ -107,7 +119,8 @@ def run_ladder(args) -> int:
         resume = latest_checkpoint(d) is not None
         say(f"chute fidelity: {name}: {'resuming' if resume else 'starting'} "
             f"({', '.join(f'{k}={v}' for k, v in overrides.items()) or 'paper settings'})")
-        run_scene(scene, d, resume=resume, start_from=start, steady_since=args.settle,
+        run_scene(scene, d, resume=resume, start_from=start,
+                  steady_since=None if until is not None else args.settle,
                   progress=None if not args.quiet else False)
     from .console import rank
 

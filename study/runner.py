@@ -131,6 +131,7 @@ def _run_until_steady(sim: Simulation) -> None:
             if _hopeless(sim, t, ke):
                 break
     sim.steady_at = steady_at
+    sim.steady_detected_at = steady_at
 
 
 def _hopeless(sim, t, ke) -> bool:
@@ -160,7 +161,10 @@ def _set_outcome(sim: Simulation) -> None:
     for smp in sim.samplers:
         if hasattr(smp, "set_attrs"):
             smp.set_attrs({"outcome": sim.outcome,
-                           "steady_since": getattr(sim, "steady_at", None) or -1.0})
+                           "steady_since": getattr(sim, "steady_at", None) or -1.0,
+                           # the drift test's own verdict (until = "steady" only): the
+                           # time-to-steady observable of analysis.summary
+                           "steady_detected_at": getattr(sim, "steady_detected_at", None) or -1.0})
     if sim.rank == 0:
         why = OUTCOME_NOTES.get(sim.outcome, "")
         print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g){why}", flush=True)

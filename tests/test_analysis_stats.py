@@ -1,6 +1,7 @@
 """Standard errors: block averaging and the integrated autocorrelation time."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -98,3 +99,38 @@ def test_steady_windows_follow_the_steady_since_attribute():
     assert steady_windows(f) == [2, 3, 4]  # windows starting at 1000, 1500, 2000
     f.attrs["steady_since"] = 400.0
     assert steady_windows(f) == [1, 2, 3, 4]
+
+
+def test_growth_rate_of_a_noisy_linear_ramp_is_slope_over_mean():
+    """d ln y/dt of y = a + b t over [t0, t1] is b / (a + b t_mid) (least squares on block
+    means, exact for a line); with white noise the estimate is within 3 of its errors."""
+    import xarray as xr
+
+    from analysis.summary import growth_rate
+
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 100.0, 2001)
+    a, b, sd = 20.0, 0.3, 2.0
+    y = a + b * t + rng.normal(0.0, sd, t.size)
+    ts = xr.DataArray(y, coords={"time": t}, dims="time")
+    est = growth_rate(ts, t_from=40.0)
+    exact = b / (a + b * 70.0)
+    assert est.error > 0
+    assert abs(est.value - exact) < 3 * est.error
+    assert abs(est.value - exact) / exact < 0.05
+    flat = growth_rate(xr.DataArray(a + rng.normal(0.0, sd, t.size), coords={"time": t},
+                                    dims="time"))
+    assert abs(flat.value) < 3 * flat.error
+
+
+def test_time_to_steady_is_detection_time_minus_span():
+    from analysis.summary import RunData, time_to_steady
+    import xarray as xr
+
+    ds = xr.Dataset(attrs={"steady_detected_at": 650.0})
+    run = RunData(path=Path("."), fields=ds,
+                  scene={"run": {"steady_span": 200.0, "checkpoint_every": 50.0}})
+    est = time_to_steady(run)
+    assert est.value == 450.0 and est.error == 25.0
+    never = RunData(path=Path("."), fields=xr.Dataset(attrs={"steady_detected_at": -1.0}))
+    assert time_to_steady(never) is None

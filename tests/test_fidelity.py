@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -37,6 +38,13 @@ def test_ladder_runs_compiles_and_charts(tmp_path):
     # cost is measured for every level; 12 steps per contact is cheaper than 25
     assert np.all(np.isfinite(ds.cost.values))
     assert ds.cost.sel(level="spc12") < ds.cost.sel(level="paper")
+    # costs are CPU seconds received (robust to time stolen by the host of a shared VM)
+    assert ds.cost.attrs["basis"] == "CPU seconds received by all ranks"
+    info = json.loads((out / "paper" / "run_info.json").read_text())
+    assert 0 < info["cpu_seconds"] <= 1.05 * info["wall_seconds"] * info["mpi_ranks"]
+    # the transient observable is recorded as a difference from the paper level
+    assert ds.kinetic_energy_growth_rate_difference.sel(level="paper") == 0.0
+    assert np.isfinite(ds.kinetic_energy_growth_rate.values).all()
     # a rerun skips complete levels
     r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r2.stdout.count("complete, skipped") == 3
@@ -58,3 +66,18 @@ def test_figures_on_a_ladder_dir_draw_the_speed_accuracy_chart():
         shutil.copy(src, d / "fidelity.nc")
         drawn = draw_figures(d)
         assert d / "figures" / "speed_accuracy.png" in drawn
+
+
+def test_until_steady_levels_run_until_steady_and_record_windows():
+    from study.fidelity import level_scene
+    from study.scene import load_scene
+
+    base = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml")
+    # --settle need not be a whole number of windows: it is unused
+    s = level_scene(base, {"material.grain_grain.k_n": 5e3}, settle=7.0, measure=100.0,
+                    windows=4, until_steady=1500.0)
+    assert s.run.until == "steady" and s.run.duration == 1500.0
+    assert s.run.windows_after_steady == 4 and s.sampling.window == 25.0
+    assert s.run.checkpoint_every == 25.0
+    fixed = level_scene(base, {}, settle=20.0, measure=100.0, windows=5)
+    assert fixed.run.until == "time" and fixed.run.duration == 120.0
