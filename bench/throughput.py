@@ -141,8 +141,35 @@ def cpu_share(log: str, loops) -> float:
     return sum(c * t for c, t in zip(cpu, w)) / sum(w)
 
 
+def cpu_ticks() -> tuple[int, int] | None:
+    """(busy, stolen) jiffies of all CPUs from /proc/stat; None off Linux.
+
+    busy = user + nice + system + irq + softirq + steal: the time the guest wanted to run.
+    steal = time the hypervisor gave the virtual CPUs to someone else. On a shared VM
+    (this one: 25-55 % stolen with two busy processes) a rate measured in wall time
+    drops with the steal share, and a 2-rank run that wants both vCPUs loses more.
+    """
+    try:
+        f = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    except OSError:
+        return None
+    v = [int(x) for x in f[1:9]]
+    user, nice, system, _idle, _iowait, irq, softirq, steal = v
+    return user + nice + system + irq + softirq + steal, steal
+
+
+#: steal share of the last `_run` (NaN when unknown)
+_LAST_STEAL = [float("nan")]
+
+
 def _run(cmd: list[str], *, cwd: Path, timeout: float = 3600) -> str:
+    before = cpu_ticks()
     p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    after = cpu_ticks()
+    if before and after and after[0] > before[0]:
+        _LAST_STEAL[0] = (after[1] - before[1]) / (after[0] - before[0])
+    else:
+        _LAST_STEAL[0] = float("nan")
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
     return p.stdout
@@ -169,11 +196,13 @@ class Bench:
                 steps: int, **extra) -> dict:
         rate = natoms * steps / seconds / 1e6
         r = {"label": label, "kind": kind, "ranks": ranks, "seconds": seconds, "natoms": natoms,
-             "steps": steps, "rate": rate, "loadavg_1min": os.getloadavg()[0], **extra}
+             "steps": steps, "rate": rate, "loadavg_1min": os.getloadavg()[0],
+             "steal_share": _LAST_STEAL[0], **extra}
         self.results.append(r)
         if self.verbose:
             print(f"  {label:<34s} {rate:7.3f} Matom-step/s  ({seconds:.2f} s, {steps} steps, "
-                  f"load {r['loadavg_1min']:.2f}, LAMMPS CPU use {_pct(r.get('cpu_share'))})",
+                  f"load {r['loadavg_1min']:.2f}, LAMMPS CPU use {_pct(r.get('cpu_share'))}, "
+                  f"stolen by the host {_pct(r['steal_share'])})",
                   file=sys.stderr, flush=True)
         return r
 
@@ -327,6 +356,13 @@ def main(argv=None) -> int:
             "ours 2 ranks / 1 rank": o2["rate"] / o1["rate"],
             "lmp 2 ranks / 1 rank": l2["rate"] / l1["rate"],
         }
+        # the same efficiencies per CPU time the host actually gave (rate / (1 - steal)):
+        # what MPI itself costs, with the host's share taken out
+        for name, one, two in (("ours", o1, o2), ("lmp", l1, l2)):
+            s1, s2 = one["steal_share"], two["steal_share"]
+            if s1 == s1 and s2 == s2:  # not NaN
+                ratios[f"{name} 2-rank efficiency per CPU received"] = (
+                    two["rate"] / (1 - s2)) / (2 * one["rate"] / (1 - s1))
         knobs = {}
         if not args.no_knobs:
             log("knobs (bare lmp, 1 rank; each paired with a baseline measured just before it):")
@@ -366,10 +402,11 @@ def main(argv=None) -> int:
         else:
             print(f"# {out['date']}  {out['caveat']}")
             print(f"# state: {source}; {out['natoms']} atoms; {args.steps} steps per measurement")
-            print(f"{'variant':<36s} {'Matom-step/s':>12s} {'seconds':>8s} {'load':>5s} {'CPU use':>7s}")
+            print(f"{'variant':<36s} {'Matom-step/s':>12s} {'seconds':>8s} {'load':>5s} {'CPU use':>7s} "
+                  f"{'stolen':>6s}")
             for r in b.results:
                 print(f"{r['label']:<36s} {r['rate']:12.3f} {r['seconds']:8.2f} {r['loadavg_1min']:5.2f} "
-                      f"{_pct(r.get('cpu_share')):>7s}")
+                      f"{_pct(r.get('cpu_share')):>7s} {_pct(r.get('steal_share')):>6s}")
             print("\nratios:")
             for k, v in ratios.items():
                 print(f"  {k:<40s} {v:6.3f}")
