@@ -36,6 +36,7 @@ OBSERVABLES = {
     "inertial_number": "mean_inertial_number",
     # only in ladders run with `chute fidelity --until-steady` (NaN otherwise)
     "time_to_steady": "time_to_steady",
+    "time_to_arrest": "time_to_arrest",
 }
 
 #: recorded with its absolute difference from the paper level (it is ~0 in a steady

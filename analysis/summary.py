@@ -141,6 +141,8 @@ QUANTITIES: dict[str, tuple[str, str]] = {
                                    "sqrt(g/D)"),
     "time_to_steady": ("time to a steady state: start of the first drift-free run.steady_span",
                        "sqrt(D/g)"),
+    "time_to_arrest": ("time at which the run was found arrested (until = steady runs)",
+                       "sqrt(D/g)"),
     "averaging_time": ("total duration of the averaged (steady) windows", "sqrt(D/g)"),
 }
 
@@ -261,6 +263,9 @@ def measure_run(run: RunData, windows=None) -> RunSummary:
     tts = time_to_steady(run)
     if tts is not None:
         est["time_to_steady"] = tts
+    tta = time_to_arrest(run)
+    if tta is not None:
+        est["time_to_arrest"] = tta
     return RunSummary(run=run, estimates=est, classification=cls, surface_shape=shape)
 
 
@@ -284,6 +289,18 @@ def time_to_steady(run: RunData) -> Estimate | None:
     check = float(r.get("checkpoint_every", 0.0))
     return Estimate(value=max(at - span, 0.0), error=0.5 * check, n=1,
                     method=f"drift test at checkpoints (every {check:g}) minus steady_span {span:g}")
+
+
+def time_to_arrest(run: RunData) -> Estimate | None:
+    """When the until = "steady" loop found the flow arrested (attribute
+    `arrest_detected_at`; the test runs at every checkpoint, so the error is half the
+    checkpoint interval). None when it never arrested."""
+    at = _attr_float(run, "arrest_detected_at")
+    if at is None or at < 0:
+        return None
+    check = float(run.scene.get("run", {}).get("checkpoint_every", 0.0))
+    return Estimate(value=at, error=0.5 * check, n=1,
+                    method=f"arrest test at checkpoints (every {check:g})")
 
 
 def growth_rate(ts: xr.DataArray, t_from: float | None = None, n_blocks: int = 10) -> Estimate:

@@ -129,6 +129,9 @@ def _run_until_steady(sim: Simulation) -> None:
                     sim.run(steps=end - sim.step)
                 break
             if _hopeless(sim, t, ke):
+                sim.arrest_detected_at = sim.time
+                if sim.rank == 0:
+                    print(f"chute: arrested at t = {sim.time:g} sqrt(D/g); stopping", flush=True)
                 break
     sim.steady_at = steady_at
     sim.steady_detected_at = steady_at
@@ -164,7 +167,9 @@ def _set_outcome(sim: Simulation) -> None:
                            "steady_since": getattr(sim, "steady_at", None) or -1.0,
                            # the drift test's own verdict (until = "steady" only): the
                            # time-to-steady observable of analysis.summary
-                           "steady_detected_at": getattr(sim, "steady_detected_at", None) or -1.0})
+                           "steady_detected_at": getattr(sim, "steady_detected_at", None) or -1.0,
+                           # when the until = "steady" loop stopped an arrested flow
+                           "arrest_detected_at": getattr(sim, "arrest_detected_at", None) or -1.0})
     if sim.rank == 0:
         why = OUTCOME_NOTES.get(sim.outcome, "")
         print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g){why}", flush=True)

@@ -134,3 +134,14 @@ def test_time_to_steady_is_detection_time_minus_span():
     assert est.value == 450.0 and est.error == 25.0
     never = RunData(path=Path("."), fields=xr.Dataset(attrs={"steady_detected_at": -1.0}))
     assert time_to_steady(never) is None
+
+
+def test_time_to_arrest_from_the_attribute():
+    from analysis.summary import RunData, time_to_arrest
+    import xarray as xr
+
+    run = RunData(path=Path("."), fields=xr.Dataset(attrs={"arrest_detected_at": 35.0}),
+                  scene={"run": {"checkpoint_every": 5.0}})
+    est = time_to_arrest(run)
+    assert est.value == 35.0 and est.error == 2.5
+    assert time_to_arrest(RunData(path=Path("."), fields=xr.Dataset())) is None
