@@ -110,7 +110,9 @@ def compile_ladder(path: str | Path) -> xr.Dataset:
                                            attrs("standard error of that difference", "sqrt(g/D)"))
     data["max_relative_error"] = ("level", worst, attrs("largest |relative error| over the observables", "1"))
     regime = [summ[n].regime or "" for n in names]
-    ds = xr.Dataset(data, coords={"level": names, "regime": ("level", regime)})
+    outcome = [str(summ[n].run.attrs.get("outcome", "")) for n in names]
+    ds = xr.Dataset(data, coords={"level": names, "regime": ("level", regime),
+                                  "outcome": ("level", outcome)})
     ds.attrs.update({"title": "chute-study fidelity ladder", "faithful_level": FAITHFUL,
                      "Conventions": "CF-1.8"})
     return ds
@@ -198,3 +200,154 @@ def write_ladder(path: str | Path) -> tuple[Path, Path]:
     ax.figure.savefig(png, dpi=120)
     plt.close(ax.figure)
     return nc, png
+
+
+def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None) -> dict:
+    """The cheapest level whose every observable is within `tol` of the paper level and
+    whose outcome (steady, accelerating, arrested, ...) and regime are the paper level's.
+
+    observables: names from OBSERVABLES to judge on (default: those the paper level
+    measured). Returns {"default": level name ("paper" when no cheaper level passes),
+    "speedup", "levels": {name: {"passes", "why", "errors": {obs: (rel, sigma)}}}}.
+    A pass is on the point estimate; `resolved` says whether the noise (2 sigma) is below
+    `tol` as well, i.e. whether the ladder could have seen a `tol` difference at all.
+    """
+    names = [str(n) for n in ds["level"].values]
+    if observables is None:
+        observables = [o for o in OBSERVABLES if f"{o}_relative_error" in ds
+                       and np.isfinite(float(ds[o].sel(level=FAITHFUL)))]
+    out = {}
+    ref = ds.sel(level=FAITHFUL)
+    for n in names:
+        lv = ds.sel(level=n)
+        errs = {o: (float(lv[f"{o}_relative_error"]), float(lv[f"{o}_relative_error_sigma"]))
+                for o in observables}
+        why = []
+        for key in ("outcome", "regime"):
+            if key in ds.coords and str(lv[key].values) != str(ref[key].values):
+                why.append(f"{key} {str(lv[key].values)!r} != {str(ref[key].values)!r}")
+        bad = [o for o, (r, _) in errs.items() if not (abs(r) <= tol)]
+        why += [f"{o} {errs[o][0]:+.1%} ± {errs[o][1]:.1%}" for o in bad]
+        resolved = all(2 * sg <= tol for _, sg in errs.values() if np.isfinite(sg))
+        out[n] = {"passes": not why, "why": "; ".join(why), "errors": errs,
+                  "resolved": resolved, "speedup": float(lv["speedup"])}
+    passing = [n for n in names if n != FAITHFUL and out[n]["passes"]]
+    best = max(passing, key=lambda n: out[n]["speedup"], default=FAITHFUL)
+    return {"default": best, "speedup": out[best]["speedup"], "levels": out,
+            "observables": list(observables), "tol": tol}
+
+
+def _level_numerics(run_dir: Path) -> dict:
+    """k_n, steps per mean contact and pair model of a level, from its scene.toml."""
+    from study.scene import load_scene  # pure Python: no LAMMPS import
+
+    s = load_scene(run_dir / "scene.toml")
+    return {"k_n": float(s.material.grain_grain.k_n),
+            "steps_per_contact": round(float(s.mean_contact_time / s.dt), 3),
+            "pair_model": s.numerics.pair_model}
+
+
+def _q(v) -> str:
+    """A TOML basic string (JSON string syntax is valid TOML), non-ASCII kept."""
+    return json.dumps(v, ensure_ascii=False)
+
+
+def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on: str,
+                tol: float = 0.03, observables=None, ladder: str | None = None) -> str:
+    """The rules.toml text of one scene class, from a ladder directory: its default
+    fidelity (`recommend`), and per level the numerics, largest error and speed-up."""
+    root = Path(root)
+    ds = xr.open_dataset(root / "fidelity.nc")
+    rec = recommend(ds, tol, observables)
+
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return _q(v)
+        return f"{v:g}"
+
+    lines = [f"[classes.{class_name}]",
+             "applies = {" + ", ".join(f"{k} = {val(v)}" for k, v in applies.items()) + "}",
+             f"measured_on = {_q(measured_on)}",
+             f"ladder = {_q(ladder or str(root / 'fidelity.nc'))}",
+             f"tolerance = {tol:g}",
+             "observables = [" + ", ".join(_q(o) for o in rec["observables"]) + "]",
+             f"default = {_q(rec['default'])}"]
+    verdict = (f"{rec['default']}: every observable within {tol:.0%}, {rec['speedup']:.1f}x cheaper"
+               if rec["default"] != FAITHFUL else
+               f"no cheaper level keeps every observable within {tol:.0%}: use the paper's settings")
+    lines.append(f"verdict = {_q(verdict)}")
+    for name, lv in rec["levels"].items():
+        if name == FAITHFUL:
+            continue
+        num = _level_numerics(root / name)
+        worst = max(lv["errors"].items(), key=lambda kv: abs(np.nan_to_num(kv[1][0])),
+                    default=(None, (float("nan"), float("nan"))))
+        lines += ["", f"[classes.{class_name}.levels.{_q(name)}]",
+                  f"k_n = {num['k_n']:g}", f"steps_per_contact = {num['steps_per_contact']:g}",
+                  f"pair_model = {_q(num['pair_model'])}",
+                  f"max_relative_error = {float(ds['max_relative_error'].sel(level=name)):.4g}",
+                  f"speedup = {lv['speedup']:.4g}",
+                  f"passes = {val(lv['passes'])}",
+                  f"why = {_q(lv['why'] or 'all within tolerance')}",
+                  f"worst = {_q(f'{worst[0]} {worst[1][0]:+.1%} ± {worst[1][1]:.1%}')}"]
+    return "\n".join(lines) + "\n"
+
+
+def markdown_table(ds: xr.Dataset) -> str:
+    """The ladder as a Markdown table: cost, speed-up, outcome/regime, and each
+    observable's relative difference from the paper level +- its standard error (%)."""
+    obs = [o for o in list(OBSERVABLES) if f"{o}_relative_error" in ds
+           and np.isfinite(ds[o].values).any()]
+    head = ["level", "cost [core-s / sqrt(D/g)]", "speedup", "outcome / regime"] + obs
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for n in ds["level"].values:
+        lv = ds.sel(level=n)
+        cells = [str(n), f"{float(lv.cost):.3g}", f"{float(lv.speedup):.2f}",
+                 f"{str(lv.outcome.values) if 'outcome' in ds.coords else ''} / {str(lv.regime.values)}"]
+        for o in obs:
+            r, sg = float(lv[f"{o}_relative_error"]), float(lv[f"{o}_relative_error_sigma"])
+            cells.append("—" if not np.isfinite(r) else f"{100 * r:+.1f} ± {100 * sg:.1f}")
+        rows.append("| " + " | ".join(cells) + " |")
+    ref = ds.sel(level=FAITHFUL)
+    vals = ", ".join(f"{o} = {float(ref[o]):.4g} ± {float(ref[f'{o}_error']):.2g}" for o in obs)
+    rows += ["", f"Paper-level values: {vals}.", "",
+             f"Cost basis: {ds['cost'].attrs.get('basis', 'wall seconds x MPI ranks')}."]
+    if "kinetic_energy_growth_rate" in ds:
+        g = ", ".join(f"{n}: {float(ds.kinetic_energy_growth_rate.sel(level=n)):+.4f} ± "
+                      f"{float(ds.kinetic_energy_growth_rate_error.sel(level=n)):.4f}"
+                      for n in ds["level"].values)
+        rows += ["", f"d ln KE / dt [sqrt(g/D)] over the measured span: {g}."]
+    return "\n".join(rows) + "\n"
+
+
+def main(argv=None) -> int:
+    """python -m analysis.fidelity DIR [--rules CLASS --applies k=v,... --measured-on TEXT]"""
+    import argparse
+    import tomllib
+
+    ap = argparse.ArgumentParser(prog="python -m analysis.fidelity", description=main.__doc__)
+    ap.add_argument("ladder", help="ladder directory (written by chute fidelity)")
+    ap.add_argument("--rules", metavar="CLASS", help="print the rules.toml entry of CLASS")
+    ap.add_argument("--applies", default="", help="class criteria, TOML values: side_walls=true,"
+                    "W_min=40,theta_min=14,theta_max=18")
+    ap.add_argument("--measured-on", default="", help="what the ladder ran on, in words")
+    ap.add_argument("--tol", type=float, default=0.03)
+    ap.add_argument("--observables", help="comma-separated subset of OBSERVABLES")
+    ap.add_argument("--ladder-path", help="path of fidelity.nc as stored in rules.toml")
+    a = ap.parse_args(argv)
+    nc, png = write_ladder(a.ladder)
+    print(f"# wrote {nc} and {png}")
+    with xr.open_dataset(nc) as ds:
+        print(markdown_table(ds))
+    if a.rules:
+        applies = tomllib.loads("\n".join(a.applies.split(","))) if a.applies else {}
+        obs = a.observables.split(",") if a.observables else None
+        print(rules_entry(a.ladder, a.rules, applies=applies, measured_on=a.measured_on,
+                          tol=a.tol, observables=obs, ladder=a.ladder_path))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

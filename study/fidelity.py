@@ -147,31 +147,58 @@ def describe(scene: Scene) -> str:
     return f"chute: {head}; {note}"
 
 
-def expected_error(scene: Scene) -> str:
-    """The measured ladder entry matching this scene's numerics, or an honest 'not measured'.
+RULES = Path(__file__).resolve().parents[1] / "inputs" / "fidelity" / "rules.toml"
 
-    Entries live in inputs/fidelity/rules.toml, per scene class; a level matches when its
-    k_n and pair model are the scene's and its steps per contact within 10 %.
-    """
-    rules = Path(__file__).resolve().parents[1] / "inputs" / "fidelity" / "rules.toml"
-    if not rules.is_file():
+
+def _applies(scene: Scene, crit: dict) -> bool:
+    """Whether a scene falls in a class: `side_walls` (bool), `W_min` <= W < `W_max`,
+    `theta_min` <= theta < `theta_max` [deg]; a missing bound does not restrict."""
+    c = scene.channel
+    if "side_walls" in crit and bool(crit["side_walls"]) != bool(c.side_walls):
+        return False
+    for key, val in (("W", c.W), ("theta", c.theta_deg)):
+        if f"{key}_min" in crit and not val >= crit[f"{key}_min"]:
+            return False
+        if f"{key}_max" in crit and not val < crit[f"{key}_max"]:
+            return False
+    return True
+
+
+def scene_class(scene: Scene, rules: dict | None = None) -> str | None:
+    """The first class of rules.toml whose `applies` criteria the scene meets, or None."""
+    if rules is None:
+        rules = tomllib.loads(RULES.read_text()) if RULES.is_file() else {}
+    for name, cls in rules.get("classes", {}).items():
+        if "applies" in cls and _applies(scene, cls["applies"]):
+            return name
+    return None
+
+
+def expected_error(scene: Scene) -> str:
+    """The scene's class in inputs/fidelity/rules.toml, its measured default fidelity, and
+    the measured error of the ladder level matching this scene's numerics (a level
+    matches when its k_n and pair model are the scene's and its steps per contact within
+    10 %), or an honest 'not measured'."""
+    if not RULES.is_file():
         return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
-    data = tomllib.loads(rules.read_text())
+    rules = tomllib.loads(RULES.read_text())
     k = scene.material.grain_grain.k_n
     spc = scene.mean_contact_time / scene.dt
-    found = []
-    for cname, cls in data.get("classes", {}).items():
-        for name, lv in cls.get("levels", {}).items():
-            if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
-                    and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1):
-                found.append(f"{lv['max_relative_error']:.0%} at most, {lv['speedup']:.1f}x cheaper "
-                             f"(level {name!r} of class {cname!r}; measured on a reduced scene, "
-                             f"inputs/fidelity/rules.toml)")
-    if not found:
-        faithful = (k == PAPER["k_n"] and scene.numerics.pair_model == PAPER["pair_model"]
-                    and abs(scene.dt / PAPER["dt"] - 1) < 1e-9)
-        if faithful:
-            return "the reference level of every ladder"
-        return ("expected error vs the paper's settings: not measured for these numerics "
-                "(no ladder level matches; see inputs/fidelity/rules.toml)")
-    return "expected error vs the paper's settings: " + "; ".join(found)
+    faithful = (k == PAPER["k_n"] and scene.numerics.pair_model == PAPER["pair_model"]
+                and abs(scene.dt / PAPER["dt"] - 1) < 1e-9)
+    cname = scene_class(scene, rules)
+    if cname is None:
+        return ("no measured ladder for this kind of scene (inputs/fidelity/rules.toml): "
+                "expected error vs the paper's settings not measured")
+    cls = rules["classes"][cname]
+    head = f"scene class {cname!r} (ladder: {cls.get('measured_on', '?')}); default {cls['default']!r}"
+    if faithful:
+        return f"{head}; these are the paper's settings, the reference level"
+    for name, lv in cls.get("levels", {}).items():
+        if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
+                and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1):
+            state = "within" if lv.get("passes") else "NOT within"
+            return (f"{head}; these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
+                    f"largest error {lv['max_relative_error']:.0%} ({lv.get('worst', '')}), "
+                    f"{state} the class tolerance of {cls.get('tolerance', 0.03):.0%}")
+    return f"{head}; expected error of these numerics: not measured (no ladder level matches)"

@@ -348,10 +348,28 @@ def _build(cls, data: Any, prefix: str):
         tp = hints[name]
         key = prefix + name
         if dataclasses.is_dataclass(tp):
+            f = fields[name]
+            if isinstance(value, dict) and f.default_factory is not dataclasses.MISSING:
+                # a partial table (e.g. only material.grain_grain.k_n) overrides the
+                # defaults of that table instead of dropping them
+                value = _merged(_to_dict(f.default_factory()), value)
             kwargs[name] = _build(tp, value, key + ".")
         else:
             kwargs[name] = _check_type(key, value, tp)
+    missing = sorted(n for n, f in fields.items() if n not in kwargs
+                     and f.default is dataclasses.MISSING
+                     and f.default_factory is dataclasses.MISSING)
+    if missing:
+        raise SceneError(f"missing key(s) {', '.join(missing)} in "
+                         f"[{prefix.rstrip('.') or 'top level'}]: give every one of them")
     return cls(**kwargs)
+
+
+def _merged(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def _check_type(key: str, value: Any, tp) -> Any:

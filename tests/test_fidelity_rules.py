@@ -1,9 +1,11 @@
-"""inputs/fidelity/rules.toml states only what its ladder's fidelity.nc measured."""
+"""inputs/fidelity/rules.toml states only what its ladders' fidelity.nc measured, and the
+rule that picks a class's default fidelity does what it says."""
 
 from __future__ import annotations
 
 import tomllib
 
+import numpy as np
 import pytest
 import xarray as xr
 
@@ -13,22 +15,60 @@ RULES = ROOT / "inputs" / "fidelity" / "rules.toml"
 
 
 def test_rules_match_their_measured_ladders():
+    from analysis.fidelity import recommend
+
     data = tomllib.loads(RULES.read_text())
     assert data["classes"], "no class"
     for cname, cls in data["classes"].items():
         with xr.open_dataset(ROOT / cls["ladder"]) as ds:
+            rec = recommend(ds, cls["tolerance"], cls["observables"])
+            assert cls["default"] == rec["default"], cname
             for name, lv in cls["levels"].items():
                 got = ds.sel(level=name)
-                # rules quote the ladder rounded to 2-3 significant digits
-                assert lv["max_relative_error"] == pytest.approx(float(got.max_relative_error), rel=0.01), name
-                assert lv["speedup"] == pytest.approx(float(got.speedup), rel=0.01), name
+                # rules quote the ladder rounded to 4 significant digits
+                assert lv["max_relative_error"] == pytest.approx(float(got.max_relative_error), rel=1e-3), name
+                assert lv["speedup"] == pytest.approx(float(got.speedup), rel=1e-3), name
+                assert lv["passes"] == rec["levels"][name]["passes"], name
 
 
-def test_describe_quotes_the_matching_level():
+def _ladder(rel: dict[str, list[float]], speedup: list[float], outcome=None) -> xr.Dataset:
+    names = ["paper"] + [f"l{i}" for i in range(1, len(speedup))]
+    data = {"speedup": ("level", np.array(speedup)),
+            "max_relative_error": ("level", np.max(np.abs(np.array(list(rel.values()))), axis=0))}
+    for o, r in rel.items():
+        data[o] = ("level", 1.0 + np.array(r))
+        data[f"{o}_error"] = ("level", np.full(len(r), 0.001))
+        data[f"{o}_relative_error"] = ("level", np.array(r))
+        data[f"{o}_relative_error_sigma"] = ("level", np.full(len(r), 0.004))
+    coords = {"level": names, "regime": ("level", ["unidirectional"] * len(names)),
+              "outcome": ("level", outcome or ["steady"] * len(names))}
+    return xr.Dataset(data, coords=coords)
+
+
+def test_recommend_picks_the_cheapest_level_within_tolerance():
+    from analysis.fidelity import recommend
+
+    ds = _ladder({"kinetic_energy": [0, 0.01, 0.025, 0.08], "H_p": [0, 0.0, -0.02, 0.0]},
+                 [1.0, 2.0, 6.0, 12.0])
+    rec = recommend(ds, 0.03)
+    assert rec["default"] == "l2" and rec["speedup"] == 6.0
+    assert not rec["levels"]["l3"]["passes"] and "kinetic_energy +8.0%" in rec["levels"]["l3"]["why"]
+    assert rec["levels"]["l1"]["resolved"]  # 2 sigma = 0.8 % < 3 %
+    # a level in another state fails whatever its numbers
+    ds2 = _ladder({"kinetic_energy": [0, 0.01]}, [1.0, 5.0], outcome=["steady", "accelerating"])
+    assert recommend(ds2, 0.03)["default"] == "paper"
+
+
+def test_describe_names_the_class_and_the_matching_level():
     from study import load_scene
     from study.fidelity import describe
 
-    s = load_scene(ROOT / "inputs/brodu2013/reference.toml",
-                   ["material.grain_grain.k_n=2e4", "material.grain_wall.k_n=2e4",
-                    "numerics.dt=none", "numerics.steps_per_contact=49.675"])
-    assert "level 'kn2e4'" in describe(s)
+    mini = ROOT / "inputs" / "ladder" / "mini-reference.toml"
+    s = load_scene(mini, ["material.grain_grain.k_n=2e4", "material.grain_wall.k_n=2e4",
+                          "numerics.dt=none", "numerics.steps_per_contact=49.675"])
+    text = describe(s)
+    assert "scene class 'narrow_channel'" in text and "level 'kn2e4'" in text
+    assert "NOT within the class tolerance of 3%" in text
+    # a scene no ladder covers gets no claim
+    pbc = load_scene(mini, ["channel.side_walls=false", "channel.theta_deg=25"])
+    assert "not measured" in describe(pbc)

@@ -98,3 +98,20 @@ def test_missing_file_is_a_scene_error(tmp_path):
 def test_demo_scene_loads():
     s = load_scene(None)
     assert s.name == "demo" and s.n_grains > 100
+
+
+def test_a_partial_material_table_keeps_the_other_defaults(tmp_path):
+    """Overriding one key of a table the file leaves out keeps that table's defaults."""
+    p = tmp_path / "s.toml"
+    p.write_text('name = "s"\n[channel]\nW = 16.0\n')
+    s = load_scene(p, ["material.grain_grain.k_n=2e4"])
+    assert s.material.grain_grain.k_n == 2e4
+    assert (s.material.grain_grain.e_n, s.material.grain_grain.mu) == (0.972, 0.33)
+    assert s.material.grain_wall.k_n == 2e5
+
+
+def test_a_material_missing_keys_is_named(tmp_path):
+    from study.scene import Material, _build
+
+    with pytest.raises(SceneError, match=r"missing key\(s\) e_t, mu in \[material.grain_grain\]"):
+        _build(Material, {"e_n": 0.9, "k_n": 1e5}, "material.grain_grain.")
