@@ -128,6 +128,23 @@ def parse_loops(log: str) -> list[tuple[float, int, int, int]]:
     return [(float(a), int(b), int(c), int(d)) for a, b, c, d in LOOP_RE.findall(log)]
 
 
+def parse_breakdown(log: str) -> dict[str, dict[str, float]]:
+    """The last "MPI task timing breakdown" of a LAMMPS log: section -> {min, avg, max,
+    varavg, total} (seconds; %varavg and %total in percent). Empty when absent."""
+    i = log.rfind("MPI task timing breakdown")
+    if i < 0:
+        return {}
+    out = {}
+    for line in log[i:].splitlines()[3:12]:
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) != 6 or not cells[0]:
+            break
+        num = lambda c: float(c) if c else float("nan")  # noqa: E731
+        out[cells[0]] = {"min": num(cells[1]), "avg": num(cells[2]), "max": num(cells[3]),
+                         "varavg": num(cells[4]), "total": num(cells[5])}
+    return out
+
+
 def cpu_share(log: str, loops) -> float:
     """Loop-time-weighted mean of LAMMPS's "% CPU use" lines / 100.
 
@@ -265,14 +282,14 @@ class Bench:
         seconds = sum(l[0] for l in loops)
         steps = sum(l[2] for l in loops)
         return self._record(label, "lmp", ranks, seconds, loops[0][3], steps, knobs=knobs,
-                            input=inp.name, cpu_share=share)
+                            input=inp.name, cpu_share=share, breakdown=parse_breakdown(text))
 
 
-def find_warm_restart(min_time: float) -> dict | None:
-    """The production run's newest checkpoint record if it is at t >= min_time."""
+def find_warm_restart(min_time: float, run_dir: Path = WARM_RUN) -> dict | None:
+    """The run's newest checkpoint record if it is at t >= min_time."""
     from study.simulation import latest_checkpoint
 
-    d = latest_checkpoint(WARM_RUN)
+    d = latest_checkpoint(run_dir)
     if d is None or d.get("time", 0.0) < min_time - 1e-9:
         return None
     return d
@@ -290,6 +307,9 @@ def main(argv=None) -> int:
                     help="use the small warmed-up scene, not runs/warm21")
     ap.add_argument("--warmup", type=float, default=5.0,
                     help="warm-up time of the small scene [sqrt(D/g)]")
+    ap.add_argument("--state", type=Path, default=WARM_RUN,
+                    help="run directory whose newest checkpoint is the flowing state "
+                         "(default runs/warm21), e.g. a ladder's paper level")
     ap.add_argument("--no-knobs", action="store_true", help="only the four main variants")
     ap.add_argument("--repeat", type=int, default=2,
                     help="interleaved repeats of the four main variants (best is kept)")
@@ -317,14 +337,15 @@ def main(argv=None) -> int:
     work = Path(tempfile.mkdtemp(prefix="chute-bench-"))
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
     try:
-        warm = None if args.from_scratch else find_warm_restart(MIN_FLOW_TIME)
+        warm = None if args.from_scratch else find_warm_restart(
+            MIN_FLOW_TIME if args.state == WARM_RUN else 0.0, args.state)
         restart = work / "flow.restart"
         if warm is not None:
             # copy now: the production run prunes its old restarts
             shutil.copy(warm["restart"], restart)
-            scene_path, overrides = WARM_RUN / "scene.toml", ["sampling.enabled=false"]
+            scene_path, overrides = args.state / "scene.toml", ["sampling.enabled=false"]
             step, t_state = int(warm["step"]), float(warm["time"])
-            source = f"runs/warm21 restart at t = {t_state:g} sqrt(D/g) (step {step})"
+            source = f"{args.state} restart at t = {t_state:g} sqrt(D/g) (step {step})"
         else:
             scene_path = ROOT / "inputs" / "brodu2013" / "reference.toml"
             overrides = list(SMALL_SCENE)
@@ -410,6 +431,13 @@ def main(argv=None) -> int:
             print("\nratios:")
             for k, v in ratios.items():
                 print(f"  {k:<40s} {v:6.3f}")
+            for r in (l1, l2):
+                if r.get("breakdown"):
+                    print(f"\nLAMMPS timing breakdown, {r['label']} (% of loop time; "
+                          f"max/avg over ranks):")
+                    for sec, v in r["breakdown"].items():
+                        imb = v["max"] / v["avg"] if v["avg"] and v["max"] == v["max"] else float("nan")
+                        print(f"  {sec:<8s} {v['total']:6.2f} %   max/avg {imb:5.2f}")
             if knobs:
                 print("\nknobs (rate relative to the bare-lmp baseline run just before each / the 10000-step chunk):")
                 for k, v in knobs.items():
