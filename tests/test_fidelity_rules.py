@@ -72,3 +72,13 @@ def test_describe_names_the_class_and_the_matching_level():
     # a scene no ladder covers gets no claim
     pbc = load_scene(mini, ["channel.side_walls=false", "channel.theta_deg=25"])
     assert "not measured" in describe(pbc)
+
+
+def test_markdown_table_quotes_every_level_with_its_noise():
+    from analysis.fidelity import markdown_table
+
+    ds = _ladder({"kinetic_energy": [0, 0.01, 0.08]}, [1.0, 2.0, 6.0])
+    ds["cost"] = ("level", np.array([10.0, 5.0, 10 / 6]))
+    text = markdown_table(ds)
+    assert "| l2 | 1.67 | 6.00 | steady / unidirectional | +8.0 ± 0.4 |" in text
+    assert "Paper-level values: kinetic_energy = 1 ± 0.001" in text
