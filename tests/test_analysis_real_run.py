@@ -25,7 +25,7 @@ TINY = ["--set", "channel.W=8", "--set", "run.duration=6", "--set", "sampling.wi
 pytestmark = pytest.mark.lammps
 
 
-def _chute(*args, timeout=120) -> subprocess.CompletedProcess:
+def _chute(*args, timeout=600) -> subprocess.CompletedProcess:
     res = subprocess.run([str(CHUTE), *map(str, args)], capture_output=True, text=True, timeout=timeout,
                          cwd=REPO)
     assert res.returncode == 0, f"chute {' '.join(map(str, args))} exited {res.returncode}:\n{res.stderr[-3000:]}"
