@@ -141,7 +141,7 @@ QUANTITIES: dict[str, tuple[str, str]] = {
                                    "sqrt(g/D)"),
     "time_to_steady": ("time to a steady state: start of the first drift-free run.steady_span",
                        "sqrt(D/g)"),
-    "time_to_arrest": ("time at which the run was found arrested (until = steady runs)",
+    "time_to_arrest": ("time from which the kinetic energy stays below the arrest threshold",
                        "sqrt(D/g)"),
     "averaging_time": ("total duration of the averaged (steady) windows", "sqrt(D/g)"),
 }
@@ -292,12 +292,24 @@ def time_to_steady(run: RunData) -> Estimate | None:
 
 
 def time_to_arrest(run: RunData) -> Estimate | None:
-    """When the until = "steady" loop found the flow arrested (attribute
-    `arrest_detected_at`; the test runs at every checkpoint, so the error is half the
+    """For a run the until = "steady" loop found arrested (attribute `arrest_detected_at`
+    >= 0): the first time from which the kinetic energy per grain stays below the arrest
+    threshold (study.steady.ARREST_KINETIC_ENERGY), from the time series (error: half the
+    sampling interval); without a time series, the detection time itself (error: half the
     checkpoint interval). None when it never arrested."""
     at = _attr_float(run, "arrest_detected_at")
     if at is None or at < 0:
         return None
+    ts = run.timeseries
+    if ts is not None and "kinetic_energy" in ts and ts.sizes.get("time", 0) > 1:
+        from study.steady import ARREST_KINETIC_ENERGY  # numpy only
+
+        t = ts["time"].values
+        above = np.nonzero(ts["kinetic_energy"].values >= ARREST_KINETIC_ENERGY)[0]
+        i = 0 if above.size == 0 else min(above[-1] + 1, t.size - 1)
+        dt = float(np.median(np.diff(t)))
+        return Estimate(value=float(t[i]), error=0.5 * dt, n=1,
+                        method=f"last sample with KE >= {ARREST_KINETIC_ENERGY:g} m g D per grain")
     check = float(run.scene.get("run", {}).get("checkpoint_every", 0.0))
     return Estimate(value=at, error=0.5 * check, n=1,
                     method=f"arrest test at checkpoints (every {check:g})")

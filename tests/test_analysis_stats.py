@@ -144,4 +144,13 @@ def test_time_to_arrest_from_the_attribute():
                   scene={"run": {"checkpoint_every": 5.0}})
     est = time_to_arrest(run)
     assert est.value == 35.0 and est.error == 2.5
+    # with a time series: the first time from which KE stays below 1e-3 per grain
+    t = np.arange(0.0, 40.0, 0.1)
+    ke = 0.5 * np.exp(-t / 2.0)  # crosses 1e-3 at t = 2 ln 500 = 12.43
+    ke[30] = 1e-4  # an early dip below the threshold does not count: it rose again
+    ts = xr.Dataset({"kinetic_energy": ("time", ke)}, coords={"time": t})
+    run = RunData(path=Path("."), fields=xr.Dataset(attrs={"arrest_detected_at": 35.0}),
+                  timeseries=ts)
+    est = time_to_arrest(run)
+    assert abs(est.value - 2 * math.log(500)) <= 0.1 and est.error == pytest.approx(0.05)
     assert time_to_arrest(RunData(path=Path("."), fields=xr.Dataset())) is None
