@@ -202,12 +202,14 @@ def write_ladder(path: str | Path) -> tuple[Path, Path]:
     return nc, png
 
 
-def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None) -> dict:
+def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None,
+              match=("outcome", "regime")) -> dict:
     """The cheapest level whose every observable is within `tol` of the paper level and
     whose outcome (steady, accelerating, arrested, ...) and regime are the paper level's.
 
     observables: names from OBSERVABLES to judge on (default: those the paper level
-    measured). Returns {"default": level name ("paper" when no cheaper level passes),
+    measured). match: the labels a level must share with the paper level (an arrested pile
+    has no meaningful flow regime: match only "outcome" there). Returns {"default": level name ("paper" when no cheaper level passes),
     "speedup", "levels": {name: {"passes", "why", "errors": {obs: (rel, sigma)}}}}.
     A pass is on the point estimate; `resolved` says whether the noise (2 sigma) is below
     `tol` as well, i.e. whether the ladder could have seen a `tol` difference at all.
@@ -223,7 +225,7 @@ def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None) -> dict:
         errs = {o: (float(lv[f"{o}_relative_error"]), float(lv[f"{o}_relative_error_sigma"]))
                 for o in observables}
         why = []
-        for key in ("outcome", "regime"):
+        for key in match:
             if key in ds.coords and str(lv[key].values) != str(ref[key].values):
                 why.append(f"{key} {str(lv[key].values)!r} != {str(ref[key].values)!r}")
         bad = [o for o, (r, _) in errs.items() if not (abs(r) <= tol)]
@@ -234,7 +236,7 @@ def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None) -> dict:
     passing = [n for n in names if n != FAITHFUL and out[n]["passes"]]
     best = max(passing, key=lambda n: out[n]["speedup"], default=FAITHFUL)
     return {"default": best, "speedup": out[best]["speedup"], "levels": out,
-            "observables": list(observables), "tol": tol}
+            "observables": list(observables), "tol": tol, "match": list(match)}
 
 
 def _level_numerics(run_dir: Path) -> dict:
@@ -253,12 +255,13 @@ def _q(v) -> str:
 
 
 def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on: str,
-                tol: float = 0.03, observables=None, ladder: str | None = None) -> str:
+                tol: float = 0.03, observables=None, ladder: str | None = None,
+                match=("outcome", "regime")) -> str:
     """The rules.toml text of one scene class, from a ladder directory: its default
     fidelity (`recommend`), and per level the numerics, largest error and speed-up."""
     root = Path(root)
     ds = xr.open_dataset(root / "fidelity.nc")
-    rec = recommend(ds, tol, observables)
+    rec = recommend(ds, tol, observables, match)
 
     def val(v):
         if isinstance(v, bool):
@@ -273,6 +276,7 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
              f"ladder = {_q(ladder or str(root / 'fidelity.nc'))}",
              f"tolerance = {tol:g}",
              "observables = [" + ", ".join(_q(o) for o in rec["observables"]) + "]",
+             "match = [" + ", ".join(_q(m) for m in rec["match"]) + "]",
              f"default = {_q(rec['default'])}"]
     verdict = (f"{rec['default']}: every observable within {tol:.0%}, {rec['speedup']:.1f}x cheaper"
                if rec["default"] != FAITHFUL else
@@ -336,6 +340,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tol", type=float, default=0.03)
     ap.add_argument("--observables", help="comma-separated subset of OBSERVABLES")
     ap.add_argument("--ladder-path", help="path of fidelity.nc as stored in rules.toml")
+    ap.add_argument("--match", default="outcome,regime",
+                    help="labels a level must share with the paper level (comma-separated)")
     a = ap.parse_args(argv)
     nc, png = write_ladder(a.ladder)
     print(f"# wrote {nc} and {png}")
@@ -345,7 +351,8 @@ def main(argv=None) -> int:
         applies = tomllib.loads("\n".join(a.applies.split(","))) if a.applies else {}
         obs = a.observables.split(",") if a.observables else None
         print(rules_entry(a.ladder, a.rules, applies=applies, measured_on=a.measured_on,
-                          tol=a.tol, observables=obs, ladder=a.ladder_path))
+                          tol=a.tol, observables=obs, ladder=a.ladder_path,
+                          match=tuple(m for m in a.match.split(",") if m)))
     return 0
 
 

@@ -21,7 +21,8 @@ def test_rules_match_their_measured_ladders():
     assert data["classes"], "no class"
     for cname, cls in data["classes"].items():
         with xr.open_dataset(ROOT / cls["ladder"]) as ds:
-            rec = recommend(ds, cls["tolerance"], cls["observables"])
+            rec = recommend(ds, cls["tolerance"], cls["observables"],
+                            cls.get("match", ("outcome", "regime")))
             assert cls["default"] == rec["default"], cname
             for name, lv in cls["levels"].items():
                 got = ds.sel(level=name)
