@@ -291,7 +291,8 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
         lines += ["", f"[classes.{class_name}.levels.{_q(name)}]",
                   f"k_n = {num['k_n']:g}", f"steps_per_contact = {num['steps_per_contact']:g}",
                   f"pair_model = {_q(num['pair_model'])}",
-                  f"max_relative_error = {float(ds['max_relative_error'].sel(level=name)):.4g}",
+                  # over this class's observables (ds.max_relative_error is over all)
+                  f"max_relative_error = {abs(float(np.nan_to_num(worst[1][0]))):.4g}",
                   f"speedup = {lv['speedup']:.4g}",
                   f"passes = {val(lv['passes'])}",
                   f"why = {_q(lv['why'] or 'all within tolerance')}",

@@ -191,7 +191,7 @@ def expected_error(scene: Scene) -> str:
         return ("no measured ladder for this kind of scene (inputs/fidelity/rules.toml): "
                 "expected error vs the paper's settings not measured")
     cls = rules["classes"][cname]
-    head = f"scene class {cname!r} (ladder: {cls.get('measured_on', '?')}); default {cls['default']!r}"
+    head = f"scene class {cname!r} (inputs/fidelity/rules.toml), default fidelity {cls['default']!r}"
     if faithful:
         return f"{head}; these are the paper's settings, the reference level"
     for name, lv in cls.get("levels", {}).items():

@@ -26,8 +26,10 @@ def test_rules_match_their_measured_ladders():
             assert cls["default"] == rec["default"], cname
             for name, lv in cls["levels"].items():
                 got = ds.sel(level=name)
-                # rules quote the ladder rounded to 4 significant digits
-                assert lv["max_relative_error"] == pytest.approx(float(got.max_relative_error), rel=1e-3), name
+                # rules quote the ladder rounded to 4 significant digits; the largest
+                # error is over the class's own observables
+                worst = max(abs(float(got[f"{o}_relative_error"])) for o in cls["observables"])
+                assert lv["max_relative_error"] == pytest.approx(worst, rel=1e-3), name
                 assert lv["speedup"] == pytest.approx(float(got.speedup), rel=1e-3), name
                 assert lv["passes"] == rec["levels"][name]["passes"], name
 
