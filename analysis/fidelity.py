@@ -58,8 +58,11 @@ def _cost(run_dir: Path) -> tuple[float, str]:
     return float("nan"), "none"
 
 
-def compile_ladder(path: str | Path) -> xr.Dataset:
-    """fidelity.nc content: dim `level`; value, error, relative error (+ its error)."""
+def compile_ladder(path: str | Path, span: tuple[float, float] | None = None) -> xr.Dataset:
+    """fidelity.nc content: dim `level`; value, error, relative error (+ its error).
+
+    span: compare every level over the windows within [t0, t1] only (a shorter level,
+    e.g. the expensive k_n = 3.35e6 check, against the same stretch of the others)."""
     from .summary import load_run, measure_run
 
     root = Path(path)
@@ -67,7 +70,7 @@ def compile_ladder(path: str | Path) -> xr.Dataset:
                     key=lambda p: (p.name != FAITHFUL, p.name))
     if not levels or levels[0].name != FAITHFUL:
         raise FileNotFoundError(f"{root}: no '{FAITHFUL}' level with fields.nc; run chute fidelity")
-    summ = {p.name: measure_run(load_run(p)) for p in levels}
+    summ = {p.name: measure_run(load_run(p), span=span) for p in levels}
     names = [p.name for p in levels]
     ref = summ[FAITHFUL].estimates
     data = {}
@@ -115,6 +118,8 @@ def compile_ladder(path: str | Path) -> xr.Dataset:
                                   "outcome": ("level", outcome)})
     ds.attrs.update({"title": "chute-study fidelity ladder", "faithful_level": FAITHFUL,
                      "Conventions": "CF-1.8"})
+    if span is not None:
+        ds.attrs["compared_span"] = f"t = {span[0]:g} to {span[1]:g} sqrt(D/g)"
     return ds
 
 
@@ -185,12 +190,12 @@ def plot_chart(ds: xr.Dataset, ax=None):
     return ax
 
 
-def write_ladder(path: str | Path) -> tuple[Path, Path]:
+def write_ladder(path: str | Path, span: tuple[float, float] | None = None) -> tuple[Path, Path]:
     """Write DIR/fidelity.nc and DIR/fidelity.png; returns both paths."""
     import matplotlib.pyplot as plt
 
     root = Path(path)
-    ds = compile_ladder(root)
+    ds = compile_ladder(root, span)
     nc = root / "fidelity.nc"
     tmp = root / ".fidelity.nc.tmp"
     ds.to_netcdf(tmp)
@@ -343,8 +348,10 @@ def main(argv=None) -> int:
     ap.add_argument("--ladder-path", help="path of fidelity.nc as stored in rules.toml")
     ap.add_argument("--match", default="outcome,regime",
                     help="labels a level must share with the paper level (comma-separated)")
+    ap.add_argument("--span", help="t0,t1: compare every level over the windows in [t0, t1]")
     a = ap.parse_args(argv)
-    nc, png = write_ladder(a.ladder)
+    span = tuple(float(x) for x in a.span.split(",")) if a.span else None
+    nc, png = write_ladder(a.ladder, span)
     print(f"# wrote {nc} and {png}")
     with xr.open_dataset(nc) as ds:
         print(markdown_table(ds))

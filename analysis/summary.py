@@ -223,7 +223,18 @@ class RunSummary:
         return self.classification.regime if self.classification else None
 
 
-def measure_run(run: RunData, windows=None) -> RunSummary:
+def windows_in_span(fields: xr.Dataset, t0: float, t1: float) -> list[int]:
+    """Positions of the averaging windows lying within [t0, t1]."""
+    start = np.asarray(fields["window_start"].values, dtype=float)
+    end = np.asarray(fields["window_end"].values, dtype=float)
+    tol = 1e-6 * max(1.0, abs(t1))
+    idx = [i for i in range(start.size) if start[i] >= t0 - tol and end[i] <= t1 + tol]
+    if not idx:
+        raise ValueError(f"no averaging window within t = [{t0:g}, {t1:g}]")
+    return idx
+
+
+def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = None) -> RunSummary:
     """Every scalar of QUANTITIES that the run's data supports, with standard errors
     (block averaging over the steady windows; fit errors for a single window; the
     larger of block and autocorrelation errors for time-series means)."""
@@ -231,6 +242,10 @@ def measure_run(run: RunData, windows=None) -> RunSummary:
     shape = None
     cls = None
     f = run.fields
+    if span is not None and f is not None:
+        # compare runs over one common time span (e.g. a short level against the same
+        # stretch of a long one): its windows, and the time series cut to it
+        windows = windows_in_span(f, *span)
     if f is not None:
         est.update(window_estimates(_per_window, f, windows, fallback_errors=_fit_errors))
         if "window_start" in f.coords and "window" in f.dims:
@@ -255,6 +270,9 @@ def measure_run(run: RunData, windows=None) -> RunSummary:
         since = _attr_float(run, "steady_since")
         t_from = since if since is not None and since >= 0 else None
         ke = run.timeseries["kinetic_energy"]
+        if span is not None:
+            t_from = span[0]
+            ke = ke.where(ke["time"] <= span[1] + 1e-9, drop=True)
         est["kinetic_energy"] = time_series_mean(ke, t_from=t_from)
         try:
             est["kinetic_energy_growth_rate"] = growth_rate(ke, t_from=t_from)

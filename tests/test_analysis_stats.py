@@ -154,3 +154,15 @@ def test_time_to_arrest_from_the_attribute():
     est = time_to_arrest(run)
     assert abs(est.value - 2 * math.log(500)) <= 0.1 and est.error == pytest.approx(0.05)
     assert time_to_arrest(RunData(path=Path("."), fields=xr.Dataset())) is None
+
+
+def test_windows_in_span_picks_the_windows_inside():
+    from analysis.summary import windows_in_span
+
+    f = xr.Dataset(coords={"window": np.arange(6),
+                           "window_start": ("window", np.arange(6) * 10.0),
+                           "window_end": ("window", np.arange(1, 7) * 10.0)})
+    assert windows_in_span(f, 10.0, 30.0) == [1, 2]
+    assert windows_in_span(f, 0.0, 60.0) == list(range(6))
+    with pytest.raises(ValueError, match="no averaging window"):
+        windows_in_span(f, 12.0, 18.0)
