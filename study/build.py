@@ -213,7 +213,7 @@ def model_commands(scene: Scene) -> list[str]:
     cmds = [
         f"group flowing type {FLOWING}",
         f"group fixed type {FIXED}",
-        f"neighbor {scene.numerics.skin:.17g} bin",
+        f"neighbor {scene.skin:.17g} bin",
         "neigh_modify delay 0 every 1 check yes",
         f"timestep {scene.dt:.17g}",
         "fix integrate flowing nve/sphere",

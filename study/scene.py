@@ -142,9 +142,10 @@ class Numerics:
         "hooke/history" (LAMMPS gran/hooke/history, exact e only for two mean grains;
         1.6-1.8x faster in isolated tests, but 0.99-1.01x in the flowing reference
         scene, bench/README.md).
-    skin (float): neighbour-list skin [D]; 0.1 measured 10 % faster than 0.2 and 0.3
-        in the flowing reference (bench/README.md); rebuilds are checked every step, so
-        the skin never changes the physics.
+    skin (float | None): neighbour-list skin [D]; None (default): `Scene.skin`, 0.1 at
+        the paper's dt and growing as sqrt(dt) (bench/README.md: 0.1 measured 10 % faster
+        than 0.2 at dt = 1e-4, 0.3 20 % faster than 0.1 at dt = 1.26e-3). Rebuilds are
+        checked every step, so the skin never changes the physics.
     seed (int): seed of every random draw (diameters, positions, velocities).
     allow_unsafe_dt (bool): accept dt past the stability bound (stability studies).
     """
@@ -152,7 +153,7 @@ class Numerics:
     dt: float | None = None
     steps_per_contact: float | None = None
     pair_model: str = "granular"
-    skin: float = 0.1
+    skin: float | None = None
     seed: int = 2013
     allow_unsafe_dt: bool = False
 
@@ -243,6 +244,17 @@ class Scene:
         if n.steps_per_contact is not None:
             return self.mean_contact_time / n.steps_per_contact
         return n.dt if n.dt is not None else 1.0e-4
+
+    @property
+    def skin(self) -> float:
+        """Neighbour skin [D]: numerics.skin, else 0.1 sqrt(dt / 1e-4) within [0.1, 0.5].
+
+        The best skin balances list builds (every ~skin / (2 v dt) steps) against the
+        pair loop over the skin shell, so it grows as sqrt(v dt); measured optima: 0.1 at
+        dt = 1e-4, 0.3 at dt = 1.26e-3 (both in the 21 deg reference flow)."""
+        if self.numerics.skin is not None:
+            return self.numerics.skin
+        return min(0.5, max(0.1, 0.1 * math.sqrt(self.dt / 1.0e-4)))
 
     def steps(self, t: float) -> int:
         """Number of steps covering time t [sqrt(D/g)] (at least 1)."""
@@ -439,7 +451,7 @@ def validate(s: Scene) -> None:
         _require(n.steps_per_contact > 0.0, "numerics.steps_per_contact", n.steps_per_contact, "> 0")
     _require(n.pair_model in ("granular", "hooke/history"), "numerics.pair_model", n.pair_model,
              '"granular" or "hooke/history"')
-    _require(n.skin > 0.0, "numerics.skin", n.skin, "skin > 0 [D]")
+    _require(n.skin is None or n.skin > 0.0, "numerics.skin", n.skin, "skin > 0 [D] (or none: automatic)")
     _require(n.seed > 0, "numerics.seed", n.seed, "a positive integer")
     bound = s.shortest_contact_time / MIN_STEPS_PER_CONTACT
     if s.dt > bound and not n.allow_unsafe_dt:

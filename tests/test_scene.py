@@ -9,6 +9,10 @@ import pytest
 from study import SceneError, load_scene
 from study.scene import Scene, tomllib
 
+from conftest import ROOT
+
+ROOT_INPUTS = ROOT / "inputs"
+
 
 def test_reference_scene_is_table_I(reference_path):
     s = load_scene(reference_path)
@@ -115,3 +119,16 @@ def test_a_material_missing_keys_is_named(tmp_path):
 
     with pytest.raises(SceneError, match=r"missing key\(s\) e_t, mu in \[material.grain_grain\]"):
         _build(Material, {"e_n": 0.9, "k_n": 1e5}, "material.grain_grain.")
+
+
+def test_automatic_skin_grows_as_sqrt_dt_within_bounds():
+    """0.1 D at the paper's dt (measured best there), sqrt(dt) growth (0.35 at the
+    12.6x larger dt where 0.3 measured best), capped at 0.5; an explicit skin wins."""
+    ref = ROOT_INPUTS / "brodu2013" / "reference.toml"
+    assert load_scene(ref).skin == pytest.approx(0.1)
+    cheap = load_scene(ref, ["numerics.dt=none", "numerics.steps_per_contact=25",
+                             "material.grain_grain.k_n=5e3", "material.grain_wall.k_n=5e3"])
+    assert cheap.skin == pytest.approx(0.1 * math.sqrt(cheap.dt / 1e-4)) and 0.3 < cheap.skin < 0.4
+    assert load_scene(ref, ["numerics.dt=1e-2", "numerics.allow_unsafe_dt=true"]).skin == 0.5
+    assert load_scene(ref, ["numerics.dt=1e-5"]).skin == 0.1
+    assert load_scene(ref, ["numerics.skin=0.2"]).skin == 0.2
