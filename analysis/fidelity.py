@@ -58,15 +58,19 @@ def _cost(run_dir: Path) -> tuple[float, str]:
     return float("nan"), "none"
 
 
-def compile_ladder(path: str | Path, span: tuple[float, float] | None = None) -> xr.Dataset:
+def compile_ladder(path: str | Path, span: tuple[float, float] | None = None,
+                   include_incomplete: bool = False) -> xr.Dataset:
     """fidelity.nc content: dim `level`; value, error, relative error (+ its error).
 
     span: compare every level over the windows within [t0, t1] only (a shorter level,
-    e.g. the expensive k_n = 3.35e6 check, against the same stretch of the others)."""
+    e.g. the expensive k_n = 3.35e6 check, against the same stretch of the others).
+    include_incomplete: also levels still running or stopped early (no complete.json);
+    by default only complete levels count, so a ladder can be compiled while it runs."""
     from .summary import load_run, measure_run
 
     root = Path(path)
-    levels = sorted([p for p in root.iterdir() if (p / "fields.nc").exists()],
+    levels = sorted([p for p in root.iterdir() if (p / "fields.nc").exists()
+                     and (include_incomplete or (p / "complete.json").exists())],
                     key=lambda p: (p.name != FAITHFUL, p.name))
     if not levels or levels[0].name != FAITHFUL:
         raise FileNotFoundError(f"{root}: no '{FAITHFUL}' level with fields.nc; run chute fidelity")
@@ -190,12 +194,13 @@ def plot_chart(ds: xr.Dataset, ax=None):
     return ax
 
 
-def write_ladder(path: str | Path, span: tuple[float, float] | None = None) -> tuple[Path, Path]:
+def write_ladder(path: str | Path, span: tuple[float, float] | None = None,
+                 include_incomplete: bool = False) -> tuple[Path, Path]:
     """Write DIR/fidelity.nc and DIR/fidelity.png; returns both paths."""
     import matplotlib.pyplot as plt
 
     root = Path(path)
-    ds = compile_ladder(root, span)
+    ds = compile_ladder(root, span, include_incomplete)
     nc = root / "fidelity.nc"
     tmp = root / ".fidelity.nc.tmp"
     ds.to_netcdf(tmp)
@@ -349,9 +354,11 @@ def main(argv=None) -> int:
     ap.add_argument("--match", default="outcome,regime",
                     help="labels a level must share with the paper level (comma-separated)")
     ap.add_argument("--span", help="t0,t1: compare every level over the windows in [t0, t1]")
+    ap.add_argument("--include-incomplete", action="store_true",
+                    help="also levels without complete.json (running or stopped early)")
     a = ap.parse_args(argv)
     span = tuple(float(x) for x in a.span.split(",")) if a.span else None
-    nc, png = write_ladder(a.ladder, span)
+    nc, png = write_ladder(a.ladder, span, a.include_incomplete)
     print(f"# wrote {nc} and {png}")
     with xr.open_dataset(nc) as ds:
         print(markdown_table(ds))
