@@ -249,14 +249,28 @@ def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None,
             "observables": list(observables), "tol": tol, "match": list(match)}
 
 
-def _level_numerics(run_dir: Path) -> dict:
-    """k_n, steps per mean contact and pair model of a level, from its scene.toml."""
-    from study.scene import load_scene  # pure Python: no LAMMPS import
+def mean_contact_time(k_n: float, e_n: float) -> float:
+    """Duration of a contact between two mean grains (m_eff = m/2) of the paper's linear
+    spring-dashpot with restitution e_n [sqrt(D/g)]: sqrt(m_eff (pi^2 + ln^2 e_n) / k_n).
+    Equal to study.scene.Scene.mean_contact_time (tests/test_fidelity_rules.py)."""
+    return math.sqrt(0.5 * (math.pi ** 2 + math.log(e_n) ** 2) / k_n)
 
-    s = load_scene(run_dir / "scene.toml")
-    return {"k_n": float(s.material.grain_grain.k_n),
-            "steps_per_contact": round(float(s.mean_contact_time / s.dt), 3),
-            "pair_model": s.numerics.pair_model}
+
+def _level_numerics(run_dir: Path) -> dict:
+    """k_n, steps per mean contact and pair model of a level, from its scene.toml (read
+    here, not through study: analysis never imports the simulation package)."""
+    import tomllib
+
+    sc = tomllib.loads((run_dir / "scene.toml").read_text())
+    gg = sc.get("material", {}).get("grain_grain", {})
+    num = sc.get("numerics", {})
+    k_n, e_n = float(gg.get("k_n", 2.0e5)), float(gg.get("e_n", 0.972))
+    tau = mean_contact_time(k_n, e_n)
+    spc = num.get("steps_per_contact")
+    if spc is None:
+        spc = tau / float(num.get("dt", 1.0e-4))
+    return {"k_n": k_n, "steps_per_contact": round(float(spc), 3),
+            "pair_model": num.get("pair_model", "granular")}
 
 
 def _q(v) -> str:

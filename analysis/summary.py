@@ -309,10 +309,15 @@ def time_to_steady(run: RunData) -> Estimate | None:
                     method=f"drift test at checkpoints (every {check:g}) minus steady_span {span:g}")
 
 
+#: kinetic energy per grain below which a flow counts as arrested [m g D]; the value of
+#: study.steady.ARREST_KINETIC_ENERGY (tests/test_analysis_stats.py checks they agree)
+ARREST_KINETIC_ENERGY = 1e-3
+
+
 def time_to_arrest(run: RunData) -> Estimate | None:
     """For a run the until = "steady" loop found arrested (attribute `arrest_detected_at`
     >= 0): the first time from which the kinetic energy per grain stays below the arrest
-    threshold (study.steady.ARREST_KINETIC_ENERGY), from the time series (error: half the
+    threshold (ARREST_KINETIC_ENERGY), from the time series (error: half the
     sampling interval); without a time series, the detection time itself (error: half the
     checkpoint interval). None when it never arrested."""
     at = _attr_float(run, "arrest_detected_at")
@@ -320,8 +325,6 @@ def time_to_arrest(run: RunData) -> Estimate | None:
         return None
     ts = run.timeseries
     if ts is not None and "kinetic_energy" in ts and ts.sizes.get("time", 0) > 1:
-        from study.steady import ARREST_KINETIC_ENERGY  # numpy only
-
         t = ts["time"].values
         above = np.nonzero(ts["kinetic_energy"].values >= ARREST_KINETIC_ENERGY)[0]
         i = 0 if above.size == 0 else min(above[-1] + 1, t.size - 1)

@@ -166,3 +166,10 @@ def test_windows_in_span_picks_the_windows_inside():
     assert windows_in_span(f, 0.0, 60.0) == list(range(6))
     with pytest.raises(ValueError, match="no averaging window"):
         windows_in_span(f, 12.0, 18.0)
+
+
+def test_arrest_threshold_is_the_simulations():
+    from analysis.summary import ARREST_KINETIC_ENERGY
+    from study.steady import ARREST_KINETIC_ENERGY as study_value
+
+    assert ARREST_KINETIC_ENERGY == study_value

@@ -85,3 +85,13 @@ def test_markdown_table_quotes_every_level_with_its_noise():
     text = markdown_table(ds)
     assert "| l2 | 1.67 | 6.00 | steady / unidirectional | +8.0 ± 0.4 |" in text
     assert "Paper-level values: kinetic_energy = 1 ± 0.001" in text
+
+
+def test_mean_contact_time_is_the_scenes():
+    from analysis.fidelity import mean_contact_time
+    from study import load_scene
+
+    for over in ([], ["material.grain_grain.k_n=5e3", "material.grain_grain.e_n=0.5"]):
+        s = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml", over)
+        gg = s.material.grain_grain
+        assert mean_contact_time(gg.k_n, gg.e_n) == pytest.approx(s.mean_contact_time, rel=1e-12)
