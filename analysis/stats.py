@@ -17,6 +17,7 @@ measurement to the pooled steady windows (the value) and to each window separate
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -141,6 +142,36 @@ def time_series_mean(ts: xr.DataArray, t_from: float | None = None) -> Estimate:
     errs = [e for e in (b.error, c.error) if np.isfinite(e)]
     return Estimate(value=b.value, error=max(errs) if errs else float("nan"),
                     n=min(b.n, c.n), method="max(block average, autocorrelation)")
+
+
+def trend_aware_mean(ts: xr.DataArray, t_from: float | None = None, k: float = 3.0) -> Estimate:
+    """Mean of a `time` series from `t_from` on, like `time_series_mean`, but when the
+    series has a significant linear trend (slope of 10 block means > k standard errors,
+    an accelerating transient), the error comes from the fluctuations about that trend:
+    two runs compared over the same span share the trend, and block averaging of the raw
+    series would count the trend itself as noise."""
+    t = ts["time"].values
+    if t_from is None:
+        t_from = t[0] + 0.5 * (t[-1] - t[0])
+    keep = t >= t_from
+    tt, a = t[keep], ts.values[keep]
+    plain = time_series_mean(ts, t_from=t_from)
+    if a.size < 40:
+        return plain
+    tb = np.array([b.mean() for b in np.array_split(tt, 10)])
+    ab = np.array([b.mean() for b in np.array_split(a, 10)])
+    A = np.vstack([tb - tb.mean(), np.ones_like(tb)]).T
+    coef, *_ = np.linalg.lstsq(A, ab, rcond=None)
+    r = ab - A @ coef
+    se = math.sqrt(float(r @ r) / 8 / float(((tb - tb.mean()) ** 2).sum()))
+    if not abs(coef[0]) > k * se:
+        return plain
+    resid = a - coef[0] * (tt - tb.mean())
+    b = block_average(resid, n_blocks=10)
+    c = autocorrelation_error(resid)
+    errs = [e for e in (b.error, c.error) if np.isfinite(e)]
+    return Estimate(value=plain.value, error=max(errs) if errs else float("nan"),
+                    n=min(b.n, c.n), method="max(block, autocorrelation) about the linear trend")
 
 
 def window_estimate(func: Callable[[xr.Dataset], float], fields: xr.Dataset,

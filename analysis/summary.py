@@ -19,7 +19,7 @@ import xarray as xr
 
 from . import bagnold, profiles, regimes, rheology
 from ._common import Z0, attrs, steady_mean, steady_windows, width
-from .stats import Estimate, time_series_mean, window_estimates
+from .stats import Estimate, trend_aware_mean, window_estimates
 
 FIELDS_FILE = "fields.nc"
 TIMESERIES_FILE = "timeseries.nc"
@@ -273,7 +273,7 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         if span is not None:
             t_from = span[0]
             ke = ke.where(ke["time"] <= span[1] + 1e-9, drop=True)
-        est["kinetic_energy"] = time_series_mean(ke, t_from=t_from)
+        est["kinetic_energy"] = trend_aware_mean(ke, t_from=t_from)
         try:
             est["kinetic_energy_growth_rate"] = growth_rate(ke, t_from=t_from)
         except ValueError:

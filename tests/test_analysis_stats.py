@@ -173,3 +173,23 @@ def test_arrest_threshold_is_the_simulations():
     from study.steady import ARREST_KINETIC_ENERGY as study_value
 
     assert ARREST_KINETIC_ENERGY == study_value
+
+
+def test_trend_aware_mean_takes_the_noise_about_a_significant_trend():
+    """A ramp plus white noise: the plain block error counts the ramp as noise (far larger
+    than sigma/sqrt(n)); the trend-aware error is the white-noise one. A flat series gets
+    the plain estimate."""
+    from analysis.stats import time_series_mean, trend_aware_mean
+
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 50.0, 0.01)
+    sd = 1.0
+    ramp = xr.DataArray(10.0 + 0.2 * t + rng.normal(0.0, sd, t.size), coords={"time": t}, dims="time")
+    plain = time_series_mean(ramp, t_from=0.0)
+    aware = trend_aware_mean(ramp, t_from=0.0)
+    assert aware.value == plain.value
+    white = sd / math.sqrt(t.size)
+    assert plain.error > 10 * white
+    assert 0.5 * white < aware.error < 2.0 * white
+    flat = xr.DataArray(10.0 + rng.normal(0.0, sd, t.size), coords={"time": t}, dims="time")
+    assert trend_aware_mean(flat, t_from=0.0).error == time_series_mean(flat, t_from=0.0).error
