@@ -24,6 +24,58 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
+START = {16: ("RUNS/ref16/checkpoints/restart.500000", 50),
+         21: ("RUNS/ref21/checkpoints/restart.1000000", 100)}
+
+README = """# Fidelity ladder on the paper's scene at {theta} deg
+
+Written by `bench/paper_ladders.py` from the ladder run by
+
+```
+chute fidelity inputs/brodu2013/reference.toml --set channel.theta_deg={theta} \\
+    --out RUNS/ladder{theta} --start-from {start[0]} \\
+    --settle 10 --measure 50 --windows 5 --quiet \\
+    --levels kn5e3-spc25.toml kn5e3.toml spc10.toml kn2e4.toml spc25.toml kn5e4.toml hooke.toml
+```
+
+(RUNS = /root/chute-runs; level files in `inputs/fidelity/`.) The scene is the paper's
+(Table I, Sec. IV A: 10,287 grains, L = 20 D, W = 68 D, holdup 4, flat frictional base and
+walls). Every level starts from the same state: the paper-settings run at t = {start[1]}
+sqrt(D/g) after the drop, a flow still accelerating. Each level re-equilibrates its
+contacts for 10 sqrt(D/g) with its own model (a contact lasts 5e-3 to 2e-2), then is
+measured over the next 50 in 5 windows of 10. So the ladder compares the **same
+developing flow over the same 50 sqrt(D/g)**, not steady states: a steady state at this
+scale needs thousands of D travelled (paper Fig. 5), hours of CPU per level.
+
+Errors: relative difference from the paper level in %, ± its standard error (block
+averages over the 5 windows; the kinetic energy from the time series sampled every 1,000
+reference steps, its error taken about the shared linear trend). One realisation per
+level: the spread of the trend between realisations is not measured. Costs: CPU seconds
+received per sqrt(D/g) on one rank (the host stole 5-55 % of the CPUs; wall time would
+overstate it), all at skin 0.1 D (the automatic skin now gives the cheap levels another
+15-20 %, `bench/README.md` section 6).
+
+{table}
+"""
+
+STIFF_README = """# k_n = 3.35e6 (the paper's material value) against k_n = 2e5, at 21 deg
+
+```
+chute fidelity inputs/brodu2013/reference.toml --set channel.theta_deg=21 \\
+    --out RUNS/ladder21-stiff --start-from RUNS/ref21/checkpoints/restart.1000000 \\
+    --settle 10 --measure 10 --windows 2 --levels inputs/fidelity/kn3p35e6.toml
+python -m analysis.fidelity RUNS/ladder21-stiff --span 0,10 --include-incomplete
+```
+
+`paper` is a link to the paper level of `RUNS/ladder21` (same start, the flow at t = 100).
+The stiff level (dt = 2.44e-5 following the contact time, 49.7 steps per contact) ran
+10 sqrt(D/g) from the same state and was stopped there (it costs ~4x the paper level); both
+are compared over t = 0-10 (the paper level's first window, the stiff level's two windows
+of 5). Where the paper level has one window, its standard error is unknown (nan).
+
+{table}
+"""
+
 #: scene class of each reference angle: name and `applies` criteria (rules.toml)
 CLASSES = {16: ("unidirectional", {"side_walls": True, "W_min": 40.0, "theta_min": 14.0,
                                    "theta_max": 18.0}),
@@ -57,7 +109,10 @@ def main(argv=None) -> int:
         shutil.copy(nc, dst / "fidelity.nc")
         shutil.copy(png, dst / "fidelity.png")
         with xr.open_dataset(nc) as ds:
-            (dst / "table.md").write_text(markdown_table(ds))
+            table = markdown_table(ds)
+            (dst / "table.md").write_text(table)
+            (dst / "README.md").write_text(README.format(theta=theta, start=START[theta],
+                                                         table=table))
             plot_chart(ds, ax)
         ax.set_title(f"paper scene, {theta} deg: 50 sqrt(D/g) from a developed flow")
         if a.rules:
@@ -81,7 +136,9 @@ def main(argv=None) -> int:
         dst.mkdir(parents=True, exist_ok=True)
         shutil.copy(nc, dst / "fidelity.nc")
         with xr.open_dataset(nc) as ds:
-            (dst / "table.md").write_text(markdown_table(ds))
+            table = markdown_table(ds)
+            (dst / "table.md").write_text(table)
+            (dst / "README.md").write_text(STIFF_README.format(table=table))
         print(f"{dst}: table.md, fidelity.nc (compared over t = 0-10)")
     return 0
 
