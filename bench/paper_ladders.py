@@ -48,8 +48,10 @@ developing flow over the same 50 sqrt(D/g)**, not steady states: a steady state 
 scale needs thousands of D travelled (paper Fig. 5), hours of CPU per level.
 
 Errors: relative difference from the paper level in %, ± its standard error (block
-averages over the 5 windows; the kinetic energy from the time series sampled every 1,000
-reference steps, its error taken about the shared linear trend). One realisation per
+averages over the 5 windows; the kinetic energy from the time series, its error taken
+about the shared linear trend). Samples come every 1,000 of each level's own steps: every
+0.1 sqrt(D/g) at the paper's dt, every 1.26 at kn5e3-spc25, so cheap levels average fewer
+samples. One realisation per
 level: the spread of the trend between realisations is not measured. Costs: CPU seconds
 received per sqrt(D/g) on one rank (the host stole 5-55 % of the CPUs; wall time would
 overstate it), all at skin 0.1 D (the automatic skin now gives the cheap levels another
