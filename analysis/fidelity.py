@@ -306,6 +306,11 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
                if rec["default"] != FAITHFUL else
                f"no cheaper level keeps every observable within {tol:.0%}: use the paper's settings")
     lines.append(f"verdict = {_q(verdict)}")
+    relaxed = []
+    for t in (0.05, 0.10):
+        r = recommend(ds, t, observables, match)
+        relaxed.append(f"within {t:.0%}: {r['default']} ({r['speedup']:.1f}x)")
+    lines.append(f"relaxed = {_q('; '.join(relaxed))}")
     for name, lv in rec["levels"].items():
         if name == FAITHFUL:
             continue

@@ -97,6 +97,9 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=Path, default=Path("/root/chute-runs"))
     ap.add_argument("--rules", action="store_true",
                     help="also write each angle's rules.toml entry to DIR/rules-entry.toml")
+    ap.add_argument("--write-rules", action="store_true",
+                    help="rewrite inputs/fidelity/rules.toml from every measured ladder "
+                         "(mini-ladder, arrest13, ladder16, ladder21 under --runs)")
     a = ap.parse_args(argv)
     out = ROOT / "bench" / "results"
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), constrained_layout=True, sharey=True)
@@ -142,7 +145,64 @@ def main(argv=None) -> int:
             (dst / "table.md").write_text(table)
             (dst / "README.md").write_text(STIFF_README.format(table=table))
         print(f"{dst}: table.md, fidelity.nc (compared over t = 0-10)")
+    if a.write_rules:
+        write_rules(a.runs)
     return 0
+
+
+RULES_HEADER = """# Measured fidelity rules: the default fidelity of each scene class, and what each cheaper
+# level costs in accuracy there. Written by `bench/paper_ladders.py --write-rules` from the
+# `chute fidelity` ladders (each entry by `python -m analysis.fidelity LADDER --rules CLASS`),
+# quoting their fidelity.nc (tests/test_fidelity_rules.py checks the numbers).
+#
+# The rule: a level passes when each observable of `observables` is within `tolerance`
+# (relative, point estimate) of the paper-settings level AND its `match` labels (outcome,
+# regime) are the paper level's; the class default is the cheapest passing level, else
+# "paper". `relaxed` names the cheapest level at 5 % and 10 %. Each difference comes with
+# its standard error in the ladder (`why` and `worst` quote both): a difference below its
+# noise is not an effect.
+#
+# `applies` selects the scenes a class covers (first match wins): side_walls, W_min <= W <
+# W_max [D], theta_min <= theta < theta_max [deg]. `chute run` prints the class, its
+# default and, for the scene's numerics, the matching level's measured error. A scene in
+# no class (e.g. periodic y) gets "not measured": nothing is claimed for it.
+
+"""
+
+
+def write_rules(runs: Path) -> None:
+    from analysis.fidelity import rules_entry
+
+    parts = [RULES_HEADER]
+    parts.append(rules_entry(
+        runs / "mini-ladder", "narrow_channel",
+        applies={"side_walls": True, "W_max": 40.0, "theta_min": 14.0},
+        ladder="bench/results/mini-ladder-18p5deg/fidelity.nc",
+        measured_on=("inputs/ladder/mini-reference.toml (W = 16 D, L = 10 D, 1,210 grains, 18.5 "
+                     "deg: creeping just above its arrest threshold), from a flow developed for "
+                     "100 sqrt(D/g) at the paper's settings, 20 sqrt(D/g) re-equilibration, 100 "
+                     "measured in 5 windows; costs wall x ranks on a shared machine")))
+    parts.append(rules_entry(
+        runs / "arrest13", "arrest_check", applies={"side_walls": True, "theta_max": 14.0},
+        ladder="bench/results/arrest-13deg/fidelity.nc",
+        observables=["time_to_arrest", "packing_fraction", "H_p"], match=("outcome",),
+        measured_on=("inputs/ladder/mini-reference.toml at 13 deg (W = 16 D, L = 10 D, 1,210 "
+                     "grains), below the paper's theta_min = 14: each level from the dropped "
+                     "assembly until found arrested; every level, down to kn5e3-spc25 at 10.8x "
+                     "cheaper, gives the verdict arrested; measured at W = 16 D only")))
+    for theta in (16, 21):
+        cname, applies = CLASSES[theta]
+        parts.append(rules_entry(
+            runs / f"ladder{theta}", cname, applies=applies,
+            ladder=f"bench/results/ladder-{theta}deg/fidelity.nc",
+            measured_on=(f"the paper's scene (10,287 grains) at {theta} deg, every level from the "
+                         f"paper-settings flow at t = {START[theta][1]} (still accelerating), 10 "
+                         f"sqrt(D/g) re-equilibration, then 50 measured in 5 windows: the same "
+                         f"developing flow over the same span, not a steady state; CPU-second "
+                         f"costs at skin 0.1")))
+    out = ROOT / "inputs" / "fidelity" / "rules.toml"
+    out.write_text("\n".join(parts))
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
