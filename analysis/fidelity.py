@@ -342,7 +342,7 @@ def markdown_table(ds: xr.Dataset) -> str:
                  f"{str(lv.outcome.values) if 'outcome' in ds.coords else ''} / {str(lv.regime.values)}"]
         for o in obs:
             r, sg = float(lv[f"{o}_relative_error"]), float(lv[f"{o}_relative_error_sigma"])
-            cells.append("—" if not np.isfinite(r) else f"{100 * r:+.1f} ± {100 * sg:.1f}")
+            cells.append("—" if not np.isfinite(r) else f"{100 * r:+.1f} ± {100 * sg:.2g}")
         rows.append("| " + " | ".join(cells) + " |")
     ref = ds.sel(level=FAITHFUL)
     vals = ", ".join(f"{o} = {float(ref[o]):.4g} ± {float(ref[f'{o}_error']):.2g}" for o in obs)
