@@ -25,6 +25,8 @@ import xarray as xr
 from ._common import attrs
 
 FAITHFUL = "paper"
+#: prefix of twin levels: the paper's settings again, a second realisation (noise)
+TWIN = "twin"
 
 #: observable -> key in analysis.summary.QUANTITIES
 OBSERVABLES = {
@@ -243,7 +245,9 @@ def recommend(ds: xr.Dataset, tol: float = 0.03, observables=None,
         resolved = all(2 * sg <= tol for _, sg in errs.values() if np.isfinite(sg))
         out[n] = {"passes": not why, "why": "; ".join(why), "errors": errs,
                   "resolved": resolved, "speedup": float(lv["speedup"])}
-    passing = [n for n in names if n != FAITHFUL and out[n]["passes"]]
+    # twins (inputs/fidelity/twin.toml) measure noise; they are not cheaper models
+    passing = [n for n in names if n != FAITHFUL and not n.startswith(TWIN)
+               and out[n]["passes"]]
     best = max(passing, key=lambda n: out[n]["speedup"], default=FAITHFUL)
     return {"default": best, "speedup": out[best]["speedup"], "levels": out,
             "observables": list(observables), "tol": tol, "match": list(match)}

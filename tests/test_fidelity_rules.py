@@ -57,6 +57,10 @@ def test_recommend_picks_the_cheapest_level_within_tolerance():
     assert rec["default"] == "l2" and rec["speedup"] == 6.0
     assert not rec["levels"]["l3"]["passes"] and "kinetic_energy +8.0%" in rec["levels"]["l3"]["why"]
     assert rec["levels"]["l1"]["resolved"]  # 2 sigma = 0.8 % < 3 %
+    # a twin (a second realisation at the paper's settings) is never the default
+    twin = _ladder({"kinetic_energy": [0, 0.01]}, [1.0, 1.02])
+    twin = twin.assign_coords(level=["paper", "twin"])
+    assert recommend(twin, 0.03)["default"] == "paper"
     # a level in another state fails whatever its numbers
     ds2 = _ladder({"kinetic_energy": [0, 0.01]}, [1.0, 5.0], outcome=["steady", "accelerating"])
     assert recommend(ds2, 0.03)["default"] == "paper"
