@@ -310,13 +310,20 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
                if rec["default"] != FAITHFUL else
                f"no cheaper level keeps every observable within {tol:.0%}: use the paper's settings")
     lines.append(f"verdict = {_q(verdict)}")
+    twins = [n for n in rec["levels"] if n.startswith(TWIN)]
+    if twins:
+        tw = rec["levels"][twins[0]]["errors"]
+        lines.append("twin = " + _q(
+            "a second realisation at the paper's settings differs by " + ", ".join(
+                f"{o} {r:+.1%}" for o, (r, _) in tw.items())
+            + ": differences of that size are realisation noise over this span, not model effects"))
     relaxed = []
     for t in (0.05, 0.10):
         r = recommend(ds, t, observables, match)
         relaxed.append(f"within {t:.0%}: {r['default']} ({r['speedup']:.1f}x)")
     lines.append(f"relaxed = {_q('; '.join(relaxed))}")
     for name, lv in rec["levels"].items():
-        if name == FAITHFUL:
+        if name == FAITHFUL or name.startswith(TWIN):
             continue
         num = _level_numerics(root / name)
         worst = max(lv["errors"].items(), key=lambda kv: abs(np.nan_to_num(kv[1][0])),
