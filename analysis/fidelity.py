@@ -317,6 +317,16 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
             "a second realisation at the paper's settings differs by " + ", ".join(
                 f"{o} {r:+.1%}" for o, (r, _) in tw.items())
             + ": differences of that size are realisation noise over this span, not model effects"))
+        # the cheapest level no further from the paper than max(tol, the twin) on every
+        # observable, in the same outcome and regime: as good as a second run
+        ok = [n for n, lv in rec["levels"].items()
+              if n != FAITHFUL and not n.startswith(TWIN)
+              and not any(k in lv["why"] for k in rec["match"])
+              and all(abs(r) <= max(tol, abs(tw[o][0])) for o, (r, _) in lv["errors"].items())]
+        best = max(ok, key=lambda n: rec["levels"][n]["speedup"], default=None)
+        lines.append("within_twin_noise = " + _q(
+            f"{best} ({rec['levels'][best]['speedup']:.1f}x): every observable within "
+            f"max({tol:.0%}, the twin's difference)" if best else "none"))
     relaxed = []
     for t in (0.05, 0.10):
         r = recommend(ds, t, observables, match)
