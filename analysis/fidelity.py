@@ -88,14 +88,19 @@ def compile_ladder(path: str | Path, span: tuple[float, float] | None = None,
                                                 else "wall seconds x MPI ranks" if basis == ["wall"]
                                                 else "mixed: " + ", ".join(basis))))
     data["speedup"] = ("level", cost[0] / cost, attrs("cost of the paper level / cost of this level", "1"))
-    worst = np.zeros(len(levels))
-    for obs, key in OBSERVABLES.items():
+    def gather(key: str) -> tuple[np.ndarray, np.ndarray]:
+        """Each level's value and standard error of one estimate (NaN if not measured)."""
         v = np.full(len(levels), np.nan)
         e = np.full(len(levels), np.nan)
         for i, n in enumerate(names):
             est = summ[n].estimates.get(key)
             if est is not None:
                 v[i], e[i] = est.value, est.error
+        return v, e
+
+    worst = np.zeros(len(levels))
+    for obs, key in OBSERVABLES.items():
+        v, e = gather(key)
         r0, e0 = (ref[key].value, ref[key].error) if key in ref else (np.nan, np.nan)
         rel = v / r0 - 1.0
         rel_err = np.sqrt((e / r0) ** 2 + (v * e0 / r0**2) ** 2)
@@ -106,12 +111,7 @@ def compile_ladder(path: str | Path, span: tuple[float, float] | None = None,
         data[f"{obs}_relative_error_sigma"] = ("level", rel_err, attrs(f"standard error of that difference", "1"))
         worst = np.fmax(worst, np.abs(np.nan_to_num(rel, nan=0.0)))
     for obs, key in TRANSIENT.items():
-        v = np.full(len(levels), np.nan)
-        e = np.full(len(levels), np.nan)
-        for i, n in enumerate(names):
-            est = summ[n].estimates.get(key)
-            if est is not None:
-                v[i], e[i] = est.value, est.error
+        v, e = gather(key)
         data[obs] = ("level", v, attrs(obs.replace("_", " "), "sqrt(g/D)", source=key))
         data[f"{obs}_error"] = ("level", e, attrs(f"standard error of {obs}", "sqrt(g/D)"))
         data[f"{obs}_difference"] = ("level", v - v[0], attrs(f"{obs} minus the paper level's", "sqrt(g/D)"))
