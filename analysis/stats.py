@@ -144,6 +144,22 @@ def time_series_mean(ts: xr.DataArray, t_from: float | None = None) -> Estimate:
                     n=min(b.n, c.n), method="max(block average, autocorrelation)")
 
 
+def block_trend(t: np.ndarray, y: np.ndarray, n_blocks: int = 10) -> tuple[float, float, float, float]:
+    """Least-squares line through `n_blocks` block means of y(t) (blocks of a correlated
+    series are closer to independent than single samples).
+
+    Returns (slope, mean of the block means, standard error of the slope from the scatter
+    of the block means about the line, mean block time: the line's centre)."""
+    tb = np.array([b.mean() for b in np.array_split(t, n_blocks)])
+    yb = np.array([b.mean() for b in np.array_split(y, n_blocks)])
+    tc = float(tb.mean())
+    A = np.vstack([tb - tc, np.ones_like(tb)]).T
+    coef, *_ = np.linalg.lstsq(A, yb, rcond=None)
+    r = yb - A @ coef
+    se = math.sqrt(float(r @ r) / (n_blocks - 2) / float(((tb - tc) ** 2).sum()))
+    return float(coef[0]), float(coef[1]), se, tc
+
+
 def trend_aware_mean(ts: xr.DataArray, t_from: float | None = None, k: float = 3.0) -> Estimate:
     """Mean of a `time` series from `t_from` on, like `time_series_mean`, but when the
     series has a significant linear trend (slope of 10 block means > k standard errors,
@@ -158,15 +174,10 @@ def trend_aware_mean(ts: xr.DataArray, t_from: float | None = None, k: float = 3
     plain = time_series_mean(ts, t_from=t_from)
     if a.size < 40:
         return plain
-    tb = np.array([b.mean() for b in np.array_split(tt, 10)])
-    ab = np.array([b.mean() for b in np.array_split(a, 10)])
-    A = np.vstack([tb - tb.mean(), np.ones_like(tb)]).T
-    coef, *_ = np.linalg.lstsq(A, ab, rcond=None)
-    r = ab - A @ coef
-    se = math.sqrt(float(r @ r) / 8 / float(((tb - tb.mean()) ** 2).sum()))
-    if not abs(coef[0]) > k * se:
+    slope, _, se, tc = block_trend(tt, a, 10)
+    if not abs(slope) > k * se:
         return plain
-    resid = a - coef[0] * (tt - tb.mean())
+    resid = a - slope * (tt - tc)
     b = block_average(resid, n_blocks=10)
     c = autocorrelation_error(resid)
     errs = [e for e in (b.error, c.error) if np.isfinite(e)]

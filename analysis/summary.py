@@ -19,7 +19,7 @@ import xarray as xr
 
 from . import bagnold, profiles, regimes, rheology
 from ._common import Z0, attrs, steady_mean, steady_windows, width
-from .stats import Estimate, trend_aware_mean, window_estimates
+from .stats import Estimate, block_trend, trend_aware_mean, window_estimates
 
 FIELDS_FILE = "fields.nc"
 TIMESERIES_FILE = "timeseries.nc"
@@ -348,13 +348,7 @@ def growth_rate(ts: xr.DataArray, t_from: float | None = None, n_blocks: int = 1
     t, y = t[keep], ts.values[keep]
     if t.size < 2 * n_blocks:
         raise ValueError(f"growth_rate: {t.size} samples, need {2 * n_blocks}")
-    tb = np.array([b.mean() for b in np.array_split(t, n_blocks)])
-    yb = np.array([b.mean() for b in np.array_split(y, n_blocks)])
-    A = np.vstack([tb - tb.mean(), np.ones_like(tb)]).T
-    (slope, mean), res, *_ = np.linalg.lstsq(A, yb, rcond=None)
-    resid = yb - A @ np.array([slope, mean])
-    s2 = float(resid @ resid) / (n_blocks - 2)
-    slope_err = math.sqrt(s2 / float(((tb - tb.mean()) ** 2).sum()))
+    slope, mean, slope_err, _ = block_trend(t, y, n_blocks)
     if mean == 0:
         raise ValueError("growth_rate: zero mean")
     return Estimate(value=float(slope / mean), error=float(slope_err / abs(mean)), n=n_blocks,
