@@ -26,6 +26,7 @@ FLOWING, FIXED = 1, 2
 #: Fix IDs the samplers read per-contact wall forces from.
 BASE_WALL_FIX = "base_wall"
 SIDE_WALL_FIX = "side_walls"
+WALLS_FIX = "walls"  # fix chute/walls: base and side walls in one fix
 
 
 @dataclass(frozen=True)
@@ -182,29 +183,66 @@ def preamble_commands(scene: Scene) -> list[str]:
         "processors * * 1",
         "atom_modify map array",
         "comm_modify vel yes",
-    ]
+    ] + plugin_commands(scene)
+
+
+def plugin_commands(scene: Scene) -> list[str]:
+    """`plugin load` of the package's LAMMPS plugin, when the scene uses it.
+
+    Builds the plugin on first use (study/plugin/build.py); raises
+    study.plugin.PluginBuildError, naming what to install, if it cannot be compiled.
+    """
+    if scene.numerics.contacts != "plugin":
+        return []
+    from .plugin import plugin_path
+
+    return [f"plugin load {plugin_path()}"]
 
 
 def pair_commands(scene: Scene) -> list[str]:
     gg = scene.material.grain_grain.law()
     if scene.numerics.pair_model == "granular":
+        if scene.numerics.contacts == "plugin":
+            return ["pair_style chute/granular", f"pair_coeff * * {gg.lammps_chute()}"]
         return ["pair_style granular", f"pair_coeff * * {gg.lammps_granular()}"]
     # gran/hooke/history: exact e_n, e_t only for two mean grains (m_eff = m/2).
     return [f"pair_style gran/hooke/history {gg.lammps_hooke_history(0.5)}", "pair_coeff * *"]
 
 
 def wall_commands(scene: Scene) -> list[str]:
-    """Flat frictional base and side walls with per-contact forces (`contacts`).
+    """Flat frictional base and side walls with per-contact forces.
 
-    Always the `granular` wall model: the classic `hooke/history` wall model gives far
-    too little tangential friction in this LAMMPS version.
+    contacts = "plugin": one `fix chute/walls` (base and both side walls in one pass;
+    per-atom array of 16 columns, the base's 8 then the side walls' 8, written on the last
+    step of every run command). contacts = "lammps": LAMMPS's `fix wall/gran granular`
+    (the classic `hooke/history` wall model gives far too little tangential friction in
+    this LAMMPS version), one fix per wall kind with the `contacts` keyword.
     """
-    gw = scene.material.grain_wall.law().lammps_granular()
+    law = scene.material.grain_wall.law()
+    if scene.numerics.contacts == "plugin":
+        cmd = f"fix {WALLS_FIX} flowing chute/walls {law.lammps_chute()} zplane 0.0"
+        if scene.channel.side_walls:
+            cmd += f" yplane 0.0 {scene.channel.W:.17g}"
+        return [cmd]
+    gw = law.lammps_granular()
     cmds = [f"fix {BASE_WALL_FIX} flowing wall/gran granular {gw} zplane 0.0 NULL contacts"]
     if scene.channel.side_walls:
         cmds.append(f"fix {SIDE_WALL_FIX} flowing wall/gran granular {gw} "
                     f"yplane 0.0 {scene.channel.W:.17g} contacts")
     return cmds
+
+
+def wall_contact_source(scene: Scene) -> dict[str, tuple[str, int]]:
+    """Where the per-contact wall arrays live: {"base"|"side": (fix ID, first column)}."""
+    if scene.numerics.contacts == "plugin":
+        src = {"base": (WALLS_FIX, 0)}
+        if scene.channel.side_walls:
+            src["side"] = (WALLS_FIX, 8)
+        return src
+    src = {"base": (BASE_WALL_FIX, 0)}
+    if scene.channel.side_walls:
+        src["side"] = (SIDE_WALL_FIX, 0)
+    return src
 
 
 def model_commands(scene: Scene) -> list[str]:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _lammps
-from .build import pair_commands, wall_commands
+from .build import pair_commands, plugin_commands, wall_commands
 from .errors import LammpsError
 from .scene import GRAIN_DENSITY, Scene
 
@@ -62,7 +62,7 @@ def _setup(lmp, scene: Scene, dt: float, atoms: list[tuple[float, tuple, tuple]]
         _cmd(lmp, f"set atom {i} density {GRAIN_DENSITY:.17g}")
         _cmd(lmp, f"set atom {i} vx {v[0]:.17g} vy {v[1]:.17g} vz {v[2]:.17g}")
     _cmd(lmp, "group flowing type 1")
-    for c in pair_commands(scene) + wall_commands(flat):
+    for c in plugin_commands(scene) + pair_commands(scene) + wall_commands(flat):
         _cmd(lmp, c)
     for c in ["neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes",
               f"timestep {dt:.17g}", "fix integrate all nve/sphere"]:

@@ -126,6 +126,12 @@ class ContactLaw:
             f"damping coeff_restitution"
         )
 
+    def lammps_chute(self) -> str:
+        """Arguments of `pair_coeff * * ...` (chute/granular) / `fix ... chute/walls ...`:
+        k_n e_n k_t xgammat mu, the same law as `lammps_granular()`."""
+        return (f"{self.k_n:.17g} {self.e_n:.17g} {self.k_t:.17g} {self.xgammat:.17g} "
+                f"{self.mu:.17g}")
+
     def lammps_hooke_history(self, m_eff_ref: float) -> str:
         """`pair_style gran/hooke/history` arguments, exact only at m_eff = m_eff_ref.
 

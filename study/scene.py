@@ -142,6 +142,12 @@ class Numerics:
         "hooke/history" (LAMMPS gran/hooke/history, exact e only for two mean grains;
         1.6-1.8x faster in isolated tests, but 0.99-1.01x in the flowing reference
         scene, bench/README.md).
+    contacts (str): which code computes the contact law: "plugin" (default: the package's
+        own LAMMPS plugin, `pair chute/granular` and one `fix chute/walls` for the base and
+        both side walls, study/plugin/) or "lammps" (LAMMPS's own `pair granular` and two
+        `fix wall/gran granular`). Same law, same e_n and e_t (tests/test_plugin.py); the
+        plugin is faster (bench/contact_speed.py). With pair_model "hooke/history" the
+        pair is always LAMMPS's gran/hooke/history; the walls follow this key.
     skin (float | None): neighbour-list skin [D]; None (default): `Scene.skin`, 0.1 at
         the paper's dt and growing as sqrt(dt) (bench/README.md: 0.1 measured 10 % faster
         than 0.2 at dt = 1e-4, 0.3 20 % faster than 0.1 at dt = 1.26e-3). Rebuilds are
@@ -153,6 +159,7 @@ class Numerics:
     dt: float | None = None
     steps_per_contact: float | None = None
     pair_model: str = "granular"
+    contacts: str = "plugin"
     skin: float | None = None
     seed: int = 2013
     allow_unsafe_dt: bool = False
@@ -451,6 +458,8 @@ def validate(s: Scene) -> None:
         _require(n.steps_per_contact > 0.0, "numerics.steps_per_contact", n.steps_per_contact, "> 0")
     _require(n.pair_model in ("granular", "hooke/history"), "numerics.pair_model", n.pair_model,
              '"granular" or "hooke/history"')
+    _require(n.contacts in ("plugin", "lammps"), "numerics.contacts", n.contacts,
+             '"plugin" (the package\'s LAMMPS plugin) or "lammps" (LAMMPS\'s own styles)')
     _require(n.skin is None or n.skin > 0.0, "numerics.skin", n.skin, "skin > 0 [D] (or none: automatic)")
     _require(n.seed > 0, "numerics.seed", n.seed, "a positive integer")
     bound = s.shortest_contact_time / MIN_STEPS_PER_CONTACT

@@ -31,7 +31,7 @@ import numpy as np
 
 from . import __version__
 from . import _lammps
-from .build import (BASE_WALL_FIX, FLOWING, SIDE_WALL_FIX, make_grains, resume_commands,
+from .build import (FLOWING, WALLS_FIX, make_grains, resume_commands, wall_contact_source,
                     setup_commands, write_data)
 from .errors import LammpsError, RunError, SceneError
 from .progress import Progress
@@ -301,10 +301,13 @@ class Simulation:
             return np.empty(0)
         return np.array(arr[:nlocal], copy=True)
 
-    def _fix_array(self, fix_id: str, nlocal: int) -> np.ndarray:
+    def _fix_array(self, fix_id: str, col: int, nlocal: int) -> np.ndarray:
+        """Columns col..col+7 ([flag, F, contact point, r]) of a wall fix's per-atom array
+        (valid at the last step of a run command: samples are taken there)."""
+        ncol = 16 if fix_id == WALLS_FIX else 8
         arr = self.lmp.numpy.extract_fix(fix_id, _lammps.LMP_STYLE_ATOM, _lammps.LMP_TYPE_ARRAY,
-                                         nrow=nlocal, ncol=8)
-        return np.array(arr[:nlocal], copy=True)
+                                         nrow=nlocal, ncol=ncol)
+        return np.array(arr[:nlocal, col:col + 8], copy=True)
 
     def snapshot(self) -> Snapshot:
         """This rank's flowing grains now (copies). Collective only through samplers."""
@@ -323,8 +326,9 @@ class Simulation:
         mask = int(lmp.extract_setting("IMGMASK"))
         imax = int(lmp.extract_setting("IMGMAX"))
         image = np.column_stack([(img & mask) - imax, ((img >> bits) & mask) - imax, (img >> bits2) - imax])
-        base = self._fix_array(BASE_WALL_FIX, nlocal)[sel]
-        wall = self._fix_array(SIDE_WALL_FIX, nlocal)[sel] if self.scene.channel.side_walls else None
+        src = wall_contact_source(self.scene)
+        base = self._fix_array(*src["base"], nlocal)[sel]
+        wall = self._fix_array(*src["side"], nlocal)[sel] if "side" in src else None
         xg = np.asarray(lmp.numpy.extract_atom("x", nelem=nlocal + nghost)[: nlocal + nghost])
         rg = np.asarray(lmp.numpy.extract_atom("radius", nelem=nlocal + nghost)[: nlocal + nghost])
         # owned flowing grains first: overlap measures count pairs with one of them
