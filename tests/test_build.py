@@ -53,7 +53,7 @@ def test_seed_reproducible_and_changes():
 
 
 def test_commands_flat_walls_and_gravity():
-    s = load_scene(REFERENCE, ["channel.theta_deg=30"])
+    s = load_scene(REFERENCE, ["channel.theta_deg=30", 'numerics.contacts="lammps"'])
     cmds = setup_commands(s, "x.data")
     text = "\n".join(cmds)
     assert "processors * * 1" in cmds  # never split z
@@ -68,11 +68,28 @@ def test_commands_flat_walls_and_gravity():
     assert "pair_style granular" in text and "damping coeff_restitution" in text
 
 
+def test_commands_plugin_walls_and_pair():
+    s = load_scene(REFERENCE, ["channel.theta_deg=30"])
+    cmds = setup_commands(s, "x.data")
+    assert s.numerics.contacts == "plugin"
+    loads = [c for c in cmds if c.startswith("plugin load ")]
+    assert len(loads) == 1 and loads[0].endswith(".so")
+    assert cmds.index(loads[0]) < cmds.index("pair_style chute/granular")
+    law = s.material.grain_grain.law()
+    assert f"pair_coeff * * {law.k_n:.17g} {law.e_n:.17g} {law.k_t:.17g}" in "\n".join(cmds)
+    walls = [c for c in cmds if "chute/walls" in c]
+    assert len(walls) == 1 and walls[0].endswith("zplane 0.0 yplane 0.0 68")
+    assert not any("wall/gran" in c for c in cmds)
+
+
 def test_periodic_y_has_no_side_walls():
-    s = load_scene(REFERENCE, ["channel.side_walls=false"])
+    s = load_scene(REFERENCE, ["channel.side_walls=false", 'numerics.contacts="lammps"'])
     cmds = setup_commands(s, "x.data")
     assert "boundary p p fm" in cmds
     assert sum("wall/gran" in c for c in cmds) == 1
+    s = load_scene(REFERENCE, ["channel.side_walls=false"])
+    walls = [c for c in setup_commands(s, "x.data") if "chute/walls" in c]
+    assert len(walls) == 1 and "yplane" not in walls[0]
 
 
 def test_bumpy_base_glued_grains():

@@ -13,8 +13,6 @@ import numpy as np
 import pytest
 
 from study import Simulation, load_scene
-from study.build import BASE_WALL_FIX
-from study._lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
 
 from conftest import REFERENCE, single_grain_overrides
 
@@ -71,9 +69,7 @@ def test_resting_grain_weight_on_base():
     theta = 10.0
     with one_grain(theta) as sim:
         sim.run(0.5)  # normal oscillation damped (e_n = 0.8: ~1e-40 left after 0.5)
-        nlocal = int(sim.lmp.extract_setting("nlocal"))
-        c = np.array(sim.lmp.numpy.extract_fix(BASE_WALL_FIX, LMP_STYLE_ATOM, LMP_TYPE_ARRAY,
-                                                nrow=nlocal, ncol=8)[:nlocal])
+        c = sim.snapshot().base_contact
         mass = sim.state()["mass"][0]
     assert c[0, 0] == 1.0  # in contact
     # the wall's force on the grain carries its weight m g cos(theta)

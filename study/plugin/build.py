@@ -44,15 +44,17 @@ def _lammps_version_string(version: int) -> str:
 
 
 def _lammps_facts() -> tuple[int, int]:
-    """(version, sizeof(tagint)) of the installed LAMMPS, asked in a subprocess so that
-    this process does not load liblammps before mpi4py (see study/_lammps.py)."""
-    code = ("import mpi4py.MPI, lammps; l = lammps.lammps(cmdargs=['-log','none','-screen','none','-nocite']);"
-            "print(l.version(), l.extract_setting('tagint')); l.close()")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    if out.returncode != 0:
-        raise PluginBuildError(f"could not start LAMMPS to read its version: {out.stderr.strip()[-500:]}")
-    v, t = out.stdout.split()[-2:]
-    return int(v), int(t)
+    """(version, sizeof(tagint)) of the installed LAMMPS, read from the wheel's files
+    (`lammps.__version__`, the integer-size define of its pkg-config file) without
+    loading liblammps: this runs under mpirun too, before mpi4py is set up."""
+    import lammps
+
+    version = int(lammps.__version__)
+    tagint = 4
+    for pc in (Path(lammps.__file__).parent / "pkgconfig").glob("*.pc"):
+        if "-DLAMMPS_BIGBIG" in pc.read_text():
+            tagint = 8
+    return version, tagint
 
 
 def _compiler() -> tuple[list[str], list[str]]:
