@@ -10,6 +10,15 @@ Importing `study` does not load LAMMPS; `Simulation` does, on first use.
 
 __version__ = "0.1.0"
 
+import os as _os
+
+# One thread per MPI rank: the samplers' numpy/scipy work is small and per-rank, and
+# BLAS/OpenMP helper threads would steal the other core from a 2-rank run (measured in
+# issue 9: 4.81 CPU-s in 4.32 s of wall time). Only a default: a user's setting wins,
+# and it takes effect only if numpy was not imported before study.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
+
 from .errors import LammpsError, RunError, SceneError  # noqa: E402
 from .scene import Scene, load_scene  # noqa: E402
 

@@ -187,16 +187,22 @@ def preamble_commands(scene: Scene) -> list[str]:
 
 
 def plugin_commands(scene: Scene) -> list[str]:
-    """`plugin load` of the package's LAMMPS plugin, when the scene uses it.
+    """`plugin load` of the package's LAMMPS plugin.
 
-    Builds the plugin on first use (study/plugin/build.py); raises
-    study.plugin.PluginBuildError, naming what to install, if it cannot be compiled.
+    Always issued when the plugin can be built, so that a restart file written by a
+    plugin run can be read by any scene (read_restart restores the pair style). Builds
+    the plugin on first use (study/plugin/build.py); when the scene needs it
+    (numerics.contacts = "plugin") and it cannot be compiled, raises
+    study.plugin.PluginBuildError naming what to install.
     """
-    if scene.numerics.contacts != "plugin":
-        return []
-    from .plugin import plugin_path
+    from .plugin import PluginBuildError, plugin_path
 
-    return [f"plugin load {plugin_path()}"]
+    try:
+        return [f"plugin load {plugin_path()}"]
+    except PluginBuildError:
+        if scene.numerics.contacts == "plugin":
+            raise
+        return []
 
 
 def pair_commands(scene: Scene) -> list[str]:

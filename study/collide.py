@@ -49,9 +49,14 @@ def _cmd(lmp, c):
         raise LammpsError(c, str(exc).strip()) from None
 
 
-def _setup(lmp, scene: Scene, dt: float, atoms: list[tuple[float, tuple, tuple]]):
-    """Free space above a base wall at z = 0; atoms = [(diameter, x, v), ...]."""
-    flat = dataclasses.replace(scene, channel=dataclasses.replace(scene.channel, side_walls=False))
+def _setup(lmp, scene: Scene, dt: float, atoms: list[tuple[float, tuple, tuple]],
+           side_walls: float | None = None):
+    """Free space above a base wall at z = 0; atoms = [(diameter, x, v), ...].
+
+    side_walls = W adds the scene's side walls at y = 0 and y = W (W <= 10)."""
+    chan = dataclasses.replace(scene.channel, side_walls=side_walls is not None,
+                               W=side_walls if side_walls is not None else scene.channel.W)
+    flat = dataclasses.replace(scene, channel=chan)
     for c in ["units lj", "atom_style sphere", "boundary f f f", "atom_modify map array",
               "comm_modify vel yes", "region box block -10 10 -10 10 0 20", "create_box 1 box"]:
         _cmd(lmp, c)
@@ -139,26 +144,43 @@ def _restitution(u0, u1, steps) -> Collision:
     return Collision(e_n=float(e_n), e_t=e_t, contact_steps=steps)
 
 
+SIDE_TEST_W = 8.0  # channel width of the side-wall collisions [D]
+
+
 def grain_wall(scene: Scene, *, dt: float | None = None, d: float = 1.0,
-               tangential: float = 0.0, comm=None) -> Collision:
-    """Drop a grain of diameter d onto the flat base (no gravity), head-on or oblique."""
+               tangential: float = 0.0, wall: str = "base", comm=None) -> Collision:
+    """Throw a grain of diameter d at a flat wall (no gravity), head-on or oblique.
+
+    wall: "base" (z = 0), "ylo" or "yhi" (the side walls at y = 0 and y = SIDE_TEST_W,
+    grain at mid height); the oblique component is along x.
+    """
     dt = scene.dt if dt is None else dt
     vn = 1.0
-    x0 = (0.0, 0.0, d / 2 + 1e-6)
+    gap = d / 2 + 1e-6
+    if wall == "base":
+        x0, n, v0, side = (0.0, 0.0, gap), np.array([0.0, 0.0, -1.0]), (tangential * vn, 0.0, -vn), None
+    elif wall == "ylo":
+        x0, n, v0, side = (0.0, gap, 10.0), np.array([0.0, -1.0, 0.0]), (tangential * vn, -vn, 0.0), SIDE_TEST_W
+    elif wall == "yhi":
+        x0, n = (0.0, SIDE_TEST_W - gap, 10.0), np.array([0.0, 1.0, 0.0])
+        v0, side = (tangential * vn, vn, 0.0), SIDE_TEST_W
+    else:
+        raise ValueError(f"wall must be 'base', 'ylo' or 'yhi', not {wall!r}")
     lmp = _lmp(comm)
     try:
-        _setup(lmp, scene, dt, [(d, x0, (tangential * vn, 0.0, -vn))])
+        _setup(lmp, scene, dt, [(d, x0, v0)], side_walls=side)
 
         def wall_u():
             x, v, w, r = _arrays(lmp)
-            n = np.array([0.0, 0.0, -1.0])  # from the grain centre towards the wall
+            # n: from the grain centre towards the wall
             u = v[0] + np.cross(r[0] * w[0], n)
             un = float(u @ n)
             return un, u - un * n
 
         def touching():
             x, _, _, r = _arrays(lmp)
-            return x[0, 2] < r[0]
+            dist = {"base": x[0, 2], "ylo": x[0, 1], "yhi": SIDE_TEST_W - x[0, 1]}[wall]
+            return dist < r[0]
 
         u0 = wall_u()
         steps = _run_until_apart(lmp, touching, max_steps=int(50 * scene.mean_contact_time / dt) + 100)

@@ -664,10 +664,8 @@ class FixChuteWalls : public Fix {
     double **out = array_atom;
 
     for (int i = 0; i < nlocal; i++) {
-      if (store) {
-        out[i][0] = 0.0;
-        out[i][8] = 0.0;
-      }
+      if (store)
+        for (int k = 0; k < 16; k++) out[i][k] = 0.0;
       if (!(mask[i] & groupbit)) continue;
       const double rad = radius[i];
       // base: grain centre above zlo
