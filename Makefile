@@ -11,8 +11,10 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
+$(STAMP): pyproject.toml study/plugin/chute_plugin.cpp | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	# compile the LAMMPS plugin (pair chute/granular, fix chute/walls) with the venv's mpicxx
+	$(BIN)/python -m study.plugin
 	touch $(STAMP)
 
 install: $(STAMP)
