@@ -70,10 +70,20 @@ def commands(variant: str, scene, restart: Path) -> list[str]:
     raise ValueError(variant)
 
 
-def worker(variant: str, run_dir: Path, steps: int, log: Path) -> dict:
+def worker(variant: str, run_dir: Path, steps: int, log: Path, level: str | None = None) -> dict:
     from study import load_scene
 
     scene = load_scene(run_dir / "scene.toml")
+    if level:
+        from study.fidelity import load_level
+
+        d = load_level(ROOT / "inputs" / "fidelity" / f"{level}.toml")
+        if "numerics.steps_per_contact" in d and "numerics.dt" not in d:
+            d["numerics.dt"] = None
+        if "numerics.dt" in d and "numerics.steps_per_contact" not in d:
+            d["numerics.steps_per_contact"] = None
+        d["numerics.skin"] = None  # automatic for the level's dt, as a ladder run
+        scene = scene.replace(**d)
     restart = newest_restart(run_dir)
     if variant == "ours":
         from study import Simulation
@@ -85,7 +95,7 @@ def worker(variant: str, run_dir: Path, steps: int, log: Path) -> dict:
         sim.run(steps=steps)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         sim.close()
-        return {"atoms": n, "steps": steps, "seconds": wall, "cpu": cpu}
+        return {"atoms": n, "steps": steps, "seconds": wall, "cpu": cpu, "dt": scene.dt}
     from study import _lammps
 
     cmds = commands(variant, scene, restart)
@@ -119,10 +129,13 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--levels", default="", help="fidelity ladder levels (inputs/fidelity/NAME.toml, "
+                    "comma-separated): their CPU-s per sqrt(D/g) with the new step, chute with samplers")
     ap.add_argument("--worker", nargs=3, metavar=("VARIANT", "RUN_DIR", "LOG"), help=argparse.SUPPRESS)
+    ap.add_argument("--level", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
-        res = worker(a.worker[0], Path(a.worker[1]), a.steps, Path(a.worker[2]))
+        res = worker(a.worker[0], Path(a.worker[1]), a.steps, Path(a.worker[2]), a.level)
         print("RESULT " + json.dumps(res))
         return 0
     variants = a.variants.split(",")
@@ -157,6 +170,32 @@ def main(argv=None) -> int:
               f"(1 = as cheap as the floor)   hooke/new {ratio('hooke', 'new'):.2f}x   "
               f"sampling overhead (new/ours - 1) {100 * (ratio('new', 'ours') - 1):+.1f} %")
         all_res[str(run)] = best
+        levels = [x for x in a.levels.split(",") if x]
+        if levels:
+            print(f"ladder levels from the same state (chute with samplers, best of {a.rounds}):")
+            print(f"{'level':14s} {'dt':>9s} {'CPU ms/step':>12s} {'CPU-s/sqrt(D/g)':>16s} {'speedup':>8s}")
+            costs = {}
+            for lv in ["paper", *levels]:
+                bestc = None
+                for rnd in range(a.rounds):
+                    cmd = [sys.executable, __file__, "--steps", str(a.steps), "--worker", "ours", str(run), "x"]
+                    if lv != "paper":
+                        cmd += ["--level", lv]
+                    out = subprocess.run(cmd, capture_output=True, text=True,
+                                         env={**os.environ, "OMP_NUM_THREADS": "1"})
+                    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+                    if not line:
+                        print(out.stderr[-3000:], file=sys.stderr)
+                        return 1
+                    r = json.loads(line[0][7:])
+                    c = r["cpu"] / r["steps"]
+                    bestc = c if bestc is None or c < bestc else bestc
+                costs[lv] = (r["dt"], bestc)
+            for lv, (dt, c) in costs.items():
+                per_time = c / dt
+                print(f"{lv:14s} {dt:9.3g} {1e3 * c:12.3f} {per_time:16.2f} "
+                      f"{costs['paper'][1] / costs['paper'][0] / per_time:8.2f}")
+            all_res[str(run) + ":levels"] = {k: {"dt": v[0], "cpu_per_step": v[1]} for k, v in costs.items()}
     if a.json:
         a.json.write_text(json.dumps(all_res, indent=2))
     return 0
