@@ -144,10 +144,12 @@ def make_grains(scene: Scene) -> Grains:
     return Grains(x=x, v=v, diameter=d, type=types, box=box)
 
 
-def write_data(grains: Grains, path: str | Path, title: str = "chute-study") -> Path:
+def write_data(grains: Grains, path: str | Path, title: str = "chute-study",
+               omega: np.ndarray | None = None) -> Path:
     """Write a LAMMPS data file (atom_style sphere) with densities and velocities.
 
     Masses follow from diameter and density (rho = 6/pi: m = D^3), set by read_data.
+    omega: angular velocities (n, 3), zero if None.
     """
     path = Path(path)
     n = len(grains.diameter)
@@ -161,7 +163,7 @@ def write_data(grains: Grains, path: str | Path, title: str = "chute-study") -> 
                                  np.full(n, GRAIN_DENSITY), grains.x])
         np.savetxt(f, atoms, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
         f.write("\nVelocities\n\n")
-        vel = np.column_stack([ids, grains.v, np.zeros((n, 3))])
+        vel = np.column_stack([ids, grains.v, np.zeros((n, 3)) if omega is None else omega])
         np.savetxt(f, vel, fmt=["%d"] + ["%.17g"] * 6)
     return path
 

@@ -43,12 +43,20 @@ def cmd_run(args) -> int:
     scene = load_scene(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("runs") / scene.name
     result = run_scene(scene, out, resume=args.resume, echo=args.echo,
-                       progress=None if not args.quiet else False)
+                       progress=None if not args.quiet else False, start_from=args.start_from)
     _print(f"outcome: {result['outcome']}")
     _print(f"outputs in {out.resolve()}:")
     for name in ("scene.toml", "log.lammps", "timeseries.nc", "fields.nc", "run_info.json"):
         if (out / name).exists():
             _print(f"  {out / name}")
+    return 0
+
+
+def cmd_state(args) -> int:
+    from .state import compact_run
+
+    out = compact_run(Path(args.run_dir), Path(args.out) if args.out else None)
+    _print(f"compact state: {out} ({out.stat().st_size / 1e6:.2f} MB)")
     return 0
 
 
@@ -143,7 +151,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
     r.add_argument("--echo", action="store_true", help="show LAMMPS's screen output")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--start-from", default=None, metavar="STATE",
+                   help="start from a compact state (.npz, e.g. results/brodu2013/*/state.npz) or a "
+                        "LAMMPS restart file of the same channel instead of the paper's drop")
     r.set_defaults(func=cmd_run)
+    st = sub.add_parser("state", help="write a run's newest checkpoint as a compact state (.npz)")
+    st.add_argument("run_dir")
+    st.add_argument("--out", default=None, help="output file (default RUN_DIR/state.npz)")
+    st.set_defaults(func=cmd_state)
 
     c = sub.add_parser("contact", help="contact-law coefficients; --measure runs binary collisions")
     _add_scene_args(c, optional=True)

@@ -173,8 +173,11 @@ class Simulation:
         if self.out_dir is not None and self.rank == 0:
             (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
             (self.out_dir / "started_from.txt").write_text(str(restart.resolve()) + "\n")
-        self.commands(resume_commands(self.scene, restart))
-        self.command("reset_timestep 0")
+        if restart.suffix == ".npz":  # a compact state (study/state.py)
+            self._start_from_state(restart)
+        else:
+            self.commands(resume_commands(self.scene, restart))
+            self.command("reset_timestep 0")
         self._count_grains()
         if self.n_flowing != self.scene.n_grains:
             raise SceneError(f"start_from: {restart} holds {self.n_flowing} grains but the scene "
@@ -182,6 +185,28 @@ class Simulation:
                              f"channel and holdup")
         if self.scene.output.dump_every and self.out_dir is not None:
             self._add_dump()
+
+    def _start_from_state(self, path: Path) -> None:
+        from .state import load_state, write_data_from_state
+
+        tmp = None
+        if self.rank == 0:
+            import tempfile
+
+            tmp = tempfile.mkdtemp(prefix="chute-")
+            try:
+                write_data_from_state(load_state(path), Path(tmp) / "state.data", self.scene)
+            except ValueError as err:
+                tmp = f"ERROR:{err}"
+        tmp = self.comm.bcast(tmp, root=0)
+        if tmp.startswith("ERROR:"):
+            raise SceneError(f"start_from: {tmp[6:]}")
+        try:
+            self.commands(setup_commands(self.scene, Path(tmp) / "state.data"))
+        finally:
+            self.comm.Barrier()
+            if self.rank == 0:
+                shutil.rmtree(tmp, ignore_errors=True)
 
     def _count_grains(self) -> None:
         """Atoms in the box and flowing grains among them (after read_restart)."""
