@@ -211,10 +211,12 @@ class TimeSeriesSampler(_Sampler):
         ])
         tot = self._comm.sum(local)
         if self.overlaps:
-            ov = max(kernels.max_pair_overlap(snap.x_ghost, snap.radius_ghost,
-                                              snap.n_local_ghost_owned),
-                     kernels.max_wall_overlap(x, r, base=snap.base_contact is not None,
-                                              W=ctx.W if ctx.side_walls else None))
+            pair = snap.pair_overlap
+            if pair is None:  # not reported by the pair style: search the pairs
+                pair = kernels.max_pair_overlap(snap.x_ghost, snap.radius_ghost,
+                                                snap.n_local_ghost_owned)
+            ov = max(pair, kernels.max_wall_overlap(x, r, base=snap.base_contact is not None,
+                                                    W=ctx.W if ctx.side_walls else None))
             ov = self._comm.max(ov)
         else:
             ov = np.nan

@@ -364,7 +364,14 @@ class Simulation:
             image=image, v=get("v"), omega=get("omega"), radius=get("radius"), mass=get("rmass"),
             base_contact=base, wall_contact=wall,
             x_ghost=xg[order], radius_ghost=rg[order],
-            n_local_ghost_owned=int(np.count_nonzero(sel)))
+            n_local_ghost_owned=int(np.count_nonzero(sel)), pair_overlap=self._pair_overlap())
+
+    def _pair_overlap(self) -> float | None:
+        """This rank's largest grain/grain overlap at the last step, as pair chute/granular
+        records it (its history fix's scalar; not collective), else None."""
+        if self.scene.numerics.contacts != "plugin" or self.scene.numerics.pair_model != "granular":
+            return None
+        return float(self.lmp.extract_fix("CHUTE_PAIR_HISTORY", 0, 0))
 
     def state(self) -> dict[str, np.ndarray] | None:
         """All flowing grains gathered on rank 0, sorted by id (None on other ranks).

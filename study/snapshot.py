@@ -79,6 +79,9 @@ class Snapshot:
             images, and fixed base grains), for neighbour-based measures like overlaps.
         radius_ghost (ndarray (m,)): their radii.
         n_local_ghost_owned (int): the first n rows of x_ghost are this rank's own atoms.
+        pair_overlap (float or None): the largest grain/grain overlap of the step among
+            this rank's pairs [D], when the pair style reports it (pair chute/granular);
+            None: the samplers compute it from x_ghost.
     """
 
     step: int
@@ -95,3 +98,4 @@ class Snapshot:
     x_ghost: np.ndarray
     radius_ghost: np.ndarray
     n_local_ghost_owned: int
+    pair_overlap: float | None = None

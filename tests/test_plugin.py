@@ -148,3 +148,20 @@ def test_missing_compiler_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(build.Path, "exists", lambda self: False)
     with pytest.raises(build.PluginBuildError, match="apt-get install g\\+\\+"):
         build._compiler()
+
+
+def test_pair_reports_the_largest_overlap():
+    """pair chute/granular records the step's largest grain/grain overlap (the samplers'
+    max_overlap without a neighbour search): equal to the KD-tree search over the grains."""
+    from study import kernels
+
+    s = load_scene(None, SMALL + ["channel.theta_deg=12"])
+    sim = Simulation(s, out_dir=None)
+    try:
+        sim.run(steps=6000)
+        snap = sim.snapshot()
+        want = kernels.max_pair_overlap(snap.x_ghost, snap.radius_ghost, snap.n_local_ghost_owned)
+    finally:
+        sim.close()
+    assert want > 1e-3
+    assert snap.pair_overlap == pytest.approx(want, rel=1e-12)

@@ -192,9 +192,15 @@ class FixChutePairHistory : public Fix {
   tagint **ptag = nullptr;         // partner IDs
   double **shear = nullptr;        // 3 per partner: the tangential spring of this atom
   unsigned *seen = nullptr;        // bit k: slot k touched during the current force pass
+  double maxdelta = 0.0;           // largest overlap of this rank's pairs in the last pass
 
   FixChutePairHistory(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
+    // scalar: largest grain/grain overlap among THIS RANK's pairs at the last force pass [D]
+    // (not reduced over ranks, so reading it is not collective: chute's samplers reduce it)
+    scalar_flag = 1;
+    global_freq = 1;
+    extscalar = 0;
     restart_peratom = 1;
     create_attribute = 1;
     maxexchange = 1 + 4 * MAXCONTACT;
@@ -215,6 +221,8 @@ class FixChutePairHistory : public Fix {
   }
 
   int setmask() override { return 0; }
+
+  double compute_scalar() override { return maxdelta; }
 
   double *find_or_add(int i, tagint partner)
   {
@@ -433,6 +441,7 @@ class PairChuteGranular : public Pair {
     tagint *tag = atom->tag;
     const int nlocal = atom->nlocal;
 
+    double maxdelta = 0.0;
     const int inum = list->inum;
     int *ilist = list->ilist;
     int *numneigh = list->numneigh;
@@ -466,6 +475,7 @@ class PairChuteGranular : public Pair {
         double force[3], tq[3];
         law.contact(dx, r, radsum, vr, wr, meff, dt, update_hist, hi, force, tq);
         const double half_delta = 0.5 * (radsum - r);
+        if (radsum - r > maxdelta) maxdelta = radsum - r;
 
         f[i][0] += force[0];
         f[i][1] += force[1];
@@ -494,6 +504,7 @@ class PairChuteGranular : public Pair {
       }
     }
     history->prune(nlocal);
+    history->maxdelta = maxdelta;
   }
 
   // Force of the current contact without updating its history (compute pair/local).
