@@ -117,7 +117,7 @@ struct Law {
                            vt[2] - (wr[0] * nx[1] - wr[1] * nx[0])};
 
     const double fne = kn * delta;
-    const double damp = dampn * sqrt(meff * fne / delta);    // 2 zeta_n sqrt(k_n m_eff)
+    const double damp = dampn * sqrt(meff * kn);    // 2 zeta_n sqrt(k_n m_eff)
     const double fntot = fne - damp * vnnr;
     const double fscrit = mu * fabs(fntot);
     const double dampt = xt * damp;
@@ -126,12 +126,12 @@ struct Law {
       // keep the spring in the tangent plane, preserving its length
       const double rsht = dot3(hist, nx);
       if (fabs(rsht) * kt > EPSILON * fscrit) {
-        const double shrmag = len3(hist);
+        const double shr2 = dot3(hist, hist);
         hist[0] -= rsht * nx[0];
         hist[1] -= rsht * nx[1];
         hist[2] -= rsht * nx[2];
-        const double prjmag = len3(hist);
-        const double s = prjmag > 0.0 ? shrmag / prjmag : 0.0;
+        const double prj2 = dot3(hist, hist);
+        const double s = prj2 > 0.0 ? sqrt(shr2 / prj2) : 0.0;    // keep the length
         hist[0] *= s;
         hist[1] *= s;
         hist[2] *= s;
@@ -143,9 +143,10 @@ struct Law {
     const double fdamp[3] = {-dampt * vtr[0], -dampt * vtr[1], -dampt * vtr[2]};
     double fs[3] = {-kt * hist[0] + fdamp[0], -kt * hist[1] + fdamp[1],
                     -kt * hist[2] + fdamp[2]};
-    const double magfs = len3(fs);
-    if (magfs > fscrit) {
-      if (len3(hist) != 0.0) {
+    const double magfs2 = dot3(fs, fs);
+    if (magfs2 > fscrit * fscrit) {
+      const double magfs = sqrt(magfs2);
+      if (dot3(hist, hist) != 0.0) {
         const double s = fscrit / magfs;
         fs[0] *= s;
         fs[1] *= s;
@@ -685,7 +686,7 @@ class FixChuteWalls : public Fix {
         const double dx[3] = {0.0, 0.0, dz};
         wall_contact(i, dx, fabs(dz), rad, x, v, omega, f, torque, rmass, update_hist, &hist[i][0],
                      store ? &out[i][0] : nullptr);
-      } else {
+      } else if (hist[i][0] != 0.0 || hist[i][1] != 0.0 || hist[i][2] != 0.0) {
         hist[i][0] = hist[i][1] = hist[i][2] = 0.0;
       }
       if (side) {
@@ -695,7 +696,7 @@ class FixChuteWalls : public Fix {
           const double dx[3] = {0.0, dy, 0.0};
           wall_contact(i, dx, fabs(dy), rad, x, v, omega, f, torque, rmass, update_hist,
                        &hist[i][3], store ? &out[i][8] : nullptr);
-        } else {
+        } else if (hist[i][3] != 0.0 || hist[i][4] != 0.0 || hist[i][5] != 0.0) {
           hist[i][3] = hist[i][4] = hist[i][5] = 0.0;
         }
       }
