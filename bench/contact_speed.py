@@ -11,6 +11,10 @@ variant alike; best of --rounds. The variants (same state, same dt, same skin):
               cheapest step LAMMPS itself offers for this scene, as a yardstick)
     ours      chute's `Simulation` (new commands) with its default samplers, for the
               sampling overhead: ours / new at the same steps
+    chunked   `new` run in sampling-interval chunks (`run 1000 pre no post no`), as chute
+              runs it: separates the cost of chunking from that of the samplers
+    new2      `new` under `mpirun -np 2` (x/y decomposition): 2-rank efficiency
+              rate(new2) / (2 rate(new))
 
 Throughput is N_atoms * steps / LAMMPS "Loop time" in Matom-step/s (ours: the Python
 wall time of Simulation.run, and its process CPU time to catch extra threads).
@@ -38,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 MODIFY_RE = re.compile(r"^Modify\s*\|.*\|\s*([0-9.]+)\s*$", re.M)
 PAIR_RE = re.compile(r"^Pair\s*\|.*\|\s*([0-9.]+)\s*$", re.M)
-VARIANTS = ("old", "new", "hooke", "floor", "ours")
+VARIANTS = ("old", "new", "hooke", "floor", "chunked", "ours", "new2")
 
 
 def newest_restart(run_dir: Path) -> Path:
@@ -53,7 +57,7 @@ def commands(variant: str, scene, restart: Path) -> list[str]:
     if variant == "old":
         s = scene.replace(**{"numerics.contacts": "lammps"})
         return build.resume_commands(s, restart)
-    if variant == "new":
+    if variant in ("new", "new2", "chunked"):
         return build.resume_commands(scene, restart)
     if variant in ("hooke", "floor"):
         s = scene.replace(**{"numerics.pair_model": "hooke/history"})
@@ -103,14 +107,28 @@ def worker(variant: str, run_dir: Path, steps: int, log: Path, level: str | None
         # wall/reflect takes a side-wall pair of its own
         if scene.channel.side_walls:
             cmds.append("fix side_reflect flowing wall/reflect ylo EDGE yhi EDGE")
-    lmp = _lammps.lammps(cmdargs=["-nocite", "-log", str(log), "-screen", "none"])
+    from mpi4py import MPI
+
+    lmp = _lammps.lammps(cmdargs=["-nocite", "-log", str(log), "-screen", "none"],
+                         comm=MPI.COMM_WORLD if variant == "new2" else MPI.COMM_SELF)
     for c in cmds:
         lmp.command(c)
     lmp.command("run 200")
     c0 = time.process_time()
+    if variant == "chunked":
+        every = scene.sampling.every
+        t0 = time.perf_counter()
+        for _ in range(steps // every):
+            lmp.command(f"run {every} pre no post no")
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        lmp.close()
+        return {"atoms": int(scene.n_grains), "steps": steps // every * every, "seconds": wall, "cpu": cpu}
     lmp.command(f"run {steps}")
     cpu = time.process_time() - c0
     lmp.close()
+    if MPI.COMM_WORLD.rank != 0:
+        return {}
     text = log.read_text()
     loops = LOOP_RE.findall(text)
     secs, _, nsteps, atoms = loops[-1]
@@ -136,7 +154,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.worker:
         res = worker(a.worker[0], Path(a.worker[1]), a.steps, Path(a.worker[2]), a.level)
-        print("RESULT " + json.dumps(res))
+        if res:
+            print("RESULT " + json.dumps(res))
         return 0
     variants = a.variants.split(",")
     all_res = {}
@@ -146,7 +165,8 @@ def main(argv=None) -> int:
             for rnd in range(a.rounds):
                 for v in variants:
                     log = Path(tmp) / f"{v}.{rnd}.log"
-                    out = subprocess.run([sys.executable, __file__, "--steps", str(a.steps), "--worker", v,
+                    pre = [str(Path(sys.executable).parent / "mpirun"), "-np", "2"] if v == "new2" else []
+                    out = subprocess.run([*pre, sys.executable, __file__, "--steps", str(a.steps), "--worker", v,
                                           str(run), str(log)], capture_output=True, text=True,
                                          env={**os.environ, "OMP_NUM_THREADS": "1"})
                     line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
@@ -168,7 +188,9 @@ def main(argv=None) -> int:
         ratio = lambda x, y: best[x]["rate"] / best[y]["rate"] if x in best and y in best else float("nan")  # noqa: E731
         print(f"new/old speedup {ratio('new', 'old'):.2f}x   new/floor {ratio('new', 'floor'):.2f} "
               f"(1 = as cheap as the floor)   hooke/new {ratio('hooke', 'new'):.2f}x   "
-              f"sampling overhead (new/ours - 1) {100 * (ratio('new', 'ours') - 1):+.1f} %")
+              f"sampling overhead (new/ours - 1) {100 * (ratio('new', 'ours') - 1):+.1f} % "
+              f"(of which chunking {100 * (ratio('new', 'chunked') - 1):+.1f} %)   "
+              f"2-rank efficiency {ratio('new2', 'new') / 2:.2f}")
         all_res[str(run)] = best
         levels = [x for x in a.levels.split(",") if x]
         if levels:
