@@ -30,7 +30,11 @@ def test_rules_match_their_measured_ladders():
                 # error is over the class's own observables
                 worst = max(abs(float(got[f"{o}_relative_error"])) for o in cls["observables"])
                 assert lv["max_relative_error"] == pytest.approx(worst, rel=1e-3), name
-                assert lv["speedup"] == pytest.approx(float(got.speedup), rel=1e-3), name
+                # costs re-measured with the plugin step (bench/update_ladder_costs.py) keep
+                # the ladder's own as speedup_lammps_styles
+                measured = lv.get("speedup_lammps_styles", lv["speedup"])
+                assert measured == pytest.approx(float(got.speedup), rel=1e-3), name
+                assert lv["speedup"] > 0.5, name
                 assert lv["passes"] == rec["levels"][name]["passes"], name
 
 
