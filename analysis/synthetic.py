@@ -272,7 +272,7 @@ z_max = {flow.z_top}
 
 
 def make_fields(flow: SyntheticFlow) -> xr.Dataset:
-    """A fields.nc-schema Dataset (dims window, y, z) for `flow`."""
+    """A fields.nc-schema Dataset (dims window, z, y: the file's CF order) for `flow`."""
     rng = np.random.default_rng(flow.seed)
     rho = DEFAULT_GRAIN_DENSITY
     y, z = _coords(flow)
@@ -284,11 +284,11 @@ def make_fields(flow: SyntheticFlow) -> xr.Dataset:
     wyz, wz, wy, w_ = ("window", "y", "z"), ("window", "z"), ("window", "y"), ("window",)
     start = flow.t_steady + flow.window * np.arange(flow.n_windows)
     coords = {
-        "window": ("window", np.arange(flow.n_windows), {"long_name": "averaging window index", "units": "1", "reduced_units": "1"}),
+        "window": ("window", np.arange(flow.n_windows), attrs("averaging window index", "1", cartesian_axis="T")),
         "window_start": ("window", start, attrs("start of the averaging window", "sqrt(D/g)")),
         "window_end": ("window", start + flow.window, attrs("end of the averaging window", "sqrt(D/g)")),
         "y": ("y", y, attrs("transverse position", "D", axis="Y")),
-        "z": ("z", z, attrs("height above the base", "D", axis="Z")),
+        "z": ("z", z, attrs("height above the base", "D", axis="Z", positive="up")),
     }
     ke = flow.kinetic_energy + flow.ke_growth * (start + flow.window / 2)
     data = {
@@ -323,7 +323,7 @@ def make_fields(flow: SyntheticFlow) -> xr.Dataset:
         attrs("mass-weighted v_x averaged over y, smoothed +-0.5 D", "sqrt(g D)"))
     ds["granular_temperature_profile"] = smooth(weighted_mean(ds["granular_temperature"], nu, "y"), "z", 0.5).assign_attrs(
         attrs("granular temperature averaged over y, smoothed +-0.5 D", "g D"))
-    return ds
+    return ds.transpose(..., "window", "z", "y")
 
 
 def make_timeseries(flow: SyntheticFlow, dt_sample: float = 1.0) -> xr.Dataset:
@@ -354,7 +354,7 @@ def make_timeseries(flow: SyntheticFlow, dt_sample: float = 1.0) -> xr.Dataset:
         "n_base_contacts": ("time", np.full(t.size, 900), attrs("grains touching the base", "1")),
         "n_wall_contacts": ("time", np.full(t.size, 100), attrs("grains touching a side wall", "1")),
     }
-    coords = {"time": ("time", t, attrs("time", "sqrt(D/g)", axis="T")),
+    coords = {"time": ("time", t, attrs("time", "sqrt(D/g)", cartesian_axis="T")),
               "step": ("time", np.round(t / 1e-4).astype(np.int64), attrs("time step", "1"))}
     return xr.Dataset(data, coords=coords, attrs=_global_attrs(flow))
 

@@ -2,7 +2,18 @@
 
 The schema is docs/output-format.md. Reduced units are not UDUNITS, so every variable and
 coordinate carries `units = "1"` plus the project attribute `reduced_units`, and a
-`long_name`; coordinates also carry `axis`.
+`long_name`. The files pass the CF checkers (cfchecks, IOOS compliance-checker; see
+docs/output-format.md for the one remaining IOOS message), which fixes a few choices:
+
+- `y` and `z` carry `axis = "Y"`/`"Z"` (`z` also `positive = "up"`), and the 2-D fields are
+  written (window, z, y), the CF order T, Z, Y, X.
+- The times (`time`, `window_start`, `window_end`) and the `window` index carry no CF
+  `axis = "T"`: CF reserves it for time in units "<unit> since <date>", which reduced
+  time [sqrt(D/g)] is not. The record coordinates (`time`, `window`) carry
+  `cartesian_axis = "T"` instead (the GFDL convention, read by cf_xarray and MetPy), so
+  generic tools still find the record axis.
+- CF-1.8 has no 64-bit integers: integer variables are written as int32 (as float64 in
+  the unlikely case a value does not fit), and coordinates get no `_FillValue`.
 
 Files are only ever replaced whole: a write goes to a temporary file in the same directory
 (same filesystem, so `os.replace` is atomic), is fsynced, then renamed over the target.
@@ -30,16 +41,20 @@ CONVENTIONS = "CF-1.8"
 REFERENCES = "doi:10.1103/PhysRevE.87.022202"
 TITLE = "Granular flow down a flat frictional channel (chute-study)"
 
-# name -> (long_name, reduced_units, axis)
-COORDINATES: dict[str, tuple[str, str, str]] = {
-    "time": ("time since the start of the measured run", "sqrt(D/g)", "T"),
-    "step": ("LAMMPS time step", "1", "T"),
-    "window": ("averaging window index", "1", "T"),
-    "window_start": ("start time of the averaging window", "sqrt(D/g)", "T"),
-    "window_end": ("end time of the averaging window", "sqrt(D/g)", "T"),
-    "y": ("cross-slope position of the field node", "D", "Y"),
-    "z": ("height of the field node above the base", "D", "Z"),
+# name -> (long_name, reduced_units, CF attributes besides long_name and units)
+COORDINATES: dict[str, tuple[str, str, dict[str, str]]] = {
+    "time": ("time since the start of the measured run", "sqrt(D/g)",
+             {"cartesian_axis": "T"}),
+    "step": ("LAMMPS time step", "1", {}),
+    "window": ("averaging window index", "1", {"cartesian_axis": "T"}),
+    "window_start": ("start time of the averaging window", "sqrt(D/g)", {}),
+    "window_end": ("end time of the averaging window", "sqrt(D/g)", {}),
+    "y": ("cross-slope position of the field node", "D", {"axis": "Y"}),
+    "z": ("height of the field node above the base", "D", {"axis": "Z", "positive": "up"}),
 }
+
+# Dimension order of the files' variables: CF's T, Z, Y, X (x is averaged out).
+DIM_ORDER = ("time", "window", "z", "y")
 
 # name -> (long_name, reduced_units); data variables of timeseries.nc.
 TIMESERIES_VARIABLES: dict[str, tuple[str, str]] = {
@@ -166,7 +181,7 @@ def global_attributes(ctx: Any = None, **extra: Any) -> dict[str, Any]:
 
 
 def annotate(ds: xr.Dataset, variables: Mapping[str, tuple[str, str]]) -> xr.Dataset:
-    """Set long_name, units = "1", reduced_units (and axis on coordinates) in place.
+    """Set long_name, units = "1", reduced_units (and axis etc. on coordinates) in place.
 
     Args:
         ds (xarray.Dataset): the dataset.
@@ -179,9 +194,8 @@ def annotate(ds: xr.Dataset, variables: Mapping[str, tuple[str, str]]) -> xr.Dat
         KeyError: a data variable or coordinate has no metadata entry.
     """
     for name in ds.coords:
-        long_name, reduced, axis = COORDINATES[name]
-        ds[name].attrs.update(long_name=long_name, units="1", reduced_units=reduced,
-                              axis=axis)
+        long_name, reduced, extra = COORDINATES[name]
+        ds[name].attrs.update(long_name=long_name, units="1", reduced_units=reduced, **extra)
     for name in ds.data_vars:
         long_name, reduced = variables[name]
         ds[name].attrs.update(long_name=long_name, units="1", reduced_units=reduced)
@@ -210,8 +224,38 @@ def read(path: str | os.PathLike) -> xr.Dataset:
     return ds
 
 
+def cf_order(ds: xr.Dataset) -> xr.Dataset:
+    """`ds` with every variable's dims in DIM_ORDER (CF's T, Z, Y, X), others to the left."""
+    return ds.transpose(..., *(d for d in DIM_ORDER if d in ds.dims))
+
+
+def cf_encoding(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
+    """netCDF encoding that keeps a file within CF-1.8.
+
+    Coordinates get no `_FillValue` (CF 2.5.1 forbids it on coordinate variables).
+    CF-1.8 knows no 64-bit integers (they came with CF-1.9): int64 variables are written as
+    int32, or as float64 (exact to 2**53) if a value does not fit, e.g. a step count past
+    2**31.
+
+    Args:
+        ds (xarray.Dataset): the data to write.
+
+    Returns:
+        dict: variable name -> encoding, for `Dataset.to_netcdf(encoding=...)`.
+    """
+    enc: dict[str, dict[str, Any]] = {name: {"_FillValue": None} for name in ds.coords}
+    i32 = np.iinfo(np.int32)
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "iu" and var.dtype.itemsize > 4:
+            fits = var.size == 0 or (int(var.min()) >= i32.min and int(var.max()) <= i32.max)
+            enc.setdefault(name, {})["dtype"] = "int32" if fits else "float64"
+    return enc
+
+
 def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write `ds` to `path` through a temporary file in the same directory and rename.
+
+    The variables are written in CF dimension order (`cf_order`) with `cf_encoding`.
 
     Args:
         ds (xarray.Dataset): the data.
@@ -223,8 +267,9 @@ def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    ds = cf_order(ds)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=cf_encoding(ds))
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -239,7 +284,9 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 
     The record dimension is `time` or `window`. The coordinates that do not depend on it
     (`y`, `z`) must match the file's. Global attributes come from `ds` (so `outcome` can
-    change), except `history`, which keeps the file's.
+    change), except `history`, which keeps the file's; so do the variables' attributes and
+    dimension order, so that a run resumed from a file written by an older version
+    continues in the current schema.
 
     Args:
         ds (xarray.Dataset): new records.
@@ -254,7 +301,7 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     path = Path(path)
     if not path.exists():
         return write_atomic(ds, path)
-    old = read(path)
+    old, ds = cf_order(read(path)), cf_order(ds)
     dim = record_dim(ds)
     for name in ds.coords:
         if dim not in ds[name].dims and name in old.coords:
@@ -266,6 +313,9 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     else:
         merged = xr.concat([old, ds], dim=dim, data_vars="minimal", coords="minimal",
                            compat="override", combine_attrs="override")
+    for name, var in ds.variables.items():
+        if name in merged.variables:
+            merged[name].attrs = dict(var.attrs)
     attrs = dict(ds.attrs)
     if "history" in old.attrs:
         attrs["history"] = old.attrs["history"]

@@ -581,7 +581,7 @@ class FieldSampler(_Sampler):
     def _shape(self, key: str) -> tuple[int, ...]:
         """Shape of one window's value of `key` (a variable or window coordinate)."""
         size = {"y": self.grid.ny, "z": self.grid.nz}
-        return tuple(size[d] for d in FIELD_DIMS.get(key, ()))
+        return tuple(size[d] for d in _ROW_DIMS.get(key, ()))
 
     def load_state_dict(self, d: dict[str, Any]) -> FieldSampler:
         """Restore `state_dict()` output (rank 0's copy is used). Call after prepare.
@@ -633,7 +633,7 @@ class FieldSampler(_Sampler):
             dtype = np.int64 if key == "n_samples" else np.float64
             arr = (np.stack([np.asarray(r[key], dtype=dtype) for r in rows]) if rows
                    else np.zeros((0,) + self._shape(key), dtype=dtype))
-            data[key] = (("window",) + FIELD_DIMS.get(key, ()), arr)
+            data[key] = (("window",) + _ROW_DIMS.get(key, ()), arr)
         coords = {
             "window": ("window", np.array([r["window"] for r in rows], dtype=np.int64)),
             "window_start": ("window", np.array([r["window_start"] for r in rows], float)),
@@ -642,11 +642,13 @@ class FieldSampler(_Sampler):
         }
         ds = xr.Dataset(data, coords=coords,
                         attrs=self._global_attrs())
-        return netcdf.annotate(ds, netcdf.FIELDS_VARIABLES)
+        return netcdf.annotate(netcdf.cf_order(ds), netcdf.FIELDS_VARIABLES)
 
 
-# Dimensions (besides `window`) of the fields.nc variables; the others are scalars.
-FIELD_DIMS: dict[str, tuple[str, ...]] = {
+# Dimensions (besides `window`) of one window's value of each fields.nc variable, as the
+# accumulator lays them out (y, z); the others are scalars. The Dataset and the file
+# have them in CF order (FIELD_DIMS).
+_ROW_DIMS: dict[str, tuple[str, ...]] = {
     **{k: ("y", "z") for k in ("packing_fraction", "velocity_x", "velocity_y", "velocity_z",
                                "granular_temperature")},
     **{k: ("z",) for k in ("packing_fraction_profile", "velocity_x_profile",
@@ -656,6 +658,10 @@ FIELD_DIMS: dict[str, tuple[str, ...]] = {
     **{k: ("y",) for k in ("base_normal_stress", "base_shear_stress_x",
                            "base_shear_stress_y")},
 }
+
+# Dimensions (besides `window`) of the fields.nc variables: 2-D fields are (z, y).
+FIELD_DIMS: dict[str, tuple[str, ...]] = {
+    k: tuple(d for d in netcdf.DIM_ORDER if d in dims) for k, dims in _ROW_DIMS.items()}
 
 
 def make_samplers(ctx_or_config: Any = None) -> tuple[TimeSeriesSampler, FieldSampler]:

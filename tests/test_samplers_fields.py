@@ -147,7 +147,7 @@ def test_profiles_are_y_means_smoothed_over_half_a_diameter():
     fs = FieldSampler().prepare(ctx)
     fs.sample(snapshot_from_arrays(step=100, time=0.1, x=x, v=np.zeros_like(x), radius=r))
     ds = fs.to_dataset().isel(window=0)
-    nu = ds.packing_fraction.values
+    nu = ds.packing_fraction.transpose("y", "z").values
     raw = nu[:-1].mean(axis=0)     # periodic: the distinct nodes, equally weighted
     z = ds.z.values
     k = 8                          # z = 2: window z in [1.5, 2.5], 5 nodes
@@ -197,8 +197,14 @@ def test_fields_dataset_matches_schema():
         for name, var in ds.variables.items():
             assert var.attrs["units"] == "1" and var.attrs["long_name"]
             assert "reduced_units" in var.attrs
+        # CF: y, z are the Y, Z axes; the reduced times and the window index are no CF
+        # time coordinate (that needs "<unit> since <date>"), but the record axis is
+        # still marked for generic tools.
         for name in ds.coords:
-            assert ds[name].attrs["axis"] in "XYZT"
+            expected = {"y": "Y", "z": "Z"}.get(name)
+            assert ds[name].attrs.get("axis") == expected, name
+        record = "window" if "window" in ds.dims else "time"
+        assert ds[record].attrs["cartesian_axis"] == "T"
         for key in ("Conventions", "title", "source", "history", "references", "seed",
                     "theta_deg", "L", "W", "grain_density", "n_grains", "side_walls",
                     "dt", "base"):
