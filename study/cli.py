@@ -3,6 +3,7 @@
     chute run [SCENE.toml] --out DIR [--set key=value ...] [--resume]
     chute contact SCENE.toml [--measure] [--json]
     chute figures RUN_OR_SWEEP_DIR
+    chute render RUN_DIR [--frame N] [--out PNG] [--color vx|vy|vz|speed]
     chute report SWEEP_DIR
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
@@ -23,6 +24,17 @@ from .errors import LammpsError, RunError, SceneError
 
 
 _print = say
+
+
+def _image_size(text: str) -> tuple[int, int]:
+    """'800x600' -> (800, 600), for argparse."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, got {text!r}")
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"image size must be positive, got {text!r}")
+    return w, h
 
 
 def _add_scene_args(p: argparse.ArgumentParser, optional: bool = False) -> None:
@@ -115,6 +127,22 @@ def cmd_figures(args) -> int:
     return figures_main(args.rest)
 
 
+def cmd_render(args) -> int:
+    from analysis.render import ViewerMissing, render
+
+    try:
+        png = render(args.run_dir, out=args.out, frame=args.frame, size=args.size,
+                     color=args.color)
+    except ViewerMissing as exc:
+        print(f"chute render: {exc}", file=sys.stderr)
+        return 5
+    except (FileNotFoundError, IndexError) as exc:
+        print(f"chute render: {exc}", file=sys.stderr)
+        return 1
+    _print(f"wrote {png}")
+    return 0
+
+
 def cmd_report(args) -> int:
     from analysis.cli import report_main
 
@@ -156,6 +184,17 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("figures", help="draw the paper's figures from a run or sweep directory")
     f.add_argument("rest", nargs=argparse.REMAINDER)
     f.set_defaults(func=cmd_figures)
+    rd = sub.add_parser("render", help="picture of the grains from a run's dump series (OVITO), "
+                                       "seen along the flow, coloured by velocity")
+    rd.add_argument("run_dir", help="run directory with a dump/ series (output.dump_every > 0)")
+    rd.add_argument("--frame", type=int, default=-1,
+                    help="index into the dump series (default -1: the last)")
+    rd.add_argument("--out", help="PNG file (default RUN_DIR/figures/grains.<step>.png)")
+    rd.add_argument("--color", choices=("vx", "vy", "vz", "speed"), default="vx",
+                    help="colour by this velocity component (default vx, downslope)")
+    rd.add_argument("--size", type=_image_size, default=(800, 600),
+                    help="image size in pixels, WxH (default 800x600)")
+    rd.set_defaults(func=cmd_render)
     rp = sub.add_parser("report", help="write report.md comparing a sweep with the paper")
     rp.add_argument("rest", nargs=argparse.REMAINDER)
     rp.set_defaults(func=cmd_report)
