@@ -58,6 +58,45 @@ def dump_frames(run_dir: str | Path) -> list[Path]:
     return frames
 
 
+def _frame_grains(vp, data, size: tuple[int, int]) -> None:
+    """Aim the camera at the grains' y-z extent (the cell's top is the drop height, far
+    above the flow, so zoom_all would frame mostly air), with room for the legend."""
+    import numpy as np
+
+    pos = np.asarray(data.particles.positions)
+    r = np.asarray(data.particles["Radius"])
+    lo = (pos - r[:, None]).min(axis=0)
+    hi = (pos + r[:, None]).max(axis=0)
+    centre = 0.5 * (lo + hi)
+    half_w, half_h = 0.5 * (hi[1] - lo[1]), 0.5 * (hi[2] - lo[2])
+    aspect = size[1] / size[0]
+    # Ortho fov: half the visible extent along the viewport's shorter side [D]. The
+    # 1.25 leaves a margin for the labels and the colour legend on the right.
+    half = 1.25 * max(half_h, half_w * aspect) if aspect <= 1 else 1.25 * max(
+        half_w, half_h / aspect)
+    vp.camera_pos = (lo[0] - 1.0, centre[1] - 0.25 * half / max(aspect, 1e-9), centre[2])
+    vp.fov = half
+
+
+def _label(run_dir: Path, step: int) -> str:
+    """'t = T sqrt(D/g) (step N)'; the time needs the run's dt (a global attribute of its
+    netCDF files), else only the step."""
+    import math
+
+    dt = math.nan
+    for name in ("timeseries.nc", "fields.nc"):
+        path = Path(run_dir) / name
+        if path.exists():
+            import xarray as xr
+
+            with xr.open_dataset(path) as ds:
+                dt = float(ds.attrs.get("dt", math.nan))
+            break
+    if math.isfinite(dt):
+        return f"t = {step * dt:.4g} sqrt(D/g) (step {step})"
+    return f"step {step}"
+
+
 def _step(path: Path) -> int:
     m = re.search(r"\.(\d+)\.lammpstrj$", path.name)
     return int(m.group(1)) if m else -1
@@ -120,18 +159,18 @@ def render(run_dir: str | Path, out: str | Path | None = None, frame: int = -1,
     prop, title = COLORS[color]
     coding = ColorCodingModifier(property=prop, gradient=ColorCodingModifier.Viridis())
     pipeline.modifiers.append(coding)
-    # The cell's top is the drop height, far above the flow: frame the grains, not it.
     pipeline.source.data.cell.vis.enabled = False
     pipeline.add_to_scene()
     align = QtCore.Qt.AlignmentFlag
     vp = Viewport(type=Viewport.Type.Ortho, camera_dir=(1, 0, 0), camera_up=(0, 0, 1))
     vp.overlays.append(ColorLegendOverlay(
         modifier=coding, title=title, orientation=QtCore.Qt.Orientation.Vertical,
-        alignment=align.AlignRight | align.AlignVCenter, font_size=0.05))
+        alignment=align.AlignRight | align.AlignVCenter, legend_size=0.6, font_size=0.06,
+        format_string="%.2f"))
     vp.overlays.append(TextLabelOverlay(
-        text="step [Timestep], looking downslope (x into the picture)",
-        alignment=align.AlignLeft | align.AlignTop, font_size=0.035))
-    vp.zoom_all(size)
+        text=_label(run_dir, _step(frames[index])),
+        alignment=align.AlignLeft | align.AlignTop, font_size=0.045))
+    _frame_grains(vp, pipeline.compute(index), size)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         vp.render_image(filename=str(out), size=size, frame=index,
