@@ -267,3 +267,54 @@ def test_outcome_change_rewrites_attributes_and_no_out_dir_writes_nothing(tmp_pa
     ds = netcdf.read(tmp_path / "fields.nc")
     assert ds.attrs["outcome"] == "steady" and ds.attrs["steady_since"] == 12.5
     assert ds.sizes["window"] == 2
+
+
+def test_files_are_written_in_cf_order_with_cf_1_8_types(tmp_path):
+    ctx = make_ctx()
+    fs = FieldSampler().prepare(ctx)
+    ts = TimeSeriesSampler().prepare(ctx)
+    run([ts, fs], Assembly(), range(0, 101, 10))
+    fs.flush(tmp_path)
+    ts.flush(tmp_path)
+    import netCDF4
+
+    with netCDF4.Dataset(tmp_path / "fields.nc") as nc:
+        # CF 2.4: T, Z, Y, X.
+        assert nc["packing_fraction"].dimensions == ("window", "z", "y")
+        # CF 2.5.1: no _FillValue on coordinates; CF-1.8 has no int64.
+        for name in ("window", "window_start", "window_end", "y", "z"):
+            assert "_FillValue" not in nc[name].ncattrs(), name
+        assert nc["window"].dtype == np.int32 and nc["n_samples"].dtype == np.int32
+        assert nc["z"].positive == "up" and nc["z"].axis == "Z" and nc["y"].axis == "Y"
+        assert "axis" not in nc["window"].ncattrs() and nc["window"].cartesian_axis == "T"
+    with netCDF4.Dataset(tmp_path / "timeseries.nc") as nc:
+        assert "axis" not in nc["time"].ncattrs() and nc["time"].cartesian_axis == "T"
+        assert nc["step"].dtype == np.int32
+
+
+def test_a_step_past_int32_is_written_exactly_as_float64(tmp_path):
+    steps = np.array([0, 2**31 + 7], dtype=np.int64)
+    ds = xr.Dataset({"kinetic_energy": ("time", [1.0, 2.0])},
+                    coords={"time": [0.0, 1.0], "step": ("time", steps)})
+    netcdf.write_atomic(ds, tmp_path / "t.nc")
+    back = netcdf.read(tmp_path / "t.nc").step.values
+    assert back.dtype == np.float64
+    np.testing.assert_array_equal(back.astype(np.int64), steps)
+
+
+def test_append_to_a_file_in_the_old_layout_continues_in_the_current_schema(tmp_path):
+    # A run started before the CF clean-up: (window, y, z) fields and axis = "T" on the
+    # window index; resuming it appends windows in the current layout and attributes.
+    ctx = make_ctx()
+    fs = FieldSampler().prepare(ctx)
+    run([fs], Assembly(), range(0, 201, 10))
+    new = fs.to_dataset()
+    first, rest = new.isel(window=[0, 1]), new.isel(window=[2, 3])
+    old = first.transpose("window", "y", "z")
+    old["window"].attrs = {**old["window"].attrs, "axis": "T"}
+    old.to_netcdf(tmp_path / "fields.nc")
+    netcdf.append(rest, tmp_path / "fields.nc")
+    disk = netcdf.read(tmp_path / "fields.nc")
+    assert disk.packing_fraction.dims == ("window", "z", "y")
+    assert "axis" not in disk.window.attrs
+    np.testing.assert_array_equal(disk.packing_fraction.values, new.packing_fraction.values)
