@@ -1,8 +1,9 @@
 """Helpers shared by the analysis modules: attributes, smoothing, window selection.
 
 Conventions (docs/output-format.md): reduced units (D, m, g); every variable has
-`long_name`, `units = "1"` and `reduced_units`. Fields have dims (window, y, z);
-most measurement functions here work on ONE window (dims (y, z)) and
+`long_name`, `units = "1"` and `reduced_units`. Fields have dims (window, z, y) (CF
+order; select and transpose by name, never by position); most measurement functions
+here work on ONE window (dims (z, y)) and
 `steady_mean` / `stats.window_estimate` reduce the window dimension.
 """
 

@@ -260,7 +260,7 @@ def classify(fields: xr.Dataset, timeseries: xr.Dataset | None = None,
     """Classify one run (see the module docstring for the rules and thresholds).
 
     Args:
-        fields: fields.nc Dataset (window, y, z); its steady windows are used.
+        fields: fields.nc Dataset (window, z, y); its steady windows are used.
         timeseries: timeseries.nc Dataset; without it the energy criteria fall back to
             the per-window kinetic energies (no oscillation test).
         t_from: start of the analysed tail of the time series [sqrt(D/g)].

@@ -195,7 +195,7 @@ def window_estimate(func: Callable[[xr.Dataset], float], fields: xr.Dataset,
 
     Args:
         func: maps a one-window Dataset (dims y, z) to a float.
-        fields: a `fields.nc` Dataset (dims window, y, z).
+        fields: a `fields.nc` Dataset (dims window, z, y).
         windows: which windows (default: `steady_windows`).
     """
     from ._common import steady_mean
