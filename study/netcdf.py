@@ -2,8 +2,8 @@
 
 The schema is docs/output-format.md. Reduced units are not UDUNITS, so every variable and
 coordinate carries `units = "1"` plus the project attribute `reduced_units`, and a
-`long_name`. The files pass the CF checkers (cfchecks, IOOS compliance-checker; see
-docs/output-format.md for the one remaining IOOS message), which fixes a few choices:
+`long_name`. The files pass cfchecks and the IOOS compliance-checker (docs/output-format.md
+explains what the latter still reports), which fixes a few choices:
 
 - `y` and `z` carry `axis = "Y"`/`"Z"` (`z` also `positive = "up"`), and the 2-D fields are
   written (window, z, y), the CF order T, Z, Y, X.
@@ -284,9 +284,9 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 
     The record dimension is `time` or `window`. The coordinates that do not depend on it
     (`y`, `z`) must match the file's. Global attributes come from `ds` (so `outcome` can
-    change), except `history`, which keeps the file's; so do the variables' attributes and
-    dimension order, so that a run resumed from a file written by an older version
-    continues in the current schema.
+    change), except `history`, which keeps the file's. The variables' attributes and
+    dimension order also come from `ds`, so that a run resumed from a file written by an
+    older version continues in the current schema.
 
     Args:
         ds (xarray.Dataset): new records.
