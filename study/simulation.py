@@ -371,6 +371,8 @@ class Simulation:
         records it (its history fix's scalar; not collective), else None."""
         if self.scene.numerics.contacts != "plugin" or self.scene.numerics.pair_model != "granular":
             return None
+        if not self.lmp.has_id("fix", "CHUTE_PAIR_HISTORY"):  # created at the first run
+            return None
         return float(self.lmp.extract_fix("CHUTE_PAIR_HISTORY", 0, 0))
 
     def state(self) -> dict[str, np.ndarray] | None:
