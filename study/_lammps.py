@@ -26,7 +26,7 @@ def _preload_mpi() -> None:
 _preload_mpi()
 
 import lammps as _lammps_module  # noqa: E402
-from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY, LMP_TYPE_VECTOR  # noqa: E402,F401
+from lammps import LMP_STYLE_ATOM, LMP_STYLE_LOCAL, LMP_TYPE_ARRAY, LMP_TYPE_VECTOR  # noqa: E402,F401
 
 lammps = _lammps_module.lammps
 

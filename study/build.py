@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .contacts import contact_commands
 from .scene import GRAIN_DENSITY, Scene
 
 FLOWING, FIXED = 1, 2
@@ -224,6 +225,8 @@ def model_commands(scene: Scene) -> list[str]:
         # treat them as infinitely massive in m_eff, as glued grains are.
         cmds += ["neigh_modify exclude type 2 2", "fix glue fixed freeze"]
     cmds += wall_commands(scene)
+    # per-contact data for the stress sampler (study/contacts.py); idle until read
+    cmds += contact_commands(scene)
     cmds += [
         "compute rot flowing erotate/sphere",
         "compute ke_flowing flowing ke",

@@ -25,6 +25,16 @@ from scipy.spatial import cKDTree
 # Rows of the array returned by `chord_sums`.
 SUM_C, SUM_CVX, SUM_CVY, SUM_CVZ, SUM_CV2 = range(5)
 N_CHORD_SUMS = 5
+# Extra rows with moments=True: sum c_i v_a v_b for the kinetic stress.
+SUM_CVXVX, SUM_CVYVY, SUM_CVZVZ, SUM_CVXVY, SUM_CVXVZ, SUM_CVYVZ = range(5, 11)
+N_CHORD_MOMENT_SUMS = 11
+#: (a, b) velocity components of the moment rows SUM_CVXVX..SUM_CVYVZ.
+MOMENT_COMPONENTS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+#: Stress tensor components in the order of `branch_stress_sums` rows: (a, b) with a the
+#: force component and b the branch (plane normal) component.
+TENSOR_COMPONENTS = tuple((a, b) for a in range(3) for b in range(3))
+AXES = "xyz"
 
 # Rows of the arrays returned by `bin_base_contacts` / `bin_wall_contacts`.
 NORMAL, SHEAR_X, SHEAR_YZ = range(3)
@@ -118,7 +128,7 @@ def _offset_nodes(centre: np.ndarray, radius: np.ndarray, spacing: float,
 
 
 def chord_sums(grid: NodeGrid, y: np.ndarray, z: np.ndarray, radius: np.ndarray,
-               v: np.ndarray) -> np.ndarray:
+               v: np.ndarray, *, moments: bool = False) -> np.ndarray:
     """Kernel sums of one set of grains on the node grid.
 
     Loops over the few node offsets within r_max of each grain (a dense (a, b, n) block,
@@ -130,13 +140,17 @@ def chord_sums(grid: NodeGrid, y: np.ndarray, z: np.ndarray, radius: np.ndarray,
         y, z (ndarray (n,)): grain centres [D] (y is wrapped into [0, W) when periodic).
         radius (ndarray (n,)): radii [D].
         v (ndarray (n, 3)): velocities [sqrt(g D)].
+        moments (bool): also the second moments sum c_i v_a v_b (kinetic stress).
 
     Returns:
         ndarray (5, ny, nz): rows SUM_C = sum c_i [1], SUM_CVX/CVY/CVZ = sum c_i v_i
-        [sqrt(g D)], SUM_CV2 = sum c_i |v_i|^2 [g D], with c_i the chord / L.
+        [sqrt(g D)], SUM_CV2 = sum c_i |v_i|^2 [g D], with c_i the chord / L; with
+        moments, (11, ny, nz) with rows SUM_CVXVX..SUM_CVYVZ = sum c_i v_a v_b [g D]
+        (MOMENT_COMPONENTS gives (a, b)).
     """
     size = grid.ny * grid.nz
-    out = np.zeros((N_CHORD_SUMS, size))
+    nrows = N_CHORD_MOMENT_SUMS if moments else N_CHORD_SUMS
+    out = np.zeros((nrows, size))
     y = np.asarray(y, dtype=float)
     z = np.asarray(z, dtype=float)
     radius = np.asarray(radius, dtype=float)
@@ -147,7 +161,7 @@ def chord_sums(grid: NodeGrid, y: np.ndarray, z: np.ndarray, radius: np.ndarray,
         y, z, radius, v = y[keep], z[keep], radius[keep], v[keep]
     n = y.size
     if n == 0:
-        return out.reshape(N_CHORD_SUMS, grid.ny, grid.nz)
+        return out.reshape(nrows, grid.ny, grid.nz)
     if grid.periodic_y:
         y = np.mod(y, grid.W)
     r_max = float(radius.max())
@@ -173,7 +187,129 @@ def chord_sums(grid: NodeGrid, y: np.ndarray, z: np.ndarray, radius: np.ndarray,
     vt[3] = np.einsum("ij,ij->i", v, v)
     for row, comp in zip((SUM_CVX, SUM_CVY, SUM_CVZ, SUM_CV2), vt):
         out[row] = np.bincount(node, weights=c * comp[i], minlength=size)
-    out = out.reshape(N_CHORD_SUMS, grid.ny, grid.nz)
+    if moments:
+        for row, (a, b) in zip(range(SUM_CVXVX, N_CHORD_MOMENT_SUMS), MOMENT_COMPONENTS):
+            out[row] = np.bincount(node, weights=c * (vt[a] * vt[b])[i], minlength=size)
+    out = out.reshape(nrows, grid.ny, grid.nz)
+    if grid.periodic_y:
+        out[:, -1, :] = out[:, 0, :]
+    return out
+
+
+def contact_tensor(force: np.ndarray, branch: np.ndarray) -> np.ndarray:
+    """f_a b_b per contact, rows in TENSOR_COMPONENTS order.
+
+    Args:
+        force (ndarray (n, 3)): force on the grain at the branch's head [m g].
+        branch (ndarray (n, 3)): branch vector from the partner (or the wall contact
+            point) to that grain's centre [D].
+
+    Returns:
+        ndarray (n, 9): f_a b_b [m g D]; for a repulsive contact the diagonal is >= 0
+        (compressive positive).
+    """
+    force = np.asarray(force, dtype=float).reshape(-1, 3)
+    branch = np.asarray(branch, dtype=float).reshape(-1, 3)
+    return (force[:, :, None] * branch[:, None, :]).reshape(-1, 9)
+
+
+def wall_segments(contacts: np.ndarray | None, centres: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segments and tensors of the touching grain/wall contacts.
+
+    Args:
+        contacts (ndarray (n, 8) or None): Snapshot.base_contact / wall_contact rows
+            [flag, Fx, Fy, Fz, cx, cy, cz, r], F the force of the wall ON the grain.
+        centres (ndarray (n, 3)): the grains' centres (same rows) [D].
+
+    Returns:
+        (start (k, 2), end (k, 2), tensor (k, 9)): (y, z) of the contact point and of the
+        grain centre [D], and F_a b_b with b = centre - contact point [m g D].
+    """
+    if contacts is None or len(contacts) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 9))
+    contacts = np.asarray(contacts, dtype=float)
+    on = contacts[:, _FLAG] > 0.5
+    c = contacts[on]
+    x = np.asarray(centres, dtype=float).reshape(-1, 3)[on]
+    point = c[:, _CX:_CZ + 1]
+    return point[:, 1:], x[:, 1:], contact_tensor(c[:, _FX:_FZ + 1], x - point)
+
+
+def cell_volumes(grid: NodeGrid) -> np.ndarray:
+    """Volume L dy_j dz_k of each node's cell [D^3], shape (ny, nz).
+
+    The cell of node (j, k) is [y_j - dy/2, y_j + dy/2] x [z_k - dz/2, z_k + dz/2] cut to
+    the channel: half width at the side walls (y = 0, W) and half height at the base
+    (z = 0), full elsewhere (also at the top node, and all along y when y is periodic).
+    """
+    wy = np.full(grid.ny, grid.dy) if grid.periodic_y else grid.y_weights
+    wz = np.full(grid.nz, grid.dz)
+    wz[0] = 0.5 * grid.dz
+    return grid.L * wy[:, None] * wz[None, :]
+
+
+def branch_stress_sums(grid: NodeGrid, start: np.ndarray, end: np.ndarray, tensor: np.ndarray,
+                       weight: np.ndarray | None = None) -> np.ndarray:
+    """Spread each contact's tensor along its branch over the node cells it crosses.
+
+    The x-averaged Goldhirsch / Weinhart contact stress with a cell (box) kernel: a
+    segment from `start` to `end` in the (y, z) plane gives each node cell the fraction
+    of its length inside the cell times the contact's tensor. Dividing the (time-summed)
+    result by `cell_volumes(grid)` gives the contact stress [m g/D^2]; the sum over all
+    nodes is sum weight * tensor exactly (the fractions of a segment add up to 1) when
+    the segment lies inside the grid. Parts above the top cell are dropped; with
+    periodic y the cells wrap and node ny-1 repeats node 0.
+
+    Args:
+        grid (NodeGrid): the node grid.
+        start, end (ndarray (n, 2)): (y, z) of the segment ends [D].
+        tensor (ndarray (n, 9)): per-contact f_a b_b (`contact_tensor`) [m g D].
+        weight (ndarray (n,) or None): multiplicity weights (default 1).
+
+    Returns:
+        ndarray (9, ny, nz): summed fraction * weight * tensor per node [m g D].
+    """
+    size = grid.ny * grid.nz
+    out = np.zeros((9, size))
+    start = np.asarray(start, dtype=float).reshape(-1, 2)
+    end = np.asarray(end, dtype=float).reshape(-1, 2)
+    tensor = np.asarray(tensor, dtype=float).reshape(-1, 9)
+    n = len(start)
+    if n == 0:
+        return out.reshape(9, grid.ny, grid.nz)
+    w = np.ones(n) if weight is None else np.asarray(weight, dtype=float)
+    # Cell coordinates: node j's cell is floor(u) == j, faces at integer u.
+    u0, u1 = start[:, 0] / grid.dy + 0.5, end[:, 0] / grid.dy + 0.5
+    w0, w1 = start[:, 1] / grid.dz + 0.5, end[:, 1] / grid.dz + 0.5
+
+    def crossings(a0, a1):
+        lo, hi = np.minimum(a0, a1), np.maximum(a0, a1)
+        k = int(np.ceil(float((hi - lo).max()))) + 1
+        faces = (np.floor(lo) + 1.0)[:, None] + np.arange(k)[None, :]
+        da = (a1 - a0)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (faces - a0[:, None]) / da
+        return np.where((faces < hi[:, None]) & (da != 0.0), s, 1.0)
+
+    s = np.concatenate([np.zeros((n, 1)), crossings(u0, u1), crossings(w0, w1),
+                        np.ones((n, 1))], axis=1)
+    s.sort(axis=1)
+    ds = np.diff(s, axis=1)
+    mid = 0.5 * (s[:, 1:] + s[:, :-1])
+    j = np.floor(u0[:, None] + mid * (u1 - u0)[:, None]).astype(np.int64)
+    k = np.floor(w0[:, None] + mid * (w1 - w0)[:, None]).astype(np.int64)
+    keep = (ds > 0.0) & (k >= 0) & (k < grid.nz)
+    if grid.periodic_y:
+        j = np.mod(j, grid.ny - 1)
+    else:
+        keep &= (j >= 0) & (j < grid.ny)
+    node = (j * grid.nz + k)[keep]
+    frac = (ds * w[:, None])[keep]
+    row = np.broadcast_to(np.arange(n)[:, None], ds.shape)[keep]
+    for comp in range(9):
+        out[comp] = np.bincount(node, weights=frac * tensor[row, comp], minlength=size)
+    out = out.reshape(9, grid.ny, grid.nz)
     if grid.periodic_y:
         out[:, -1, :] = out[:, 0, :]
     return out

@@ -92,6 +92,12 @@ FIELDS_VARIABLES: dict[str, tuple[str, str]] = {
                  "m g/D^2"),
     "kinetic_energy": ("window mean of the translational kinetic energy per grain",
                        "m g D"),
+    **{f"stress_{a}{b}": (f"coarse-grained stress, {a} force component on planes normal to "
+                          f"{b} (kinetic + contact), compressive positive", "m g/D^2")
+       for a in "xyz" for b in "xyz"},
+    **{f"kinetic_stress_{a}{b}": (f"kinetic part of the coarse-grained stress, {a}{b}: "
+                                  f"rho_g sum c v'_{a} v'_{b}", "m g/D^2")
+       for a, b in ("xx", "yy", "zz", "xy", "xz", "yz")},
     "n_samples": ("number of samples in the window", "1"),
 }
 

@@ -312,6 +312,11 @@ def _n_touching(contacts: np.ndarray | None) -> int:
     return int((np.asarray(contacts)[:, 0] > 0.5).sum())
 
 
+#: Names of the stress variables of fields.nc (total: 9 components, kinetic: 6).
+STRESS_VARIABLES = tuple(f"stress_{a}{b}" for a in "xyz" for b in "xyz")
+KINETIC_STRESS_VARIABLES = tuple(f"kinetic_stress_{kernels.AXES[a]}{kernels.AXES[b]}"
+                                 for a, b in kernels.MOMENT_COMPONENTS)
+
 # Scalars accumulated per sample, in this order.
 _SCALARS = ("count", "mass", "kinetic", "base_normal", "base_shear_x", "base_shear_y",
             "wall_normal", "wall_shear_x", "wall_shear_z", "has_base", "has_walls")
@@ -340,7 +345,18 @@ class FieldSampler(_Sampler):
       walls from contacts above z) / (L W): the grains drag the walls down (negative) in
       a pile, so P(0) is the weight cos(theta) / (L W) minus the walls' share;
     - wall_friction = hypot(wall_shear_force_x, wall_shear_force_z) / wall_normal_force;
-    - totals are window means; kinetic_energy = window mean of sum m v^2/2 / N.
+    - totals are window means; kinetic_energy = window mean of sum m v^2/2 / N;
+    - stress (when `stress`): sigma = kinetic + contact, compressive positive (minus the
+      Cauchy stress). Kinetic: rho_g (<sum c v_a v_b> - <sum c v_a><sum c v_b>/<sum c>),
+      i.e. the chord-kernel sum of m v'_a v'_b with v' the fluctuation about the
+      window's local mean velocity (0 where no grain ever covered the node). Contact:
+      each grain/grain contact's f_a b_b (f on grain I, b = x_I - x_J) and each
+      grain/wall contact's F_a b_b (F wall on grain, b = centre - contact point),
+      spread along the branch over the node cells it crosses
+      (`kernels.branch_stress_sums`), divided by the cell volumes. stress_ab is the a
+      force component on planes normal to b, so stress_zz(y, 0) is the base normal
+      stress, stress_xz(y, 0) = -base_shear_stress_x. NaN in a window with a sample
+      that had no per-contact data (`Snapshot.pair_contact` None).
 
     Completed windows stay in memory for `to_dataset()` (unless keep_windows is False, in
     which case only windows not yet flushed are kept); `state_dict()` holds the partial
@@ -350,16 +366,24 @@ class FieldSampler(_Sampler):
         filename (str): file name in the output directory.
         smoothing (float): half-width of the z running mean of the profiles [D].
         keep_windows (bool): keep flushed windows in memory for `to_dataset()`.
+        stress (bool): compute the stress tensor fields (asks the driver for per-contact
+            data through `needs_pair_contacts`); False writes them as NaN.
     """
 
     name = "fields"
 
     def __init__(self, *, filename: str = "fields.nc", smoothing: float = 0.5,
-                 keep_windows: bool = True):
+                 keep_windows: bool = True, stress: bool = True):
         self.filename = filename
         self.smoothing = float(smoothing)
         self.keep_windows = keep_windows
+        self.stress = bool(stress)
         self._ctx: SamplingContext | None = None
+
+    @property
+    def needs_pair_contacts(self) -> bool:
+        """The driver should fill `Snapshot.pair_contact` (read by `Simulation`)."""
+        return self.stress
 
     # -- life cycle ---------------------------------------------------------------------
 
@@ -375,7 +399,12 @@ class FieldSampler(_Sampler):
         g = self.grid
         self._shapes = {"chord": (kernels.N_CHORD_SUMS, g.ny, g.nz), "base": (3, g.ny),
                         "wall": (3, g.nz), "slab_mass": (g.nz,), "wall_fz_above": (g.nz,),
-                        "scalars": (len(_SCALARS),)}
+                        "scalars": (len(_SCALARS),),
+                        # last, so that a state saved before they existed still loads
+                        "moments": (len(kernels.MOMENT_COMPONENTS), g.ny, g.nz),
+                        "contact_stress": (9, g.ny, g.nz),
+                        # samples without per-contact data (stress NaN if > 0)
+                        "stress_missing": (1,)}
         size = sum(int(np.prod(s)) for s in self._shapes.values())
         self._acc = np.zeros(size)
         self._views: dict[str, np.ndarray] = {}
@@ -388,6 +417,7 @@ class FieldSampler(_Sampler):
         self._smooth = (np.abs(zz[:, None] - zz[None, :])
                         <= self.smoothing * (1 + 1e-9) + 1e-12).astype(float)
         self._cos = float(np.cos(np.radians(ctx.theta_deg)))
+        self._cell_volumes = kernels.cell_volumes(g)
         self._acc_window = -1        # window being accumulated, -1 = none
         self._acc_n = 0              # samples in it
         self._windows: list[dict[str, Any]] = []   # completed windows, in order
@@ -442,7 +472,14 @@ class FieldSampler(_Sampler):
         v = np.asarray(snap.v, dtype=float).reshape(-1, 3)
         r = np.asarray(snap.radius, dtype=float)
         m = np.asarray(snap.mass, dtype=float)
-        acc["chord"] += kernels.chord_sums(g, x[:, 1], x[:, 2], r, v)
+        if self.stress:
+            ch = kernels.chord_sums(g, x[:, 1], x[:, 2], r, v, moments=True)
+            acc["chord"] += ch[:kernels.N_CHORD_SUMS]
+            acc["moments"] += ch[kernels.N_CHORD_SUMS:]
+            self._accumulate_contact_stress(snap, x)
+        else:
+            acc["chord"] += kernels.chord_sums(g, x[:, 1], x[:, 2], r, v)
+            acc["stress_missing"] += 1
         acc["slab_mass"] += kernels.slab_mass_above(g.z, x[:, 2], r, m)
         sc = acc["scalars"]
         sc[0] += m.size
@@ -459,6 +496,51 @@ class FieldSampler(_Sampler):
             acc["wall_fz_above"] += wall.fz_above
             sc[6:9] += wall.totals
             sc[10] += 1
+
+    def _accumulate_contact_stress(self, snap: Snapshot, x: np.ndarray) -> None:
+        acc = self._views
+        pc = snap.pair_contact
+        if pc is None:
+            acc["stress_missing"] += 1
+            return
+        starts, ends, tensors, weights = [], [], [], []
+        if len(pc):
+            starts.append(pc.x_i[:, 1:])
+            ends.append((pc.x_i - pc.branch)[:, 1:])
+            tensors.append(kernels.contact_tensor(pc.force, pc.branch))
+            weights.append(np.asarray(pc.weight, dtype=float))
+        for contacts in (snap.base_contact, snap.wall_contact):
+            s0, s1, t = kernels.wall_segments(contacts, x)
+            starts.append(s0)
+            ends.append(s1)
+            tensors.append(t)
+            weights.append(np.ones(len(s0)))
+        acc["contact_stress"] += kernels.branch_stress_sums(
+            self.grid, np.concatenate(starts), np.concatenate(ends),
+            np.concatenate(tensors), np.concatenate(weights))
+
+    def _stress_fields(self, t: dict[str, np.ndarray], n: int, ch: np.ndarray,
+                       covered: np.ndarray, inv: np.ndarray) -> dict[str, np.ndarray]:
+        """stress_ab and kinetic_stress_ab of a closed window (see the class docstring)."""
+        g = self.grid
+        if not self.stress or t["stress_missing"][0] > 0:
+            nan = np.full((g.ny, g.nz), np.nan)
+            return {k: nan for k in STRESS_VARIABLES + KINETIC_STRESS_VARIABLES}
+        rho = float(self._ctx.grain_density)
+        mom = t["moments"] / n
+        sums_v = (ch[kernels.SUM_CVX], ch[kernels.SUM_CVY], ch[kernels.SUM_CVZ])
+        kinetic = {}
+        for row, (a, b) in enumerate(kernels.MOMENT_COMPONENTS):
+            # <sum c v_a v_b> - <sum c v_a><sum c v_b>/<sum c>; 0 where no grain came
+            k = rho * (mom[row] - np.where(covered, sums_v[a] * sums_v[b] * inv, 0.0))
+            kinetic[(a, b)] = kinetic[(b, a)] = np.where(covered, k, 0.0)
+        contact = t["contact_stress"] / n / self._cell_volumes
+        out = {}
+        for comp, (a, b) in enumerate(kernels.TENSOR_COMPONENTS):
+            out[f"stress_{kernels.AXES[a]}{kernels.AXES[b]}"] = contact[comp] + kinetic[(a, b)]
+        for name, (a, b) in zip(KINETIC_STRESS_VARIABLES, kernels.MOMENT_COMPONENTS):
+            out[name] = kinetic[(a, b)]
+        return out
 
     def _close_window(self) -> None:
         ctx = self._ctx
@@ -513,7 +595,10 @@ class FieldSampler(_Sampler):
         base = t["base"] / n / (ctx.L * g.dy) if has_base else np.stack([nan_y] * 3)
         nan = np.nan
         fn, fx, fz = s["wall_normal"], s["wall_shear_x"], s["wall_shear_z"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            stress = self._stress_fields(t, n, ch, covered, inv)
         return {
+            **stress,
             "packing_fraction": sc,
             "velocity_x": vel[0], "velocity_y": vel[1], "velocity_z": vel[2],
             "granular_temperature": temp,
@@ -597,7 +682,23 @@ class FieldSampler(_Sampler):
             raise ValueError(f"FieldSampler.load_state_dict: saved grid {d['fs_grid']} "
                              f"differs from this run's {[g.ny, g.nz, g.dy, g.dz]}")
         # The saved sums are global: keep them on one rank only, or they count size times.
-        self._acc[:] = np.asarray(d["fs_acc"]) if self._comm.rank == 0 else 0.0
+        saved = np.asarray(d["fs_acc"], dtype=float)
+        self._acc[:] = 0.0
+        if saved.size == self._acc.size:
+            if self._comm.rank == 0:
+                self._acc[:] = saved
+        else:
+            # A state saved before the stress accumulators existed holds the leading
+            # blocks only: load them, and mark the partial window's stress as missing.
+            head = sum(int(np.prod(self._shapes[k])) for k in
+                       ("chord", "base", "wall", "slab_mass", "wall_fz_above", "scalars"))
+            if saved.size != head:
+                raise ValueError(f"FieldSampler.load_state_dict: saved sums have {saved.size} "
+                                 f"values, this sampler {self._acc.size} (or {head} without "
+                                 f"the stress)")
+            if self._comm.rank == 0:
+                self._acc[:head] = saved
+                self._views["stress_missing"] += 1
         self._acc_window = int(_scalar(d["fs_acc_window"]))
         self._acc_n = int(_scalar(d["fs_acc_n"]))
         flushed = int(_scalar(d["fs_flushed_window"]))
@@ -607,6 +708,9 @@ class FieldSampler(_Sampler):
         for i in range(n_pending):
             row = {}
             for key in keys:
+                if f"fs_pending_{key}" not in d:      # saved before the variable existed
+                    row[key] = np.full(self._shape(key), np.nan)
+                    continue
                 val = np.asarray(d[f"fs_pending_{key}"])[i]
                 row[key] = val.item() if val.ndim == 0 else val.copy()
             self._windows.append(row)
@@ -655,6 +759,7 @@ FIELD_DIMS: dict[str, tuple[str, ...]] = {
                            "pressure")},
     **{k: ("y",) for k in ("base_normal_stress", "base_shear_stress_x",
                            "base_shear_stress_y")},
+    **{k: ("y", "z") for k in STRESS_VARIABLES + KINETIC_STRESS_VARIABLES},
 }
 
 
@@ -673,7 +778,8 @@ def make_samplers(ctx_or_config: Any = None) -> tuple[TimeSeriesSampler, FieldSa
     ts = TimeSeriesSampler(filename=getattr(cfg, "timeseries_file", "timeseries.nc"),
                            overlaps=bool(getattr(cfg, "overlaps", True)))
     fs = FieldSampler(filename=getattr(cfg, "fields_file", "fields.nc"),
-                      smoothing=float(getattr(cfg, "smoothing", 0.5)))
+                      smoothing=float(getattr(cfg, "smoothing", 0.5)),
+                      stress=bool(getattr(cfg, "stress", True)))
     if isinstance(cfg, SamplingContext):
         ts.prepare(cfg)
         fs.prepare(cfg)
@@ -688,6 +794,7 @@ def snapshot_from_arrays(*, step: int, time: float, x: np.ndarray, v: np.ndarray
                          wall_contact: np.ndarray | None = None,
                          x_ghost: np.ndarray | None = None,
                          radius_ghost: np.ndarray | None = None,
+                         pair_contact: Any = None,
                          grain_density: float = 6.0 / np.pi) -> Snapshot:
     """A Snapshot from plain arrays, for tests, benchmarks and notebooks (no LAMMPS).
 
@@ -709,4 +816,4 @@ def snapshot_from_arrays(*, step: int, time: float, x: np.ndarray, v: np.ndarray
         base_contact=base_contact, wall_contact=wall_contact,
         x_ghost=x if x_ghost is None else np.asarray(x_ghost, dtype=float),
         radius_ghost=radius if radius_ghost is None else np.asarray(radius_ghost, float),
-        n_local_ghost_owned=n)
+        n_local_ghost_owned=n, pair_contact=pair_contact)

@@ -31,6 +31,7 @@ import numpy as np
 
 from . import __version__
 from . import _lammps
+from . import contacts
 from .build import (BASE_WALL_FIX, FLOWING, SIDE_WALL_FIX, make_grains, resume_commands,
                     setup_commands, write_data)
 from .errors import LammpsError, RunError, SceneError
@@ -306,8 +307,19 @@ class Simulation:
                                          nrow=nlocal, ncol=8)
         return np.array(arr[:nlocal], copy=True)
 
-    def snapshot(self) -> Snapshot:
-        """This rank's flowing grains now (copies). Collective only through samplers."""
+    @property
+    def _wants_pair_contacts(self) -> bool:
+        """Some sampler reads Snapshot.pair_contact and the pair model provides it."""
+        return (contacts.supports(self.scene.numerics.pair_model)
+                and any(getattr(s, "needs_pair_contacts", False) for s in self.samplers))
+
+    def snapshot(self, pair_contacts: bool = False) -> Snapshot:
+        """This rank's flowing grains now (copies). Collective only through samplers.
+
+        Args:
+            pair_contacts (bool): also read the grain/grain contacts
+                (`study.contacts.pair_contacts`; needs pair_model "granular").
+        """
         lmp = self.lmp
         nlocal = int(lmp.extract_setting("nlocal"))
         nghost = int(lmp.extract_setting("nghost"))
@@ -335,7 +347,8 @@ class Simulation:
             image=image, v=get("v"), omega=get("omega"), radius=get("radius"), mass=get("rmass"),
             base_contact=base, wall_contact=wall,
             x_ghost=xg[order], radius_ghost=rg[order],
-            n_local_ghost_owned=int(np.count_nonzero(sel)))
+            n_local_ghost_owned=int(np.count_nonzero(sel)),
+            pair_contact=contacts.pair_contacts(lmp, self.scene.dt) if pair_contacts else None)
 
     def state(self) -> dict[str, np.ndarray] | None:
         """All flowing grains gathered on rank 0, sorted by id (None on other ranks).
@@ -427,7 +440,7 @@ class Simulation:
     def _sample(self) -> None:
         if not self.samplers:
             return
-        snap = self.snapshot()
+        snap = self.snapshot(pair_contacts=self._wants_pair_contacts)
         for smp in self.samplers:
             smp.sample(snap)
 

@@ -79,6 +79,9 @@ class Snapshot:
             images, and fixed base grains), for neighbour-based measures like overlaps.
         radius_ghost (ndarray (m,)): their radii.
         n_local_ghost_owned (int): the first n rows of x_ghost are this rank's own atoms.
+        pair_contact (study.contacts.PairContacts or None): this rank's grain/grain
+            contacts (each pair on one rank only), for the contact stress; None when the
+            run's pair model gives no per-contact data or no sampler asked for it.
     """
 
     step: int
@@ -95,3 +98,4 @@ class Snapshot:
     x_ghost: np.ndarray
     radius_ghost: np.ndarray
     n_local_ghost_owned: int
+    pair_contact: Any = None
