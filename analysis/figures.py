@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from . import bagnold, profiles, rheology  # noqa: E402
+from . import bagnold, local_rheology, profiles, rheology  # noqa: E402
 from ._common import (DILUTE_PACKING_FRACTION, axis_label, cell_mean, one_window,  # noqa: E402
                       steady_windows, steady_windows_note)
 from .summary import RunData, RunSummary, load_runs, measure_run  # noqa: E402
@@ -500,6 +500,76 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
     return axes
 
 
+#: Colours of the local-rheology regions.
+REGION_COLORS = {"basal": "tab:brown", "wall": "tab:blue", "core": "tab:green", "rolls": "tab:red"}
+
+
+def plot_local_rheology(run: RunData, ax=None, regime: str | None = None):
+    """Local mu against local I, one point per node, coloured by region, with the
+    paper's averaged mu(I) fits (the run's regime solid, the other dashed)."""
+    f = one_window(run.fields)
+    if not local_rheology.has_stress(f):
+        raise Unsupported(f"{run.label}: no stress tensor in fields.nc (needs pair_model granular)")
+    loc = local_rheology.local_rheology(f, regime)
+    ax = _ax(ax)
+    i_all = loc["inertial_number"].values
+    i_ok = i_all[np.isfinite(i_all) & (i_all > 0)]
+    if i_ok.size == 0:
+        raise Unsupported(f"{run.label}: no node with a finite local I")
+    for region in local_rheology.REGIONS:
+        sel = (loc["region"] == region).values
+        x, y = loc["inertial_number"].values[sel], loc["mu"].values[sel]
+        ok = np.isfinite(x) & np.isfinite(y) & (x > 0)
+        if ok.any():
+            ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5, color=REGION_COLORS[region],
+                    label=f"{region} ({int(ok.sum())} nodes)")
+    xs = np.geomspace(max(i_ok.min(), 1e-3), i_ok.max(), 200)
+    for name, fit in local_rheology.paper_fits().items():
+        ax.plot(xs, rheology.mu_of_I(xs, fit["mu_s"], fit["mu_2"], fit["I_0"]),
+                "k-" if name == regime else "k--", lw=1.0 if name == regime else 0.7,
+                label=f"paper, {name} (averaged)")
+    own = local_rheology.bulk_fit(loc)
+    if own is not None:
+        ax.plot(xs, rheology.mu_of_I(xs, *own), "-", color="0.5", lw=1.5,
+                label=f"fit to this run's {'rolls' if regime == 'convective' else 'core'}")
+    ax.set_xscale("log")
+    ax.set_ylim(0, min(2.0, float(np.nanpercentile(loc["mu"].values, 99)) * 1.2))
+    ax.set_xlabel("local I = |dev γ̇| D / sqrt(P/ρ_g) [1]")
+    ax.set_ylabel("local μ = |dev σ| / P [1]")
+    ax.set_title(f"{_run_label(run)} ({regime or 'regime unknown'})", fontsize=9, loc="left")
+    ax.legend(fontsize=6, frameon=False, markerscale=3)
+    return ax
+
+
+def draw_local_rheology(runs: Sequence[RunData], summaries: Sequence[RunSummary], out: Path,
+                        note: str = "") -> tuple[list[Path], dict[str, str]]:
+    """One figure per regime: a panel per run of that regime (`plot_local_rheology`)."""
+    regime_of = {str(s.run.path): s.regime for s in summaries}
+    groups: dict[str, list[RunData]] = {}
+    for r in runs:
+        if r.fields is not None:
+            groups.setdefault(regime_of.get(str(r.path)) or "unclassified", []).append(r)
+    written, skipped = [], {}
+    for regime, rs in groups.items():
+        name = f"local_rheology_{regime}"
+        rs = [r for r in rs if local_rheology.has_stress(r.fields)]
+        if not rs:
+            skipped[name] = "no run of this regime has the stress tensor in fields.nc"
+            continue
+        plt.close("all")
+        try:
+            fig = _panel_figure(rs, ["stress_zz"], lambda r, ax: plot_local_rheology(r, ax=ax, regime=regime))
+        except (Unsupported, KeyError, ValueError) as exc:
+            skipped[name] = str(exc)
+            continue
+        fig.suptitle(f"Local μ(I), {regime} (beyond Brodu et al. 2013){note}", fontsize=8)
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    return written, skipped
+
+
 # ---------------------------------------------------------------------------- driver
 
 def averaging_note(runs: Sequence[RunData]) -> str:
@@ -633,6 +703,9 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
         fig.savefig(p, dpi=110)
         plt.close(fig)
         written.append(p)
+    local, local_skipped = draw_local_rheology(runs, summaries, out, note)
+    written += local
+    skipped.update(local_skipped)
     text = "".join(f"{k}: {v}\n" for k, v in skipped.items()) or "(none)\n"
     (out / "skipped.txt").write_text(text)
     return FigureList(written, skipped)

@@ -451,6 +451,52 @@ def scene_caveats(summaries: list[RunSummary], rows: list[Row]) -> list[str]:
     return out + [""]
 
 
+def local_rheology_section(summaries: list[RunSummary]) -> list[str]:
+    """Markdown: per run with the stress tensor, where the local mu(I) collapses.
+
+    For each region (basal layer, wall layers, core or rolls) the median local I and mu,
+    the median relative residual of mu about the paper's averaged fit of the run's regime
+    and about a mu(I) fit to the run's own bulk nodes (with half its interquartile
+    range), and whether the region collapses onto that bulk curve
+    (|median residual| <= local_rheology.COLLAPSE_TOLERANCE).
+    """
+    from . import local_rheology as lr
+
+    out = ["## Local μ(I) (beyond the paper)", "",
+           "μ = |dev σ|/P and I = |dev γ̇| D/sqrt(P/ρ_g) node by node from the stress tensor "
+           "(docs/output-format.md), P = tr σ/3. A region collapses onto the run's bulk curve "
+           f"when the median of (μ - μ_fit(I))/μ_fit(I) is within ±{lr.COLLAPSE_TOLERANCE:g}.", ""]
+    fits = lr.paper_fits()
+    any_run = False
+    for s in summaries:
+        f = s.run.fields
+        if f is None or not lr.has_stress(f):
+            continue
+        any_run = True
+        regime = s.regime
+        loc = lr.local_rheology(f, regime)
+        table = lr.collapse_table(loc, fits.get(regime))
+        own = lr.bulk_fit(loc)
+        fit_txt = ("no bulk fit (too few nodes or no convergence)" if own is None else
+                   f"bulk fit μ_s = {own[0]:.3g}, μ_2 = {own[1]:.3g}, I_0 = {own[2]:.3g}")
+        out += [f"### θ = {s.run.theta_deg:g}° ({regime or 'unclassified'}): {fit_txt}", "",
+                "| region | nodes | median I | median μ | vs paper fit | vs bulk fit (± half IQR) | collapses |",
+                "|---|---|---|---|---|---|---|"]
+        for r in table:
+            paper = "—" if not np.isfinite(r.residual_paper) else f"{r.residual_paper:+.2f}"
+            bulk = "—" if not np.isfinite(r.residual_bulk) else f"{r.residual_bulk:+.2f} ± {r.spread_bulk:.2f}"
+            out.append(f"| {r.region} | {r.n_nodes} | {r.median_I:.3g} | {r.median_mu:.3g} | {paper} | "
+                       f"{bulk} | {'yes' if r.collapses else 'no'} |")
+        yes = [r.region for r in table if r.collapses]
+        no = [r.region for r in table if not r.collapses]
+        out += ["", f"Collapses onto one curve: {', '.join(yes) or 'no region'}; "
+                f"does not: {', '.join(no) or 'none'}.", ""]
+    if not any_run:
+        out += ["not measured: no run has the stress tensor (fields.nc from before issue 11, or "
+                "pair_model hooke/history).", ""]
+    return out
+
+
 def write_report(sweep_dir) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
@@ -505,6 +551,8 @@ def write_report(sweep_dir) -> Path:
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
 
     L += ["## Measured quantities per run", ""] + _per_run_tables(summaries)
+
+    L += local_rheology_section(summaries)
 
     L += ["## Figures", ""]
     for p in figs:

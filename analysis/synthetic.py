@@ -11,7 +11,10 @@ forms, so the analysis can be checked against the numbers that went in:
 * layering: nu += layering_amplitude cos(2 pi (z - 0.5) / layer_spacing) in the bulk;
 * rolls: the in-plane mass flux (nu v_y, nu v_z) derives from the streamfunction
   psi = roll_strength sin(n_rolls pi y / W) sin(pi (z - z0) / (H_p - z0));
-* wall friction mu_w(z) = wall_friction at every height.
+* wall friction mu_w(z) = wall_friction at every height;
+* stress tensor (`stress_ab`, kinetic part 0): sigma = P(z) I + mu(I) P dev(gamma_dot) /
+  |dev gamma_dot|, the local mu(I) law of Jop et al. with `local_mu` = (mu_s, mu_2, I_0),
+  gamma_dot from the velocity field, I = |dev gamma_dot| D / sqrt(P / rho_g).
 
 `write_run` / `write_sweep` put them on disk as a run / sweep directory.
 """
@@ -52,6 +55,7 @@ class SyntheticFlow:
         ke_growth (float): linear KE growth rate [m g D / sqrt(D/g)] (accelerating).
         n_windows (int), window (float) [sqrt(D/g)], t_steady (float): first window start.
         noise (float): relative Gaussian noise on each window's fields.
+        local_mu (tuple): (mu_s, mu_2, I_0) of the local law in the stress tensor.
         seed (int).
     """
 
@@ -83,6 +87,7 @@ class SyntheticFlow:
     window: float = 500.0
     t_steady: float = 2000.0
     noise: float = 0.0
+    local_mu: tuple = (0.16, 1.02, 2.06)
     seed: int = 2013
 
     # ---------------------------------------------------------------- presets
@@ -323,7 +328,36 @@ def make_fields(flow: SyntheticFlow) -> xr.Dataset:
         attrs("mass-weighted v_x averaged over y, smoothed +-0.5 D", "sqrt(g D)"))
     ds["granular_temperature_profile"] = smooth(weighted_mean(ds["granular_temperature"], nu, "y"), "z", 0.5).assign_attrs(
         attrs("granular temperature averaged over y, smoothed +-0.5 D", "g D"))
+    _add_stress(ds, flow, rho)
     return ds
+
+
+def _add_stress(ds: xr.Dataset, flow: SyntheticFlow, rho: float) -> None:
+    """stress_ab and kinetic_stress_ab (zero) of the local mu(I) law (module docstring)."""
+    from . import rheology
+
+    comps = rheology.COMPONENTS
+    nw, ny, nz = ds.sizes["window"], ds.sizes["y"], ds.sizes["z"]
+    sig = np.zeros((nw, 3, 3, ny, nz))
+    for w in range(nw):
+        dev = rheology.deviator(rheology.strain_rate_tensor(ds.isel(window=w)))
+        norm = rheology.tensor_norm(dev).transpose("y", "z").values
+        P = np.broadcast_to(ds["pressure"].isel(window=w).values[None, :], (ny, nz))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            inertial = norm / np.sqrt(np.where(P > 0, P, np.nan) / rho)
+            mu = np.nan_to_num(rheology.mu_of_I(inertial, *flow.local_mu))
+            scale = np.where(norm > 0, mu * P / np.where(norm > 0, norm, 1.0), 0.0)
+        for a, ca in enumerate(comps):
+            for b, cb in enumerate(comps):
+                sig[w, a, b] = scale * dev.sel(i=ca, j=cb).transpose("y", "z").values
+            sig[w, a, a] += P
+    for a, ca in enumerate(comps):
+        for b, cb in enumerate(comps):
+            ds[f"stress_{ca}{cb}"] = (("window", "y", "z"), sig[:, a, b],
+                                      attrs(f"coarse-grained stress {ca}{cb}, compressive positive", "m g/D^2"))
+    for ab in ("xx", "yy", "zz", "xy", "xz", "yz"):
+        ds[f"kinetic_stress_{ab}"] = (("window", "y", "z"), np.zeros((nw, ny, nz)),
+                                      attrs(f"kinetic stress {ab}", "m g/D^2"))
 
 
 def make_timeseries(flow: SyntheticFlow, dt_sample: float = 1.0) -> xr.Dataset:

@@ -1,0 +1,61 @@
+"""Local mu(I) from the stress tensor, on synthetic fields with a known local law."""
+
+import numpy as np
+import pytest
+
+from analysis import local_rheology as lr
+from analysis import synthetic
+from analysis.report import local_rheology_section, write_report
+from analysis.summary import load_run, measure_run
+
+LAW = (0.2, 0.9, 0.5)
+
+
+@pytest.fixture(scope="module")
+def uni():
+    return synthetic.make_fields(synthetic.SyntheticFlow.unidirectional(local_mu=LAW))
+
+
+def test_local_law_is_recovered_in_every_region(uni):
+    loc = lr.local_rheology(uni, "unidirectional")
+    table = lr.collapse_table(loc, dict(zip(("mu_s", "mu_2", "I_0"), LAW)))
+    assert {r.region for r in table} == {"basal", "wall", "core"}
+    for r in table:
+        # exact closed form: rounding only
+        assert abs(r.residual_paper) < 1e-9 and abs(r.residual_bulk) < 1e-9, r
+        assert r.collapses
+    np.testing.assert_allclose(lr.bulk_fit(loc), LAW, rtol=1e-6)
+
+
+def test_a_basal_layer_off_the_law_does_not_collapse(uni):
+    f = uni.copy()
+    z = f["z"]
+    for a in "xyz":
+        for b in "xyz":
+            if a != b:   # shear stresses 1.5 x in the basal layer: mu 50 % off the curve
+                f[f"stress_{a}{b}"] = f[f"stress_{a}{b}"].where(z >= 1.5, 1.5 * f[f"stress_{a}{b}"])
+    table = {r.region: r for r in lr.collapse_table(lr.local_rheology(f, "unidirectional"), None)}
+    assert not table["basal"].collapses
+    assert table["basal"].residual_bulk == pytest.approx(0.5, abs=0.02)
+    assert table["core"].collapses and table["wall"].collapses
+
+
+def test_convective_bulk_is_labelled_rolls():
+    f = synthetic.make_fields(synthetic.SyntheticFlow.convective())
+    regions = set(np.unique(lr.region_labels(f, "convective").values)) - {""}
+    assert regions == {"basal", "wall", "rolls"}
+
+
+def test_report_and_figure_state_the_collapse(tmp_path):
+    run = synthetic.write_run(tmp_path / "theta_deg=16", synthetic.SyntheticFlow.unidirectional())
+    text = "\n".join(local_rheology_section([measure_run(load_run(run))]))
+    assert "Collapses onto one curve: basal, wall, core" in text
+    report = write_report(run).read_text()
+    assert "## Local μ(I) (beyond the paper)" in report
+    pngs = list((run / "figures").glob("local_rheology_*.png"))
+    assert pngs and all(p.stat().st_size > 1000 for p in pngs)
+
+
+def test_runs_without_stress_are_not_measured(uni):
+    old = uni.drop_vars([v for v in uni.data_vars if "stress_" in v and v.startswith(("stress", "kinetic"))])
+    assert not lr.has_stress(old)
