@@ -76,7 +76,9 @@ def test_sweep_figures_are_all_drawn(sweep):
 
 def test_draw_figures_on_one_run_directory(sweep, tmp_path):
     figs = draw_figures(sweep / "theta_deg=20", out_dir=tmp_path)
-    assert len(figs) == len(FIGURE_NUMBERS) and not figs.skipped
+    # the paper's figures plus the local mu(I) figure of the run's regime (issue 11)
+    assert len(figs) == len(FIGURE_NUMBERS) + 1 and not figs.skipped
+    assert figs[-1].name.startswith("local_rheology_")
     assert all(p.suffix == ".png" and p.exists() for p in figs)
 
 
