@@ -562,7 +562,10 @@ def draw_local_rheology(runs: Sequence[RunData], summaries: Sequence[RunSummary]
         except (Unsupported, KeyError, ValueError) as exc:
             skipped[name] = str(exc)
             continue
-        fig.suptitle(f"Local μ(I), {regime} (beyond Brodu et al. 2013){note}", fontsize=8)
+        width_chars = int(fig.get_figwidth() * 15)  # as the paper's figures
+        fig.suptitle("\n".join(textwrap.fill(line, width_chars) for line in
+                               f"Local μ(I), {regime} (beyond Brodu et al. 2013){note}".splitlines()),
+                     fontsize=8)
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)

@@ -11,10 +11,13 @@ The paper tests mu(I) averaged over the width; with the stress tensor field
   deviator's norm |dev gamma_dot| (the trace, a local dilation, does not shear);
 * I(y, z) = |dev gamma_dot| D / sqrt(P / rho_g).
 
-Regions (`region_labels`): "basal" (z < z0 = 1.5 D, the rolling layer), "wall" (within
+Regions (`region_labels`): "basal" (EDGE <= z < z0 = 1.5 D, the rolling layer), "wall" (within
 WALL_LAYER of a side wall, above the basal layer), and the rest, "core" in a
 unidirectional flow and "rolls" in a convective one (the rolls fill the width there).
-Nodes with packing fraction below DILUTE_PACKING_FRACTION or P <= 0 are left out.
+Nodes with packing fraction below DILUTE_PACKING_FRACTION or P <= 0 are left out, and so
+are nodes closer than EDGE to the base or a side wall: there only the grain/wall branches
+(normal to the wall) carry stress, which makes it uniaxial and mu = sqrt(3) whatever the
+flow (measured on small scenes).
 
 `collapse_table` says, per region, how far the local points lie from one curve: the
 median and spread of (mu - mu_fit(I)) / mu_fit(I) for the paper's averaged fit of the
@@ -36,6 +39,9 @@ COMPONENTS = rheology.COMPONENTS
 #: flat wall and the wall slip shears the flow.
 WALL_LAYER = 3.0
 REGIONS = ("basal", "wall", "core", "rolls")
+#: Distance from the base and the side walls [D] within which nodes are left out (a
+#: grain radius: the grain/wall branches' length).
+EDGE = 0.5
 #: A region "collapses" onto a curve when the median of its relative residual about the
 #: curve is within this (the spread of mu(I) fits between regimes in the paper is larger:
 #: the two averaged fits differ by 30-60 % over 0.1 < I < 1).
@@ -93,7 +99,9 @@ def local_strain_rate(fields: xr.Dataset) -> xr.DataArray:
 def _dense(fields: xr.Dataset, p: xr.DataArray) -> xr.DataArray:
     f = one_window(fields)
     nu = f["packing_fraction"].transpose("y", "z")
-    return (nu >= DILUTE_PACKING_FRACTION) & (p > 0)
+    y, z = f["y"], f["z"]
+    inside = (z >= EDGE) & (y >= EDGE) & (y <= float(y.max()) - EDGE)
+    return (nu >= DILUTE_PACKING_FRACTION) & (p > 0) & inside
 
 
 def region_labels(fields: xr.Dataset, regime: str | None = None) -> xr.DataArray:
@@ -103,7 +111,6 @@ def region_labels(fields: xr.Dataset, regime: str | None = None) -> xr.DataArray
     y, z = f["y"], f["z"]
     W = float(y.max())
     bulk = "rolls" if regime == "convective" else "core"
-    lab = xr.full_like(p, "", dtype=object).astype(object)
     lab = xr.where(z < Z0, "basal", xr.where((y < WALL_LAYER) | (y > W - WALL_LAYER), "wall", bulk))
     lab = lab.transpose("y", "z")
     return xr.where(_dense(f, p), lab, "").rename("region")

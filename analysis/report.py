@@ -465,7 +465,10 @@ def local_rheology_section(summaries: list[RunSummary]) -> list[str]:
     out = ["## Local μ(I) (beyond the paper)", "",
            "μ = |dev σ|/P and I = |dev γ̇| D/sqrt(P/ρ_g) node by node from the stress tensor "
            "(docs/output-format.md), P = tr σ/3. A region collapses onto the run's bulk curve "
-           f"when the median of (μ - μ_fit(I))/μ_fit(I) is within ±{lr.COLLAPSE_TOLERANCE:g}.", ""]
+           f"when the median of (μ - μ_fit(I))/μ_fit(I) is within ±{lr.COLLAPSE_TOLERANCE:g}. "
+           f"Nodes within {lr.EDGE:g} D of the base or a side wall are left out (only the wall "
+           "contacts' branches reach them: a uniaxial stress, μ = √3). The paper's averaged "
+           "fits exist for the unidirectional and convective regimes only.", ""]
     fits = lr.paper_fits()
     any_run = False
     for s in summaries:
