@@ -31,6 +31,7 @@ import numpy as np
 
 from . import __version__
 from . import _lammps
+from . import contacts
 from .build import (FLOWING, WALLS_FIX, make_grains, resume_commands, wall_contact_source,
                     setup_commands, write_data)
 from .errors import LammpsError, RunError, SceneError
@@ -334,8 +335,19 @@ class Simulation:
                                          nrow=nlocal, ncol=ncol)
         return np.array(arr[:nlocal, col:col + 8], copy=True)
 
-    def snapshot(self) -> Snapshot:
-        """This rank's flowing grains now (copies). Collective only through samplers."""
+    @property
+    def _wants_pair_contacts(self) -> bool:
+        """Some sampler reads Snapshot.pair_contact and the pair model provides it."""
+        return (contacts.supports(self.scene.numerics.pair_model)
+                and any(getattr(s, "needs_pair_contacts", False) for s in self.samplers))
+
+    def snapshot(self, pair_contacts: bool = False) -> Snapshot:
+        """This rank's flowing grains now (copies). Collective only through samplers.
+
+        Args:
+            pair_contacts (bool): also read the grain/grain contacts
+                (`study.contacts.pair_contacts`; needs pair_model "granular").
+        """
         lmp = self.lmp
         nlocal = int(lmp.extract_setting("nlocal"))
         nghost = int(lmp.extract_setting("nghost"))
@@ -364,7 +376,8 @@ class Simulation:
             image=image, v=get("v"), omega=get("omega"), radius=get("radius"), mass=get("rmass"),
             base_contact=base, wall_contact=wall,
             x_ghost=xg[order], radius_ghost=rg[order],
-            n_local_ghost_owned=int(np.count_nonzero(sel)), pair_overlap=self._pair_overlap())
+            n_local_ghost_owned=int(np.count_nonzero(sel)), pair_overlap=self._pair_overlap(),
+            pair_contact=contacts.pair_contacts(lmp, self.scene.dt) if pair_contacts else None)
 
     def _pair_overlap(self) -> float | None:
         """This rank's largest grain/grain overlap at the last step, as pair chute/granular
@@ -465,7 +478,7 @@ class Simulation:
     def _sample(self) -> None:
         if not self.samplers:
             return
-        snap = self.snapshot()
+        snap = self.snapshot(pair_contacts=self._wants_pair_contacts)
         for smp in self.samplers:
             smp.sample(snap)
 
