@@ -19,7 +19,7 @@ from study import Simulation, load_scene
 
 pytestmark = pytest.mark.lammps
 
-THETA = 17.0  # W = 16 D: a slow steady flow within ~10 sqrt(D/g) (KE ~0.2 m g D)
+THETA = 18.0  # W = 16 D: a slow steady flow (17 deg decays towards arrest in some realisations)
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from study import Simulation, load_scene
-from study.build import BASE_WALL_FIX, SIDE_WALL_FIX, gravity_vector
+from study.build import gravity_vector
 
 pytestmark = pytest.mark.lammps
 
@@ -51,15 +51,17 @@ def _force_sum_error(sim):
     total = m[:, None] * np.array(gravity_vector(sim.scene.channel.theta_deg))
     np.add.at(total, i, pc.force)
     np.add.at(total, j, -pc.force)
-    for fix in (BASE_WALL_FIX, SIDE_WALL_FIX):
-        w = sim._fix_array(fix, nlocal)
+    from study.build import wall_contact_source
+
+    for fix, col in wall_contact_source(sim.scene).values():
+        w = sim._fix_array(fix, col, nlocal)
         total += w[:, 1:4] * (w[:, :1] > 0.5)
     return float(np.abs(total - f).max() / np.abs(pc.force).max()), len(pc)
 
 
 @pytest.fixture(scope="module")
 def pile():
-    ds, _ = _run(10.0, 20.0, 5.0)
+    ds, _ = _run(10.0, 30.0, 5.0)  # settled by the last window (25-30)
     return ds.isel(window=-1)
 
 

@@ -50,7 +50,8 @@ def test_branch_wraps_across_periodic_y():
 def _sample_window(fs, ctx, snap_at):
     for step in range(10, 101, 10):
         fs.sample(snap_at(step))
-    return fs.to_dataset().isel(window=0)
+    # positional indexing below is [y, z]; the files store (window, z, y) (CF order)
+    return fs.to_dataset().isel(window=0).transpose(..., "y", "z")
 
 
 def test_base_contact_gives_the_base_normal_and_shear_stress_at_z0():
