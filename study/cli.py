@@ -19,7 +19,8 @@ import sys
 from pathlib import Path
 
 from .console import say
-from .errors import LammpsError, RunError, SceneError
+from . import signals
+from .errors import LammpsError, RunError, RunInterrupted, SceneError
 
 
 _print = say
@@ -42,8 +43,9 @@ def cmd_run(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("runs") / scene.name
+    signals.install()
     result = run_scene(scene, out, resume=args.resume, echo=args.echo,
-                       progress=None if not args.quiet else False)
+                       progress=None if not args.quiet else False, status_file=args.status)
     _print(f"outcome: {result['outcome']}")
     _print(f"outputs in {out.resolve()}:")
     for name in ("scene.toml", "log.lammps", "timeseries.nc", "fields.nc", "run_info.json"):
@@ -143,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
     r.add_argument("--echo", action="store_true", help="show LAMMPS's screen output")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--status", metavar="FILE",
+                   help="also write the progress numbers to FILE as JSON (chute sweep --jobs reads it)")
     r.set_defaults(func=cmd_run)
 
     c = sub.add_parser("contact", help="contact-law coefficients; --measure runs binary collisions")
@@ -203,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
     except RunError as exc:
         print(f"chute: run stopped: {exc}", file=sys.stderr)
         return 4
+    except RunInterrupted as exc:
+        print(f"chute: {exc}", file=sys.stderr)
+        return signals.EXIT_CODE
 
 
 if __name__ == "__main__":

@@ -29,3 +29,20 @@ class LammpsError(RuntimeError):
 
 class RunError(RuntimeError):
     """A run that must stop: lost grains, non-finite values, exploded overlaps."""
+
+
+class RunInterrupted(RuntimeError):
+    """A run stopped on a signal (SIGTERM, SIGUSR1, SIGINT) after writing a checkpoint.
+
+    Not a failure: `--resume` continues it from that checkpoint.
+
+    Attributes:
+        signal_name (str): e.g. "SIGTERM".
+        time (float): simulated time of the checkpoint [sqrt(D/g)].
+    """
+
+    def __init__(self, signal_name: str, time: float):
+        self.signal_name = signal_name
+        self.time = time
+        super().__init__(f"stopped by {signal_name} at t = {time:g} sqrt(D/g) after writing a "
+                         f"checkpoint; continue with --resume")

@@ -1,19 +1,29 @@
 """A one-line progress bar: simulated time, steps/s, kinetic energy, ETA.
 
 Quiet when stderr is not a terminal or on MPI ranks > 0 (the caller decides).
+`chute run --status FILE` also writes the numbers to FILE (for `chute sweep --jobs`).
 """
 
 from __future__ import annotations
 
+import json
+import os
 import sys
 import time
+from pathlib import Path
 
 
 class Progress:
-    def __init__(self, enabled: bool, stream=None, min_interval: float = 0.5):
+    """The bar on a terminal (`enabled`), and/or the same numbers as JSON in
+    `status_file` (rewritten atomically at most every `min_interval` seconds), which
+    `chute sweep --jobs N` reads to draw one line per state point."""
+
+    def __init__(self, enabled: bool, stream=None, min_interval: float = 0.5,
+                 status_file: str | Path | None = None):
         self.enabled = enabled
         self.stream = stream or sys.stderr
         self.min_interval = min_interval
+        self.status_file = Path(status_file) if status_file is not None else None
         self._t_start = self._t_last = 0.0
         self._sim0 = self._sim_end = 0.0
 
@@ -31,7 +41,7 @@ class Progress:
 
     def update(self, sim_time: float, ke: float, dt: float) -> None:
         """sim_time [sqrt(D/g)], ke [m g D per grain], dt time step [sqrt(D/g)]."""
-        if not self.enabled:
+        if not self.enabled and self.status_file is None:
             return
         now = time.perf_counter()
         if now - self._t_last < self.min_interval and sim_time < self._sim_end:
@@ -41,8 +51,15 @@ class Progress:
         done = sim_time - self._sim0
         rate = done / elapsed if elapsed > 0 else 0.0
         eta = (self._sim_end - sim_time) / rate if rate > 0 else float("inf")
-        self.stream.write("\r" + self.line(sim_time, ke, rate / dt, eta))
-        self.stream.flush()
+        if self.enabled:
+            self.stream.write("\r" + self.line(sim_time, ke, rate / dt, eta))
+            self.stream.flush()
+        if self.status_file is not None:
+            status = {"time": sim_time, "end": self._sim_end, "kinetic_energy": ke,
+                      "steps_per_s": rate / dt, "eta_s": eta if eta != float("inf") else None}
+            tmp = self.status_file.with_name("." + self.status_file.name + ".tmp")
+            tmp.write_text(json.dumps(status))
+            os.replace(tmp, self.status_file)
 
     def finish(self) -> None:
         if self.enabled:

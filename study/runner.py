@@ -33,13 +33,15 @@ def is_complete(out: str | Path) -> bool:
 
 def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool = False,
               progress: bool | None = None, comm=None, start_from: str | Path | None = None,
-              steady_since: float | None = None) -> dict:
+              steady_since: float | None = None, status_file: str | Path | None = None) -> dict:
     """Run (or resume) `scene` in directory `out`; returns the run record.
 
     start_from: a LAMMPS restart file of another run to start from instead of the
     dropped assembly (sweeps with --chain).
     steady_since: for until = "time", the time from which the windows count as steady
     (the fidelity ladder's re-equilibration time); recorded as the steady_since attribute.
+    status_file: where the progress numbers go as JSON (`Simulation`'s status_file).
+    Raises RunInterrupted after a stop signal (`study.signals`), once a checkpoint is written.
     """
     out = Path(out)
     if not resume and latest_checkpoint(out) is not None:
@@ -48,7 +50,7 @@ def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool
     if resume and latest_checkpoint(out) is None:
         resume = False  # nothing to resume yet: a fresh start is the same thing
     sim = Simulation(scene, out, resume=resume, comm=comm, echo=echo, progress=progress,
-                     start_from=None if resume else start_from)
+                     start_from=None if resume else start_from, status_file=status_file)
     try:
         _announce(sim)
         if scene.run.until == "time":

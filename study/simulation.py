@@ -10,7 +10,9 @@ that is a multiple of `sampling.every` (counted from step 0 of the build); check
 are written at the first sampling step at or after each `run.checkpoint_every`
 interval, so a checkpoint always sits on a sampling step and the samplers' state saved
 with it resumes them exactly. The driver checks after every chunk that no grain was
-lost and that the kinetic energy is finite.
+lost and that the kinetic energy is finite. When `study.signals` is installed (the
+`chute` command does it), a SIGTERM, SIGUSR1 or Ctrl-C makes `run()` write a checkpoint
+at the next sampling step and raise `RunInterrupted`.
 
 With `out_dir=None` nothing is written (interactive use); samplers still run and their
 datasets are available through `sampler.to_dataset()`.
@@ -30,10 +32,10 @@ from typing import Callable, Iterable
 import numpy as np
 
 from . import __version__
-from . import _lammps
+from . import _lammps, signals
 from .build import (BASE_WALL_FIX, FLOWING, SIDE_WALL_FIX, make_grains, resume_commands,
                     setup_commands, write_data)
-from .errors import LammpsError, RunError, SceneError
+from .errors import LammpsError, RunError, RunInterrupted, SceneError
 from .progress import Progress
 from .scene import GRAIN_DENSITY, Scene, load_scene
 from .snapshot import SamplingContext, Snapshot
@@ -59,11 +61,14 @@ class Simulation:
         start_from (str | Path | None): a LAMMPS restart file (e.g. another run's
             checkpoint) to start from instead of the dropped assembly; this scene's
             gravity, walls and numerics apply from step 0.
+        status_file (str | Path | None): rank 0 rewrites the progress numbers (time,
+            end, kinetic_energy, steps_per_s, eta_s) there as JSON, twice a second at most.
     """
 
     def __init__(self, scene: Scene, out_dir: str | Path | None = None, *, resume: bool = False,
                  comm=None, samplers: list | None = None, echo: bool = False,
-                 progress: bool | None = None, start_from: str | Path | None = None):
+                 progress: bool | None = None, start_from: str | Path | None = None,
+                 status_file: str | Path | None = None):
         self.scene = scene
         self.comm = comm if comm is not None else _lammps.comm_world()
         self.rank = self.comm.Get_rank()
@@ -81,7 +86,8 @@ class Simulation:
         self.outcome = "running"
         self.steady_at: float | None = None
         show = sys.stderr.isatty() if progress is None else progress
-        self.progress = Progress(enabled=show and self.rank == 0)
+        self.progress = Progress(enabled=show and self.rank == 0,
+                                 status_file=status_file if self.rank == 0 else None)
 
         if self.out_dir is not None and self.rank == 0:
             self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -404,15 +410,36 @@ class Simulation:
                 at_sample = self.step % every == 0
                 if at_sample:
                     self._sample()
+                checkpointed = False
                 if self.out_dir is not None and at_sample and self.step >= next_ck:
                     self.checkpoint()
+                    checkpointed = True
                     next_ck = (self.step // ck_every + 1) * ck_every
                 self.progress.update(self.time, self.kinetic_energy(), self.scene.dt)
+                if at_sample:
+                    self._stop_on_signal(already_checkpointed=checkpointed)
                 if at_sample and stop is not None and stop(self):
                     break
         finally:
             self.progress.finish()
         return self
+
+    def _stop_on_signal(self, already_checkpointed: bool) -> None:
+        """After a stop signal (`study.signals`, installed by `chute`): checkpoint at this
+        sampling step and raise RunInterrupted. Every rank checks at the same step and
+        they agree through one reduction, since the signal may reach only some of them."""
+        if not signals.installed():
+            return
+        mine = signals.received() or 0
+        if self.size > 1:
+            from mpi4py import MPI
+
+            mine = self.comm.allreduce(mine, op=MPI.MAX)
+        if not mine:
+            return
+        if self.out_dir is not None and not already_checkpointed:
+            self.checkpoint()
+        raise RunInterrupted(signals.name(mine), self.time)
 
     def _check_health(self) -> None:
         if self.natoms != self._n_total:
