@@ -4,7 +4,8 @@
     chute contact SCENE.toml [--measure] [--json]
     chute figures RUN_OR_SWEEP_DIR
     chute report SWEEP_DIR
-    chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR
+    chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--jobs N | --slurm ...]
+    chute sweep --collect DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
 
 `chute run` with no scene runs the packaged demo. Under `mpirun -np 2 chute run ...`
@@ -165,11 +166,28 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=cmd_report)
 
     s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
-    _add_scene_args(s)
-    s.add_argument("--out", required=True, help="sweep directory")
+    _add_scene_args(s, optional=True)
+    s.set_defaults(scene=None)
+    s.add_argument("--out", help="sweep directory (one subdirectory per state point)")
     s.add_argument("--chain", action="store_true",
                    help="start each angle from the final state of the previous, lower one")
+    s.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="run N state points at once on this machine, one MPI rank each (default 1)")
     s.add_argument("--quiet", action="store_true")
+    s.add_argument("--collect", metavar="DIR",
+                   help="say which points of sweep DIR are finished and write DIR/report.md")
+    sl = s.add_argument_group("Slurm (--slurm writes DIR/sweep.sbatch, a job array; submits nothing)")
+    sl.add_argument("--slurm", action="store_true",
+                    help="write a job-array script, one task per state point, and print the sbatch command")
+    sl.add_argument("--ranks", type=int, default=1, help="MPI ranks per task (default 1)")
+    sl.add_argument("--time", help="time limit per task, HH:MM:SS (default: the partition's)")
+    sl.add_argument("--partition", help="Slurm partition")
+    sl.add_argument("--account", help="Slurm account")
+    sl.add_argument("--signal-lead", type=int, default=300, metavar="SECONDS",
+                    help="checkpoint and requeue this long before the time limit (default 300; "
+                         "Slurm's timer has a 60 s resolution)")
+    sl.add_argument("--sbatch", action="append", default=[], metavar="OPTION",
+                    help="extra #SBATCH line, e.g. --sbatch=--qos=short (repeatable)")
     s.set_defaults(func=cmd_sweep)
     fl = sub.add_parser("fidelity", help="run the fidelity ladder of a scene (cost vs accuracy)")
     _add_scene_args(fl)

@@ -1,24 +1,53 @@
-"""`chute sweep`: one run directory per state point.
+"""`chute sweep`: one run directory per state point, run here or on a Slurm cluster.
 
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--chain]
+    chute sweep SCENE.toml --set ... --out DIR --jobs N
+    chute sweep SCENE.toml --set ... --out DIR --slurm [--ranks N --time HH:MM:SS ...]
+    chute sweep --collect DIR
 
 A value `a:b:step` expands to a, a+step, ..., b (inclusive); a comma list `13,16,21` is
 taken as is; several swept keys make the Cartesian product. Each state point runs in
-`DIR/<key>=<value>[,<key>=<value>]/`: its resolved scene is written first, a complete
-run (complete.json) is skipped, a partial one resumes from its newest checkpoint.
+`DIR/<key>=<value>[,<key>=<value>]/`: its resolved scene is written there first
+(`scene.toml`), a complete run (complete.json) is skipped, a partial one resumes from its
+newest checkpoint; `DIR/points.txt` lists the points in sweep order.
+
 With --chain, each point (in sweep order) starts from the final state of the previous
 one instead of the dropped assembly (the paper notes final states are robust to
 initial conditions of lower energy): sweep angles upwards.
+
+--jobs N runs N points at once, each as its own `chute run POINT/scene.toml --out POINT
+--resume` (one MPI rank each), with one progress line per point. Ctrl-C or a kill
+stops every point at its next sampling step after a checkpoint (`study.signals`);
+running the same command again continues them.
+
+--slurm writes `DIR/sweep.sbatch`, a job array with one task per point, each running
+`mpirun -np RANKS chute run POINT/scene.toml --out POINT --resume`; it prints the
+sbatch command and submits nothing. `--collect DIR` says which points are finished and
+writes the report (`analysis.report`) of the sweep.
 """
 
 from __future__ import annotations
 
 import itertools
+import json
+import shlex
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+from . import signals
 from .console import say
-from .errors import SceneError
+from .errors import RunInterrupted, SceneError
 from .scene import load_scene, parse_value
+
+POINTS_FILE = "points.txt"
+SLURM_SCRIPT = "sweep.sbatch"
+SLURM_LOG_DIR = "slurm"
+#: file a point's `chute run` writes its progress to (--jobs) and its output log
+STATUS_FILE = "progress.json"
+RUN_LOG = "run.log"
 
 
 def expand(value: str) -> list:
@@ -64,12 +93,69 @@ def plan(scene_path, overrides: list[str]) -> list[tuple[str, object]]:
     return out
 
 
+def prepare(root: Path, points) -> None:
+    """Write DIR/points.txt and each point's resolved scene.toml (what its run reads).
+
+    A point that already holds a run keeps it only if the new scene differs in [run] or
+    [output] at most (the rule of `chute run --resume`); otherwise SceneError.
+    """
+    from .simulation import check_resumable, latest_checkpoint
+
+    root.mkdir(parents=True, exist_ok=True)
+    for name, scene in points:
+        d = root / name
+        saved = d / "scene.toml"
+        if saved.is_file() and latest_checkpoint(d) is not None:
+            try:
+                check_resumable(load_scene(saved), scene)
+            except SceneError as exc:
+                raise SceneError(f"{d}: {exc}") from None
+        d.mkdir(exist_ok=True)
+        saved.write_text(scene.to_toml())
+    (root / POINTS_FILE).write_text("".join(f"{name}\n" for name, _ in points))
+
+
+def chute_command() -> list[str]:
+    """How to call this installation's `chute` from another process."""
+    exe = Path(sys.executable).parent / "chute"
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "study.cli"]
+
+
+def point_command(point_dir: Path, status: bool = False) -> list[str]:
+    """`chute run POINT/scene.toml --out POINT --resume --quiet` (absolute paths)."""
+    d = point_dir.resolve()
+    cmd = chute_command() + ["run", str(d / "scene.toml"), "--out", str(d), "--resume", "--quiet"]
+    return cmd + (["--status", str(d / STATUS_FILE)] if status else [])
+
+
 def run_sweep(args) -> int:
+    if args.collect:
+        return collect(Path(args.collect))
+    if args.scene is None or args.out is None:
+        raise SceneError("chute sweep needs SCENE.toml and --out DIR (or --collect DIR)")
+    if args.chain and (args.slurm or args.jobs > 1):
+        raise SceneError("--chain runs the points one after another (each starts from the "
+                         "previous one's final state): it cannot go with --slurm or --jobs > 1")
+    if args.jobs < 1:
+        raise SceneError(f"--jobs {args.jobs}: need at least 1")
+    root = Path(args.out)
+    points = plan(args.scene, args.overrides)
+    prepare(root, points)
+    names = [name for name, _ in points]
+    if args.slurm:
+        return write_slurm(root, names, ranks=args.ranks, time_limit=args.time,
+                           partition=args.partition, account=args.account,
+                           signal_lead=args.signal_lead, extra=args.sbatch)
+    signals.install()
+    if args.jobs > 1:
+        return run_parallel(root, names, args.jobs, quiet=args.quiet)
+    return _run_serial(root, points, chain=args.chain, quiet=args.quiet)
+
+
+def _run_serial(root: Path, points, *, chain: bool, quiet: bool) -> int:
     from .runner import is_complete, run_scene
     from .simulation import latest_checkpoint
 
-    root = Path(args.out)
-    points = plan(args.scene, args.overrides)
     previous = None
     for name, scene in points:
         d = root / name
@@ -79,12 +165,345 @@ def run_sweep(args) -> int:
             continue
         resume = latest_checkpoint(d) is not None
         start = None
-        if args.chain and previous is not None and not resume:
+        if chain and previous is not None and not resume:
             ck = latest_checkpoint(previous)
             start = ck["restart"] if ck else None
         say(f"chute sweep: {name}: {'resuming' if resume else 'starting'}"
             f"{' from ' + str(previous) if start else ''}")
-        run_scene(scene, d, resume=resume, start_from=start,
-                  progress=None if not args.quiet else False)
+        try:
+            run_scene(scene, d, resume=resume, start_from=start,
+                      progress=None if not quiet else False)
+        except RunInterrupted as exc:
+            say(f"chute sweep: {name}: {exc.signal_name} at t = {exc.time:g}, checkpoint written")
+            say(_stopped_note(exc.signal_name))
+            return signals.EXIT_CODE
         previous = d
     return 0
+
+
+def _stopped_note(signal_name: str) -> str:
+    return (f"chute sweep: stopped by {signal_name}: every point is resumable; run the same "
+            f"command again (complete points are skipped, partial ones resume)")
+
+
+# ------------------------------------------------------------------ --jobs N (this machine)
+
+def _set_parent_death_signal() -> None:
+    """In a --jobs child: get SIGTERM when the sweep process dies (even by kill -9), so
+    an orphaned run checkpoints and stops instead of running on unseen (Linux only)."""
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        pass
+
+
+class _Point:
+    """One state point of a --jobs sweep: its process and what to print about it."""
+
+    def __init__(self, root: Path, name: str):
+        self.name = name
+        self.dir = root / name
+        self.proc: subprocess.Popen | None = None
+        self.state = "pending"
+        self.rc: int | None = None
+
+    def start(self) -> None:
+        from .simulation import latest_checkpoint
+
+        (self.dir / STATUS_FILE).unlink(missing_ok=True)
+        resumed = latest_checkpoint(self.dir) is not None
+        with open(self.dir / RUN_LOG, "ab") as log:
+            self.proc = subprocess.Popen(point_command(self.dir, status=True), stdout=log,
+                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                         preexec_fn=_set_parent_death_signal)
+        self.state = "resuming" if resumed else "starting"
+
+    def poll(self) -> bool:
+        """True when the process has just ended."""
+        if self.proc is None or self.rc is not None:
+            return False
+        rc = self.proc.poll()
+        if rc is None:
+            if self.state in ("starting", "resuming") and (self.dir / STATUS_FILE).exists():
+                self.state = "running"
+            return False
+        self.rc = rc
+        self.state = ("complete" if rc == 0 else "stopped" if rc == signals.EXIT_CODE
+                      else "failed")
+        return True
+
+    def line(self, width: int) -> str:
+        head = f"{self.name:<{width}}  "
+        if self.state in ("running", "starting", "resuming"):
+            st = _read_json(self.dir / STATUS_FILE)
+            if not st:
+                return head + f"{self.state}"
+            frac = min(max(st["time"] / st["end"], 0.0), 1.0) if st.get("end") else 0.0
+            bar = "#" * int(frac * 20) + "-" * (20 - int(frac * 20))
+            eta = st.get("eta_s")
+            eta = "--:--:--" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta))
+            return head + (f"[{bar}] t = {st['time']:7.2f}/{st['end']:.1f}  "
+                           f"{st['steps_per_s']:6.0f} steps/s  KE = {st['kinetic_energy']:.4g}  "
+                           f"ETA {eta}")
+        if self.state == "complete":
+            rec = _read_json(self.dir / "complete.json") or {}
+            return head + f"complete: outcome {rec.get('outcome', '?')} at t = {rec.get('time', 0):g}"
+        if self.state == "stopped":
+            return head + f"stopped at t = {_checkpoint_time(self.dir):g}, checkpoint written (resumable)"
+        if self.state == "failed":
+            return head + f"failed with exit code {self.rc}: see {self.dir / RUN_LOG}"
+        return head + self.state
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _checkpoint_time(d: Path) -> float:
+    rec = _read_json(d / "checkpoints" / "latest.json") or {}
+    return float(rec.get("time", 0.0))
+
+
+def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
+                 poll_seconds: float = 0.5) -> int:
+    """Run the points `jobs` at a time as `chute run` processes (one MPI rank each).
+
+    On a terminal, one line per point is redrawn in place; otherwise a point's line is
+    printed when it starts and when it ends. A stop signal (Ctrl-C, SIGTERM, SIGUSR1)
+    starts no further point and passes SIGTERM to the running ones, which write a
+    checkpoint and exit (code 5); returns 5 then, 0 when every point is complete, else
+    the exit code of the first point that failed.
+    """
+    from .runner import is_complete
+
+    points = [_Point(root, n) for n in names]
+    width = max(len(n) for n in names)
+    for p in points:
+        if is_complete(p.dir):
+            p.state, p.rc = "complete", 0
+    todo = [p for p in points if p.rc is None]
+    tty = sys.stdout.isatty() and not quiet
+    drawn = 0
+    say(f"chute sweep: {len(points)} point(s), {len(points) - len(todo)} complete; "
+        f"{jobs} at a time, each `chute run ... --resume` with its output in POINT/{RUN_LOG}")
+    if not tty:
+        for p in points:
+            if p.rc == 0:
+                say(f"chute sweep: {p.line(width)}, skipped")
+    forwarded = False
+    while True:
+        stop = signals.received()
+        if stop and not forwarded:
+            # Ctrl-C reached the children already (same process group); a kill did not
+            for p in points:
+                if p.proc is not None and p.rc is None:
+                    p.proc.send_signal(signal.SIGTERM)
+            forwarded = True
+        running = [p for p in todo if p.proc is not None and p.rc is None]
+        while not stop and len(running) < jobs and any(p.proc is None for p in todo):
+            nxt = next(p for p in todo if p.proc is None)
+            nxt.start()
+            running.append(nxt)
+            if not tty:
+                say(f"chute sweep: {nxt.line(width)}")
+        for p in running:
+            if p.poll() and not tty:
+                say(f"chute sweep: {p.line(width)}")
+        if tty:
+            if drawn:
+                sys.stdout.write(f"\x1b[{drawn}F")
+            for p in points:
+                sys.stdout.write("\x1b[2K" + p.line(width) + "\n")
+            sys.stdout.flush()
+            drawn = len(points)
+        if all(p.proc is None or p.rc is not None for p in todo) and (
+                stop or all(p.proc is not None for p in todo)):
+            break
+        time.sleep(poll_seconds)
+    for p in todo:
+        (p.dir / STATUS_FILE).unlink(missing_ok=True)
+    failed = [p for p in todo if p.state == "failed"]
+    if stop:
+        say(_stopped_note(signals.name(stop)))
+        return signals.EXIT_CODE
+    if failed:
+        return failed[0].rc or 1
+    return 0
+
+
+# ------------------------------------------------------------------ --slurm (a cluster)
+
+def slurm_script(root: Path, names: list[str], *, ranks: int = 1, time_limit: str | None = None,
+                 partition: str | None = None, account: str | None = None,
+                 signal_lead: int = 300, extra: list[str] | None = None,
+                 chute: str | None = None, mpirun: str | None = None) -> str:
+    """The text of the job-array script: task i runs point names[i].
+
+    Each task runs `mpirun -np ranks chute run POINT/scene.toml --out POINT --resume`.
+    Slurm sends USR1 to the script `signal_lead` seconds before the time limit; the
+    script passes it to the run, which checkpoints and exits (code 5), and the script
+    then requeues its own task, which continues from that checkpoint. A SIGTERM
+    (`scontrol requeue`, preemption, `scancel`) is passed on the same way; a task whose
+    point is complete exits at once.
+    """
+    root = root.resolve()
+    bindir = Path(sys.executable).parent
+    chute = chute or str(bindir / "chute")
+    mpirun = mpirun or (str(bindir / "mpirun") if (bindir / "mpirun").exists() else "mpirun")
+    q = shlex.quote
+    head = [
+        "#!/bin/bash",
+        f"#SBATCH --job-name=chute-{root.name}"[:60],
+        f"#SBATCH --array=0-{len(names) - 1}",
+        f"#SBATCH --ntasks={ranks}",
+        "#SBATCH --cpus-per-task=1",
+        f"#SBATCH --output={root / SLURM_LOG_DIR}/%A_%a.out",
+        "#SBATCH --open-mode=append",
+        "#SBATCH --requeue",
+        f"#SBATCH --signal=B:USR1@{int(signal_lead)}",
+    ]
+    if time_limit:
+        head.append(f"#SBATCH --time={time_limit}")
+    if partition:
+        head.append(f"#SBATCH --partition={partition}")
+    if account:
+        head.append(f"#SBATCH --account={account}")
+    head += [f"#SBATCH {e}" for e in (extra or [])]
+    body = f"""
+# Written by `chute sweep --slurm`: one array task per state point of {root}.
+# Submit: sbatch {q(str(root / SLURM_SCRIPT))}   (only some points: sbatch --array=1,3 ...)
+# Every task continues its point from its newest checkpoint (`chute run --resume`), so a
+# requeued, preempted or resubmitted task loses at most one checkpoint interval.
+set -u
+POINTS=({' '.join(q(n) for n in names)})
+point=${{POINTS[$SLURM_ARRAY_TASK_ID]}}
+dir={q(str(root))}/$point
+echo "chute sweep: task $SLURM_ARRAY_TASK_ID (job $SLURM_JOB_ID, start $((${{SLURM_RESTART_COUNT:-0}} + 1))) on $(hostname -s): $point at $(date -Is)"
+if [ -f "$dir/complete.json" ]; then
+    echo "chute sweep: $point is complete"
+    exit 0
+fi
+
+{q(mpirun)} -np {ranks} {q(chute)} run "$dir/scene.toml" --out "$dir" --resume --quiet &
+child=$!
+signalled=
+# USR1: the time limit is near; TERM: requeue, preemption or scancel. The run writes a
+# checkpoint at its next sampling step and exits with code 5.
+trap 'signalled=USR1; kill -USR1 $child 2>/dev/null' USR1
+trap 'signalled=TERM; kill -TERM $child 2>/dev/null' TERM
+wait $child
+rc=$?
+while kill -0 $child 2>/dev/null; do  # a trap interrupted wait: the run is still writing
+    wait $child
+    rc=$?
+done
+echo "chute sweep: $point: chute run exited with code $rc at $(date -Is)"
+if [ $rc -eq {signals.EXIT_CODE} ] && [ "$signalled" = USR1 ]; then
+    echo "chute sweep: $point: checkpointed before the time limit; requeueing task $SLURM_JOB_ID"
+    scontrol requeue "$SLURM_JOB_ID"
+fi
+exit $rc
+"""
+    return "\n".join(head) + "\n" + body
+
+
+def write_slurm(root: Path, names: list[str], **kw) -> int:
+    script = root / SLURM_SCRIPT
+    (root / SLURM_LOG_DIR).mkdir(exist_ok=True)
+    script.write_text(slurm_script(root, names, **kw))
+    script.chmod(0o755)
+    ranks = kw.get("ranks", 1)
+    say(f"chute sweep: wrote {script}: a job array of {len(names)} task(s), one per state point, "
+        f"{ranks} MPI rank(s) each (mpirun -np {ranks} chute run POINT/scene.toml --out POINT --resume)")
+    say("submit it with:")
+    say(f"    sbatch {shlex.quote(str(script.resolve()))}")
+    say(f"then follow it with `squeue --me`; logs in {root.resolve() / SLURM_LOG_DIR}/; "
+        f"when it is done: chute sweep --collect {shlex.quote(str(root))}")
+    return 0
+
+
+# ------------------------------------------------------------------ --collect DIR
+
+def point_status(d: Path) -> dict:
+    """{'name', 'state' ('complete', 'partial', 'not started'), 'time', 'duration',
+    'outcome'} of one point directory."""
+    rec = _read_json(d / "complete.json")
+    scene = _read_toml(d / "scene.toml")
+    duration = scene.get("run", {}).get("duration")
+    if rec is not None:
+        return {"name": d.name, "state": "complete", "time": rec.get("time"),
+                "duration": duration, "outcome": rec.get("outcome")}
+    ck = _read_json(d / "checkpoints" / "latest.json")
+    if ck is not None:
+        return {"name": d.name, "state": "partial", "time": ck.get("time"),
+                "duration": duration, "outcome": ck.get("outcome")}
+    return {"name": d.name, "state": "not started", "time": None, "duration": duration,
+            "outcome": None}
+
+
+def _read_toml(path: Path) -> dict:
+    import tomllib
+
+    try:
+        return tomllib.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _last_log_line(root: Path, index: int) -> str | None:
+    logs = sorted((root / SLURM_LOG_DIR).glob(f"*_{index}.out"), key=lambda p: p.stat().st_mtime)
+    if not logs:
+        return None
+    lines = [ln for ln in logs[-1].read_text(errors="replace").splitlines() if ln.strip()]
+    return f"{logs[-1].name}: {lines[-1]}" if lines else None
+
+
+def collect(root: Path) -> int:
+    """Print each point's state, write the report of the sweep; 0 when all are complete,
+    1 when some are not (they are listed, with how to continue them)."""
+    if not root.is_dir():
+        raise SceneError(f"--collect {root}: no such sweep directory")
+    listed = root / POINTS_FILE
+    if listed.is_file():
+        names = [n for n in listed.read_text().splitlines() if n.strip()]
+    else:
+        names = sorted(p.name for p in root.iterdir() if (p / "scene.toml").is_file())
+    if not names:
+        raise SceneError(f"--collect {root}: no {POINTS_FILE} and no point directories")
+    rows = [point_status(root / n) for n in names]
+    width = max(len(n) for n in names)
+    say(f"chute sweep: {root}: {len(rows)} point(s)")
+    for i, r in enumerate(rows):
+        if r["state"] == "complete":
+            what = f"complete: outcome {r['outcome']} at t = {r['time']:g}"
+        elif r["state"] == "partial":
+            what = f"unfinished: checkpoint at t = {r['time']:g} of {r['duration']:g}"
+        else:
+            what = "unfinished: not started"
+        say(f"  {r['name']:<{width}}  {what}")
+        if r["state"] != "complete":
+            last = _last_log_line(root, i)
+            if last:
+                say(f"  {'':<{width}}  last log line {last}")
+    done = [r for r in rows if r["state"] == "complete"]
+    if any(r["state"] != "not started" for r in rows):
+        from analysis.report import write_report
+
+        say(f"chute sweep: report: {write_report(root)} (figures in {root / 'figures'})")
+    todo = [i for i, r in enumerate(rows) if r["state"] != "complete"]
+    if not todo:
+        say(f"chute sweep: all {len(rows)} point(s) complete")
+        return 0
+    say(f"chute sweep: {len(todo)} of {len(rows)} point(s) unfinished ({len(done)} complete)")
+    if (root / SLURM_SCRIPT).is_file():
+        say(f"continue them with: sbatch --array={','.join(map(str, todo))} "
+            f"{shlex.quote(str((root / SLURM_SCRIPT).resolve()))}")
+    else:
+        say("continue them by running the same chute sweep command again")
+    return 1
