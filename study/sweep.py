@@ -492,7 +492,9 @@ def collect(root: Path) -> int:
             if last:
                 say(f"  {'':<{width}}  last log line {last}")
     done = [r for r in rows if r["state"] == "complete"]
-    if any(r["state"] != "not started" for r in rows):
+    from analysis.summary import is_run_dir
+
+    if any(is_run_dir(root / n) for n in names):
         from analysis.report import write_report
 
         say(f"chute sweep: report: {write_report(root)} (figures in {root / 'figures'})")

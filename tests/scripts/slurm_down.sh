@@ -14,6 +14,16 @@ stop() {  # pid file, name: TERM, wait up to 10 s, then KILL
     kill -9 "$pid" 2>/dev/null
 }
 
+# first end every job of this cluster, so that no job step outlives its daemons
+if [ -s "$state/slurm.conf" ] && [ -s "$state/slurmctld.pid" ] && kill -0 "$(cat "$state/slurmctld.pid")" 2>/dev/null; then
+    export SLURM_CONF="$state/slurm.conf"
+    scancel --user="$(id -un)" 2>/dev/null
+    for _ in $(seq 1 120); do
+        [ -z "$(squeue -h 2>/dev/null)" ] && break
+        sleep 0.5
+    done
+fi
+
 stop "$state/slurmd.pid" slurmd
 stop "$state/slurmctld.pid" slurmctld
 stop "$state/munge/munged.pid" munged
