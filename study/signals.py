@@ -46,6 +46,16 @@ def install() -> None:
     _installed = True
 
 
+def ignore() -> None:
+    """Ignore further stop signals: called once the run has written its checkpoint and
+    is on its way out, so that a repeat (Slurm and mpirun both send SIGTERM; a sweep
+    passes one on) cannot kill it while it closes. SIG_IGN, unlike a Python handler,
+    survives interpreter shutdown."""
+    if _installed:
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+
+
 def installed() -> bool:
     return _installed
 

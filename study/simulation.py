@@ -439,6 +439,7 @@ class Simulation:
             return
         if self.out_dir is not None and not already_checkpointed:
             self.checkpoint()
+        signals.ignore()
         raise RunInterrupted(signals.name(mine), self.time)
 
     def _check_health(self) -> None:

@@ -231,8 +231,14 @@ class _Point:
                 self.state = "running"
             return False
         self.rc = rc
-        self.state = ("complete" if rc == 0 else "stopped" if rc == signals.EXIT_CODE
-                      else "failed")
+        # the files decide: a run may be hit by a signal while it exits after its work
+        if (self.dir / "complete.json").is_file():
+            self.state = "complete"
+        elif rc == signals.EXIT_CODE or (rc < 0 and signals.received()
+                                         and (self.dir / "checkpoints" / "latest.json").is_file()):
+            self.state = "stopped"
+        else:
+            self.state = "failed"
         return True
 
     def line(self, width: int) -> str:
@@ -333,7 +339,7 @@ def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
         say(_stopped_note(signals.name(stop)))
         return signals.EXIT_CODE
     if failed:
-        return failed[0].rc or 1
+        return failed[0].rc if failed[0].rc > 0 else 1
     return 0
 
 

@@ -1,13 +1,20 @@
-"""chute sweep: range expansion, one directory per point, skip/resume, --chain."""
+"""chute sweep: range expansion, one directory per point, skip/resume, --chain, --jobs,
+the Slurm script (tests/test_slurm.py runs it on a real Slurm), --collect."""
 
 from __future__ import annotations
 
+import json
+import os
+import signal
 import subprocess
+import time
 
+import numpy as np
 import pytest
+import xarray as xr
 
 from study.errors import SceneError
-from study.sweep import expand, plan
+from study.sweep import expand, plan, point_command, prepare, slurm_script
 
 from conftest import ROOT, VENV_BIN
 
@@ -45,3 +52,119 @@ def test_chain_starts_each_point_from_the_previous(tmp_path):
     # a second call skips both complete points
     r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r2.stdout.count("complete, skipped") == 2
+
+
+def test_slurm_script_one_task_per_point_resumes_and_requeues(tmp_path):
+    names = ["theta_deg=20", "theta_deg=22", "theta_deg=24"]
+    text = slurm_script(tmp_path, names, ranks=4, time_limit="02:00:00", partition="short",
+                        account="granular", signal_lead=240, extra=["--qos=low"])
+    lines = text.splitlines()
+    for want in ("#SBATCH --array=0-2", "#SBATCH --ntasks=4", "#SBATCH --requeue",
+                 "#SBATCH --signal=B:USR1@240", "#SBATCH --time=02:00:00",
+                 "#SBATCH --partition=short", "#SBATCH --account=granular", "#SBATCH --qos=low",
+                 f"#SBATCH --output={tmp_path.resolve()}/slurm/%A_%a.out"):
+        assert want in lines, want
+    assert "POINTS=(theta_deg=20 theta_deg=22 theta_deg=24)" in lines
+    run = next(ln for ln in lines if " run " in ln and "--resume" in ln and not ln.startswith("#"))
+    assert "-np 4" in run and str(VENV_BIN / "chute") in run and '--out "$dir"' in run
+    assert 'scontrol requeue "$SLURM_JOB_ID"' in text  # after a USR1 checkpoint
+    script = tmp_path / "s.sbatch"
+    script.write_text(text)
+    assert subprocess.run(["bash", "-n", str(script)]).returncode == 0  # valid bash
+
+
+def _point(root, name, scene, *, complete=None, checkpoint=None):
+    d = root / name
+    d.mkdir(parents=True)
+    (d / "scene.toml").write_text(scene.to_toml())
+    if complete is not None:
+        (d / "complete.json").write_text(json.dumps({"outcome": "steady", "time": complete}))
+    if checkpoint is not None:
+        (d / "checkpoints").mkdir()
+        (d / "checkpoints" / "latest.json").write_text(json.dumps({"time": checkpoint}))
+
+
+def test_collect_names_unfinished_points_and_how_to_continue(tmp_path):
+    (_, scene), = plan(DEMO, [])
+    root = tmp_path / "sw"
+    _point(root, "theta_deg=20", scene, complete=150.0)
+    _point(root, "theta_deg=22", scene, checkpoint=75.0)
+    _point(root, "theta_deg=24", scene)
+    (root / "points.txt").write_text("theta_deg=20\ntheta_deg=22\ntheta_deg=24\n")
+    (root / "sweep.sbatch").write_text("#!/bin/bash\n")
+    (root / "slurm").mkdir()
+    (root / "slurm" / "7_1.out").write_text("chute: stopped by SIGTERM at t = 75 sqrt(D/g)\n")
+    r = subprocess.run([str(VENV_BIN / "chute"), "sweep", "--collect", str(root)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    out = r.stdout
+    assert "theta_deg=20  complete: outcome steady at t = 150" in out
+    assert "theta_deg=22  unfinished: checkpoint at t = 75 of 150" in out
+    assert "7_1.out: chute: stopped by SIGTERM" in out  # the task's last log line
+    assert "theta_deg=24  unfinished: not started" in out
+    assert f"sbatch --array=1,2 {(root / 'sweep.sbatch').resolve()}" in out
+
+
+def test_sweep_refuses_chain_with_parallel_points(tmp_path):
+    r = subprocess.run([str(VENV_BIN / "chute"), "sweep", str(DEMO), "--set",
+                        "channel.theta_deg=20,22", "--out", str(tmp_path / "x"), "--chain",
+                        "--jobs", "2"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--chain" in r.stderr
+
+
+def _wait_for_checkpoint(d, t, proc, timeout=300):
+    deadline = time.time() + timeout
+    while time.time() < deadline and proc.poll() is None:
+        try:
+            if json.loads((d / "checkpoints" / "latest.json").read_text())["time"] >= t:
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.05)
+    raise AssertionError(f"no checkpoint at t >= {t} in {d} (sweep exit code {proc.poll()})")
+
+
+@pytest.mark.lammps
+def test_jobs_sweep_ctrl_c_and_kill_leave_every_point_resumable(tmp_path):
+    # one LAMMPS process at a time: point 20 is run to completion first, so --jobs 2
+    # has only point 22 to run (the Slurm test runs two points at once)
+    root = tmp_path / "sw"
+    sets = ["channel.W=6", "channel.mass_holdup=2", "run.duration=8", "run.checkpoint_every=1",
+            "sampling.window=2", "sampling.every=50"]
+    points = plan(DEMO, ["channel.theta_deg=20,22"] + sets)
+    prepare(root, points)
+    first = root / "theta_deg=20"
+    subprocess.run(point_command(first), check=True, capture_output=True, timeout=600)
+    cmd = [str(VENV_BIN / "chute"), "sweep", str(DEMO), "--set", "channel.theta_deg=20,22",
+           *[a for s in sets for a in ("--set", s)], "--out", str(root), "--jobs", "2"]
+    d = root / "theta_deg=22"
+
+    # Ctrl-C: the terminal sends SIGINT to the sweep and its children (one process group)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    _wait_for_checkpoint(d, 1.0, p)
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    print(out)
+    assert p.returncode == 5, err
+    assert "theta_deg=20  complete: outcome" in out and "skipped" in out
+    assert "theta_deg=22  starting" in out
+    assert "theta_deg=22  stopped at t = " in out and "stopped by SIGINT" in out
+    t_int = json.loads((d / "checkpoints" / "latest.json").read_text())["time"]
+
+    # a kill of the sweep alone: it passes SIGTERM on to its children
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_checkpoint(d, t_int + 1.0, p)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 5, err
+    assert "theta_deg=22  resuming" in out and "stopped by SIGTERM" in out
+    assert "SIGTERM" in (d / "run.log").read_text()
+
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "theta_deg=22  complete: outcome" in r.stdout
+    with xr.open_dataset(d / "timeseries.nc") as ts, xr.open_dataset(first / "timeseries.nc") as ref:
+        assert np.all(np.diff(ts.step.values) > 0)  # no duplicate, no gap
+        np.testing.assert_array_equal(ts.step.values, ref.step.values)
+    assert not list(root.glob("*/progress.json"))  # status files are cleaned up
