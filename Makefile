@@ -17,8 +17,10 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 install: $(STAMP)
 
+# --resume: a second `make demo` continues (or just redraws) the first one's run
 demo: $(STAMP)
-	$(BIN)/chute run --out runs/demo
+	$(BIN)/chute run --out runs/demo --resume
+	$(BIN)/chute figures runs/demo
 
 test: $(STAMP)
 	# pytest exits 5 when it collects no test; that is not a failure

@@ -10,14 +10,16 @@ from pathlib import Path
 
 
 def figures_main(argv: Sequence[str] | None = None) -> int:
-    """`chute figures PATH [--out DIR]`: draw the paper's figures that the data supports."""
+    """`chute figures PATH [--out DIR]`: an overview (kinetic energy history, velocity
+    maps), then the paper's figures that the data supports, and an index.html of all."""
     ap = argparse.ArgumentParser(prog="chute figures", description=(
         "Draw Figs 5-20 of Brodu et al. (2013) from a run or sweep directory."))
     ap.add_argument("path", type=Path, help="run directory (fields.nc, timeseries.nc) or sweep directory")
     ap.add_argument("--out", type=Path, default=None, help="output directory (default PATH/figures)")
     args = ap.parse_args(argv)
-    from .figures import draw_figures
+    from .figures import draw_figures, draw_overview, write_index
     try:
+        overview = draw_overview(args.path, args.out)
         figs = draw_figures(args.path, args.out)
     except FileNotFoundError as exc:
         print(f"chute figures: {exc}", file=sys.stderr)
@@ -26,6 +28,12 @@ def figures_main(argv: Sequence[str] | None = None) -> int:
         print(p)
     for name, why in figs.skipped.items():
         print(f"skipped {name}: {why}", file=sys.stderr)
+    index = write_index([overview, *figs], overview.parent)
+    print(f"{overview}\n\nStart with {overview.name}: the kinetic energy history and the "
+          f"transverse (y, z) map of the velocity (v_x in colour, (v_y, v_z) arrows); "
+          f"Fig. 17 ({overview.parent}/fig17_temperature_map.png) adds the granular temperature.\n"
+          f"Open them with any image viewer (e.g. `xdg-open {overview}`), or all at once in a "
+          f"web browser: {index.resolve().as_uri()}")
     return 0
 
 

@@ -387,6 +387,19 @@ def plot_temperature_map(run: RunData, ax=None, stride: int | None = None, vmax:
     cmap = plt.get_cmap("inferno").with_extremes(bad="0.85")  # masked (dilute) nodes in grey
     m = ax.pcolormesh(f["y"], f["z"], T, shading="auto", cmap=cmap, vmin=0, vmax=vmax)
     ax.figure.colorbar(m, ax=ax, label=_short("T", f["granular_temperature"]))
+    _inplane_arrows(ax, f, stride, color="c")
+    _zlim(ax, [f])
+    ax.set_title(_run_label(run), fontsize=9, loc="left")
+    ax.set_xlabel(Y_LABEL)
+    ax.set_ylabel(Z_LABEL)
+    return ax
+
+
+def _inplane_arrows(ax, f: xr.Dataset, stride: int | None = None, color: str = "c") -> None:
+    """(v_y, v_z) arrows on the dense nodes (nu >= DILUTE_PACKING_FRACTION) of a
+    one-window `f`, every `stride` nodes (default: ARROWS_ACROSS across the channel),
+    scaled on the ARROW_REFERENCE_PERCENTILE of their speed and clipped at ARROW_CLIP
+    times it, with a key."""
     dy = float(np.diff(f["y"].values).mean())
     if stride is None:
         stride = max(1, int(round(float(f["y"].max() - f["y"].min()) / ARROWS_ACROSS / dy)))
@@ -401,16 +414,103 @@ def plot_temperature_map(run: RunData, ax=None, stride: int | None = None, vmax:
         ref = ref if ref > 0 else float(np.nanmax(speed))
         clip = np.where(speed > ARROW_CLIP * ref, ARROW_CLIP * ref / np.where(speed > 0, speed, 1), 1.0)
         Y, Z = np.meshgrid(sub["y"].values, sub["z"].values)
-        q = ax.quiver(Y[ok], Z[ok], (vy * clip)[ok], (vz * clip)[ok], color="c", angles="xy",
+        q = ax.quiver(Y[ok], Z[ok], (vy * clip)[ok], (vz * clip)[ok], color=color, angles="xy",
                       scale_units="xy", scale=ref / (stride * dy), width=0.003)
         n_clip = int(np.sum(speed[ok] > ARROW_CLIP * ref))
         ax.quiverkey(q, 0.99, 1.02, ref, f"{ref:.2g} sqrt(g D)" + (f"; {n_clip} clipped" if n_clip else ""),
                      labelpos="W", coordinates="axes", fontproperties={"size": 7})
+
+
+def plot_kinetic_energy_history(runs: Sequence[RunData], ax=None):
+    """Kinetic energy per grain [m g D] against time [sqrt(D/g)], one curve per run;
+    the windows averaged for the other figures are shaded (single run)."""
+    rs = [r for r in runs if r.timeseries is not None and "kinetic_energy" in r.timeseries]
+    if not rs:
+        raise Unsupported("no timeseries.nc with kinetic_energy")
+    ax = _ax(ax)
+    for r, c in zip(rs, _colors(rs)):
+        ts = r.timeseries
+        outcome = r.attr("outcome", None) or r.info.get("outcome")
+        ax.plot(ts["time"], ts["kinetic_energy"], color=c, lw=0.9,
+                label=_run_label(r) + (f": {outcome}" if outcome else ""))
+    if len(rs) == 1 and rs[0].fields is not None and "window_start" in rs[0].fields.coords:
+        f = rs[0].fields
+        idx = steady_windows(f)
+        if idx:
+            ax.axvspan(float(f["window_start"].values[idx[0]]), float(f["window_end"].values[idx[-1]]),
+                       color="0.85", zorder=0, label="windows averaged in the maps")
+    ax.set_yscale("log")
+    ax.set_xlabel(_short("t", rs[0].timeseries["time"], "sqrt(D/g)"))
+    ax.set_ylabel(_short("kinetic energy per grain", rs[0].timeseries["kinetic_energy"], "m g D"))
+    _legend(ax, len(rs) + 1)
+    return ax
+
+
+def plot_velocity_map(run: RunData, ax=None, stride: int | None = None):
+    """v_x(y, z) in colour (x-averaged, steady windows), the in-plane (v_y, v_z) as
+    arrows: the layering, the wall shear layers and any longitudinal rolls at a glance.
+    Nodes with nu < DILUTE_PACKING_FRACTION are masked."""
+    if run.fields is None or not {"velocity_x", "velocity_y", "velocity_z"} <= set(run.fields.data_vars):
+        raise Unsupported("no fields.nc with velocity_x, velocity_y, velocity_z")
+    f = one_window(run.fields)
+    ax = _ax(ax)
+    vx = f["velocity_x"].where(f["packing_fraction"] >= DILUTE_PACKING_FRACTION).transpose("z", "y")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
+    m = ax.pcolormesh(f["y"], f["z"], vx, shading="auto", cmap=cmap)
+    ax.figure.colorbar(m, ax=ax, label=_short("v_x", f["velocity_x"]))
+    _inplane_arrows(ax, f, stride, color="w")
     _zlim(ax, [f])
     ax.set_title(_run_label(run), fontsize=9, loc="left")
     ax.set_xlabel(Y_LABEL)
     ax.set_ylabel(Z_LABEL)
     return ax
+
+
+#: at most this many velocity maps in the overview (evenly spread over the angles)
+OVERVIEW_MAPS = 4
+
+
+def draw_overview(path, out_dir=None) -> Path:
+    """`overview.png` for a run or sweep directory: the kinetic energy history, and the
+    transverse (y, z) map of the velocity for each run (at most OVERVIEW_MAPS).
+    Returns its path (in `out_dir`, default `path/figures`)."""
+    path = Path(path)
+    out = Path(out_dir) if out_dir is not None else path / "figures"
+    runs = load_runs(path)
+    if not runs:
+        raise FileNotFoundError(f"{path}: no fields.nc / timeseries.nc in it or its subdirectories")
+    with_maps = [r for r in runs if r.fields is not None and "velocity_x" in r.fields]
+    if len(with_maps) > OVERVIEW_MAPS:
+        pick = np.linspace(0, len(with_maps) - 1, OVERVIEW_MAPS).round().astype(int)
+        with_maps = [with_maps[i] for i in pick]
+    n = 1 + len(with_maps)
+    ncol = min(n, 3) if n > 2 else n
+    nrow = math.ceil(n / ncol)
+    fig, axes = _new_fig(figsize=(5.2 * ncol, 3.8 * nrow), nrows=nrow, ncols=ncol, squeeze=False)
+    plot_kinetic_energy_history(runs, ax=axes.flat[0])
+    axes.flat[0].set_title("kinetic energy history", fontsize=9, loc="left")
+    for ax, r in zip(list(axes.flat)[1:], with_maps):
+        plot_velocity_map(r, ax=ax)
+        ax.set_title(f"{_run_label(r)}: v_x(y, z) and (v_y, v_z) arrows", fontsize=9, loc="left")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle("Overview" + averaging_note(runs), fontsize=8)
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / "overview.png"
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
+def write_index(pngs: Sequence[Path], out_dir) -> Path:
+    """`index.html` beside the PNGs: every figure on one page, for a web browser."""
+    out = Path(out_dir)
+    items = "\n".join(f'<h3>{Path(p).stem}</h3>\n<img src="{Path(p).name}" style="max-width:100%">'
+                       for p in pngs)
+    page = out / "index.html"
+    page.write_text(f"<!doctype html>\n<meta charset=utf-8>\n<title>chute-study figures: "
+                    f"{out.parent.name}</title>\n<h1>{out.parent.name}</h1>\n{items}\n")
+    return page
 
 
 def plot_fig18(runs, ax=None):
