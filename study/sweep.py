@@ -209,6 +209,8 @@ class _Point:
         self.proc: subprocess.Popen | None = None
         self.state = "pending"
         self.rc: int | None = None
+        # the bar spans run.duration (a run until steady may stop before it)
+        self.duration = _read_toml(self.dir / "scene.toml").get("run", {}).get("duration")
 
     def start(self) -> None:
         from .simulation import latest_checkpoint
@@ -247,11 +249,14 @@ class _Point:
             st = _read_json(self.dir / STATUS_FILE)
             if not st:
                 return head + f"{self.state}"
-            frac = min(max(st["time"] / st["end"], 0.0), 1.0) if st.get("end") else 0.0
+            end = self.duration or st["end"]
+            frac = min(max(st["time"] / end, 0.0), 1.0) if end else 0.0
             bar = "#" * int(frac * 20) + "-" * (20 - int(frac * 20))
-            eta = st.get("eta_s")
+            # the run's ETA covers its current run() call, which ends at run.duration
+            # only for until = "time" (until = "steady" runs in checkpoint chunks)
+            eta = st.get("eta_s") if abs(st["end"] - end) <= 1e-3 * end else None
             eta = "--:--:--" if eta is None else time.strftime("%H:%M:%S", time.gmtime(eta))
-            return head + (f"[{bar}] t = {st['time']:7.2f}/{st['end']:.1f}  "
+            return head + (f"[{bar}] t = {st['time']:7.2f}/{end:.1f}  "
                            f"{st['steps_per_s']:6.0f} steps/s  KE = {st['kinetic_energy']:.4g}  "
                            f"ETA {eta}")
         if self.state == "complete":

@@ -20,6 +20,7 @@ ctld_port=${CHUTE_SLURMCTLD_PORT:-16817}
 slurmd_port=${CHUTE_SLURMD_PORT:-16818}
 
 cannot() { echo "slurm_up: $*" >&2; exit 77; }
+export PATH="$PATH:/usr/sbin:/sbin"  # the daemons live in sbin, not always on PATH
 
 [ "$(id -u)" -eq 0 ] || cannot "needs root (it installs packages and runs slurmd as root)"
 
