@@ -228,6 +228,10 @@ def main(argv: list[str] | None = None) -> int:
     except RunInterrupted as exc:
         print(f"chute: {exc}", file=sys.stderr)
         return signals.EXIT_CODE
+    except KeyboardInterrupt:  # a second Ctrl-C (study.signals), or one before the run
+        print("chute: aborted; --resume continues from the last periodic checkpoint",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

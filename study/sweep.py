@@ -97,14 +97,18 @@ def prepare(root: Path, points) -> None:
     """Write DIR/points.txt and each point's resolved scene.toml (what its run reads).
 
     A point that already holds a run keeps it only if the new scene differs in [run] or
-    [output] at most (the rule of `chute run --resume`); otherwise SceneError.
+    [output] at most (the rule of `chute run --resume`); otherwise SceneError. A complete
+    point keeps the scene it ran (it is skipped).
     """
+    from .runner import is_complete
     from .simulation import check_resumable, latest_checkpoint
 
     root.mkdir(parents=True, exist_ok=True)
     for name, scene in points:
         d = root / name
         saved = d / "scene.toml"
+        if is_complete(d):
+            continue
         if saved.is_file() and latest_checkpoint(d) is not None:
             try:
                 check_resumable(load_scene(saved), scene)
