@@ -5,7 +5,8 @@
     chute figures RUN_OR_SWEEP_DIR
     chute render RUN_DIR [--frame N] [--out PNG] [--color vx|vy|vz|speed]
     chute report SWEEP_DIR
-    chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR
+    chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--jobs N | --slurm ...]
+    chute sweep --collect DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
 
 `chute run` with no scene runs the packaged demo. Under `mpirun -np 2 chute run ...`
@@ -20,7 +21,8 @@ import sys
 from pathlib import Path
 
 from .console import say
-from .errors import LammpsError, RunError, SceneError
+from . import signals
+from .errors import LammpsError, RunError, RunInterrupted, SceneError
 
 
 _print = say
@@ -54,8 +56,10 @@ def cmd_run(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("runs") / scene.name
+    signals.install()
     result = run_scene(scene, out, resume=args.resume, echo=args.echo,
-                       progress=None if not args.quiet else False, start_from=args.start_from)
+                       progress=None if not args.quiet else False, status_file=args.status,
+                       start_from=args.start_from)
     _print(f"outcome: {result['outcome']}")
     _print(f"outputs in {out.resolve()}:")
     for name in ("scene.toml", "log.lammps", "timeseries.nc", "fields.nc", "run_info.json"):
@@ -143,7 +147,7 @@ def cmd_render(args) -> int:
                      color=args.color)
     except ViewerMissing as exc:
         print(f"chute render: {exc}", file=sys.stderr)
-        return 5
+        return 6
     except (FileNotFoundError, IndexError) as exc:
         print(f"chute render: {exc}", file=sys.stderr)
         return 1
@@ -182,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--start-from", default=None, metavar="STATE",
                    help="start from a compact state (.npz, e.g. results/brodu2013/*/state.npz) or a "
                         "LAMMPS restart file of the same channel instead of the paper's drop")
+    r.add_argument("--status", metavar="FILE",
+                   help="also write the progress numbers to FILE as JSON (chute sweep --jobs reads it)")
     r.set_defaults(func=cmd_run)
     st = sub.add_parser("state", help="write a run's newest checkpoint as a compact state (.npz)")
     st.add_argument("run_dir")
@@ -215,11 +221,28 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=cmd_report)
 
     s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
-    _add_scene_args(s)
-    s.add_argument("--out", required=True, help="sweep directory")
+    _add_scene_args(s, optional=True)
+    s.set_defaults(scene=None)
+    s.add_argument("--out", help="sweep directory (one subdirectory per state point)")
     s.add_argument("--chain", action="store_true",
                    help="start each angle from the final state of the previous, lower one")
+    s.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="run N state points at once on this machine, one MPI rank each (default 1)")
     s.add_argument("--quiet", action="store_true")
+    s.add_argument("--collect", metavar="DIR",
+                   help="say which points of sweep DIR are finished and write DIR/report.md")
+    sl = s.add_argument_group("Slurm (--slurm writes DIR/sweep.sbatch, a job array; submits nothing)")
+    sl.add_argument("--slurm", action="store_true",
+                    help="write a job-array script, one task per state point, and print the sbatch command")
+    sl.add_argument("--ranks", type=int, default=1, help="MPI ranks per task (default 1)")
+    sl.add_argument("--time", help="time limit per task, HH:MM:SS (default: the partition's)")
+    sl.add_argument("--partition", help="Slurm partition")
+    sl.add_argument("--account", help="Slurm account")
+    sl.add_argument("--signal-lead", type=int, default=300, metavar="SECONDS",
+                    help="checkpoint and requeue this long before the time limit (default 300; "
+                         "Slurm's timer has a 60 s resolution)")
+    sl.add_argument("--sbatch", action="append", default=[], metavar="OPTION",
+                    help="extra #SBATCH line, e.g. --sbatch=--qos=short (repeatable)")
     s.set_defaults(func=cmd_sweep)
     fl = sub.add_parser("fidelity", help="run the fidelity ladder of a scene (cost vs accuracy)")
     _add_scene_args(fl)
@@ -257,6 +280,13 @@ def main(argv: list[str] | None = None) -> int:
     except RunError as exc:
         print(f"chute: run stopped: {exc}", file=sys.stderr)
         return 4
+    except RunInterrupted as exc:
+        print(f"chute: {exc}", file=sys.stderr)
+        return signals.EXIT_CODE
+    except KeyboardInterrupt:  # a second Ctrl-C (study.signals), or one before the run
+        print("chute: aborted; --resume continues from the last periodic checkpoint",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

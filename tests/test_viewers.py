@@ -214,7 +214,7 @@ def test_chute_render_says_what_to_install_when_the_vulkan_driver_is_missing(run
     res = subprocess.run([_tool("chute"), "render", str(run_dir), "--out",
                           str(tmp_path / "x.png"), "--size", "64x48"],
                          capture_output=True, text=True, timeout=300, env=env)
-    assert res.returncode == 5, res.stderr
+    assert res.returncode == 6, res.stderr
     assert "apt-get install libvulkan1 mesa-vulkan-drivers" in res.stderr
 
 
@@ -225,7 +225,7 @@ def test_render_says_what_to_install_when_ovito_is_missing(tmp_path, monkeypatch
     (tmp_path / "dump" / "grains.000000000000.lammpstrj").write_text("")
     monkeypatch.setitem(sys.modules, "ovito", None)     # import ovito -> ImportError
     monkeypatch.setitem(sys.modules, "ovito.io", None)
-    assert main(["render", str(tmp_path)]) == 5
+    assert main(["render", str(tmp_path)]) == 6
     assert "pip install -e '.[viz]'" in capsys.readouterr().err
 
 
