@@ -226,8 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="sweep directory (one subdirectory per state point)")
     s.add_argument("--chain", action="store_true",
                    help="start each angle from the final state of the previous, lower one")
-    s.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="run N state points at once on this machine, one MPI rank each (default 1)")
+    s.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="run N state points at once on this machine, one MPI rank each (default: "
+                        "one per core, up to the number of points; 1 with --chain or under mpirun. "
+                        "Measured: two 1-rank points at once finish 1.4-1.9x sooner than one "
+                        "after the other on 2 ranks, bench/sweep_parallel.py)")
     s.add_argument("--quiet", action="store_true")
     s.add_argument("--collect", metavar="DIR",
                    help="say which points of sweep DIR are finished and write DIR/report.md")

@@ -132,11 +132,31 @@ def point_command(point_dir: Path, status: bool = False) -> list[str]:
     return cmd + (["--status", str(d / STATUS_FILE)] if status else [])
 
 
+def default_jobs(args) -> int:
+    """State points at once by default: one per core (up to the number of points), 1 under
+    mpirun (the ranks already share the points). Measured on 2 cores: two 1-rank points at
+    once beat one after the other on 2 ranks (2-rank efficiency 0.70; bench/README.md)."""
+    import os
+
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.Get_size() > 1:
+        return 1
+    try:
+        n_points = len(plan(args.scene, args.overrides))
+    except Exception:  # noqa: BLE001 - the scene error is reported by the caller
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, n_points))
+
+
 def run_sweep(args) -> int:
     if args.collect:
         return collect(Path(args.collect))
     if args.scene is None or args.out is None:
         raise SceneError("chute sweep needs SCENE.toml and --out DIR (or --collect DIR)")
+    if args.jobs is None:
+        args.jobs = 1 if args.chain or args.slurm else default_jobs(args)
     if args.chain and (args.slurm or args.jobs > 1):
         raise SceneError("--chain runs the points one after another (each starts from the "
                          "previous one's final state): it cannot go with --slurm or --jobs > 1")
