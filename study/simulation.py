@@ -158,19 +158,7 @@ class Simulation:
             self.comm.Barrier()
             self.commands(setup_commands(self.scene, data))
         else:
-            tmp = None
-            if self.rank == 0:
-                import tempfile
-
-                tmp = tempfile.mkdtemp(prefix="chute-")
-                write_data(grains, Path(tmp) / "initial.data")
-            tmp = self.comm.bcast(tmp, root=0)
-            try:
-                self.commands(setup_commands(self.scene, Path(tmp) / "initial.data"))
-            finally:
-                self.comm.Barrier()
-                if self.rank == 0:
-                    shutil.rmtree(tmp, ignore_errors=True)
+            self._setup_from_temporary_data(lambda path: write_data(grains, path))
         if self.scene.output.dump_every and self.out_dir is not None:
             self._add_dump()
 
@@ -196,20 +184,31 @@ class Simulation:
     def _start_from_state(self, path: Path) -> None:
         from .state import load_state, write_data_from_state
 
-        tmp = None
+        try:
+            self._setup_from_temporary_data(
+                lambda data: write_data_from_state(load_state(path), data, self.scene))
+        except ValueError as err:
+            raise SceneError(f"start_from: {err}") from None
+
+    def _setup_from_temporary_data(self, write: Callable[[Path], object]) -> None:
+        """Build the model from a data file that `write(path)` makes on rank 0 in a
+        temporary directory (removed afterwards). A ValueError from `write` is raised on
+        every rank."""
+        tmp, err = None, None
         if self.rank == 0:
             import tempfile
 
             tmp = tempfile.mkdtemp(prefix="chute-")
             try:
-                write_data_from_state(load_state(path), Path(tmp) / "state.data", self.scene)
-            except ValueError as err:
-                tmp = f"ERROR:{err}"
-        tmp = self.comm.bcast(tmp, root=0)
-        if tmp.startswith("ERROR:"):
-            raise SceneError(f"start_from: {tmp[6:]}")
+                write(Path(tmp) / "grains.data")
+            except ValueError as exc:
+                err = str(exc)
+                shutil.rmtree(tmp, ignore_errors=True)
+        tmp, err = self.comm.bcast((tmp, err), root=0)
+        if err is not None:
+            raise ValueError(err)
         try:
-            self.commands(setup_commands(self.scene, Path(tmp) / "state.data"))
+            self.commands(setup_commands(self.scene, Path(tmp) / "grains.data"))
         finally:
             self.comm.Barrier()
             if self.rank == 0:
