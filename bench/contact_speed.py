@@ -46,9 +46,9 @@ VARIANTS = ("old", "new", "hooke", "floor", "chunked", "ours", "new2")
 
 
 def newest_restart(run_dir: Path) -> Path:
-    rec = json.loads((run_dir / "checkpoints" / "latest.json").read_text())
-    return run_dir / "checkpoints" / Path(rec["restart"]).name if "restart" in rec else \
-        sorted((run_dir / "checkpoints").glob("restart.*"), key=lambda p: int(p.suffix[1:]))[-1]
+    from study.state import newest_restart as newest
+
+    return newest(run_dir)[0]
 
 
 def commands(variant: str, scene, restart: Path) -> list[str]:
