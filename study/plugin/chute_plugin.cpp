@@ -87,8 +87,9 @@ inline double len3(const double *a)
 
 /* Paper's contact law, one contact. dx = x_i - x_j (or grain minus wall point), r = |dx|,
    radsum = r_i + r_j (r_i for a wall), vr = v_i - v_j, wr = r_i w_i + r_j w_j, hist the
-   tangential spring of i (updated in place when update != 0). Returns force on i in
-   force[3] and the vector -(n x F_t) in tq[3] (torque per unit lever arm). */
+   tangential spring of i (updated in place when update != 0). Writes the force on i to
+   force[3] and the vector -(n x F_t) to tq[3] (torque per unit lever arm); returns the
+   total normal force (spring + dashpot). */
 struct Law {
   double kn, kt, dampn, xt, mu;    // dampn = 2 zeta_n = -2 ln e_n / sqrt(pi^2 + ln^2 e_n)
 
@@ -102,7 +103,7 @@ struct Law {
     dampn = -2.0 * logcor / sqrt(M_PI * M_PI + logcor * logcor);
   }
 
-  inline void contact(const double *dx, double r, double radsum, const double *vr,
+  inline double contact(const double *dx, double r, double radsum, const double *vr,
                       const double *wr, double meff, double dt, int update, double *hist,
                       double *force, double *tq) const
   {
@@ -165,9 +166,8 @@ struct Law {
     tq[0] = -(nx[1] * fs[2] - nx[2] * fs[1]);
     tq[1] = -(nx[2] * fs[0] - nx[0] * fs[2]);
     tq[2] = -(nx[0] * fs[1] - nx[1] * fs[0]);
-    tq_normal = fntot;
+    return fntot;
   }
-  mutable double tq_normal = 0.0;    // total normal force of the last contact()
 };
 
 Law parse_law(LAMMPS *lmp, char **arg)
@@ -541,8 +541,7 @@ class PairChuteGranular : public Pair {
         }
     }
     double force[3], tq[3];
-    law.contact(dx, r, radsum, vr, wr, meff, dt, 0, h, force, tq);
-    const double fn = law.tq_normal;
+    const double fn = law.contact(dx, r, radsum, vr, wr, meff, dt, 0, h, force, tq);
     fforce = fn / r;
     svector[0] = force[0] - fn * dx[0] / r;
     svector[1] = force[1] - fn * dx[1] / r;
