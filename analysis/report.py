@@ -161,6 +161,8 @@ def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
         return None
     flowing = sorted(s.run.theta_deg for s in group if s.regime not in (None, "arrested"))
     stopped = sorted(s.run.theta_deg for s in group if s.regime == "arrested")
+    if not flowing and not stopped:
+        return None  # no run has a regime yet (e.g. every run still in its transient)
     if not flowing:
         return Ours(value=f"> {max(stopped):g}", note="no run flows")
     t = flowing[0]
@@ -530,8 +532,8 @@ def write_report(sweep_dir) -> Path:
     for s in summaries:
         r = s.run
         cost = run_cost_core_hours(r)
-        avg = steady_windows_note(r.fields) if r.fields is not None else "no fields.nc"
-        why = s.classification.reason if s.classification else "no fields.nc"
+        avg = steady_windows_note(r.fields) if r.fields is not None else "no averaging window yet"
+        why = s.classification.reason if s.classification else "no averaging window yet"
         done = "yes" if (r.path / "complete.json").exists() else "**no (in progress or stopped)**"
         L.append(f"| {r.theta_deg:g} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | {done} | "
                  f"{r.attr('n_grains', '—')} | {r.attr('seed', '—')} | {r.attr('base', '—')} | "

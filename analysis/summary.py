@@ -103,6 +103,8 @@ def load_run(path: str | Path) -> RunData:
             info = json.loads((path / "run_info.json").read_text())
         except json.JSONDecodeError:
             info = {}
+    if f is not None and f.sizes.get("window", 1) == 0:
+        f = None  # a run still in its transient: no averaging window has completed yet
     return RunData(path=path, fields=f, timeseries=t, scene=scene, info=info)
 
 

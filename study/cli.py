@@ -234,6 +234,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true")
     s.add_argument("--collect", metavar="DIR",
                    help="say which points of sweep DIR are finished and write DIR/report.md")
+    s.add_argument("--export", metavar="OUT",
+                   help="with --collect: write every point's results in a committable form to OUT "
+                        "(netCDF as float32+zlib, run_info, compact state of the newest "
+                        "checkpoint, OUT/status.md) and the report there instead of in DIR")
     sl = s.add_argument_group("Slurm (--slurm writes DIR/sweep.sbatch, a job array; submits nothing)")
     sl.add_argument("--slurm", action="store_true",
                     help="write a job-array script, one task per state point, and print the sbatch command")

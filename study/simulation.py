@@ -517,13 +517,17 @@ class Simulation:
         ck = self.out_dir / CHECKPOINT_DIR
         restart = ck / f"restart.{self.step}"
         self.command(f"write_restart {restart}")
+        # outputs first, then the samplers' state: the state then records the files as
+        # they are now, so a resume from this checkpoint keeps every row written so far
+        # (with the state taken first, a resume truncated the files back to the previous
+        # checkpoint and rewrote the difference at its next flush)
+        for smp in self.samplers:
+            smp.flush(self.out_dir)
         state = {}
         for i, smp in enumerate(self.samplers):
             d = smp.state_dict()
             if self.rank == 0 and d:
                 state.update({f"{i}:{k}": np.asarray(v) for k, v in d.items()})
-        for smp in self.samplers:
-            smp.flush(self.out_dir)
         cpu = self.cpu_seconds()  # collective
         if self.rank == 0:
             sampler_file = None

@@ -152,7 +152,9 @@ def default_jobs(args) -> int:
 
 def run_sweep(args) -> int:
     if args.collect:
-        return collect(Path(args.collect))
+        return collect(Path(args.collect), export=Path(args.export) if args.export else None)
+    if args.export:
+        raise SceneError("--export OUT goes with --collect DIR (it exports a sweep directory)")
     if args.scene is None or args.out is None:
         raise SceneError("chute sweep needs SCENE.toml and --out DIR (or --collect DIR)")
     if args.jobs is None:
@@ -499,9 +501,12 @@ def _last_log_line(root: Path, index: int) -> str | None:
     return f"{logs[-1].name}: {lines[-1]}" if lines else None
 
 
-def collect(root: Path) -> int:
+def collect(root: Path, export: Path | None = None) -> int:
     """Print each point's state, write the report of the sweep; 0 when all are complete,
-    1 when some are not (they are listed, with how to continue them)."""
+    1 when some are not (they are listed, with how to continue them).
+
+    With `export`, every point's results are first written there in a committable form
+    (`study.export`), and the report is written for the export, in `export`."""
     if not root.is_dir():
         raise SceneError(f"--collect {root}: no such sweep directory")
     listed = root / POINTS_FILE
@@ -529,10 +534,20 @@ def collect(root: Path) -> int:
     done = [r for r in rows if r["state"] == "complete"]
     from analysis.summary import is_run_dir
 
-    if any(is_run_dir(root / n) for n in names):
+    where = root
+    if export is not None:
+        from .export import STATUS_FILE, export_sweep
+
+        try:
+            export_sweep(root, export, names)
+        except ValueError as exc:
+            raise SceneError(str(exc)) from None
+        say(f"chute sweep: exported to {export} (status in {export / STATUS_FILE})")
+        where = export
+    if any(is_run_dir(where / n) for n in names):
         from analysis.report import write_report
 
-        say(f"chute sweep: report: {write_report(root)} (figures in {root / 'figures'})")
+        say(f"chute sweep: report: {write_report(where)} (figures in {where / 'figures'})")
     todo = [i for i, r in enumerate(rows) if r["state"] != "complete"]
     if not todo:
         say(f"chute sweep: all {len(rows)} point(s) complete")

@@ -53,6 +53,14 @@ def test_kill_9_then_resume_matches_uninterrupted(tmp_path):
     p.wait()
     killed_at = _latest_time(crash)
     assert 3.0 <= killed_at < 8.0
+    # the outputs are current at every checkpoint, and its sampler state says so: a
+    # resume keeps every row on disk instead of truncating back to the previous checkpoint
+    rec = json.loads((crash / "checkpoints" / "latest.json").read_text())
+    with xr.open_dataset(crash / "timeseries.nc") as ts:
+        assert int(ts.step.values[-1]) == rec["step"]
+    with np.load(crash / "checkpoints" / rec["sampler"]) as st:
+        flushed = [int(st[k]) for k in st.files if k.endswith("ts_flushed_step")]
+    assert flushed == [rec["step"]]
     # mid-window: the last checkpoint is not on a window boundary (windows of 2.0)
     fields = xr.open_dataset(crash / "fields.nc")
     n_before = fields.sizes["window"]

@@ -168,3 +168,57 @@ def test_jobs_sweep_ctrl_c_and_kill_leave_every_point_resumable(tmp_path):
         assert np.all(np.diff(ts.step.values) > 0)  # no duplicate, no gap
         np.testing.assert_array_equal(ts.step.values, ref.step.values)
     assert not list(root.glob("*/progress.json"))  # status files are cleaned up
+
+
+@pytest.mark.lammps
+def test_export_writes_committable_results_that_read_back_and_restart(tmp_path):
+    """--collect DIR --export OUT: float32+zlib netCDF equal to the run's to float32
+    precision, a compact state equal to the newest restart's grains, a status table with
+    every point, and the report written in OUT, not in DIR."""
+    from study.export import STATUS_FILE
+    from study.state import load_state
+
+    out = tmp_path / "sw"
+    r = subprocess.run([str(VENV_BIN / "chute"), "sweep", str(DEMO), "--set", "channel.theta_deg=20,22",
+                        "--set", "channel.W=8", "--set", "run.duration=2.0",
+                        "--set", "sampling.window=1.0", "--set", "sampling.every=50",
+                        "--set", "run.checkpoint_every=1.0", "--out", str(out), "--jobs", "1",
+                        "--quiet"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    # make the second point look unfinished: its run stopped after its last checkpoint
+    (out / "theta_deg=22" / "complete.json").unlink()
+    exp = tmp_path / "results"
+    r = subprocess.run([str(VENV_BIN / "chute"), "sweep", "--collect", str(out), "--export", str(exp)],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 1, r.stderr  # one point unfinished
+    assert (exp / "report.md").is_file() and not (out / "report.md").exists()
+    status = (exp / STATUS_FILE).read_text()
+    assert "| `theta_deg=20` | complete |" in status and "| `theta_deg=22` | partial |" in status
+    for name in ("theta_deg=20", "theta_deg=22"):
+        src, dst = out / name, exp / name
+        for f in ("scene.toml", "run_info.json", "timeseries.nc", "fields.nc", "state.npz", "state.json"):
+            assert (dst / f).is_file(), (name, f)
+        for f in ("timeseries.nc", "fields.nc"):
+            with xr.open_dataset(src / f) as a, xr.open_dataset(dst / f) as b:
+                assert set(a.data_vars) == set(b.data_vars) and a.sizes == b.sizes
+                for v in a.data_vars:
+                    if a[v].dtype.kind == "f":
+                        assert b[v].encoding["dtype"] == np.float32, v
+                        assert b[v].encoding.get("zlib") or b[v].ndim == 0, v
+                        np.testing.assert_allclose(b[v].values, a[v].values, rtol=1e-6, atol=1e-30,
+                                                   equal_nan=True, err_msg=f"{name}/{f}:{v}")
+        ck = json.loads((src / "checkpoints" / "latest.json").read_text())
+        st = load_state(dst / "state.npz")
+        assert int(st["step"]) == ck["step"] == json.loads((dst / "state.json").read_text())["step"]
+    assert (exp / "theta_deg=20" / "complete.json").is_file()
+    assert not (exp / "theta_deg=22" / "complete.json").exists()
+    # the exported state starts a run (the kept final state is usable as is)
+    r = subprocess.run([str(VENV_BIN / "chute"), "run", str(exp / "theta_deg=20" / "scene.toml"),
+                        "--start-from", str(exp / "theta_deg=20" / "state.npz"), "--set", "run.duration=0.2",
+                        "--set", "run.until=time", "--out", str(tmp_path / "again"), "--quiet"],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    # --export without --collect is refused with the reason
+    r = subprocess.run([str(VENV_BIN / "chute"), "sweep", str(DEMO), "--out", str(out),
+                        "--export", str(exp)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--export OUT goes with --collect DIR" in r.stderr

@@ -1,0 +1,147 @@
+"""A sweep's results in a form small enough to commit (`chute sweep --collect DIR --export OUT`).
+
+Long campaigns run outside the checkout (their restarts are ~10 MB per state point and
+per checkpoint); what they produced is safe only once committed. `export_sweep` writes,
+for every point of a sweep directory, what a reader of the results and a user who wants
+to continue or start from them need:
+
+- `scene.toml`, `run_info.json` (cost) and `complete.json` (outcome) as the run wrote them;
+- `timeseries.nc` and `fields.nc` with their data variables as float32, zlib-compressed
+  (coordinates keep their type): the schema of docs/output-format.md, so `chute report`,
+  `chute figures` and `analysis` read the export as they read a run;
+- `state.npz`, the compact state (`study.state`) of the newest checkpoint, which
+  `chute run --start-from` accepts, and `state.json`, that checkpoint's record (time,
+  step, CPU seconds);
+- `OUT/status.md`, one line per point: where it stands.
+
+Nothing is written for a point that has no run yet. An export is idempotent: running it
+again replaces each point's files with the newest ones.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import netcdf
+
+#: files copied as they are
+COPIED = ("scene.toml", "run_info.json", "complete.json")
+#: netCDF outputs rewritten as float32 + zlib
+COMPRESSED = ("timeseries.nc", "fields.nc")
+STATUS_FILE = "status.md"
+
+
+def compact_netcdf(src: Path, dst: Path, *, complevel: int = 4) -> Path:
+    """Rewrite a chute netCDF file with float32, zlib-compressed data variables.
+
+    Coordinates keep their type (float64 times stay exact). Values are rounded to float32
+    (7 significant digits), well below the statistical errors of any averaged quantity.
+    """
+    ds = netcdf.cf_order(netcdf.read(src))
+    enc = netcdf.cf_encoding(ds)
+    for name, var in ds.data_vars.items():
+        e = enc.setdefault(name, {})
+        if var.dtype.kind == "f":
+            e["dtype"] = "float32"
+        if var.ndim:
+            e.update(zlib=True, complevel=complevel, shuffle=True)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=enc)
+        os.replace(tmp, dst)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return dst
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def export_point(src: Path, dst: Path) -> dict[str, Any]:
+    """Export one run directory `src` into `dst`; returns its status row."""
+    from .state import compact_run
+
+    src, dst = Path(src), Path(dst)
+    row: dict[str, Any] = {"name": src.name, "files": []}
+    ck = _read_json(src / "checkpoints" / "latest.json")
+    done = _read_json(src / "complete.json")
+    if not (src / "scene.toml").is_file() or (ck is None and done is None):
+        row["state"] = "not started"
+        return row
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in COPIED:
+        if (src / name).is_file():
+            shutil.copy2(src / name, dst / name)
+            row["files"].append(name)
+    for name in COMPRESSED:
+        if (src / name).is_file():
+            compact_netcdf(src / name, dst / name)
+            row["files"].append(name)
+    if ck is not None:
+        compact_run(src, dst / "state.npz")
+        (dst / "state.json").write_text(json.dumps(ck, indent=1) + "\n")
+        row["files"] += ["state.npz", "state.json"]
+    info = _read_json(src / "run_info.json") or {}
+    row["state"] = "complete" if done else ("partial" if ck else "not started")
+    row["time"] = (done or ck or {}).get("time")
+    row["outcome"] = (done or ck or {}).get("outcome")
+    row["cpu_seconds"] = info.get("cpu_seconds")
+    row["kinetic_energy"] = _last_kinetic_energy(src / "timeseries.nc")
+    return row
+
+
+def _last_kinetic_energy(path: Path) -> tuple[float, float] | None:
+    """(time, mean KE per grain) over the last 10 sqrt(D/g) of a time series, or None."""
+    if not path.is_file():
+        return None
+    ds = netcdf.read(path)
+    if "kinetic_energy" not in ds or ds["kinetic_energy"].size == 0:
+        return None
+    ke = ds["kinetic_energy"]
+    dim = ke.dims[0]
+    t = np.asarray(ds[dim].values, dtype=float)
+    sel = t >= t[-1] - 10.0
+    return float(t[-1]), float(np.asarray(ke.values)[sel].mean())
+
+
+def status_table(rows: list[dict[str, Any]]) -> str:
+    """The markdown table of status.md."""
+    lines = ["| point | state | t reached [sqrt(D/g)] | outcome | KE per grain, last 10 [m g D] "
+             "| CPU-s | files |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        t = "" if r.get("time") is None else f"{r['time']:g}"
+        ke = r.get("kinetic_energy")
+        ke = "" if ke is None else f"{ke[1]:.3g} (to t = {ke[0]:g})"
+        cpu = "" if r.get("cpu_seconds") is None else f"{r['cpu_seconds']:,.0f}"
+        lines.append(f"| `{r['name']}` | {r['state']} | {t} | {r.get('outcome') or ''} | {ke} "
+                     f"| {cpu} | {', '.join(r.get('files', []))} |")
+    return "\n".join(lines) + "\n"
+
+
+def export_sweep(root: Path, out: Path, names: list[str]) -> list[dict[str, Any]]:
+    """Export every point `names` of sweep directory `root` into `out` (see module doc)."""
+    root, out = Path(root), Path(out)
+    if root.resolve() == out.resolve():
+        raise ValueError(f"--export {out}: the export directory must differ from the sweep's")
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [export_point(root / n, out / n) for n in names]
+    kept = [r["name"] for r in rows if r["state"] != "not started"]
+    (out / "points.txt").write_text("".join(f"{n}\n" for n in kept))
+    (out / STATUS_FILE).write_text(
+        f"# Status of the sweep exported from `{root}`\n\n"
+        "Written by `chute sweep --collect DIR --export OUT`; `state.npz` is each point's "
+        "newest checkpoint as a compact state (`chute run --start-from`).\n\n"
+        + status_table(rows))
+    return rows
