@@ -277,16 +277,26 @@ def _level_numerics(run_dir: Path) -> dict:
             "pair_model": num.get("pair_model", "granular")}
 
 
+#: what flow a ladder compared (rules.toml `measured_state`)
+MEASURED_STATES = ("steady", "transient", "arrest")
+
+
 def _q(v) -> str:
     """A TOML basic string (JSON string syntax is valid TOML), non-ASCII kept."""
     return json.dumps(v, ensure_ascii=False)
 
 
 def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on: str,
-                tol: float = 0.03, observables=None, ladder: str | None = None,
-                match=("outcome", "regime")) -> str:
+                measured_state: str, tol: float = 0.03, observables=None,
+                ladder: str | None = None, match=("outcome", "regime")) -> str:
     """The rules.toml text of one scene class, from a ladder directory: its default
-    fidelity (`recommend`), and per level the numerics, largest error and speed-up."""
+    fidelity (`recommend`), and per level the numerics, largest error and speed-up.
+
+    `measured_state` says what flow the ladder compared: "steady" (steady states),
+    "transient" (a developing flow over one common span: what `chute run` then prints
+    says the steady-state error is not measured) or "arrest" (each level to its arrest)."""
+    if measured_state not in MEASURED_STATES:
+        raise ValueError(f"measured_state {measured_state!r}: one of {', '.join(MEASURED_STATES)}")
     root = Path(root)
     ds = xr.open_dataset(root / "fidelity.nc")
     rec = recommend(ds, tol, observables, match)
@@ -301,6 +311,7 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
     lines = [f"[classes.{class_name}]",
              "applies = {" + ", ".join(f"{k} = {val(v)}" for k, v in applies.items()) + "}",
              f"measured_on = {_q(measured_on)}",
+             f"measured_state = {_q(measured_state)}",
              f"ladder = {_q(ladder or str(root / 'fidelity.nc'))}",
              f"tolerance = {tol:g}",
              "observables = [" + ", ".join(_q(o) for o in rec["observables"]) + "]",
@@ -388,6 +399,8 @@ def main(argv=None) -> int:
     ap.add_argument("--applies", default="", help="class criteria, TOML values: side_walls=true,"
                     "W_min=40,theta_min=14,theta_max=18")
     ap.add_argument("--measured-on", default="", help="what the ladder ran on, in words")
+    ap.add_argument("--measured-state", choices=MEASURED_STATES, default="transient",
+                    help="what flow the levels were compared on (rules.toml measured_state)")
     ap.add_argument("--tol", type=float, default=0.03)
     ap.add_argument("--observables", help="comma-separated subset of OBSERVABLES")
     ap.add_argument("--ladder-path", help="path of fidelity.nc as stored in rules.toml")
@@ -406,7 +419,7 @@ def main(argv=None) -> int:
         applies = tomllib.loads("\n".join(a.applies.split(","))) if a.applies else {}
         obs = a.observables.split(",") if a.observables else None
         print(rules_entry(a.ladder, a.rules, applies=applies, measured_on=a.measured_on,
-                          tol=a.tol, observables=obs, ladder=a.ladder_path,
+                          measured_state=a.measured_state, tol=a.tol, observables=obs, ladder=a.ladder_path,
                           match=tuple(m for m in a.match.split(",") if m)))
     return 0
 

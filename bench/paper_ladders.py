@@ -129,7 +129,8 @@ def main(argv=None) -> int:
                              f"{theta} deg, every level from the paper-settings flow at {start} "
                              f"(still accelerating), 10 sqrt(D/g) re-equilibration, then 50 "
                              f"measured in 5 windows; the same developing flow compared over "
-                             f"the same span, not a steady state; costs in CPU seconds at skin 0.1"))
+                             f"the same span, not a steady state; costs in CPU seconds at skin 0.1"),
+                measured_state="transient")
             (dst / "rules-entry.toml").write_text(text)
         print(f"{dst}: {', '.join(p.name for p in sorted(dst.iterdir()))}")
     fig.savefig(out / "fidelity-paper-scale.png", dpi=120)
@@ -181,7 +182,8 @@ def write_rules(runs: Path) -> None:
         measured_on=("inputs/ladder/mini-reference.toml (W = 16 D, L = 10 D, 1,210 grains, 18.5 "
                      "deg: creeping just above its arrest threshold), from a flow developed for "
                      "100 sqrt(D/g) at the paper's settings, 20 sqrt(D/g) re-equilibration, 100 "
-                     "measured in 5 windows; costs wall x ranks on a shared machine")))
+                     "measured in 5 windows; costs wall x ranks on a shared machine"),
+        measured_state="transient"))
     parts.append(rules_entry(
         runs / "arrest13", "arrest_check", applies={"side_walls": True, "theta_max": 14.0},
         ladder="bench/results/arrest-13deg/fidelity.nc",
@@ -189,7 +191,8 @@ def write_rules(runs: Path) -> None:
         measured_on=("inputs/ladder/mini-reference.toml at 13 deg (W = 16 D, L = 10 D, 1,210 "
                      "grains), below the paper's theta_min = 14: each level from the dropped "
                      "assembly until found arrested; every level, down to kn5e3-spc25 at 10.8x "
-                     "cheaper, gives the verdict arrested; measured at W = 16 D only")))
+                     "cheaper, gives the verdict arrested; measured at W = 16 D only"),
+        measured_state="arrest"))
     for theta in (16, 21):
         cname, applies = CLASSES[theta]
         parts.append(rules_entry(
@@ -199,7 +202,8 @@ def write_rules(runs: Path) -> None:
                          f"paper-settings flow at t = {START[theta][1]} (still accelerating), 10 "
                          f"sqrt(D/g) re-equilibration, then 50 measured in 5 windows: the same "
                          f"developing flow over the same span, not a steady state; CPU-second "
-                         f"costs at skin 0.1")))
+                         f"costs at skin 0.1"),
+            measured_state="transient"))
     out = ROOT / "inputs" / "fidelity" / "rules.toml"
     out.write_text("\n".join(parts))
     print(f"wrote {out}")

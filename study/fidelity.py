@@ -198,7 +198,11 @@ def expected_error(scene: Scene) -> str:
         if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
                 and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1):
             state = "within" if lv.get("passes") else "NOT within"
-            return (f"{head}; these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
+            text = (f"{head}; these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
                     f"largest error {lv['max_relative_error']:.0%} ({lv.get('worst', '')}), "
                     f"{state} the class tolerance of {cls.get('tolerance', 0.03):.0%}")
+            if cls.get("measured_state") == "transient":
+                text += (" over a developing flow (not a steady state; the error of the "
+                         "steady state this level reaches is not measured, and may be larger)")
+            return text
     return f"{head}; expected error of these numerics: not measured (no ladder level matches)"

@@ -80,6 +80,8 @@ def test_describe_names_the_class_and_the_matching_level():
     text = describe(s)
     assert "scene class 'narrow_channel'" in text and "level 'kn2e4'" in text
     assert "NOT within the class tolerance of 3%" in text
+    # its ladder compared a developing flow: the message does not pass it off as steady
+    assert "not a steady state" in text and "steady state this level reaches is not measured" in text
     # a scene no ladder covers gets no claim
     pbc = load_scene(mini, ["channel.side_walls=false", "channel.theta_deg=25"])
     assert "not measured" in describe(pbc)
