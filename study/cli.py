@@ -81,6 +81,21 @@ def cmd_contact(args) -> int:
     from .scene import load_scene
 
     scene = load_scene(args.scene, args.overrides)
+    if args.calibrate:
+        from .calibrate import calibrate, report
+
+        try:
+            cal = calibrate(scene, reference_dt=args.reference_dt)
+        except (ValueError, RuntimeError) as exc:
+            raise SceneError(f"chute contact --calibrate: {exc}") from None
+        if args.json:
+            _print(json.dumps({"dt": cal.dt, "reference_dt": cal.reference_dt,
+                               "overrides": cal.overrides, "target": cal.target,
+                               "plain_law": cal.before, "calibrated": cal.after,
+                               "spread": cal.spread}, indent=1))
+        else:
+            _print(report(cal))
+        return 0
     gg = scene.material.grain_grain.law()
     gw = scene.material.grain_wall.law()
     out = {
@@ -200,6 +215,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print JSON")
     c.add_argument("--dt", type=lambda v: [float(x) for x in v.split(",")], default=None,
                    help="with --measure: also measure at these time steps, e.g. 1e-4,2.5e-5,1e-5")
+    c.add_argument("--calibrate", action="store_true",
+                   help="choose the dashpots (material.*.dashpot_e_n, dashpot_xgammat) that make "
+                        "collisions at the scene's dt reproduce the paper's law at --reference-dt; "
+                        "prints the scene keys (study/calibrate.py)")
+    c.add_argument("--reference-dt", type=float, default=1.0e-4, metavar="DT",
+                   help="with --calibrate: the time step whose collisions are reproduced "
+                        "(default 1e-4, the paper's)")
     c.set_defaults(func=cmd_contact)
 
     f = sub.add_parser("figures", help="draw the paper's figures from a run or sweep directory")

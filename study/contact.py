@@ -77,12 +77,27 @@ class ContactLaw:
         e_t (float): tangential (sticking) restitution coefficient, 0 < e_t <= 1.
         mu (float): Coulomb friction coefficient, >= 0.
         k_n (float): normal stiffness [m g/D].
+        dashpot_e_n (float | None): restitution from which the normal dashpot is set, in
+            place of e_n (None: e_n, the paper's law). A numerical calibration
+            (`study.calibrate`): at a coarser time step, the dashpot that makes the
+            integrated collision lose what it loses at the paper's time step.
+        dashpot_xgammat (float | None): gamma_t / gamma_n in place of the one derived
+            from e_n, e_t (None: derived); same purpose.
+
+    The springs (k_n, and k_t from e_n and e_t) never depend on the dashpot overrides.
     """
 
     e_n: float
     e_t: float
     mu: float
     k_n: float
+    dashpot_e_n: float | None = None
+    dashpot_xgammat: float | None = None
+
+    @property
+    def calibrated(self) -> bool:
+        """True when a dashpot override replaces the paper's derived dashpots."""
+        return self.dashpot_e_n is not None or self.dashpot_xgammat is not None
 
     @property
     def k_t(self) -> float:
@@ -91,7 +106,7 @@ class ContactLaw:
 
     @property
     def zeta_n(self) -> float:
-        return damping_ratio(self.e_n)
+        return damping_ratio(self.e_n if self.dashpot_e_n is None else self.dashpot_e_n)
 
     @property
     def zeta_t(self) -> float:
@@ -99,7 +114,10 @@ class ContactLaw:
 
     @property
     def xgammat(self) -> float:
-        """gamma_t / gamma_n = (2/7) ln e_t / ln e_n (`pair granular` xgammat)."""
+        """gamma_t / gamma_n = (2/7) ln e_t / ln e_n (`pair granular` xgammat), or the
+        calibrated `dashpot_xgammat`."""
+        if self.dashpot_xgammat is not None:
+            return self.dashpot_xgammat
         if self.e_n == 1.0:
             # No normal damping to scale from: LAMMPS granular cannot express e_t < 1 then.
             return 0.0
@@ -121,7 +139,7 @@ class ContactLaw:
     def lammps_granular(self) -> str:
         """Model arguments for `pair_coeff * * ...` / `fix wall/gran granular ...`."""
         return (
-            f"hooke {self.k_n:.17g} {self.e_n:.17g} "
+            f"hooke {self.k_n:.17g} {self._damping_e_n:.17g} "
             f"tangential linear_history {self.k_t:.17g} {self.xgammat:.17g} {self.mu:.17g} "
             f"damping coeff_restitution"
         )
@@ -129,8 +147,13 @@ class ContactLaw:
     def lammps_chute(self) -> str:
         """Arguments of `pair_coeff * * ...` (chute/granular) / `fix ... chute/walls ...`:
         k_n e_n k_t xgammat mu, the same law as `lammps_granular()`."""
-        return (f"{self.k_n:.17g} {self.e_n:.17g} {self.k_t:.17g} {self.xgammat:.17g} "
+        return (f"{self.k_n:.17g} {self._damping_e_n:.17g} {self.k_t:.17g} {self.xgammat:.17g} "
                 f"{self.mu:.17g}")
+
+    @property
+    def _damping_e_n(self) -> float:
+        """The restitution LAMMPS's coeff_restitution damping (and ours) is given."""
+        return self.e_n if self.dashpot_e_n is None else self.dashpot_e_n
 
     def lammps_hooke_history(self, m_eff_ref: float) -> str:
         """`pair_style gran/hooke/history` arguments, exact only at m_eff = m_eff_ref.

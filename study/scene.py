@@ -45,15 +45,24 @@ class Material:
         e_t (float): tangential restitution, in (0, 1].
         mu (float): Coulomb friction, >= 0.
         k_n (float): normal stiffness [m g/D], > 0.
+        dashpot_e_n (float | None): numerical calibration, not physics (default none:
+            the paper's law): the restitution the normal dashpot is set from, in place
+            of e_n. `chute contact --calibrate` chooses it (with dashpot_xgammat) so that
+            binary collisions at the scene's coarser dt lose what they lose at the
+            paper's dt; see study/calibrate.py.
+        dashpot_xgammat (float | None): gamma_t / gamma_n in place of (2/7) ln e_t / ln e_n.
     """
 
     e_n: float
     e_t: float
     mu: float
     k_n: float = 2.0e5
+    dashpot_e_n: float | None = None
+    dashpot_xgammat: float | None = None
 
     def law(self) -> ContactLaw:
-        return ContactLaw(e_n=self.e_n, e_t=self.e_t, mu=self.mu, k_n=self.k_n)
+        return ContactLaw(e_n=self.e_n, e_t=self.e_t, mu=self.mu, k_n=self.k_n,
+                          dashpot_e_n=self.dashpot_e_n, dashpot_xgammat=self.dashpot_xgammat)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -426,6 +435,12 @@ def validate(s: Scene) -> None:
         _require(0.0 < m.e_t <= 1.0, p + "e_t", m.e_t, "0 < e_t <= 1")
         _require(m.mu >= 0.0, p + "mu", m.mu, "mu >= 0")
         _require(m.k_n > 0.0, p + "k_n", m.k_n, "k_n > 0 [m g/D]")
+        if m.dashpot_e_n is not None:
+            _require(0.0 < m.dashpot_e_n < 1.0, p + "dashpot_e_n", m.dashpot_e_n,
+                     "0 < dashpot_e_n < 1 (or none: the paper's law)")
+        if m.dashpot_xgammat is not None:
+            _require(m.dashpot_xgammat >= 0.0, p + "dashpot_xgammat", m.dashpot_xgammat,
+                     ">= 0 (or none: the paper's law)")
         if m.e_n == 1.0 and m.e_t < 1.0:
             raise SceneError(f"{p}e_t = {m.e_t!r} needs normal damping: with e_n = 1 LAMMPS "
                              f"granular scales no tangential dashpot; use e_n < 1 or e_t = 1")
@@ -458,6 +473,13 @@ def validate(s: Scene) -> None:
         _require(n.steps_per_contact > 0.0, "numerics.steps_per_contact", n.steps_per_contact, "> 0")
     _require(n.pair_model in ("granular", "hooke/history"), "numerics.pair_model", n.pair_model,
              '"granular" or "hooke/history"')
+    if n.pair_model != "granular":
+        for kind in ("grain_grain", "grain_wall"):
+            m = getattr(s.material, kind)
+            if m.dashpot_e_n is not None or m.dashpot_xgammat is not None:
+                raise SceneError(f"material.{kind}.dashpot_e_n / dashpot_xgammat calibrate the "
+                                 f"granular law's dashpots; pair_model {n.pair_model!r} has its own: "
+                                 f"use numerics.pair_model = \"granular\" or unset them (none)")
     _require(n.contacts in ("plugin", "lammps"), "numerics.contacts", n.contacts,
              '"plugin" (the package\'s LAMMPS plugin) or "lammps" (LAMMPS\'s own styles)')
     _require(n.skin is None or n.skin > 0.0, "numerics.skin", n.skin, "skin > 0 [D] (or none: automatic)")
