@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test install clean
+.PHONY: demo demo-paper test install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,18 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/chute run --out runs/demo --resume
 	$(BIN)/chute figures runs/demo
+
+# A second demo, the paper's own flow: 10 sqrt(D/g) of the reference scene (10,287 grains,
+# the paper's settings) at 21 deg, a convective angle, started from the campaign's newest
+# committed state (results/brodu2013/README.md says how far it is from steady); draws the
+# rolls (fig17) and the Bagnold collapse (fig14). About 4 minutes on one core.
+PAPER_THETA ?= 21
+PAPER_STATE ?= results/brodu2013/theta_deg=$(PAPER_THETA)/state.npz
+demo-paper: $(STAMP)
+	$(BIN)/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$(PAPER_THETA) \
+	    --set run.until=time --set run.duration=10 --set run.checkpoint_every=2 \
+	    --set sampling.window=5 --start-from $(PAPER_STATE) --out runs/demo-paper-$(PAPER_THETA) --resume
+	$(BIN)/chute figures runs/demo-paper-$(PAPER_THETA)
 
 test: $(STAMP)
 	# pytest exits 5 when it collects no test; that is not a failure

@@ -9,6 +9,8 @@ from study import Simulation, load_scene
 from study.errors import SceneError
 from study.state import compact_run, load_state
 
+from conftest import ROOT
+
 pytestmark = pytest.mark.lammps
 
 def _same_positions(a, b, L):
@@ -63,3 +65,32 @@ def test_state_of_another_channel_is_refused(tmp_path):
     path = compact_run(tmp_path / "run")
     with pytest.raises(SceneError, match="same channel"):
         Simulation(load_scene(None, SMALL + ["channel.W=10"]), out_dir=None, start_from=path)
+
+
+COMMITTED = sorted((ROOT / "results" / "brodu2013").glob("*/state.npz"))
+
+
+@pytest.mark.skipif(not COMMITTED, reason="no committed campaign state in results/brodu2013/")
+@pytest.mark.parametrize("path", COMMITTED, ids=[p.parent.name for p in COMMITTED])
+def test_committed_campaign_states_start_the_paper_scene(path):
+    """Every committed state of the campaign (what `make demo-paper` starts from) is a
+    state of the paper's scene at its angle: the scene it carries loads, a run starts
+    from it with the state's kinetic energy, and 100 steps later (1e-2 sqrt(D/g)) its
+    energy has moved by less than 1 % (a flowing state, not a pile re-settling)."""
+    st = load_state(path)
+    import tomllib
+
+    scene = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml",
+                       [f"channel.theta_deg={tomllib.loads(str(st['scene']))['channel']['theta_deg']}"])
+    ke_state = 0.5 * float(np.mean(st["diameter"] ** 3
+                                   * (st["v"].astype(float) ** 2).sum(axis=1)))
+    sim = Simulation(scene, out_dir=None, start_from=path)
+    try:
+        assert sim.n_flowing == st["ids"].size == scene.n_grains
+        got = sim.state()
+        assert 0.5 * float(np.mean(got["mass"] * (got["v"] ** 2).sum(axis=1))) == pytest.approx(
+            ke_state, rel=1e-5)
+        sim.run(steps=100)
+        assert sim.kinetic_energy() == pytest.approx(ke_state, rel=0.01)
+    finally:
+        sim.close()
