@@ -11,11 +11,11 @@ issue-11 report.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
+from analysis.stress_checks import (antisymmetric_max, boundary_errors, shear_balance,
+                                    sigma_zz_error, yavg, zsmooth)
 from study import Simulation, load_scene
 from study.build import gravity_vector
 
@@ -23,9 +23,6 @@ pytestmark = pytest.mark.lammps
 
 SMALL = ["channel.L=6", "channel.W=8", "channel.mass_holdup=3", 'numerics.pair_model="granular"',
          "sampling.every=100"]
-#: Half-width of the z running mean [D] before comparing the point-particle stress with
-#: the cap-volume pressure (the two differ at the scale of one layer of grains).
-SMOOTH = 0.5
 
 
 def _run(theta, duration, window, contacts_check=False):
@@ -70,34 +67,6 @@ def flow():
     return _run(24.0, 30.0, 10.0, contacts_check=True)
 
 
-def yavg(ds, name):
-    wy = np.full(ds.sizes["y"], float(ds.y[1] - ds.y[0]))
-    wy[0] = wy[-1] = wy[0] / 2
-    return np.tensordot(wy, ds[name].transpose(..., "y", "z").values, axes=([0], [-2])) / ds.attrs["W"]
-
-
-def zsmooth(ds, prof):
-    z = ds.z.values
-    S = (np.abs(z[:, None] - z[None, :]) <= SMOOTH + 1e-9).astype(float)
-    return (prof @ S.T) / S.sum(axis=1)
-
-
-def contact_part(ds, ab):
-    a, b = sorted(ab)
-    return ds[f"stress_{ab}"] - ds[f"kinetic_stress_{a}{b}"]
-
-
-def boundary_errors(ds):
-    """Contact stress at the boundary nodes minus the measured wall stresses, relative."""
-    base_n = contact_part(ds, "zz").isel(z=0) - ds.base_normal_stress
-    base_t = contact_part(ds, "xz").isel(z=0) + ds.base_shear_stress_x
-    walls = 0.5 * (contact_part(ds, "yy").isel(y=0) + contact_part(ds, "yy").isel(y=-1))
-    wall_n = walls - ds.wall_normal_stress
-    return (float(np.abs(base_n).max() / np.abs(ds.base_normal_stress).max()),
-            float(np.abs(base_t).max() / np.abs(ds.base_shear_stress_x).max()),
-            float(np.abs(wall_n).max() / np.abs(ds.wall_normal_stress).max()))
-
-
 # -- the contact source ------------------------------------------------------------------
 
 def test_contact_forces_add_up_to_lammps_per_atom_forces(flow):
@@ -140,17 +109,10 @@ def test_static_pile_antisymmetric_part_is_small_in_the_bulk(pile):
 
 
 def _assert_small_antisymmetric_part(ds, tol):
-    """Bulk (z0 = 1.5 D to 1 D below the top of the pile): y-averaged, smoothed
-    |sigma_xz - sigma_zx| and |sigma_yz - sigma_zy| below tol * P(0). At the base the
-    friction torque makes it as large as sigma_xz itself (couple stress of the basal
-    layer): that is expected and not tested."""
-    z = ds.z.values
-    P = ds.pressure.values
-    top = z[P > 0.05 * P[0]].max()
-    bulk = (z >= 1.5) & (z <= top - 1.0)
-    for a, b in (("xz", "zx"), ("yz", "zy"), ("xy", "yx")):
-        anti = zsmooth(ds, yavg(ds, f"stress_{a}") - yavg(ds, f"stress_{b}"))
-        assert np.abs(anti[bulk]).max() < tol * P[0], (a, np.abs(anti[bulk]).max() / P[0])
+    """Bulk y-averaged, smoothed |sigma_ab - sigma_ba| below tol * P(0) (the basal
+    layer's couple stress is left out: analysis.stress_checks.antisymmetric_max)."""
+    for pair, err in antisymmetric_max(ds).items():
+        assert err < tol, (pair, err)
 
 
 # -- flowing ------------------------------------------------------------------------------
@@ -159,11 +121,10 @@ def test_flow_sigma_zz_matches_the_force_balance_pressure(flow):
     ds, _ = flow
     for w in range(1, ds.sizes["window"]):
         f = ds.isel(window=w)
-        szz, P = yavg(f, "stress_zz"), f.pressure.values
         # 4 % of P(0): the pile's 2 % (point vs cap grains) plus the unsteadiness of this
         # small flow: P(0) and the base normal stress differ by up to 2 % per window (the
         # slab's vertical acceleration; the force-balance test's tolerance)
-        assert np.abs(zsmooth(f, szz) - zsmooth(f, P)).max() < 0.04 * P[0], w
+        assert sigma_zz_error(f) < 0.04, w
 
 
 def test_flow_boundary_stress_is_the_measured_wall_stress(flow):
@@ -182,25 +143,13 @@ def test_flow_shear_stress_balances_gravity_minus_the_side_walls(flow):
     ds, _ = flow
     f = ds.isel(window=slice(1, None)).mean("window")
     f.attrs = ds.attrs
-    z = f.z.values
-    dz = float(z[1] - z[0])
-    L, W = ds.attrs["L"], ds.attrs["W"]
-    tan = math.tan(math.radians(ds.attrs["theta_deg"]))
-    # both walls, per unit length L: 2 L sum over nodes above z of stress dz
-    above = lambda s: 2 * L * dz * (np.cumsum(s[::-1])[::-1] - s)   # noqa: E731
-    fwx, fwz = above(f.wall_shear_stress_x.values), above(f.wall_shear_stress_z.values)
-    expected = (tan * (f.pressure.values * L * W - fwz) - fwx) / (L * W)
-    got = -zsmooth(f, yavg(f, "stress_xz"))
-    expected = zsmooth(f, expected)
-    P = f.pressure.values
-    bulk = (z >= 1.5) & (P > 0.2 * P[0])
+    bal = shear_balance(f)
     # 15 % of the basal value: this flow is not steady in x (per window the base shear
     # stress differs from gravity minus wall friction by up to 12 %, 4.5 % on the mean
     # of the two windows), plus the nearest-node binning of the wall stresses (+-dz/2
     # in "above z"). Measured 9.2 %.
-    assert np.abs(got[bulk] - expected[bulk]).max() < 0.15 * expected[0]
-    ratio = got[bulk] / zsmooth(f, yavg(f, "stress_zz"))[bulk]
-    assert np.all(ratio < tan)   # the side walls take a share: below tan(theta)
+    assert bal["error"] < 0.15
+    assert np.all(bal["ratio_to_sigma_zz"] < bal["tan"])   # the side walls take a share
 
 
 def test_flow_antisymmetric_part_is_small_in_the_bulk(flow):
