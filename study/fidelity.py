@@ -185,7 +185,9 @@ def expected_error(scene: Scene) -> str:
     k = scene.material.grain_grain.k_n
     spc = scene.mean_contact_time / scene.dt
     faithful = (k == PAPER["k_n"] and scene.numerics.pair_model == PAPER["pair_model"]
-                and abs(scene.dt / PAPER["dt"] - 1) < 1e-9)
+                and abs(scene.dt / PAPER["dt"] - 1) < 1e-9
+                and not any(getattr(scene.material, kind).law().calibrated
+                            for kind in ("grain_grain", "grain_wall")))
     cname = scene_class(scene, rules)
     if cname is None:
         return ("no measured ladder for this kind of scene (inputs/fidelity/rules.toml): "
@@ -194,9 +196,12 @@ def expected_error(scene: Scene) -> str:
     head = f"scene class {cname!r} (inputs/fidelity/rules.toml), default fidelity {cls['default']!r}"
     if faithful:
         return f"{head}; these are the paper's settings, the reference level"
+    calibrated = any(getattr(scene.material, kind).law().calibrated
+                     for kind in ("grain_grain", "grain_wall"))
     for name, lv in cls.get("levels", {}).items():
         if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
-                and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1):
+                and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1
+                and bool(lv.get("calibrated", False)) == calibrated):
             state = "within" if lv.get("passes") else "NOT within"
             text = (f"{head}; these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
                     f"largest error {lv['max_relative_error']:.0%} ({lv.get('worst', '')}), "

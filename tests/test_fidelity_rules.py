@@ -82,6 +82,10 @@ def test_describe_names_the_class_and_the_matching_level():
     assert "NOT within the class tolerance of 3%" in text
     # its ladder compared a developing flow: the message does not pass it off as steady
     assert "not a steady state" in text and "steady state this level reaches is not measured" in text
+    # a calibrated level is not the plain level of the same time step
+    cal = load_scene(mini, ["numerics.dt=none", "numerics.steps_per_contact=25",
+                            "material.grain_grain.dashpot_e_n=0.97"])
+    assert "level 'spc25'" not in describe(cal) and "not measured" in describe(cal)
     # a scene no ladder covers gets no claim
     pbc = load_scene(mini, ["channel.side_walls=false", "channel.theta_deg=25"])
     assert "not measured" in describe(pbc)
