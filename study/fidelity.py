@@ -140,8 +140,13 @@ def describe(scene: Scene) -> str:
              f"dt = {scene.dt:.3g} = tau_c/{scene.mean_contact_time / scene.dt:.0f} "
              f"(paper {PAPER['dt']:g})",
              f"pair model {scene.numerics.pair_model} (paper {PAPER['pair_model']})"]
+    calibrated = [kind for kind in ("grain_grain", "grain_wall")
+                  if getattr(scene.material, kind).law().calibrated]
+    if calibrated:
+        parts.append("dashpots calibrated for " + " and ".join(k.replace("_", "/") for k in calibrated)
+                     + " (material.*.dashpot_*; paper: derived from e_n, e_t)")
     faithful = (gg.k_n == PAPER["k_n"] and abs(scene.dt - PAPER["dt"]) < 1e-12
-                and scene.numerics.pair_model == PAPER["pair_model"])
+                and scene.numerics.pair_model == PAPER["pair_model"] and not calibrated)
     note = expected_error(scene)
     head = "fidelity: paper settings" if faithful else "fidelity: " + ", ".join(parts)
     return f"chute: {head}; {note}"
