@@ -2,7 +2,9 @@
 
 Conventions (docs/output-format.md): reduced units (D, m, g); every variable has
 `long_name`, `units = "1"` and `reduced_units`. Fields have dims (window, z, y) (CF
-order; select and transpose by name, never by position); most measurement functions
+order; select and transpose by name, never by position); the time series has dim `t`
+(TIME; `time` in files written before the rename, which `upgrade_timeseries` and the
+loaders rename); most measurement functions
 here work on ONE window (dims (z, y)) and
 `steady_mean` / `stats.window_estimate` reduce the window dimension.
 """
@@ -27,6 +29,20 @@ Z0 = 1.5
 #: v_x doubles and I(z) reaches 100 there). Figures mask them; `velocity_height`
 #: looks for the velocity maximum only above it. A bulk flow has nu ~ 0.5-0.6.
 DILUTE_PACKING_FRACTION = 0.1
+
+#: Record dimension and coordinate of timeseries.nc [sqrt(D/g)] (study.netcdf.TIME).
+TIME = "t"
+#: Its name in timeseries.nc files written before the rename (study.netcdf.LEGACY_TIME).
+LEGACY_TIME = "time"
+
+
+def upgrade_timeseries(ds: xr.Dataset) -> xr.Dataset:
+    """A time series written before the rename of its dimension `time` to `t`, renamed;
+    anything else unchanged (the twin of study.netcdf.upgrade_legacy: analysis does not
+    import the simulation package)."""
+    if LEGACY_TIME in ds.dims and TIME not in ds.variables and TIME not in ds.dims:
+        ds = ds.rename({LEGACY_TIME: TIME})
+    return ds
 
 
 def attrs(long_name: str, reduced_units: str, **extra) -> dict:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._common import attrs
+from ._common import TIME, attrs
 
 FAITHFUL = "paper"
 #: prefix of twin levels: the paper's settings again, a second realisation (noise)
@@ -137,7 +137,7 @@ def averaging_time_errors(timeseries: xr.Dataset, spans=(50.0, 100.0, 200.0, 500
     the standard deviation of their means over the full mean is the typical relative
     error of an average over that time (NaN when fewer than 2 pieces fit).
     """
-    t = timeseries["time"].values
+    t = timeseries[TIME].values
     ke = timeseries["kinetic_energy"].values
     keep = t >= t_from
     t, ke = t[keep], ke[keep]

@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from . import bagnold, local_rheology, profiles, rheology  # noqa: E402
-from ._common import (DILUTE_PACKING_FRACTION, axis_label, cell_mean, one_window,  # noqa: E402
+from ._common import (DILUTE_PACKING_FRACTION, TIME, axis_label, cell_mean, one_window,  # noqa: E402
                       steady_windows, steady_windows_note)
 from .summary import RunData, RunSummary, load_runs, measure_run  # noqa: E402
 
@@ -144,7 +144,7 @@ def plot_fig05(runs: Sequence[RunData], ax=None, averaged: dict | None = None):
         dmax = max(dmax, float(ts["distance"].max()))
         span = (averaged or {}).get(str(r.path))
         if span is not None:
-            sel = (ts["time"] >= span[0]) & (ts["time"] <= span[1])
+            sel = (ts[TIME] >= span[0]) & (ts[TIME] <= span[1])
             ax.plot(ts["distance"].where(sel), ts["kinetic_energy"].where(sel), color=c, lw=2.5)
     ax.set_yscale("log")
     if dmax > 0.3 * EXPERIMENT_CHUTE_LENGTH:
@@ -431,7 +431,7 @@ def plot_kinetic_energy_history(runs: Sequence[RunData], ax=None):
     for r, c in zip(rs, _colors(rs)):
         ts = r.timeseries
         outcome = r.attr("outcome", None) or r.info.get("outcome")
-        ax.plot(ts["time"], ts["kinetic_energy"], color=c, lw=0.9,
+        ax.plot(ts[TIME], ts["kinetic_energy"], color=c, lw=0.9,
                 label=_run_label(r) + (f": {outcome}" if outcome else ""))
     if len(rs) == 1 and rs[0].fields is not None and "window_start" in rs[0].fields.coords:
         f = rs[0].fields
@@ -440,7 +440,7 @@ def plot_kinetic_energy_history(runs: Sequence[RunData], ax=None):
             ax.axvspan(float(f["window_start"].values[idx[0]]), float(f["window_end"].values[idx[-1]]),
                        color="0.85", zorder=0, label="windows averaged in the maps")
     ax.set_yscale("log")
-    ax.set_xlabel(_short("t", rs[0].timeseries["time"], "sqrt(D/g)"))
+    ax.set_xlabel(_short("t", rs[0].timeseries[TIME], "sqrt(D/g)"))
     ax.set_ylabel(_short("kinetic energy per grain", rs[0].timeseries["kinetic_energy"], "m g D"))
     _legend(ax, len(rs) + 1)
     return ax

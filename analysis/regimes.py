@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from ._common import Z0, attrs, one_window, scalar
+from ._common import TIME, Z0, attrs, one_window, scalar
 from .profiles import surface_height
 from .stats import integrated_autocorrelation_time
 
@@ -121,7 +121,7 @@ def kinetic_energy_statistics(timeseries: xr.Dataset, t_from: float | None = Non
     sqrt(2 tau_int) of the residual for the time correlation).
     """
     ke = timeseries["kinetic_energy"]
-    t = ke["time"].values
+    t = ke[TIME].values
     if t_from is None:
         t_from = t[0] + 0.5 * (t[-1] - t[0])
     sel = t >= t_from

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ._common import attrs, steady_windows
+from ._common import TIME, attrs, steady_windows
 
 #: Sokal's window constant for the integrated autocorrelation time.
 SOKAL_C = 5.0
@@ -131,12 +131,13 @@ def autocorrelation_error(x: Sequence[float] | np.ndarray) -> Estimate:
 
 
 def time_series_mean(ts: xr.DataArray, t_from: float | None = None) -> Estimate:
-    """Mean of a `time` series from `t_from` on (default: second half), with the larger
-    of the block-averaging and autocorrelation standard errors (the conservative one)."""
-    t = ts["time"].values
+    """Mean of a time series (dim `t`) from `t_from` on (default: second half), with the
+    larger of the block-averaging and autocorrelation standard errors (the conservative
+    one)."""
+    t = ts[TIME].values
     if t_from is None:
         t_from = t[0] + 0.5 * (t[-1] - t[0])
-    a = ts.where(ts["time"] >= t_from, drop=True).values
+    a = ts.where(ts[TIME] >= t_from, drop=True).values
     b = block_average(a, n_blocks=10)
     c = autocorrelation_error(a)
     errs = [e for e in (b.error, c.error) if np.isfinite(e)]
@@ -161,12 +162,12 @@ def block_trend(t: np.ndarray, y: np.ndarray, n_blocks: int = 10) -> tuple[float
 
 
 def trend_aware_mean(ts: xr.DataArray, t_from: float | None = None, k: float = 3.0) -> Estimate:
-    """Mean of a `time` series from `t_from` on, like `time_series_mean`, but when the
-    series has a significant linear trend (slope of 10 block means > k standard errors,
-    an accelerating transient), the error comes from the fluctuations about that trend:
-    two runs compared over the same span share the trend, and block averaging of the raw
-    series would count the trend itself as noise."""
-    t = ts["time"].values
+    """Mean of a time series (dim `t`) from `t_from` on, like `time_series_mean`, but
+    when the series has a significant linear trend (slope of 10 block means > k standard
+    errors, an accelerating transient), the error comes from the fluctuations about that
+    trend: two runs compared over the same span share the trend, and block averaging of
+    the raw series would count the trend itself as noise."""
+    t = ts[TIME].values
     if t_from is None:
         t_from = t[0] + 0.5 * (t[-1] - t[0])
     keep = t >= t_from

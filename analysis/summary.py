@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from . import bagnold, profiles, regimes, rheology
-from ._common import Z0, attrs, steady_mean, steady_windows, width
+from ._common import TIME, Z0, attrs, steady_mean, steady_windows, upgrade_timeseries, width
 from .stats import Estimate, block_trend, trend_aware_mean, window_estimates
 
 FIELDS_FILE = "fields.nc"
@@ -85,10 +85,16 @@ def find_runs(path: str | Path) -> list[Path]:
 
 
 def load_run(path: str | Path) -> RunData:
-    """Load a run directory (missing files give None / {})."""
+    """Load a run directory (missing files give None / {}).
+
+    A timeseries.nc written before its dimension `time` was renamed to `t` is renamed
+    on load (`upgrade_timeseries`), so every consumer sees `t`.
+    """
     path = Path(path)
     f = xr.load_dataset(path / FIELDS_FILE) if (path / FIELDS_FILE).exists() else None
     t = xr.load_dataset(path / TIMESERIES_FILE) if (path / TIMESERIES_FILE).exists() else None
+    if t is not None:
+        t = upgrade_timeseries(t)
     scene = {}
     if (path / "scene.toml").exists():
         scene = tomllib.loads((path / "scene.toml").read_text())
@@ -272,7 +278,7 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         ke = run.timeseries["kinetic_energy"]
         if span is not None:
             t_from = span[0]
-            ke = ke.where(ke["time"] <= span[1] + 1e-9, drop=True)
+            ke = ke.where(ke[TIME] <= span[1] + 1e-9, drop=True)
         est["kinetic_energy"] = trend_aware_mean(ke, t_from=t_from)
         try:
             est["kinetic_energy_growth_rate"] = growth_rate(ke, t_from=t_from)
@@ -324,8 +330,8 @@ def time_to_arrest(run: RunData) -> Estimate | None:
     if at is None or at < 0:
         return None
     ts = run.timeseries
-    if ts is not None and "kinetic_energy" in ts and ts.sizes.get("time", 0) > 1:
-        t = ts["time"].values
+    if ts is not None and "kinetic_energy" in ts and ts.sizes.get(TIME, 0) > 1:
+        t = ts[TIME].values
         above = np.nonzero(ts["kinetic_energy"].values >= ARREST_KINETIC_ENERGY)[0]
         i = 0 if above.size == 0 else min(above[-1] + 1, t.size - 1)
         dt = float(np.median(np.diff(t)))
@@ -341,7 +347,7 @@ def growth_rate(ts: xr.DataArray, t_from: float | None = None, n_blocks: int = 1
     `n_blocks` block means divided by the mean, with the slope's standard error from the
     scatter of the block means about the line (blocks of a correlated series are closer to
     independent than single samples). The transient observable of an accelerating flow."""
-    t = ts["time"].values
+    t = ts[TIME].values
     if t_from is None:
         t_from = t[0] + 0.5 * (t[-1] - t[0])
     keep = t >= t_from

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._common import DEFAULT_GRAIN_DENSITY, Z0, attrs, smooth, weighted_mean
+from ._common import DEFAULT_GRAIN_DENSITY, TIME, Z0, attrs, smooth, weighted_mean
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -378,18 +378,18 @@ def make_timeseries(flow: SyntheticFlow, dt_sample: float = 1.0) -> xr.Dataset:
     v = np.sqrt(2 * ke)
     dist = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
     data = {
-        "kinetic_energy": ("time", ke, attrs("translational kinetic energy per grain", "m g D")),
-        "rotational_energy": ("time", 0.1 * ke, attrs("rotational kinetic energy per grain", "m g D")),
-        "velocity_x": ("time", v, attrs("mean grain velocity along x", "sqrt(g D)")),
-        "velocity_y": ("time", 0.0 * v, attrs("mean grain velocity along y", "sqrt(g D)")),
-        "velocity_z": ("time", 0.0 * v, attrs("mean grain velocity along z", "sqrt(g D)")),
-        "distance": ("time", dist, attrs("mean distance travelled along x", "D")),
-        "max_overlap": ("time", np.full(t.size, 2e-3), attrs("largest overlap", "D")),
-        "n_base_contacts": ("time", np.full(t.size, 900), attrs("grains touching the base", "1")),
-        "n_wall_contacts": ("time", np.full(t.size, 100), attrs("grains touching a side wall", "1")),
+        "kinetic_energy": (TIME, ke, attrs("translational kinetic energy per grain", "m g D")),
+        "rotational_energy": (TIME, 0.1 * ke, attrs("rotational kinetic energy per grain", "m g D")),
+        "velocity_x": (TIME, v, attrs("mean grain velocity along x", "sqrt(g D)")),
+        "velocity_y": (TIME, 0.0 * v, attrs("mean grain velocity along y", "sqrt(g D)")),
+        "velocity_z": (TIME, 0.0 * v, attrs("mean grain velocity along z", "sqrt(g D)")),
+        "distance": (TIME, dist, attrs("mean distance travelled along x", "D")),
+        "max_overlap": (TIME, np.full(t.size, 2e-3), attrs("largest overlap", "D")),
+        "n_base_contacts": (TIME, np.full(t.size, 900), attrs("grains touching the base", "1")),
+        "n_wall_contacts": (TIME, np.full(t.size, 100), attrs("grains touching a side wall", "1")),
     }
-    coords = {"time": ("time", t, attrs("time", "sqrt(D/g)", cartesian_axis="T")),
-              "step": ("time", np.round(t / 1e-4).astype(np.int64), attrs("time step", "1"))}
+    coords = {TIME: (TIME, t, attrs("time", "sqrt(D/g)", cartesian_axis="T")),
+              "step": (TIME, np.round(t / 1e-4).astype(np.int64), attrs("time step", "1"))}
     return xr.Dataset(data, coords=coords, attrs=_global_attrs(flow))
 
 

@@ -32,7 +32,7 @@ def main(out_dir: Path) -> Path:
         print(f"t = {sim.time:.2f} sqrt(D/g), kinetic energy {sim.kinetic_energy():.3f} m g D per grain")
         timeseries, fields = sim.samplers
         ds = fields.to_dataset()  # the fields.nc schema: dims (window, y, z)
-        ts = timeseries.to_dataset()  # the timeseries.nc schema: dim time
+        ts = timeseries.to_dataset()  # the timeseries.nc schema: dim t
 
     # xarray: select the last window, reduce, print
     last = ds.isel(window=-1)

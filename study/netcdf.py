@@ -7,18 +7,23 @@ explains what the latter still reports), which fixes a few choices:
 
 - `y` and `z` carry `axis = "Y"`/`"Z"` (`z` also `positive = "up"`), and the 2-D fields are
   written (window, z, y), the CF order T, Z, Y, X.
-- The times (`time`, `window_start`, `window_end`) and the `window` index carry no CF
+- The times (`t`, `window_start`, `window_end`) and the `window` index carry no CF
   `axis = "T"`: CF reserves it for time in units "<unit> since <date>", which reduced
-  time [sqrt(D/g)] is not. The record coordinates (`time`, `window`) carry
+  time [sqrt(D/g)] is not. The record coordinates (`t`, `window`) carry
   `cartesian_axis = "T"` instead (the GFDL convention, read by cf_xarray and MetPy), so
   generic tools still find the record axis.
+- The time series' record dimension and coordinate is `t`, not `time`: the IOOS checker
+  takes a dimension *named* `time` for a calendar time and asks for
+  `standard_name = "time"`, which reduced time cannot have. Files written before the
+  rename (dimension `time`) are renamed to `t` when read (`read`, so also `append` and
+  `truncate_after`).
 - CF-1.8 has no 64-bit integers: integer variables are written as int32 (as float64 in
   the unlikely case a value does not fit), and coordinates get no `_FillValue`.
 
 Files are only ever replaced whole: a write goes to a temporary file in the same directory
 (same filesystem, so `os.replace` is atomic), is fsynced, then renamed over the target.
 A crash leaves either the old file or the new one, never a partial one. Appending reads the
-existing file, concatenates along its record dimension (`time` or `window`) and writes it
+existing file, concatenates along its record dimension (`t` or `window`) and writes it
 back the same way; `truncate_after` drops the records written after a checkpoint so that a
 resumed run neither duplicates nor skips any.
 
@@ -41,10 +46,15 @@ CONVENTIONS = "CF-1.8"
 REFERENCES = "doi:10.1103/PhysRevE.87.022202"
 TITLE = "Granular flow down a flat frictional channel (chute-study)"
 
+#: Record dimension (and coordinate) of timeseries.nc: the reduced time [sqrt(D/g)].
+TIME = "t"
+#: Its name in files written before the rename; `read` renames it to TIME.
+LEGACY_TIME = "time"
+
 # name -> (long_name, reduced_units, CF attributes besides long_name and units)
 COORDINATES: dict[str, tuple[str, str, dict[str, str]]] = {
-    "time": ("time since the start of the measured run", "sqrt(D/g)",
-             {"cartesian_axis": "T"}),
+    TIME: ("time since the start of the measured run", "sqrt(D/g)",
+           {"cartesian_axis": "T"}),
     "step": ("LAMMPS time step", "1", {}),
     "window": ("averaging window index", "1", {"cartesian_axis": "T"}),
     "window_start": ("start time of the averaging window", "sqrt(D/g)", {}),
@@ -54,7 +64,7 @@ COORDINATES: dict[str, tuple[str, str, dict[str, str]]] = {
 }
 
 # Dimension order of the files' variables: CF's T, Z, Y, X (x is averaged out).
-DIM_ORDER = ("time", "window", "z", "y")
+DIM_ORDER = (TIME, "window", "z", "y")
 
 # name -> (long_name, reduced_units); data variables of timeseries.nc.
 TIMESERIES_VARIABLES: dict[str, tuple[str, str]] = {
@@ -209,21 +219,35 @@ def annotate(ds: xr.Dataset, variables: Mapping[str, tuple[str, str]]) -> xr.Dat
 
 
 def record_dim(ds: xr.Dataset) -> str:
-    """The record dimension of one of our files: "time" or "window"."""
-    for dim in ("time", "window"):
+    """The record dimension of one of our files: "t" (TIME) or "window"."""
+    for dim in (TIME, "window"):
         if dim in ds.dims:
             return dim
-    raise ValueError(f"dataset has neither a 'time' nor a 'window' dimension: {dict(ds.sizes)}")
+    raise ValueError(f"dataset has neither a {TIME!r} nor a 'window' dimension: "
+                     f"{dict(ds.sizes)}")
+
+
+def upgrade_legacy(ds: xr.Dataset) -> xr.Dataset:
+    """`ds` with a pre-rename time series' dimension `time` renamed to `t` (TIME).
+
+    timeseries.nc files written before the rename have the record dimension and
+    coordinate `time`; anything else (fields.nc, current files) comes back unchanged.
+    """
+    if LEGACY_TIME in ds.dims and TIME not in ds.variables and TIME not in ds.dims:
+        ds = ds.rename({LEGACY_TIME: TIME})
+    return ds
 
 
 def read(path: str | os.PathLike) -> xr.Dataset:
     """Load a file fully into memory and close it (safe to replace afterwards).
 
-    Encodings are dropped so that a re-write does not inherit stale chunk sizes.
+    Encodings are dropped so that a re-write does not inherit stale chunk sizes. A
+    time series written before the rename of its dimension `time` to `t` comes back
+    with `t` (`upgrade_legacy`), so appending to it continues in the current schema.
     """
     with xr.open_dataset(path, engine="netcdf4", decode_cf=True,
                          mask_and_scale=True) as ds:
-        ds = ds.load()
+        ds = upgrade_legacy(ds.load())
     ds.encoding = {}
     for var in ds.variables.values():
         var.encoding = {}
@@ -288,7 +312,7 @@ def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Append the records of `ds` to the file at `path` (or create it), atomically.
 
-    The record dimension is `time` or `window`. The coordinates that do not depend on it
+    The record dimension is `t` or `window`. The coordinates that do not depend on it
     (`y`, `z`) must match the file's. Global attributes come from `ds` (so `outcome` can
     change), except `history`, which keeps the file's. The variables' attributes and
     dimension order also come from `ds`, so that a run resumed from a file written by an
@@ -329,14 +353,16 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     return write_atomic(merged, path)
 
 
-def truncate_after(path: str | os.PathLike, value: float, coord: str = "time") -> int:
+def truncate_after(path: str | os.PathLike, value: float, coord: str = TIME) -> int:
     """Drop the records whose `coord` exceeds `value` (used at resume).
 
     Args:
         path (path-like): a timeseries.nc or fields.nc file; missing files are ignored.
         value (float): last value to keep (a step, a time [sqrt(D/g)], a window index).
-        coord (str): a variable along the record dimension: "step" or "time" in
-            timeseries.nc; "window", "window_end" or "time" (= window_end) in fields.nc.
+        coord (str): a variable along the record dimension: "step" or "t" in
+            timeseries.nc; "window", "window_end" or "t" (= window_end) in fields.nc.
+            A file with the legacy dimension `time` is rewritten with `t` when records
+            are dropped (`read`).
             Times compare with a tolerance of 1e-9 relative, so that recomputed times
             (step * dt) match.
 
@@ -348,7 +374,7 @@ def truncate_after(path: str | os.PathLike, value: float, coord: str = "time") -
         return 0
     ds = read(path)
     dim = record_dim(ds)
-    if coord == "time" and dim == "window":
+    if coord == TIME and dim == "window":
         coord = "window_end"
     if coord not in ds.variables or ds[coord].dims != (dim,):
         raise ValueError(f"{path}: no variable {coord!r} along {dim!r}")

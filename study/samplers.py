@@ -154,7 +154,7 @@ class _Sampler:
 class TimeSeriesSampler(_Sampler):
     """Scalar time series of timeseries.nc (one row per sample).
 
-    Rows: time [sqrt(D/g)], step, kinetic_energy = sum m v^2/2 / N and rotational_energy =
+    Rows: t [sqrt(D/g)], step, kinetic_energy = sum m v^2/2 / N and rotational_energy =
     sum I w^2/2 / N with I = 2/5 m r^2 (solid spheres) [m g D]; velocity_x/y/z = the
     number mean of the grain velocities [sqrt(g D)]; distance = mean unwrapped x
     (x + image_x L) minus its value at the first sample [D]; max_overlap = the largest
@@ -189,7 +189,7 @@ class TimeSeriesSampler(_Sampler):
 
     @staticmethod
     def _columns() -> tuple[str, ...]:
-        return ("time", "step") + tuple(netcdf.TIMESERIES_VARIABLES)
+        return (netcdf.TIME, "step") + tuple(netcdf.TIMESERIES_VARIABLES)
 
     def sample(self, snap: Snapshot) -> TimeSeriesSampler:
         """Add one row (collective: one Allreduce of 9 numbers and one max)."""
@@ -224,14 +224,14 @@ class TimeSeriesSampler(_Sampler):
         mean_x = tot[6] / n if n else np.nan
         if self._x0 is None:
             self._x0 = float(mean_x)
-        row = dict(time=float(snap.time), step=int(snap.step),
-                   kinetic_energy=tot[1] / n if n else np.nan,
-                   rotational_energy=tot[2] / n if n else np.nan,
-                   velocity_x=tot[3] / n if n else np.nan,
-                   velocity_y=tot[4] / n if n else np.nan,
-                   velocity_z=tot[5] / n if n else np.nan,
-                   distance=mean_x - self._x0, max_overlap=ov,
-                   n_base_contacts=int(round(tot[7])), n_wall_contacts=int(round(tot[8])))
+        row = {netcdf.TIME: float(snap.time), "step": int(snap.step),
+               "kinetic_energy": tot[1] / n if n else np.nan,
+               "rotational_energy": tot[2] / n if n else np.nan,
+               "velocity_x": tot[3] / n if n else np.nan,
+               "velocity_y": tot[4] / n if n else np.nan,
+               "velocity_z": tot[5] / n if n else np.nan,
+               "distance": mean_x - self._x0, "max_overlap": ov,
+               "n_base_contacts": int(round(tot[7])), "n_wall_contacts": int(round(tot[8]))}
         for key, value in row.items():
             self._rows[key].append(value)
         return self
@@ -266,10 +266,16 @@ class TimeSeriesSampler(_Sampler):
         return d
 
     def load_state_dict(self, d: dict[str, Any]) -> TimeSeriesSampler:
-        """Restore `state_dict()` output (from rank 0; broadcast here). Call after prepare."""
+        """Restore `state_dict()` output (from rank 0; broadcast here). Call after prepare.
+
+        A state saved before the time column was renamed to `t` (key "ts_time") loads too.
+        """
         self._require()
         d = self._comm.bcast({k: v for k, v in d.items() if k.startswith("ts_")}
                              if self._comm.rank == 0 else None)
+        legacy = f"ts_{netcdf.LEGACY_TIME}"
+        if f"ts_{netcdf.TIME}" not in d and legacy in d:
+            d[f"ts_{netcdf.TIME}"] = d.pop(legacy)
         for key in self._columns():
             self._rows[key] = list(np.asarray(d[f"ts_{key}"]).tolist())
         x0 = float(_scalar(d["ts_x0"]))
@@ -283,12 +289,12 @@ class TimeSeriesSampler(_Sampler):
     # -- results ------------------------------------------------------------------------
 
     def kinetic_energy_series(self) -> tuple[np.ndarray, np.ndarray]:
-        """(time [sqrt(D/g)], kinetic_energy per grain [m g D]) of all rows so far.
+        """(t [sqrt(D/g)], kinetic_energy per grain [m g D]) of all rows so far.
 
         Identical on every rank (Allreduced), including the rows before a resume.
         """
         self._require()
-        return (np.asarray(self._rows["time"], dtype=float),
+        return (np.asarray(self._rows[netcdf.TIME], dtype=float),
                 np.asarray(self._rows["kinetic_energy"], dtype=float))
 
     def to_dataset(self) -> xr.Dataset:
@@ -301,9 +307,10 @@ class TimeSeriesSampler(_Sampler):
         ints = {"step", "n_base_contacts", "n_wall_contacts"}
         arr = {k: np.asarray(v, dtype=np.int64 if k in ints else np.float64)
                for k, v in rows.items()}
+        t = netcdf.TIME
         ds = xr.Dataset(
-            {k: ("time", arr[k]) for k in netcdf.TIMESERIES_VARIABLES},
-            coords={"time": ("time", arr["time"]), "step": ("time", arr["step"])},
+            {k: (t, arr[k]) for k in netcdf.TIMESERIES_VARIABLES},
+            coords={t: (t, arr[t]), "step": (t, arr["step"])},
             attrs=self._global_attrs())
         return netcdf.annotate(ds, netcdf.TIMESERIES_VARIABLES)
 

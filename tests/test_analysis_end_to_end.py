@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from analysis import cli
-from analysis.figures import FIGURE_NUMBERS, draw_figures, figure_name
+from analysis.figures import FIGURE_NUMBERS, draw_figures, figure_name, plot_kinetic_energy_history
 from analysis.report import NOT_MEASURED, flatten_targets, load_targets
 from analysis.synthetic import write_sweep
 
@@ -90,6 +90,30 @@ def test_draw_figures_skips_and_lists_what_a_timeseries_only_run_cannot_support(
     assert [p.name for p in figs] == [f"{figure_name(5)}.png"]
     assert set(figs.skipped) == {figure_name(n) for n in FIGURE_NUMBERS if n != 5}
     assert "fig06" in (run / "figures" / "skipped.txt").read_text()
+
+
+def test_a_run_written_before_the_rename_of_time_to_t_loads_and_measures_the_same(sweep, tmp_path):
+    # timeseries.nc files written before the record dimension was renamed `t` have `time`
+    import shutil
+
+    import xarray as xr
+
+    from analysis.summary import load_run, measure_run
+
+    src, old = sweep / "theta_deg=16", tmp_path / "old"
+    old.mkdir()
+    for name in ("scene.toml", "fields.nc", "run_info.json"):
+        if (src / name).exists():
+            shutil.copy(src / name, old / name)
+    with xr.open_dataset(src / "timeseries.nc") as ds:
+        ds.load().rename({"t": "time"}).to_netcdf(old / "timeseries.nc")
+    a, b = load_run(old), load_run(src)
+    assert a.timeseries.kinetic_energy.dims == ("t",) and "time" not in a.timeseries.variables
+    xr.testing.assert_identical(a.timeseries, b.timeseries)
+    ea, eb = measure_run(a).estimates, measure_run(b).estimates
+    assert ea["kinetic_energy"] == eb["kinetic_energy"]
+    ax = plot_kinetic_energy_history([a])
+    assert ax.get_xlabel() == "t [sqrt(D/g)]"
 
 
 def test_figures_cli_returns_zero_and_two_on_a_missing_directory(sweep, tmp_path):

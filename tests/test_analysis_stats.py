@@ -86,7 +86,7 @@ def test_window_estimate_uses_windows_as_blocks():
 def test_time_series_mean_uses_the_second_half():
     t = np.arange(1000.0)
     x = np.where(t < 500, 100.0, 1.0) + 0.01 * np.random.default_rng(3).standard_normal(t.size)
-    est = stats.time_series_mean(xr.DataArray(x, coords={"time": t}, dims="time"))
+    est = stats.time_series_mean(xr.DataArray(x, coords={"t": t}, dims="t"))
     assert est.value == pytest.approx(1.0, abs=0.01)
     assert np.isfinite(est.error)
 
@@ -112,14 +112,14 @@ def test_growth_rate_of_a_noisy_linear_ramp_is_slope_over_mean():
     t = np.linspace(0.0, 100.0, 2001)
     a, b, sd = 20.0, 0.3, 2.0
     y = a + b * t + rng.normal(0.0, sd, t.size)
-    ts = xr.DataArray(y, coords={"time": t}, dims="time")
+    ts = xr.DataArray(y, coords={"t": t}, dims="t")
     est = growth_rate(ts, t_from=40.0)
     exact = b / (a + b * 70.0)
     assert est.error > 0
     assert abs(est.value - exact) < 3 * est.error
     assert abs(est.value - exact) / exact < 0.05
-    flat = growth_rate(xr.DataArray(a + rng.normal(0.0, sd, t.size), coords={"time": t},
-                                    dims="time"))
+    flat = growth_rate(xr.DataArray(a + rng.normal(0.0, sd, t.size), coords={"t": t},
+                                    dims="t"))
     assert abs(flat.value) < 3 * flat.error
 
 
@@ -148,7 +148,7 @@ def test_time_to_arrest_from_the_attribute():
     t = np.arange(0.0, 40.0, 0.1)
     ke = 0.5 * np.exp(-t / 2.0)  # crosses 1e-3 at t = 2 ln 500 = 12.43
     ke[30] = 1e-4  # an early dip below the threshold does not count: it rose again
-    ts = xr.Dataset({"kinetic_energy": ("time", ke)}, coords={"time": t})
+    ts = xr.Dataset({"kinetic_energy": ("t", ke)}, coords={"t": t})
     run = RunData(path=Path("."), fields=xr.Dataset(attrs={"arrest_detected_at": 35.0}),
                   timeseries=ts)
     est = time_to_arrest(run)
@@ -184,12 +184,12 @@ def test_trend_aware_mean_takes_the_noise_about_a_significant_trend():
     rng = np.random.default_rng(11)
     t = np.arange(0.0, 50.0, 0.01)
     sd = 1.0
-    ramp = xr.DataArray(10.0 + 0.2 * t + rng.normal(0.0, sd, t.size), coords={"time": t}, dims="time")
+    ramp = xr.DataArray(10.0 + 0.2 * t + rng.normal(0.0, sd, t.size), coords={"t": t}, dims="t")
     plain = time_series_mean(ramp, t_from=0.0)
     aware = trend_aware_mean(ramp, t_from=0.0)
     assert aware.value == plain.value
     white = sd / math.sqrt(t.size)
     assert plain.error > 10 * white
     assert 0.5 * white < aware.error < 2.0 * white
-    flat = xr.DataArray(10.0 + rng.normal(0.0, sd, t.size), coords={"time": t}, dims="time")
+    flat = xr.DataArray(10.0 + rng.normal(0.0, sd, t.size), coords={"t": t}, dims="t")
     assert trend_aware_mean(flat, t_from=0.0).error == time_series_mean(flat, t_from=0.0).error

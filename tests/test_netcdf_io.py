@@ -112,9 +112,9 @@ def test_roundtrip_keeps_every_attribute(tmp_path):
 
 def test_atomic_write_leaves_no_temporary_and_keeps_old_file_on_failure(tmp_path):
     path = tmp_path / "a.nc"
-    ds = xr.Dataset({"kinetic_energy": ("time", [1.0, 2.0])}, coords={"time": [0.0, 1.0]})
+    ds = xr.Dataset({"kinetic_energy": ("t", [1.0, 2.0])}, coords={"t": [0.0, 1.0]})
     netcdf.write_atomic(ds, path)
-    bad = ds.assign(kinetic_energy=("time", np.array([object(), object()])))
+    bad = ds.assign(kinetic_energy=("t", np.array([object(), object()])))
     with pytest.raises(Exception):
         netcdf.write_atomic(bad, path)
     assert os.listdir(tmp_path) == ["a.nc"]
@@ -126,8 +126,8 @@ def test_append_then_truncate_gives_no_duplicate_no_gap(tmp_path):
 
     def rows(steps):
         steps = np.asarray(steps)
-        return xr.Dataset({"kinetic_energy": ("time", steps * 0.5)},
-                          coords={"time": steps * 1e-3, "step": ("time", steps)})
+        return xr.Dataset({"kinetic_energy": ("t", steps * 0.5)},
+                          coords={"t": steps * 1e-3, "step": ("t", steps)})
 
     netcdf.append(rows(range(0, 50, 10)), path)
     netcdf.append(rows(range(50, 100, 10)), path)
@@ -190,7 +190,7 @@ def test_crash_and_resume_mid_window_reproduces_the_uninterrupted_files(tmp_path
     np.testing.assert_array_equal(got, steps)          # no duplicate, no gap
     assert list(netcdf.read(out / "fields.nc").window.values) == list(range(8))
     # The resumed time series keeps the whole history in memory.
-    assert len(ts.to_dataset().time) == len(steps)
+    assert ts.to_dataset().sizes["t"] == len(steps)
 
 
 @pytest.mark.parametrize("driver_truncates", [False, True])
@@ -288,14 +288,16 @@ def test_files_are_written_in_cf_order_with_cf_1_8_types(tmp_path):
         assert nc["z"].positive == "up" and nc["z"].axis == "Z" and nc["y"].axis == "Y"
         assert "axis" not in nc["window"].ncattrs() and nc["window"].cartesian_axis == "T"
     with netCDF4.Dataset(tmp_path / "timeseries.nc") as nc:
-        assert "axis" not in nc["time"].ncattrs() and nc["time"].cartesian_axis == "T"
+        # the record dimension is t: IOOS takes a dimension named "time" for a calendar time
+        assert list(nc.dimensions) == ["t"] and "time" not in nc.variables
+        assert "axis" not in nc["t"].ncattrs() and nc["t"].cartesian_axis == "T"
         assert nc["step"].dtype == np.int32
 
 
 def test_a_step_past_int32_is_written_exactly_as_float64(tmp_path):
     steps = np.array([0, 2**31 + 7], dtype=np.int64)
-    ds = xr.Dataset({"kinetic_energy": ("time", [1.0, 2.0])},
-                    coords={"time": [0.0, 1.0], "step": ("time", steps)})
+    ds = xr.Dataset({"kinetic_energy": ("t", [1.0, 2.0])},
+                    coords={"t": [0.0, 1.0], "step": ("t", steps)})
     netcdf.write_atomic(ds, tmp_path / "t.nc")
     back = netcdf.read(tmp_path / "t.nc").step.values
     assert back.dtype == np.float64
@@ -318,3 +320,65 @@ def test_append_to_a_file_in_the_old_layout_continues_in_the_current_schema(tmp_
     assert disk.packing_fraction.dims == ("window", "z", "y")
     assert "axis" not in disk.window.attrs
     np.testing.assert_array_equal(disk.packing_fraction.values, new.packing_fraction.values)
+
+
+def _to_legacy_time(path):
+    """Rewrite a timeseries.nc in the schema before the rename: dimension `time`."""
+    with xr.open_dataset(path) as ds:
+        old = ds.load().rename({"t": "time"})
+    old.to_netcdf(path)
+    with xr.open_dataset(path) as ds:
+        assert "time" in ds.dims and "t" not in ds.variables
+
+
+@pytest.mark.parametrize("driver_truncates", [False, True])
+def test_resume_of_a_run_written_with_dimension_time_continues_with_t(tmp_path,
+                                                                      driver_truncates):
+    # A run checkpointed before the record dimension was renamed from `time` to `t`: its
+    # timeseries.nc has `time` and its sampler state the key "ts_time". Resumed now, the
+    # file is read with `t`, truncated to the checkpoint and appended to: the result is
+    # the uninterrupted run's file, in the current schema.
+    ctx = make_ctx()
+    asm = Assembly()
+    steps = list(range(0, 201, 10))
+    ref = tmp_path / "ref"
+    ts = TimeSeriesSampler().prepare(ctx)
+    run([ts], asm, steps)
+    ts.flush(ref)
+
+    out = tmp_path / "run"
+    ts = TimeSeriesSampler().prepare(ctx)
+    run([ts], asm, [s for s in steps if s <= 60], out, flush_at=(60,))
+    state = ts.state_dict()
+    state["ts_time"] = state.pop("ts_t")
+    state = npz_roundtrip(state, tmp_path / "s.npz")
+    run([ts], asm, [s for s in steps if 60 < s <= 120], out, flush_at=(120,))
+    _to_legacy_time(out / "timeseries.nc")
+    legacy = netcdf.read(out / "timeseries.nc")      # read renames `time` to `t`
+    assert legacy.kinetic_energy.dims == ("t",) and "time" not in legacy.variables
+    assert legacy["t"].attrs["cartesian_axis"] == "T"
+
+    ts = TimeSeriesSampler().prepare(ctx)
+    ts.load_state_dict(state)
+    if driver_truncates:
+        ts.truncate_outputs(out, 60)
+        assert netcdf.read(out / "timeseries.nc").step.values[-1] == 60
+    run([ts], asm, [s for s in steps if s > 60])
+    ts.flush(out)
+    a, b = netcdf.read(ref / "timeseries.nc"), netcdf.read(out / "timeseries.nc")
+    assert set(b.variables) == set(a.variables)
+    for var in a.variables:
+        np.testing.assert_array_equal(b[var].values, a[var].values, err_msg=var)
+    with xr.open_dataset(out / "timeseries.nc") as disk:    # on disk too, not only in read
+        assert dict(disk.sizes) == {"t": len(steps)} and "time" not in disk.variables
+    np.testing.assert_array_equal(ts.to_dataset()["t"].values, a["t"].values)
+
+
+def test_truncate_after_by_time_in_a_file_with_dimension_time(tmp_path):
+    ts = TimeSeriesSampler().prepare(make_ctx())
+    run([ts], Assembly(), range(0, 101, 10), tmp_path, flush_at=(100,))
+    _to_legacy_time(tmp_path / "timeseries.nc")
+    assert netcdf.truncate_after(tmp_path / "timeseries.nc", 0.05) == 6
+    ds = netcdf.read(tmp_path / "timeseries.nc")
+    np.testing.assert_array_equal(ds.step.values, np.arange(0, 51, 10))
+    np.testing.assert_allclose(ds["t"].values, np.arange(0, 51, 10) * 1e-3)

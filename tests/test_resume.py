@@ -73,7 +73,7 @@ def test_kill_9_then_resume_matches_uninterrupted(tmp_path):
     with xr.open_dataset(ref / "timeseries.nc") as a, xr.open_dataset(crash / "timeseries.nc") as b:
         np.testing.assert_array_equal(a.step.values, b.step.values)  # no duplicate, no gap
         assert np.all(np.diff(b.step.values) > 0)
-        before = a.time.values <= killed_at
+        before = a["t"].values <= killed_at
         # up to the checkpoint the crashed run's rows are the uninterrupted ones
         np.testing.assert_allclose(a.kinetic_energy.values[before], b.kinetic_energy.values[before],
                                    rtol=1e-12)

@@ -203,7 +203,7 @@ def test_fields_dataset_matches_schema():
         for name in ds.coords:
             expected = {"y": "Y", "z": "Z"}.get(name)
             assert ds[name].attrs.get("axis") == expected, name
-        record = "window" if "window" in ds.dims else "time"
+        record = "window" if "window" in ds.dims else "t"
         assert ds[record].attrs["cartesian_axis"] == "T"
         for key in ("Conventions", "title", "source", "history", "references", "seed",
                     "theta_deg", "L", "W", "grain_density", "n_grains", "side_walls",
@@ -239,7 +239,7 @@ def test_time_series_energies_velocity_and_unwrapped_distance():
     np.testing.assert_allclose(ds.kinetic_energy, u * u / 2, rtol=1e-12)
     np.testing.assert_allclose(ds.rotational_energy, 0.1, rtol=1e-12)
     np.testing.assert_allclose(ds.velocity_x, u, rtol=1e-12)
-    np.testing.assert_allclose(ds.distance, u * ds.time.values, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ds.distance, u * ds["t"].values, rtol=0, atol=1e-12)
     assert list(ds.step.values) == [0, 1000, 2000, 3000, 4000]
     np.testing.assert_allclose(ds.max_overlap, 0.0)
     times, ke = ts.kinetic_energy_series()

@@ -164,7 +164,7 @@ def test_job_array_requeued_mid_run_matches_local_sweep(slurm, tmp_path):
     with xr.open_dataset(local / REQUEUED / "timeseries.nc") as a, \
             xr.open_dataset(remote / REQUEUED / "timeseries.nc") as b:
         np.testing.assert_array_equal(a.step.values, b.step.values)
-        before = a.time.values <= stopped_at + 1e-9
+        before = a["t"].values <= stopped_at + 1e-9
         for v in ("kinetic_energy", "velocity_x", "max_overlap"):
             np.testing.assert_array_equal(a[v].values[before], b[v].values[before])
         after = ~before

@@ -34,7 +34,7 @@ def test_reference_scene_landing_and_normal_balance():
     # 1.004 and 1.008 (2026-12-14).
     assert np.all(np.abs(ratio[2:] - 1) < 0.02), ratio
     # the flow accelerates from rest: kinetic energy grows (Fig. 5's early part)
-    assert ts.kinetic_energy.values[-1] > ts.kinetic_energy.values[len(ts.time) // 2]
+    assert ts.kinetic_energy.values[-1] > ts.kinetic_energy.values[ts.sizes["t"] // 2]
     # packing fraction integral = holdup (the kernel conserves volume)
     nu = f.packing_fraction.isel(window=-1)
     holdup = float(nu.integrate("z").mean("y"))

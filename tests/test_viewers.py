@@ -28,15 +28,15 @@ VENV_BIN = Path(sys.executable).parent
 pytestmark = pytest.mark.lammps     # most tests share one tiny LAMMPS run
 
 # What the IOOS checker (`compliance-checker --test cf`, i.e. its newest CF version) still
-# reports on files that are clean for cfchecks; each is explained in docs/output-format.md
-# ("CF compliance"). A new message fails the test: fix it or document it there.
+# reports on files that are clean for cfchecks: no error, only the warnings below, each
+# explained in docs/output-format.md ("CF compliance"). A new message fails the test: fix
+# it or document it there.
 CONVENTIONS_WARNING = '§2.6.1 Conventions global attribute does not contain "CF-1.11"'
 IOOS_KNOWN = {
     "fields.nc": {"errors": set(),
                   "warnings": {CONVENTIONS_WARNING,
                                "latitude variable 'y' should define valid units for latitude"}},
-    "timeseries.nc": {"errors": {"Coordinate variable 'time' should have standard_name='time', "
-                                 "found: 'None'"},
+    "timeseries.nc": {"errors": set(),
                       "warnings": {CONVENTIONS_WARNING}},
 }
 
@@ -125,7 +125,7 @@ def test_cf_xarray_finds_the_y_z_and_record_axes(run_dir):
         assert f.cf["Z"].name == "z"
         assert f.cf["vertical"].name == "z"        # from positive = "up"
         assert f.cf["T"].name == "window"
-        assert ts.cf["T"].name == "time"
+        assert ts.cf["T"].name == "t"
         assert f.cf["packing_fraction"].dims == ("window", "z", "y")
         # cf_xarray axis names work as dims too: a z profile of the last window.
         prof = f.cf.isel(T=-1)["packing_fraction"].cf.mean("Y")
