@@ -27,7 +27,8 @@ demo: $(STAMP)
 # A second demo, the paper's own flow: 10 sqrt(D/g) of the reference scene (10,287 grains,
 # the paper's settings) at 21 deg, a convective angle, started from the campaign's newest
 # committed state (results/brodu2013/README.md says how far it is from steady); draws the
-# rolls (fig17) and the Bagnold collapse (fig14). About 4 minutes on one core.
+# transverse flow (fig17: the rolls, in a steady convective state) and the Bagnold
+# collapse (fig14). About 4 minutes on one core.
 PAPER_THETA ?= 21
 PAPER_STATE ?= results/brodu2013/theta_deg=$(PAPER_THETA)/state.npz
 demo-paper: $(STAMP)
