@@ -19,7 +19,8 @@ import numpy as np
 from . import regimes, rheology
 from ._common import Z0, steady_windows_note
 from .figures import draw_run_figures
-from .summary import QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours, summary_dataset
+from .summary import (QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours,
+                      run_cpu_hours, summary_dataset)
 
 NOT_MEASURED = "not measured"
 #: Regimes in which a run has not reached the steady flow the paper's numbers describe
@@ -528,19 +529,26 @@ def write_report(sweep_dir) -> Path:
                     "the quantity; nothing is filled in.", ""]
     L += scene_caveats(summaries, rows)
     L += ["## Runs", "", "| θ [deg] | regime | why | outcome (run) | complete | n_grains | seed | base | "
-          "side walls | windows averaged | cost [core-h] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "side walls | windows averaged | cost [core-h] | CPU received [h] |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summaries:
         r = s.run
         cost = run_cost_core_hours(r)
+        cpu = run_cpu_hours(r)
         avg = steady_windows_note(r.fields) if r.fields is not None else "no averaging window yet"
         why = s.classification.reason if s.classification else "no averaging window yet"
         done = "yes" if (r.path / "complete.json").exists() else "**no (in progress or stopped)**"
         L.append(f"| {r.theta_deg:g} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | {done} | "
                  f"{r.attr('n_grains', '—')} | {r.attr('seed', '—')} | {r.attr('base', '—')} | "
-                 f"{r.attr('side_walls', '—')} | {avg} | {'unknown' if cost is None else f'{cost:.3g}'} |")
+                 f"{r.attr('side_walls', '—')} | {avg} | {'unknown' if cost is None else f'{cost:.3g}'} | "
+                 f"{'unknown' if cpu is None else f'{cpu:.3g}'} |")
     total = [run_cost_core_hours(s.run) for s in summaries]
     if all(c is not None for c in total):
         L += ["", f"Total cost: {sum(total):.3g} core-hours."]
+    cpus = [run_cpu_hours(s.run) for s in summaries]
+    if all(c is not None for c in cpus):
+        L += [f"CPU time received: {sum(cpus):.3g} hours (wall time x ranks also counts what a "
+              "shared host gave to other work)."]
     L += ["", "Regime thresholds (analysis/regimes.py): "
           f"arrested KE < {regimes.ARRESTED_KINETIC_ENERGY:g} m g D; accelerating trend > "
           f"{regimes.ACCELERATING_N_SIGMA:g} σ and growth > {regimes.ACCELERATING_MIN_RELATIVE_GROWTH:g}; "

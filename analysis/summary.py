@@ -407,5 +407,17 @@ def run_cost_core_hours(run: RunData) -> float | None:
     return None
 
 
+def run_cpu_hours(run: RunData) -> float | None:
+    """CPU hours the run's ranks received (run_info.json `cpu_seconds`), or None.
+
+    On a shared machine this is the fairer cost: wall time x ranks also counts the time
+    the host gave to other work (study/simulation.py `cpu_seconds`)."""
+    cpu = run.info.get("cpu_seconds")
+    try:
+        return None if cpu is None else float(cpu) / 3600.0
+    except (TypeError, ValueError):
+        return None
+
+
 def is_finite(x) -> bool:
     return x is not None and isinstance(x, (int, float)) and math.isfinite(x)

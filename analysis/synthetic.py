@@ -403,7 +403,9 @@ def write_run(run_dir: str | Path, flow: SyntheticFlow, cost_core_hours: float |
     if cost_core_hours is not None:
         import json
         (run_dir / "run_info.json").write_text(json.dumps(
-            {"core_hours": cost_core_hours, "n_procs": 1, "wall_seconds": cost_core_hours * 3600}))
+            {"core_hours": cost_core_hours, "n_procs": 1, "wall_seconds": cost_core_hours * 3600,
+             # a shared host: the ranks received 80 % of the wall time
+             "cpu_seconds": 0.8 * cost_core_hours * 3600}))
     return run_dir
 
 

@@ -64,6 +64,7 @@ def test_report_measures_what_the_synthetic_sweep_holds(sweep):
 def test_report_has_provenance_and_embeds_figures(sweep):
     text = (sweep / "report.md").read_text()
     assert "Total cost: 4.5 core-hours." in text
+    assert "CPU time received: 3.6 hours" in text  # run_info cpu_seconds, 80 % of the wall
     assert "[material.grain_grain]" in text
     embedded = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert embedded and all((sweep / p).exists() for p in embedded)
