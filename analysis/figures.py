@@ -384,10 +384,17 @@ def plot_temperature_map(run: RunData, ax=None, stride: int | None = None, vmax:
     good = T.values[np.isfinite(T.values)]
     if vmax is None:
         vmax = float(np.percentile(good, 99)) if good.size else None
-    cmap = plt.get_cmap("inferno").with_extremes(bad="0.85")  # masked (dilute) nodes in grey
-    m = ax.pcolormesh(f["y"], f["z"], T, shading="auto", cmap=cmap, vmin=0, vmax=vmax)
-    ax.figure.colorbar(m, ax=ax, label=_short("T", f["granular_temperature"]))
-    _inplane_arrows(ax, f, stride, color="c")
+    return _transverse_map(ax, run, f, T, "inferno", _short("T", f["granular_temperature"]),
+                           stride, arrows="c", vmin=0, vmax=vmax)
+
+
+def _transverse_map(ax, run: RunData, f, values, cmap: str, label: str, stride: int | None,
+                    arrows: str, **limits):
+    """A (y, z) colour map of `values` (masked nodes grey) with the in-plane arrows."""
+    cmap = plt.get_cmap(cmap).with_extremes(bad="0.85")  # masked (dilute) nodes in grey
+    m = ax.pcolormesh(f["y"], f["z"], values, shading="auto", cmap=cmap, **limits)
+    ax.figure.colorbar(m, ax=ax, label=label)
+    _inplane_arrows(ax, f, stride, color=arrows)
     _zlim(ax, [f])
     ax.set_title(_run_label(run), fontsize=9, loc="left")
     ax.set_xlabel(Y_LABEL)
@@ -455,15 +462,7 @@ def plot_velocity_map(run: RunData, ax=None, stride: int | None = None):
     f = one_window(run.fields)
     ax = _ax(ax)
     vx = f["velocity_x"].where(f["packing_fraction"] >= DILUTE_PACKING_FRACTION).transpose("z", "y")
-    cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
-    m = ax.pcolormesh(f["y"], f["z"], vx, shading="auto", cmap=cmap)
-    ax.figure.colorbar(m, ax=ax, label=_short("v_x", f["velocity_x"]))
-    _inplane_arrows(ax, f, stride, color="w")
-    _zlim(ax, [f])
-    ax.set_title(_run_label(run), fontsize=9, loc="left")
-    ax.set_xlabel(Y_LABEL)
-    ax.set_ylabel(Z_LABEL)
-    return ax
+    return _transverse_map(ax, run, f, vx, "viridis", _short("v_x", f["velocity_x"]), stride, arrows="w")
 
 
 #: at most this many velocity maps in the overview (evenly spread over the angles)
