@@ -132,6 +132,12 @@ def run_ladder(args) -> int:
     return 0
 
 
+def calibrated_kinds(scene: Scene) -> list[str]:
+    """The contact types whose dashpots are calibrated (material.*.dashpot_*)."""
+    return [kind for kind in ("grain_grain", "grain_wall")
+            if getattr(scene.material, kind).law().calibrated]
+
+
 def describe(scene: Scene) -> str:
     """One line: how far the scene's numerics are from the paper's, and what it costs in
     accuracy according to the measured ladder (inputs/fidelity/rules.toml)."""
@@ -140,8 +146,7 @@ def describe(scene: Scene) -> str:
              f"dt = {scene.dt:.3g} = tau_c/{scene.mean_contact_time / scene.dt:.0f} "
              f"(paper {PAPER['dt']:g})",
              f"pair model {scene.numerics.pair_model} (paper {PAPER['pair_model']})"]
-    calibrated = [kind for kind in ("grain_grain", "grain_wall")
-                  if getattr(scene.material, kind).law().calibrated]
+    calibrated = calibrated_kinds(scene)
     if calibrated:
         parts.append("dashpots calibrated for " + " and ".join(k.replace("_", "/") for k in calibrated)
                      + " (material.*.dashpot_*; paper: derived from e_n, e_t)")
@@ -189,10 +194,9 @@ def expected_error(scene: Scene) -> str:
     rules = tomllib.loads(RULES.read_text())
     k = scene.material.grain_grain.k_n
     spc = scene.mean_contact_time / scene.dt
+    calibrated = bool(calibrated_kinds(scene))
     faithful = (k == PAPER["k_n"] and scene.numerics.pair_model == PAPER["pair_model"]
-                and abs(scene.dt / PAPER["dt"] - 1) < 1e-9
-                and not any(getattr(scene.material, kind).law().calibrated
-                            for kind in ("grain_grain", "grain_wall")))
+                and abs(scene.dt / PAPER["dt"] - 1) < 1e-9 and not calibrated)
     cname = scene_class(scene, rules)
     if cname is None:
         return ("no measured ladder for this kind of scene (inputs/fidelity/rules.toml): "
@@ -201,8 +205,6 @@ def expected_error(scene: Scene) -> str:
     head = f"scene class {cname!r} (inputs/fidelity/rules.toml), default fidelity {cls['default']!r}"
     if faithful:
         return f"{head}; these are the paper's settings, the reference level"
-    calibrated = any(getattr(scene.material, kind).law().calibrated
-                     for kind in ("grain_grain", "grain_wall"))
     for name, lv in cls.get("levels", {}).items():
         if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
                 and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1
