@@ -248,6 +248,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="sweep directory (one subdirectory per state point)")
     s.add_argument("--chain", action="store_true",
                    help="start each angle from the final state of the previous, lower one")
+    s.add_argument("--start-from", metavar="SRC",
+                   help="start each point from the newest state of the point of the same name "
+                        "in sweep directory SRC (e.g. the same angles at a cheaper fidelity "
+                        "level), instead of the dropped assembly; the run's clock starts at 0")
     s.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="run N state points at once on this machine, one MPI rank each (default: "
                         "one per core, up to the number of points; 1 with --chain or under mpirun. "

@@ -5,7 +5,8 @@ per checkpoint); what they produced is safe only once committed. `export_sweep` 
 for every point of a sweep directory, what a reader of the results and a user who wants
 to continue or start from them need:
 
-- `scene.toml`, `run_info.json` (cost) and `complete.json` (outcome) as the run wrote them;
+- `scene.toml`, `run_info.json` (cost), `complete.json` (outcome) and, in a point started
+  from another sweep, `start_source.json` (where it started) as the run wrote them;
 - `timeseries.nc` and `fields.nc` with their data variables as float32, zlib-compressed
   (coordinates keep their type): the schema of docs/output-format.md, so `chute report`,
   `chute figures` and `analysis` read the export as they read a run;
@@ -31,7 +32,7 @@ import numpy as np
 from . import netcdf
 
 #: files copied as they are
-COPIED = ("scene.toml", "run_info.json", "complete.json")
+COPIED = ("scene.toml", "run_info.json", "complete.json", "start_source.json")
 #: netCDF outputs rewritten as float32 + zlib
 COMPRESSED = ("timeseries.nc", "fields.nc")
 STATUS_FILE = "status.md"

@@ -15,6 +15,14 @@ With --chain, each point (in sweep order) starts from the final state of the pre
 one instead of the dropped assembly (the paper notes final states are robust to
 initial conditions of lower energy): sweep angles upwards.
 
+With --start-from SRC, each point starts from the newest state of the point of the
+same name in sweep SRC (e.g. the same angles run at a cheaper fidelity level: the
+fast-forward of issue 10). Before a point's first start, that state is written into
+the point as a compact state (`start_state.npz`, contact histories rebuilt; the run's
+clock starts at 0) and `start_source.json` records where it came from (directory,
+time, step, outcome); the run then starts from it, and resumes from its own
+checkpoints afterwards.
+
 --jobs N runs N points at once, each as its own `chute run POINT/scene.toml --out POINT
 --resume` (one MPI rank each), with one progress line per point. Ctrl-C or a kill
 stops every point at its next sampling step after a checkpoint (`study.signals`);
@@ -43,6 +51,10 @@ from .errors import RunInterrupted, SceneError
 from .scene import load_scene, parse_value
 
 POINTS_FILE = "points.txt"
+#: in a point started from another sweep (--start-from): the state it starts from, and
+#: where that state came from
+START_STATE = "start_state.npz"
+START_SOURCE = "start_source.json"
 SLURM_SCRIPT = "sweep.sbatch"
 SLURM_LOG_DIR = "slurm"
 #: file a point's `chute run` writes its progress to (--jobs) and its output log
@@ -93,30 +105,72 @@ def plan(scene_path, overrides: list[str]) -> list[tuple[str, object]]:
     return out
 
 
-def prepare(root: Path, points) -> None:
+def prepare(root: Path, points, start_from: Path | None = None) -> None:
     """Write DIR/points.txt and each point's resolved scene.toml (what its run reads).
 
     A point that already holds a run keeps it only if the new scene differs in [run] or
     [output] at most (the rule of `chute run --resume`); otherwise SceneError. A complete
     point keeps the scene it ran (it is skipped).
+
+    start_from: a sweep directory whose point of the same name each point starts from
+    (its newest checkpoint, written as POINT/start_state.npz, see the module docstring);
+    SceneError, before anything is written, if one of them has no checkpoint.
     """
     from .runner import is_complete
     from .simulation import check_resumable, latest_checkpoint
 
+    if start_from is not None:
+        _check_start_sources(root, points, Path(start_from))
     root.mkdir(parents=True, exist_ok=True)
     for name, scene in points:
         d = root / name
         saved = d / "scene.toml"
         if is_complete(d):
             continue
-        if saved.is_file() and latest_checkpoint(d) is not None:
+        started = latest_checkpoint(d) is not None
+        if saved.is_file() and started:
             try:
                 check_resumable(load_scene(saved), scene)
             except SceneError as exc:
                 raise SceneError(f"{d}: {exc}") from None
         d.mkdir(exist_ok=True)
         saved.write_text(scene.to_toml())
+        if start_from is not None and not started:
+            _write_start_state(Path(start_from) / name, d)
     (root / POINTS_FILE).write_text("".join(f"{name}\n" for name, _ in points))
+
+
+def _check_start_sources(root: Path, points, source_root: Path) -> None:
+    from .runner import is_complete
+    from .simulation import latest_checkpoint
+
+    if not source_root.is_dir():
+        raise SceneError(f"--start-from {source_root}: no such sweep directory")
+    if source_root.resolve() == root.resolve():
+        raise SceneError("--start-from names the sweep's own --out directory: start from "
+                         "another sweep (to continue this one, run the same command without it)")
+    for name, _ in points:
+        d = root / name
+        if is_complete(d) or latest_checkpoint(d) is not None:
+            continue  # already started: it resumes from its own checkpoints
+        src = source_root / name
+        if latest_checkpoint(src) is None:
+            raise SceneError(f"--start-from {source_root}: its point {name} has no checkpoint "
+                             f"to start from (run that sweep first, or leave {name} out)")
+
+
+def _write_start_state(src: Path, d: Path) -> None:
+    """Compact state of `src`'s newest checkpoint into `d`, with its provenance."""
+    from .state import compact_run, newest_restart
+
+    _, rec = newest_restart(src)
+    compact_run(src, d / START_STATE)
+    done = _read_json(src / "complete.json") or {}
+    (d / START_SOURCE).write_text(json.dumps({
+        "directory": str(src.resolve()), "time": rec.get("time"), "step": rec.get("step"),
+        "outcome": done.get("outcome", "unfinished")}, indent=1) + "\n")
+    say(f"chute sweep: {d.name}: starts from {src} at t = {float(rec.get('time', 0.0)):g} "
+        f"({done.get('outcome', 'unfinished')})")
 
 
 def chute_command() -> list[str]:
@@ -126,9 +180,13 @@ def chute_command() -> list[str]:
 
 
 def point_command(point_dir: Path, status: bool = False) -> list[str]:
-    """`chute run POINT/scene.toml --out POINT --resume --quiet` (absolute paths)."""
+    """`chute run POINT/scene.toml --out POINT --resume --quiet` (absolute paths), with
+    `--start-from POINT/start_state.npz` in a point started from another sweep (used
+    only until the point has its own checkpoint)."""
     d = point_dir.resolve()
     cmd = chute_command() + ["run", str(d / "scene.toml"), "--out", str(d), "--resume", "--quiet"]
+    if (d / START_STATE).is_file():
+        cmd += ["--start-from", str(d / START_STATE)]
     return cmd + (["--status", str(d / STATUS_FILE)] if status else [])
 
 
@@ -159,6 +217,8 @@ def run_sweep(args) -> int:
         raise SceneError("chute sweep needs SCENE.toml and --out DIR (or --collect DIR)")
     if args.jobs is None:
         args.jobs = 1 if args.chain or args.slurm else default_jobs(args)
+    if args.chain and getattr(args, "start_from", None):
+        raise SceneError("--chain and --start-from both say where a point starts: choose one")
     if args.chain and (args.slurm or args.jobs > 1):
         raise SceneError("--chain runs the points one after another (each starts from the "
                          "previous one's final state): it cannot go with --slurm or --jobs > 1")
@@ -166,7 +226,7 @@ def run_sweep(args) -> int:
         raise SceneError(f"--jobs {args.jobs}: need at least 1")
     root = Path(args.out)
     points = plan(args.scene, args.overrides)
-    prepare(root, points)
+    prepare(root, points, start_from=Path(args.start_from) if getattr(args, "start_from", None) else None)
     names = [name for name, _ in points]
     if args.slurm:
         return write_slurm(root, names, ranks=args.ranks, time_limit=args.time,
@@ -190,7 +250,7 @@ def _run_serial(root: Path, points, *, chain: bool, quiet: bool) -> int:
             previous = d
             continue
         resume = latest_checkpoint(d) is not None
-        start = None
+        start = d / START_STATE if (d / START_STATE).is_file() else None
         if chain and previous is not None and not resume:
             ck = latest_checkpoint(previous)
             start = ck["restart"] if ck else None
@@ -427,7 +487,11 @@ if [ -f "$dir/complete.json" ]; then
     exit 0
 fi
 
-{q(mpirun)} -np {ranks} {q(chute)} run "$dir/scene.toml" --out "$dir" --resume --quiet &
+start=()  # a point started from another sweep (chute sweep --start-from)
+if [ -f "$dir/{START_STATE}" ]; then
+    start=(--start-from "$dir/{START_STATE}")
+fi
+{q(mpirun)} -np {ranks} {q(chute)} run "$dir/scene.toml" --out "$dir" --resume --quiet ${{start[@]+"${{start[@]}}"}} &
 child=$!
 signalled=
 # USR1: the time limit is near; TERM: requeue, preemption or scancel. The run writes a

@@ -222,3 +222,50 @@ def test_export_writes_committable_results_that_read_back_and_restart(tmp_path):
     r = subprocess.run([str(VENV_BIN / "chute"), "sweep", str(DEMO), "--out", str(out),
                         "--export", str(exp)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--export OUT goes with --collect DIR" in r.stderr
+
+
+@pytest.mark.lammps
+def test_start_from_another_sweep_carries_each_point_state_over(tmp_path):
+    """--start-from SRC: each point starts from the same-named point of SRC (here at another
+    time step, the fast-forward's switch of fidelity), continuing its flow."""
+    base = [str(VENV_BIN / "chute"), "sweep", str(DEMO), "--set", "channel.theta_deg=20,22",
+            "--set", "channel.W=8", "--set", "run.duration=1.0", "--set", "sampling.window=0.5",
+            "--set", "sampling.every=50", "--quiet"]
+    src, dst = tmp_path / "cheap", tmp_path / "faithful"
+    r = subprocess.run(base + ["--out", str(src), "--jobs", "1"], capture_output=True, text=True,
+                       timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    switch = base + ["--set", "numerics.dt=none", "--set", "numerics.steps_per_contact=30",
+                     "--out", str(dst), "--start-from", str(src)]
+    r = subprocess.run(switch + ["--jobs", "2"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for name in ("theta_deg=20", "theta_deg=22"):
+        rec = json.loads((dst / name / "start_source.json").read_text())
+        assert rec["directory"] == str((src / name).resolve()) and rec["outcome"] != "unfinished"
+        done = json.loads((src / name / "complete.json").read_text())
+        assert rec["time"] == pytest.approx(done["time"], abs=1e-9)  # its final state
+        assert "start_state.npz" in (dst / name / "started_from.txt").read_text()
+        with xr.open_dataset(src / name / "timeseries.nc") as a, \
+                xr.open_dataset(dst / name / "timeseries.nc") as b:
+            assert float(b.t[-1]) == pytest.approx(1.0, abs=0.01)  # the clock restarted at 0
+            # the flow goes on where it stopped: the first KE sample after the switch equals
+            # the source's KE trend (still accelerating from the drop) carried to that time
+            ta, ka = a.t.values[-2:], a.kinetic_energy.values[-2:]
+            t_b = rec["time"] + float(b.t[0])
+            expected = ka[1] + (ka[1] - ka[0]) / (ta[1] - ta[0]) * (t_b - ta[1])
+            assert float(b.kinetic_energy[0]) == pytest.approx(expected, rel=0.02), name
+    # complete points are skipped on a second call; a source point missing is refused
+    r = subprocess.run(switch + ["--jobs", "1"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.stdout.count("complete, skipped") == 2
+    r = subprocess.run(base[:4] + ["channel.theta_deg=22,24", "--out", str(tmp_path / "x"),
+                                   "--start-from", str(src)], capture_output=True, text=True,
+                       timeout=120, cwd=ROOT)
+    assert r.returncode == 2 and "theta_deg=24 has no checkpoint" in r.stderr, r.stderr
+
+
+def test_slurm_script_passes_the_start_state_when_there_is_one(tmp_path):
+    text = slurm_script(tmp_path, ["theta_deg=20"])
+    assert 'start=(--start-from "$dir/start_state.npz")' in text
+    script = tmp_path / "s.sbatch"
+    script.write_text(text)
+    assert subprocess.run(["bash", "-n", str(script)]).returncode == 0
