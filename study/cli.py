@@ -176,6 +176,12 @@ def cmd_report(args) -> int:
     return report_main(args.rest)
 
 
+def cmd_compare(args) -> int:
+    from analysis.compare import main
+
+    return main(args.rest)
+
+
 def cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
@@ -241,6 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="write report.md comparing a sweep with the paper")
     rp.add_argument("rest", nargs=argparse.REMAINDER)
     rp.set_defaults(func=cmd_report)
+
+    cp = sub.add_parser("compare", help="every steady observable of a run against a reference "
+                                        "run, with errors (e.g. a fast-forward against the paper's settings)")
+    cp.add_argument("rest", nargs=argparse.REMAINDER)
+    cp.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
     _add_scene_args(s, optional=True)

@@ -1,0 +1,203 @@
+"""Every steady observable of one run against a reference run, with errors (`chute compare`).
+
+    chute compare REFERENCE CANDIDATE [--out TABLE.md] [--nc TABLE.nc] [--sigma K]
+
+Made for issue 10's verification of the fast-forward protocol: (a) the paper's settings
+from the drop, (b) a cheap level from the drop and then the paper's settings from
+where it got (`chute sweep --start-from`); the table is (b) - (a). It works for any two
+runs of the same scene (two seeds, two lengths L, two fidelity levels).
+
+Each quantity of `analysis.summary.QUANTITIES` that both runs measure is compared over
+each run's own steady windows (`measure_run`: block errors over the windows, fit errors
+for a single window, trend-aware errors for the kinetic energy):
+
+    difference = candidate - reference,  sigma = sqrt(err_ref^2 + err_cand^2),
+    agrees     = |difference| <= K sigma   (K = 2 by default).
+
+A single window has no window-to-window scatter; its fit errors are what is left, and
+they are smaller than the run-to-run scatter, so a disagreement there is flagged but may
+still be within what two seeds give: compare with two reference seeds before concluding.
+
+Costs: CPU hours each run received (run_info.json), plus, for a run that started from
+another (`start_source.json` of `chute sweep --start-from`, `started_from.txt`), the
+cost of the run it started from when that directory is found: the fast-forward's cost
+is its cheap stage plus its faithful stage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ._common import attrs
+from .summary import QUANTITIES, RunData, load_run, measure_run, run_cpu_hours
+
+#: a difference within this many standard errors counts as agreement
+DEFAULT_SIGMA = 2.0
+#: quantities that are about the transient or the protocol, not the steady state
+NOT_STEADY = ("time_to_steady", "time_to_arrest", "averaging_time")
+
+
+def _source_dir(run: RunData) -> Path | None:
+    """The run directory a run started from, when recorded and present."""
+    rec = run.path / "start_source.json"
+    if rec.is_file():
+        try:
+            d = Path(json.loads(rec.read_text())["directory"])
+        except (ValueError, KeyError):
+            return None
+        return d if d.is_dir() else None
+    return None
+
+
+def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
+    """[(directory, CPU hours)] of the run and the runs it started from, newest first."""
+    chain: list[tuple[str, float | None]] = []
+    seen = set()
+    cur: RunData | None = run
+    while cur is not None and str(cur.path.resolve()) not in seen:
+        seen.add(str(cur.path.resolve()))
+        chain.append((str(cur.path), run_cpu_hours(cur)))
+        src = _source_dir(cur)
+        cur = load_run(src) if src is not None else None
+    return chain
+
+
+def _start_note(run: RunData) -> str:
+    rec = run.path / "start_source.json"
+    if rec.is_file():
+        try:
+            r = json.loads(rec.read_text())
+            found = "" if Path(r["directory"]).is_dir() else " (not found here: its cost is not counted)"
+            return (f"started from {r['directory']} at t = {float(r['time']):g} "
+                    f"({r.get('outcome', '?')}){found}")
+        except (ValueError, KeyError, TypeError):
+            pass
+    if (run.path / "started_from.txt").is_file():
+        return "started from " + (run.path / "started_from.txt").read_text().strip()
+    return "started from the drop"
+
+
+def compare_runs(reference: str | Path, candidate: str | Path,
+                 sigma: float = DEFAULT_SIGMA) -> xr.Dataset:
+    """The comparison as a Dataset with dim `quantity` (see the module docstring)."""
+    ra, rb = load_run(reference), load_run(candidate)
+    for r in (ra, rb):
+        if r.fields is None:
+            raise ValueError(f"{r.path}: no completed averaging window (fields.nc): nothing "
+                             f"steady to compare yet")
+    sa, sb = measure_run(ra), measure_run(rb)
+    keys = [k for k in QUANTITIES if k in sa.estimates and k in sb.estimates]
+    va = np.array([sa.estimates[k].value for k in keys])
+    ea = np.array([sa.estimates[k].error for k in keys])
+    vb = np.array([sb.estimates[k].value for k in keys])
+    eb = np.array([sb.estimates[k].error for k in keys])
+    diff = vb - va
+    err = np.hypot(ea, eb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(va != 0, diff / np.abs(va), np.nan)
+        zscore = np.where(err > 0, diff / err, np.where(diff == 0, 0.0, np.inf))
+    agrees = np.abs(diff) <= sigma * err
+    steady = np.array([k not in NOT_STEADY for k in keys])
+    units = [QUANTITIES[k][1] for k in keys]
+    ds = xr.Dataset(
+        {"reference": ("quantity", va, attrs("reference run's value", "see units")),
+         "reference_error": ("quantity", ea, attrs("its standard error", "see units")),
+         "candidate": ("quantity", vb, attrs("candidate run's value", "see units")),
+         "candidate_error": ("quantity", eb, attrs("its standard error", "see units")),
+         "difference": ("quantity", diff, attrs("candidate minus reference", "see units")),
+         "difference_error": ("quantity", err, attrs("standard error of the difference", "see units")),
+         "relative_difference": ("quantity", rel, attrs("difference / |reference|", "1")),
+         "z": ("quantity", zscore, attrs("difference / its standard error", "1")),
+         "agrees": ("quantity", agrees.astype(np.int8),
+                    attrs(f"1 if |difference| <= {sigma:g} standard errors", "1")),
+         "steady_observable": ("quantity", steady.astype(np.int8),
+                               attrs("1 for a steady-state observable, 0 for a protocol time", "1"))},
+        coords={"quantity": keys, "units": ("quantity", units),
+                "long_name": ("quantity", [QUANTITIES[k][0] for k in keys])})
+    ca, cb = cost_chain(ra), cost_chain(rb)
+    ds.attrs.update({
+        "title": "chute-study comparison of two runs", "Conventions": "CF-1.8",
+        "reference": str(ra.path), "candidate": str(rb.path), "sigma": sigma,
+        "reference_regime": sa.regime or "", "candidate_regime": sb.regime or "",
+        "reference_outcome": str(ra.attrs.get("outcome", "")),
+        "candidate_outcome": str(rb.attrs.get("outcome", "")),
+        "reference_start": _start_note(ra), "candidate_start": _start_note(rb),
+        "reference_cpu_hours": _total(ca), "candidate_cpu_hours": _total(cb),
+        "reference_cost_chain": json.dumps(ca), "candidate_cost_chain": json.dumps(cb)})
+    return ds
+
+
+def _total(chain) -> float:
+    vals = [h for _, h in chain]
+    return float("nan") if any(h is None for h in vals) else float(sum(vals))
+
+
+def _fmt(v: float, e: float | None = None) -> str:
+    def one(x):
+        if not math.isfinite(x):
+            return "nan"
+        return f"{x:.4g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.2e}"
+    return one(v) if e is None else f"{one(v)} ± {one(e)}"
+
+
+def markdown(ds: xr.Dataset) -> str:
+    """The comparison as a Markdown table with its header lines."""
+    a, b = ds.attrs["reference"], ds.attrs["candidate"]
+    lines = [f"Reference: `{a}` ({ds.attrs['reference_start']}; outcome "
+             f"{ds.attrs['reference_outcome'] or '?'}, regime {ds.attrs['reference_regime'] or '?'}, "
+             f"{_fmt(ds.attrs['reference_cpu_hours'])} CPU-h)",
+             "",
+             f"Candidate: `{b}` ({ds.attrs['candidate_start']}; outcome "
+             f"{ds.attrs['candidate_outcome'] or '?'}, regime {ds.attrs['candidate_regime'] or '?'}, "
+             f"{_fmt(ds.attrs['candidate_cpu_hours'])} CPU-h including the runs it started from)",
+             "",
+             f"Agreement: |candidate - reference| <= {ds.attrs['sigma']:g} standard errors of the "
+             f"difference.",
+             "",
+             "| quantity | units | reference | candidate | candidate - reference | relative | z | agrees |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, q in enumerate(ds.quantity.values):
+        r = ds.isel(quantity=i)
+        rel = float(r.relative_difference)
+        lines.append(
+            f"| {q}{'' if int(r.steady_observable) else ' (protocol)'} | {str(r.units.values)} | "
+            f"{_fmt(float(r.reference), float(r.reference_error))} | "
+            f"{_fmt(float(r.candidate), float(r.candidate_error))} | "
+            f"{_fmt(float(r.difference), float(r.difference_error))} | "
+            f"{'' if not math.isfinite(rel) else f'{100 * rel:+.1f} %'} | {float(r.z):+.1f} | "
+            f"{'yes' if int(r.agrees) else '**no**'} |")
+    st = ds.where(ds.steady_observable == 1, drop=True)
+    n_ok = int(st.agrees.sum()) if st.sizes.get("quantity", 0) else 0
+    lines += ["", f"{n_ok} of {st.sizes.get('quantity', 0)} steady observables agree."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="chute compare", description=__doc__.split("\n\n")[0])
+    p.add_argument("reference", help="reference run directory (e.g. the paper's settings)")
+    p.add_argument("candidate", help="run directory compared with it")
+    p.add_argument("--out", help="write the Markdown table here (default: print it)")
+    p.add_argument("--nc", help="also write the comparison as netCDF")
+    p.add_argument("--sigma", type=float, default=DEFAULT_SIGMA,
+                   help=f"agreement within this many standard errors (default {DEFAULT_SIGMA:g})")
+    args = p.parse_args(argv)
+    try:
+        ds = compare_runs(args.reference, args.candidate, sigma=args.sigma)
+    except (ValueError, FileNotFoundError) as exc:
+        p.exit(2, f"chute compare: {exc}\n")
+    text = markdown(ds)
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"chute compare: wrote {args.out}")
+    else:
+        print(text, end="")
+    if args.nc:
+        ds.to_netcdf(args.nc)
+        print(f"chute compare: wrote {args.nc}")
+    return 0

@@ -1,0 +1,71 @@
+"""chute compare: (b) - (a) of every steady observable with errors, on synthetic runs whose
+differences are known, and the cost of a run that started from another."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from analysis.compare import compare_runs, markdown
+from analysis.synthetic import SyntheticFlow, replace, write_run
+
+from conftest import VENV_BIN
+
+
+def _flow(**kw):
+    return SyntheticFlow.unidirectional(16.0, noise=0.003, **kw)
+
+
+def test_two_seeds_agree_and_a_changed_wall_friction_is_found(tmp_path):
+    a = write_run(tmp_path / "a", _flow(seed=1), cost_core_hours=2.0)
+    b = write_run(tmp_path / "b", _flow(seed=2), cost_core_hours=1.0)
+    ds = compare_runs(a, b)
+    q = list(ds.quantity.values)
+    for key in ("wall_friction", "nu_bar", "H_p", "V_s_fit"):
+        i = q.index(key)
+        assert int(ds.agrees[i]) == 1, (key, float(ds.z[i]))
+        # two seeds of one flow: the difference is noise, a few of its standard errors at most
+        assert abs(float(ds.z[i])) < 3.0
+    c = write_run(tmp_path / "c", replace(_flow(seed=2), wall_friction=0.35), cost_core_hours=1.0)
+    ds = compare_runs(a, c)
+    i = list(ds.quantity.values).index("wall_friction")
+    assert float(ds.difference[i]) == pytest.approx(0.04, abs=0.005)  # 0.35 - 0.31
+    assert int(ds.agrees[i]) == 0 and float(ds.z[i]) > 5
+    text = markdown(ds)
+    assert "| wall_friction |" in text and "**no**" in text
+
+
+def test_cost_of_a_fast_forward_counts_the_run_it_started_from(tmp_path):
+    cheap = write_run(tmp_path / "cheap", _flow(seed=3), cost_core_hours=0.5)
+    b = write_run(tmp_path / "b", _flow(seed=4), cost_core_hours=1.0)
+    (b / "start_source.json").write_text(json.dumps(
+        {"directory": str(cheap.resolve()), "time": 1200.0, "step": 1, "outcome": "steady"}))
+    a = write_run(tmp_path / "a", _flow(seed=5), cost_core_hours=4.0)
+    ds = compare_runs(a, b)
+    # synthetic runs received 80 % of their wall time as CPU (analysis.synthetic.write_run)
+    assert ds.attrs["candidate_cpu_hours"] == pytest.approx(0.8 * (1.0 + 0.5))
+    assert ds.attrs["reference_cpu_hours"] == pytest.approx(0.8 * 4.0)
+    assert "at t = 1200 (steady)" in ds.attrs["candidate_start"]
+    # the source gone (another machine): its cost is unknown and said to be
+    (b / "start_source.json").write_text(json.dumps(
+        {"directory": str(tmp_path / "gone"), "time": 1200.0, "step": 1, "outcome": "steady"}))
+    ds = compare_runs(a, b)
+    assert np.isfinite(ds.attrs["candidate_cpu_hours"])  # its own cost only ...
+    assert "not counted" in ds.attrs["candidate_start"]  # ... and the table says so
+
+
+def test_cli_refuses_a_run_without_a_steady_window(tmp_path):
+    a = write_run(tmp_path / "a", _flow(seed=1))
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(a), str(empty)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "no completed averaging window" in r.stderr, r.stderr
+    r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(a), str(a), "--out",
+                        str(tmp_path / "t.md"), "--nc", str(tmp_path / "t.nc")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "steady observables agree" in (tmp_path / "t.md").read_text()
