@@ -32,6 +32,8 @@ reduced once when the window closes (or in `state_dict()`).
 
 from __future__ import annotations
 
+import time
+
 from pathlib import Path
 from typing import Any
 
@@ -388,6 +390,9 @@ class FieldSampler(_Sampler):
         self.keep_windows = keep_windows
         self.stress = bool(stress)
         self._ctx: SamplingContext | None = None
+        #: CPU seconds this rank spent binning the contact stress (`Simulation` reports
+        #: it in run_info.json as the stress sampling's cost)
+        self.stress_cpu_seconds = 0.0
 
     @property
     def needs_pair_contacts(self) -> bool:
@@ -485,7 +490,9 @@ class FieldSampler(_Sampler):
             ch = kernels.chord_sums(g, x[:, 1], x[:, 2], r, v, moments=True)
             acc["chord"] += ch[:kernels.N_CHORD_SUMS]
             acc["moments"] += ch[kernels.N_CHORD_SUMS:]
+            c0 = time.process_time()
             self._accumulate_contact_stress(snap, x)
+            self.stress_cpu_seconds += time.process_time() - c0
         else:
             acc["chord"] += kernels.chord_sums(g, x[:, 1], x[:, 2], r, v)
             acc["stress_missing"] += 1

@@ -20,6 +20,8 @@ datasets are available through `sampler.to_dataset()`.
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 import os
@@ -83,6 +85,13 @@ class Simulation:
         # VM, wall time overstates the cost), and the all-rank total of earlier sessions
         self._cpu_local = 0.0
         self._cpu_before = 0.0
+        # CPU seconds of the sampling on this rank, by part (see _sample), and the
+        # all-rank totals carried over from the checkpoint a run resumed from
+        self._sampling_cpu: dict[str, float] = {}
+        self._sampling_before: dict[str, float] = {}
+        # the run's CPU seconds when the sampling began to be timed (> 0 for a run resumed
+        # from a checkpoint written before chute-study timed it)
+        self._sampling_since = 0.0
         self._history: list[str] = []
         self.outcome = "running"
         self.steady_at: float | None = None
@@ -246,6 +255,9 @@ class Simulation:
         self._count_grains()
         self._wall = float(ckpt.get("wall_seconds", 0.0))
         self._cpu_before = float(ckpt.get("cpu_seconds", 0.0))
+        self._sampling_before = {k: float(v) for k, v in (ckpt.get("sampling_cpu_seconds") or {}).items()}
+        self._sampling_since = float(ckpt.get("sampling_cpu_since", self._cpu_before)
+                                     if "sampling_cpu_seconds" in ckpt else self._cpu_before)
         self.outcome = ckpt.get("outcome", "running")
         self._resume_record = ckpt
         if self.rank == 0:
@@ -503,11 +515,45 @@ class Simulation:
                            f"the integration blew up; lower numerics.dt")
 
     def _sample(self) -> None:
+        """Feed one snapshot to every sampler, timing each part on this rank (CPU):
+        "snapshot" (reading the grains), "pair_contacts" (the per-contact read for the
+        stress), each sampler by name, and "stress_binning" (the fields sampler's contact
+        stress, taken out of its own time)."""
         if not self.samplers:
             return
-        snap = self.snapshot(pair_contacts=self._wants_pair_contacts)
+        clock, acc = _time.process_time, self._sampling_cpu
+        c0 = clock()
+        snap = self.snapshot(pair_contacts=False)
+        c1 = clock()
+        if self._wants_pair_contacts:
+            snap = dataclasses.replace(snap, pair_contact=contacts.pair_contacts(self.lmp, self.scene.dt))
+        c2 = clock()
+        acc["snapshot"] = acc.get("snapshot", 0.0) + (c1 - c0)
+        if self._wants_pair_contacts:
+            acc["pair_contacts"] = acc.get("pair_contacts", 0.0) + (c2 - c1)
         for smp in self.samplers:
+            name = str(getattr(smp, "name", type(smp).__name__))
+            s0, st0 = clock(), getattr(smp, "stress_cpu_seconds", 0.0)
             smp.sample(snap)
+            stress = getattr(smp, "stress_cpu_seconds", 0.0) - st0
+            acc[name] = acc.get(name, 0.0) + (clock() - s0 - stress)
+            if stress:
+                acc["stress_binning"] = acc.get("stress_binning", 0.0) + stress
+
+    def sampling_cpu_seconds(self) -> dict[str, float]:
+        """CPU seconds of the sampling since step 0, summed over ranks, by part (see
+        `_sample`; collective)."""
+        keys = sorted(set(self._sampling_cpu) | set(self._sampling_before))
+        keys = self.comm.bcast(keys, root=0)
+        local = np.array([self._sampling_cpu.get(k, 0.0) for k in keys])
+        total = np.zeros_like(local)
+        if self.size > 1:
+            from mpi4py import MPI
+
+            self.comm.Allreduce(local, total, op=MPI.SUM)
+        else:
+            total = local
+        return {k: self._sampling_before.get(k, 0.0) + float(v) for k, v in zip(keys, total)}
 
     # -- checkpoints -----------------------------------------------------------------
     def checkpoint(self) -> Path | None:
@@ -529,6 +575,7 @@ class Simulation:
             if self.rank == 0 and d:
                 state.update({f"{i}:{k}": np.asarray(v) for k, v in d.items()})
         cpu = self.cpu_seconds()  # collective
+        sampling = self.sampling_cpu_seconds()  # collective
         if self.rank == 0:
             sampler_file = None
             if state:
@@ -540,9 +587,10 @@ class Simulation:
             record = {"step": self.step, "time": self.time, "restart": restart.name,
                       "sampler": sampler_file.name if sampler_file else None,
                       "wall_seconds": self._wall, "cpu_seconds": cpu, "mpi_ranks": self.size,
-                      "outcome": self.outcome}
+                      "outcome": self.outcome, "sampling_cpu_seconds": sampling,
+                      "sampling_cpu_since": self._sampling_since}
             _atomic_write(ck / "latest.json", json.dumps(record, indent=1))
-            self._write_run_info(cpu)
+            self._write_run_info(cpu, sampling)
             _prune_checkpoints(ck, keep=KEEP_CHECKPOINTS)
         self.comm.Barrier()
         return restart
@@ -555,7 +603,10 @@ class Simulation:
         """
         return self._cpu_before + float(self.comm.allreduce(self._cpu_local))
 
-    def _write_run_info(self, cpu: float) -> None:
+    def _write_run_info(self, cpu: float, sampling: dict[str, float] | None = None) -> None:
+        sampling = sampling or {}
+        stress = sampling.get("pair_contacts", 0.0) + sampling.get("stress_binning", 0.0)
+        timed = cpu - self._sampling_since  # the CPU seconds over which the sampling was timed
         info = {
             "scene": self.scene.name, "step": self.step, "time": self.time,
             "n_grains": self.n_flowing, "mpi_ranks": self.size, "wall_seconds": self._wall,
@@ -563,6 +614,12 @@ class Simulation:
             "core_seconds_per_time": self._wall * self.size / self.time if self.time else None,
             "cpu_seconds": cpu,
             "cpu_seconds_per_time": cpu / self.time if self.time else None,
+            # where the sampling's CPU went (all ranks), and its share of the run's CPU
+            # since it was timed (from cpu_seconds = sampling_cpu_since on)
+            "sampling_cpu_seconds": sampling,
+            "sampling_cpu_since": self._sampling_since,
+            "sampling_cpu_fraction": sum(sampling.values()) / timed if timed > 0 else None,
+            "stress_cpu_fraction": stress / timed if timed > 0 else None,
             "outcome": self.outcome, "chute_study": __version__, "lammps": self.lammps_version,
         }
         _atomic_write(self.out_dir / "run_info.json", json.dumps(info, indent=1))

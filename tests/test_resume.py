@@ -69,6 +69,12 @@ def test_kill_9_then_resume_matches_uninterrupted(tmp_path):
 
     r = subprocess.run(chute_cmd(crash, "--resume"), timeout=600, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+    # the sampling's CPU time by part carries over the resume (it adds to the checkpoint's)
+    info = json.loads((crash / "run_info.json").read_text())
+    before = rec["sampling_cpu_seconds"]
+    assert set(before) >= {"snapshot", "fields", "timeseries"}
+    assert all(info["sampling_cpu_seconds"][k] > v for k, v in before.items())
+    assert 0 < info["sampling_cpu_fraction"] < 1 and info["cpu_seconds"] > rec["cpu_seconds"]
 
     with xr.open_dataset(ref / "fields.nc") as a, xr.open_dataset(crash / "fields.nc") as b:
         assert a.sizes["window"] == b.sizes["window"] >= 3
