@@ -263,6 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start each point from the newest state of the point of the same name "
                         "in sweep directory SRC (e.g. the same angles at a cheaper fidelity "
                         "level), instead of the dropped assembly; the run's clock starts at 0")
+    s.add_argument("--only", action="append", default=[], metavar="POINT",
+                   help="run only this point of the sweep, e.g. --only theta_deg=21 (repeatable)")
     s.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="run N state points at once on this machine, one MPI rank each (default: "
                         "one per core, up to the number of points; 1 with --chain or under mpirun. "

@@ -23,6 +23,10 @@ clock starts at 0) and `start_source.json` records where it came from (directory
 time, step, outcome); the run then starts from it, and resumes from its own
 checkpoints afterwards.
 
+--only NAME (repeatable) runs only the named points of the sweep (e.g. `--only
+theta_deg=21`, to start one point as soon as its source is finished); DIR/points.txt
+still lists every point.
+
 --jobs N runs N points at once, each as its own `chute run POINT/scene.toml --out POINT
 --resume` (one MPI rank each), with one progress line per point. Ctrl-C or a kill
 stops every point at its next sampling step after a checkpoint (`study.signals`);
@@ -105,7 +109,20 @@ def plan(scene_path, overrides: list[str]) -> list[tuple[str, object]]:
     return out
 
 
-def prepare(root: Path, points, start_from: Path | None = None) -> None:
+def select(points, only: list[str] | None):
+    """The points named in `only` (all when None); SceneError for a name not in the sweep."""
+    if not only:
+        return list(points)
+    names = [n for n, _ in points]
+    unknown = [o for o in only if o not in names]
+    if unknown:
+        raise SceneError(f"--only {', '.join(unknown)}: not a point of this sweep (its points: "
+                         f"{', '.join(names)})")
+    return [(n, sc) for n, sc in points if n in only]
+
+
+def prepare(root: Path, points, start_from: Path | None = None,
+            only: list[str] | None = None) -> None:
     """Write DIR/points.txt and each point's resolved scene.toml (what its run reads).
 
     A point that already holds a run keeps it only if the new scene differs in [run] or
@@ -115,7 +132,9 @@ def prepare(root: Path, points, start_from: Path | None = None) -> None:
     start_from: a sweep directory whose point of the same name each point starts from
     (its newest checkpoint, written as POINT/start_state.npz, see the module docstring);
     SceneError, before anything is written, if one of them has no checkpoint.
+    only: prepare only these points (`select`); points.txt still lists them all.
     """
+    everything, points = points, select(points, only)
     from .runner import is_complete
     from .simulation import check_resumable, latest_checkpoint
 
@@ -137,7 +156,7 @@ def prepare(root: Path, points, start_from: Path | None = None) -> None:
         saved.write_text(scene.to_toml())
         if start_from is not None and not started:
             _write_start_state(Path(start_from) / name, d)
-    (root / POINTS_FILE).write_text("".join(f"{name}\n" for name, _ in points))
+    (root / POINTS_FILE).write_text("".join(f"{name}\n" for name, _ in everything))
 
 
 def _check_start_sources(root: Path, points, source_root: Path) -> None:
@@ -201,7 +220,7 @@ def default_jobs(args) -> int:
     if MPI.COMM_WORLD.Get_size() > 1:
         return 1
     try:
-        n_points = len(plan(args.scene, args.overrides))
+        n_points = len(select(plan(args.scene, args.overrides), getattr(args, "only", None) or None))
     except Exception:  # noqa: BLE001 - the scene error is reported by the caller
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -225,8 +244,11 @@ def run_sweep(args) -> int:
     if args.jobs < 1:
         raise SceneError(f"--jobs {args.jobs}: need at least 1")
     root = Path(args.out)
+    only = getattr(args, "only", None) or None
     points = plan(args.scene, args.overrides)
-    prepare(root, points, start_from=Path(args.start_from) if getattr(args, "start_from", None) else None)
+    prepare(root, points, start_from=Path(args.start_from) if getattr(args, "start_from", None) else None,
+            only=only)
+    points = select(points, only)
     names = [name for name, _ in points]
     if args.slurm:
         return write_slurm(root, names, ranks=args.ranks, time_limit=args.time,

@@ -261,6 +261,19 @@ def test_start_from_another_sweep_carries_each_point_state_over(tmp_path):
                                    "--start-from", str(src)], capture_output=True, text=True,
                        timeout=120, cwd=ROOT)
     assert r.returncode == 2 and "theta_deg=24 has no checkpoint" in r.stderr, r.stderr
+    assert not (tmp_path / "x").exists()  # refused before anything was written
+    # --only: one point of the sweep, the one whose source exists; a wrong name is refused
+    r = subprocess.run(base[:4] + ["channel.theta_deg=22,24", "--out", str(tmp_path / "x"),
+                                   "--start-from", str(src), "--only", "theta_deg=25"],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 2 and "--only theta_deg=25: not a point" in r.stderr, r.stderr
+    r = subprocess.run(base + ["--set", "channel.theta_deg=22,24", "--out", str(tmp_path / "x"),
+                               "--start-from", str(src), "--only", "theta_deg=22"],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "x" / "theta_deg=22" / "complete.json").is_file()
+    assert not (tmp_path / "x" / "theta_deg=24").exists()
+    assert (tmp_path / "x" / "points.txt").read_text().split() == ["theta_deg=22", "theta_deg=24"]
 
 
 def test_slurm_script_passes_the_start_state_when_there_is_one(tmp_path):
