@@ -80,6 +80,19 @@ def local_shear_stress(fields: xr.Dataset) -> xr.DataArray:
         attrs("norm of the deviatoric stress", "m g/D^2")).rename("local_shear_stress")
 
 
+def normal_stress_share(fields: xr.Dataset) -> xr.DataArray:
+    """Share of |dev sym sigma|^2 carried by its diagonal, the normal stress differences
+    (sum_i tau_ii^2 / 2) / |tau|^2 per node [1]: 0 in simple shear at equal normal
+    stresses, 1 for a purely anisotropic normal stress (e.g. a Janssen-like
+    sigma_xx < sigma_zz with no shear)."""
+    s = stress_tensor(fields)
+    tau = rheology.deviator(0.5 * (s + s.rename(i="j", j="i").transpose(*s.dims)))
+    diag = sum(tau.sel(i=c, j=c) ** 2 for c in COMPONENTS) / 2.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = diag.drop_vars(["i", "j"], errors="ignore") / rheology.tensor_norm(tau) ** 2
+    return out.assign_attrs(attrs("normal stress differences' share of |dev sigma|^2", "1"))
+
+
 def antisymmetric_fraction(fields: xr.Dataset) -> xr.DataArray:
     """|antisym sigma| / |dev sym sigma| per node [1]."""
     s = stress_tensor(fields)
@@ -117,19 +130,24 @@ def region_labels(fields: xr.Dataset, regime: str | None = None) -> xr.DataArray
 
 
 def local_rheology(fields: xr.Dataset, regime: str | None = None) -> xr.Dataset:
-    """inertial_number, mu, pressure, shear_stress, strain_rate and region per node."""
+    """inertial_number, mu, pressure, shear_stress, strain_rate, normal_share, mu_shear
+    (the off-diagonal part of |tau| over P: the shear stresses alone) and region per node."""
     f = one_window(fields)
     p = local_pressure(f)
     tau = local_shear_stress(f)
+    share = normal_stress_share(f).transpose("y", "z")
     rate = local_strain_rate(f).transpose("y", "z")
     keep = _dense(f, p)
     rho = grain_density(f)
     with np.errstate(invalid="ignore", divide="ignore"):
         inertial = rate / np.sqrt(p.where(keep) / rho)
         mu = tau.where(keep) / p.where(keep)
+        mu_shear = mu * np.sqrt(np.clip(1.0 - share, 0.0, None))
     return xr.Dataset({
         "inertial_number": inertial.assign_attrs(attrs("local inertial number", "1")),
         "mu": mu.assign_attrs(attrs("local friction |tau|/P", "1")),
+        "normal_share": share.where(keep).assign_attrs(share.attrs),
+        "mu_shear": mu_shear.assign_attrs(attrs("off-diagonal part of |tau| over P", "1")),
         "pressure": p,
         "shear_stress": tau,
         "strain_rate": rate,
@@ -149,6 +167,9 @@ class RegionCollapse:
             averaged fit of the run's regime [1].
         residual_bulk (float): the same about this run's own bulk fit (NaN if no fit) [1].
         spread_bulk (float): half the interquartile range of that residual [1].
+        median_normal_share (float): median share of |tau|^2 from the normal stress
+            differences (`normal_stress_share`) [1].
+        median_mu_shear (float): median of the shear stresses' part of mu [1].
     """
 
     region: str
@@ -158,6 +179,8 @@ class RegionCollapse:
     residual_paper: float
     residual_bulk: float
     spread_bulk: float
+    median_normal_share: float = float("nan")
+    median_mu_shear: float = float("nan")
 
     @property
     def collapses(self) -> bool:
@@ -165,14 +188,19 @@ class RegionCollapse:
         return bool(np.isfinite(self.residual_bulk) and abs(self.residual_bulk) <= COLLAPSE_TOLERANCE)
 
 
-def _points(loc: xr.Dataset, region: str | None = None):
+def _mask(loc: xr.Dataset, region: str | None = None) -> np.ndarray:
+    """Flat mask of the nodes with finite, positive I and mu (in `region`)."""
     i = loc["inertial_number"].values.ravel()
     m = loc["mu"].values.ravel()
-    r = loc["region"].values.ravel()
     ok = np.isfinite(i) & np.isfinite(m) & (i > 0) & (m > 0)
     if region is not None:
-        ok &= r == region
-    return i[ok], m[ok]
+        ok &= loc["region"].values.ravel() == region
+    return ok
+
+
+def _points(loc: xr.Dataset, region: str | None = None):
+    ok = _mask(loc, region)
+    return loc["inertial_number"].values.ravel()[ok], loc["mu"].values.ravel()[ok]
 
 
 def bulk_fit(loc: xr.Dataset) -> tuple[float, float, float] | None:
@@ -208,11 +236,16 @@ def collapse_table(loc: xr.Dataset, paper_fit: dict | None) -> list[RegionCollap
         rp = rel(None if paper_fit is None else (paper_fit["mu_s"], paper_fit["mu_2"], paper_fit["I_0"]))
         rb = rel(own)
         q1, q3 = (np.nanpercentile(rb, [25, 75]) if np.isfinite(rb).any() else (np.nan, np.nan))
+        extra = {}
+        for key, name in (("normal_share", "median_normal_share"), ("mu_shear", "median_mu_shear")):
+            if key in loc:
+                v = loc[key].values.ravel()[_mask(loc, region)]
+                extra[name] = float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan")
         out.append(RegionCollapse(region=region, n_nodes=int(x.size), median_I=float(np.median(x)),
                                   median_mu=float(np.median(y)),
                                   residual_paper=float(np.nanmedian(rp)) if np.isfinite(rp).any() else np.nan,
                                   residual_bulk=float(np.nanmedian(rb)) if np.isfinite(rb).any() else np.nan,
-                                  spread_bulk=float(0.5 * (q3 - q1))))
+                                  spread_bulk=float(0.5 * (q3 - q1)), **extra))
     return out
 
 

@@ -486,17 +486,25 @@ def local_rheology_section(summaries: list[RunSummary]) -> list[str]:
         fit_txt = ("no bulk fit (too few nodes or no convergence)" if own is None else
                    f"bulk fit μ_s = {own[0]:.3g}, μ_2 = {own[1]:.3g}, I_0 = {own[2]:.3g}")
         out += [f"### θ = {s.run.theta_deg:g}° ({regime or 'unclassified'}): {fit_txt}", "",
-                "| region | nodes | median I | median μ | vs paper fit | vs bulk fit (± half IQR) | collapses |",
-                "|---|---|---|---|---|---|---|"]
+                "| region | nodes | median I | median μ | μ from shear stresses alone | normal-difference share of \\|τ\\|² | vs paper fit | vs bulk fit (± half IQR) | collapses |",
+                "|---|---|---|---|---|---|---|---|---|"]
         for r in table:
             paper = "—" if not np.isfinite(r.residual_paper) else f"{r.residual_paper:+.2f}"
             bulk = "—" if not np.isfinite(r.residual_bulk) else f"{r.residual_bulk:+.2f} ± {r.spread_bulk:.2f}"
-            out.append(f"| {r.region} | {r.n_nodes} | {r.median_I:.3g} | {r.median_mu:.3g} | {paper} | "
+            out.append(f"| {r.region} | {r.n_nodes} | {r.median_I:.3g} | {r.median_mu:.3g} | "
+                       f"{r.median_mu_shear:.3g} | {r.median_normal_share:.2f} | {paper} | "
                        f"{bulk} | {'yes' if r.collapses else 'no'} |")
         yes = [r.region for r in table if r.collapses]
         no = [r.region for r in table if not r.collapses]
         out += ["", f"Collapses onto one curve: {', '.join(yes) or 'no region'}; "
-                f"does not: {', '.join(no) or 'none'}.", ""]
+                f"does not: {', '.join(no) or 'none'}."]
+        normal = [r.region for r in table if np.isfinite(r.median_normal_share) and r.median_normal_share > 0.5]
+        if normal:
+            out.append(f"In {', '.join(normal)} the normal stress differences carry most of |τ| "
+                       f"(share of |τ|² > 0.5): there μ = |dev σ|/P measures the anisotropy of "
+                       f"the normal stresses more than shear, and the shear stresses alone give "
+                       f"the smaller μ of the fifth column (the paper's averaged μ is a shear ratio).")
+        out.append("")
     if not any_run:
         out += ["not measured: no run has the stress tensor (fields.nc from before issue 11, or "
                 "pair_model hooke/history).", ""]

@@ -59,3 +59,32 @@ def test_report_and_figure_state_the_collapse(tmp_path):
 def test_runs_without_stress_are_not_measured(uni):
     old = uni.drop_vars([v for v in uni.data_vars if "stress_" in v and v.startswith(("stress", "kinetic"))])
     assert not lr.has_stress(old)
+
+
+def test_normal_stress_share_separates_shear_from_normal_stress_anisotropy(uni):
+    """Closed forms: equal normal stresses give share 0 and mu_shear = mu; adding
+    sigma_xx = P0 - d, sigma_zz = P0 + d to a shear tau_xz gives
+    |dev|^2 = tau^2 + d^2 (norm of Sec. VI), so share = d^2 / (tau^2 + d^2)."""
+    from analysis._common import one_window
+
+    f = one_window(uni).copy()
+    p0 = (f["stress_xx"] + f["stress_yy"] + f["stress_zz"]) / 3.0
+    for c in "xyz":
+        f[f"stress_{c}{c}"] = p0
+    loc = lr.local_rheology(f, "unidirectional")
+    ok = np.isfinite(loc["mu"].values)
+    assert ok.sum() > 100
+    tau = np.abs(f["stress_xz"].transpose("y", "z").values)
+    np.testing.assert_allclose(loc["normal_share"].values[ok], 0.0, atol=1e-12)
+    np.testing.assert_allclose(loc["mu_shear"].values[ok], loc["mu"].values[ok], rtol=1e-12)
+    d = 0.5 * p0  # a Janssen-like sigma_xx = 0.5 P0, sigma_zz = 1.5 P0
+    f["stress_xx"], f["stress_zz"] = p0 - d, p0 + d
+    loc = lr.local_rheology(f, "unidirectional")
+    # the symmetric shear part: f's xy, yz (from the synthetic law) add to tau_xz's
+    shear2 = sum((0.5 * (f[f"stress_{a}{b}"] + f[f"stress_{b}{a}"])).transpose("y", "z").values ** 2
+                 for a, b in (("x", "y"), ("x", "z"), ("y", "z")))
+    want = (d.transpose("y", "z").values ** 2) / (shear2 + d.transpose("y", "z").values ** 2)
+    np.testing.assert_allclose(loc["normal_share"].values[ok], want[ok], rtol=1e-9)
+    np.testing.assert_allclose(loc["mu_shear"].values[ok] * loc["pressure"].values[ok],
+                               np.sqrt(shear2)[ok], rtol=1e-9)
+    assert (tau[ok] > 0).all()
