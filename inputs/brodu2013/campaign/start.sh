@@ -1,0 +1,15 @@
+#!/bin/bash
+# bash inputs/brodu2013/campaign/start.sh NAME: run NAME.sh in the background, its output
+# appended to $RUNS/brodu2013-NAME.out, its pid in $RUNS/NAME.pid.
+set -eu
+here=$(cd "$(dirname "$0")" && pwd)
+RUNS=${RUNS:-/root/chute-runs}
+name=${1:?usage: start.sh sweep|spc10cal|next}
+[ -f "$here/$name.sh" ] || { echo "start.sh: no $here/$name.sh" >&2; exit 2; }
+mkdir -p "$RUNS"
+if [ -f "$RUNS/$name.pid" ] && kill -0 "$(cat "$RUNS/$name.pid")" 2>/dev/null; then
+    echo "start.sh: $name is already running (pid $(cat "$RUNS/$name.pid"))" >&2; exit 1
+fi
+RUNS=$RUNS nohup bash "$here/$name.sh" >> "$RUNS/$name.out" 2>&1 &
+echo $! > "$RUNS/$name.pid"
+echo "start.sh: $name started (pid $!), output in $RUNS/$name.out"
