@@ -100,6 +100,8 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
     row["outcome"] = (done or ck or {}).get("outcome")
     row["cpu_seconds"] = info.get("cpu_seconds")
     row["kinetic_energy"] = _last_kinetic_energy(src / "timeseries.nc")
+    if not done:
+        row["drift"] = drift_note(src)
     return row
 
 
@@ -117,17 +119,48 @@ def _last_kinetic_energy(path: Path) -> tuple[float, float] | None:
     return float(t[-1]), float(np.asarray(ke.values)[sel].mean())
 
 
+def drift_note(run_dir: Path) -> str | None:
+    """The steady-state test (`study.steady.drift_test` over the scene's run.steady_span) on
+    the run's kinetic energy as it stands, in words, e.g. "drift over the last 200: +4.1 %
+    (3.2 sigma): not steady yet (needs |drift| <= 5 % and <= 3 sigma)"; None without data."""
+    from . import steady
+    from .scene import load_scene
+
+    run_dir = Path(run_dir)
+    path = run_dir / "timeseries.nc"
+    if not path.is_file() or not (run_dir / "scene.toml").is_file():
+        return None
+    try:
+        span = float(load_scene(run_dir / "scene.toml").run.steady_span)
+    except Exception:  # noqa: BLE001 - an unreadable scene: no note
+        return None
+    ds = netcdf.read(path)
+    if "kinetic_energy" not in ds or ds["kinetic_energy"].size == 0:
+        return None
+    ke = ds["kinetic_energy"]
+    t = np.asarray(ds[ke.dims[0]].values, dtype=float)
+    r = steady.drift_test(t, np.asarray(ke.values, dtype=float), span=span)
+    if not r.enough:
+        return f"drift test needs {span:g} of series (has {t[-1] - t[0]:.0f})"
+    rel = r.drift / abs(r.mean) if r.mean else float("nan")
+    verdict = ("passes" if r.steady else
+               f"not steady yet (needs |drift| <= {steady.DRIFT_REL_TOL:.0%} and <= "
+               f"{steady.DRIFT_K:g} sigma)")
+    return (f"drift over the last {span:g}: {rel:+.1%} ({abs(r.t):.1f} sigma) of "
+            f"{r.mean:.3g}: {verdict}")
+
+
 def status_table(rows: list[dict[str, Any]]) -> str:
     """The markdown table of status.md."""
     lines = ["| point | state | t reached [sqrt(D/g)] | outcome | KE per grain, last 10 [m g D] "
-             "| CPU-s | files |", "|---|---|---|---|---|---|---|"]
+             "| steady-state test | CPU-s | files |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         t = "" if r.get("time") is None else f"{r['time']:g}"
         ke = r.get("kinetic_energy")
         ke = "" if ke is None else f"{ke[1]:.3g} (to t = {ke[0]:g})"
         cpu = "" if r.get("cpu_seconds") is None else f"{r['cpu_seconds']:,.0f}"
         lines.append(f"| `{r['name']}` | {r['state']} | {t} | {r.get('outcome') or ''} | {ke} "
-                     f"| {cpu} | {', '.join(r.get('files', []))} |")
+                     f"| {r.get('drift') or ''} | {cpu} | {', '.join(r.get('files', []))} |")
     return "\n".join(lines) + "\n"
 
 

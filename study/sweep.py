@@ -613,6 +613,12 @@ def collect(root: Path, export: Path | None = None) -> int:
         else:
             what = "unfinished: not started"
         say(f"  {r['name']:<{width}}  {what}")
+        if r["state"] == "partial":
+            from .export import drift_note
+
+            note = drift_note(root / r["name"])
+            if note:
+                say(f"  {'':<{width}}  {note}")
         if r["state"] != "complete":
             last = _last_log_line(root, i)
             if last:

@@ -282,3 +282,27 @@ def test_slurm_script_passes_the_start_state_when_there_is_one(tmp_path):
     script = tmp_path / "s.sbatch"
     script.write_text(text)
     assert subprocess.run(["bash", "-n", str(script)]).returncode == 0
+
+
+def test_drift_note_says_how_far_a_point_is_from_steady(tmp_path):
+    from study.export import drift_note
+
+    (_, scene), = plan(DEMO, ["run.steady_span=200"])
+    d = tmp_path / "p"
+    d.mkdir()
+    (d / "scene.toml").write_text(scene.to_toml())
+    t = np.arange(0.0, 400.0, 0.5)
+    rng = np.random.default_rng(0)
+    noise = 0.01 * rng.standard_normal(t.size)
+    # +10 % per 200 sqrt(D/g): a clear drift; then flat: steady
+    for ke, want in ((10.0 * (1 + 0.0005 * t) + noise, "not steady yet"),
+                     (10.0 + noise, "passes")):
+        xr.Dataset({"kinetic_energy": ("t", ke)}, coords={"t": t}).to_netcdf(d / "timeseries.nc")
+        note = drift_note(d)
+        assert want in note and "over the last 200" in note, note
+        if want == "passes":
+            continue
+        # the slope 0.005 per sqrt(D/g) over 200, relative to the span's mean KE 11.5
+        rel = float(note.split(": ")[1].split("%")[0])
+        assert rel == pytest.approx(100 * 0.005 * 200 / 11.5, abs=0.2), note
+    assert drift_note(tmp_path / "missing") is None
