@@ -8,6 +8,7 @@ scene's value for model inputs, and "not measured" otherwise -- never a guess.
 from __future__ import annotations
 
 import importlib.resources
+import json
 import math
 import tomllib
 from collections.abc import Callable
@@ -588,6 +589,17 @@ def write_report(sweep_dir) -> Path:
         L += [f"### θ = {r.theta_deg:g}: `{r.path.name}`", "",
               f"- source: {r.attr('source', 'unknown')}",
               f"- history: {r.attr('history', 'unknown')}"]
+        src = r.path / "start_source.json"
+        if src.is_file():
+            try:
+                rec = json.loads(src.read_text())
+                L.append(f"- started from: `{rec['directory']}` at its t = {float(rec['time']):g} "
+                         f"({rec.get('outcome', '?')}); this run's clock starts at 0 there, so its "
+                         f"time to steady counts from the switch")
+            except (ValueError, KeyError, TypeError):
+                pass
+        elif (r.path / "started_from.txt").is_file():
+            L.append(f"- started from: `{(r.path / 'started_from.txt').read_text().strip()}`")
         if r.info:
             L.append(f"- run_info.json: `{r.info}`")
         scene_text = (r.path / "scene.toml").read_text() if (r.path / "scene.toml").exists() else r.attr("scene")

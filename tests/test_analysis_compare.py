@@ -69,3 +69,13 @@ def test_cli_refuses_a_run_without_a_steady_window(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "steady observables agree" in (tmp_path / "t.md").read_text()
+
+
+def test_report_names_the_run_a_point_started_from(tmp_path):
+    from analysis.report import write_report
+
+    b = write_run(tmp_path / "sweep" / "theta_deg=16", _flow(seed=4), cost_core_hours=1.0)
+    (b / "start_source.json").write_text(json.dumps(
+        {"directory": "/runs/cheap/theta_deg=16", "time": 1234.5, "step": 1, "outcome": "steady"}))
+    text = write_report(tmp_path / "sweep").read_text()
+    assert "- started from: `/runs/cheap/theta_deg=16` at its t = 1234.5 (steady)" in text
