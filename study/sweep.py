@@ -156,7 +156,12 @@ def prepare(root: Path, points, start_from: Path | None = None,
         saved.write_text(scene.to_toml())
         if start_from is not None and not started:
             _write_start_state(Path(start_from) / name, d)
-    (root / POINTS_FILE).write_text("".join(f"{name}\n" for name, _ in everything))
+    # several commands may share a sweep directory (e.g. --chain from one of its complete
+    # points): points.txt keeps the points listed before and adds the new ones after them
+    listed = root / POINTS_FILE
+    names = [n for n in listed.read_text().splitlines() if n.strip()] if listed.is_file() else []
+    names += [n for n, _ in everything if n not in names]
+    listed.write_text("".join(f"{n}\n" for n in names))
 
 
 def _check_start_sources(root: Path, points, source_root: Path) -> None:

@@ -306,3 +306,10 @@ def test_drift_note_says_how_far_a_point_is_from_steady(tmp_path):
         rel = float(note.split(": ")[1].split("%")[0])
         assert rel == pytest.approx(100 * 0.005 * 200 / 11.5, abs=0.2), note
     assert drift_note(tmp_path / "missing") is None
+
+
+def test_points_file_keeps_the_points_of_earlier_commands(tmp_path):
+    prepare(tmp_path, plan(DEMO, ["channel.theta_deg=20,22"]))
+    prepare(tmp_path, plan(DEMO, ["channel.theta_deg=22,24"]))  # e.g. --chain from 22
+    assert (tmp_path / "points.txt").read_text().split() == ["theta_deg=20", "theta_deg=22",
+                                                            "theta_deg=24"]
