@@ -86,6 +86,9 @@ def _start_note(run: RunData) -> str:
 def compare_runs(reference: str | Path, candidate: str | Path,
                  sigma: float = DEFAULT_SIGMA) -> xr.Dataset:
     """The comparison as a Dataset with dim `quantity` (see the module docstring)."""
+    for d in (reference, candidate):
+        if not Path(d).is_dir():
+            raise FileNotFoundError(f"{d}: no such run directory")
     ra, rb = load_run(reference), load_run(candidate)
     for r in (ra, rb):
         if r.fields is None:

@@ -64,6 +64,9 @@ def test_cli_refuses_a_run_without_a_steady_window(tmp_path):
     r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(a), str(empty)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "no completed averaging window" in r.stderr, r.stderr
+    r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(a), str(tmp_path / "typo")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "typo: no such run directory" in r.stderr, r.stderr
     r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(a), str(a), "--out",
                         str(tmp_path / "t.md"), "--nc", str(tmp_path / "t.nc")],
                        capture_output=True, text=True, timeout=120)
