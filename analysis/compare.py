@@ -181,12 +181,68 @@ def markdown(ds: xr.Dataset) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _chain(run: RunData) -> list[tuple[RunData, float]]:
+    """[(run, offset)] of a run and the runs it started from, oldest first, with each
+    run's time offset on the oldest one's clock (a run started from another at that
+    run's time t0 has offset t0 + the other's offset)."""
+    chain, seen = [], set()
+    cur: RunData | None = run
+    while cur is not None and str(cur.path.resolve()) not in seen:
+        seen.add(str(cur.path.resolve()))
+        chain.append(cur)
+        src = _source_dir(cur)
+        cur = load_run(src) if src is not None else None
+    chain.reverse()
+    out, offset = [], 0.0
+    for k, r in enumerate(chain):
+        if k > 0:
+            offset += float(json.loads((r.path / "start_source.json").read_text())["time"])
+        out.append((r, offset))
+    return out
+
+
+def plot_histories(reference, candidate, path) -> Path:
+    """The kinetic-energy histories of both runs (and of the runs they started from, on
+    one clock), with each run's averaged windows shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._common import steady_windows
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for top, style in ((load_run(reference), "-"), (load_run(candidate), "--")):
+        for r, t0 in _chain(top):
+            ts = r.timeseries
+            if ts is None or "kinetic_energy" not in ts:
+                continue
+            ax.plot(np.asarray(ts["t"].values) + t0, ts["kinetic_energy"].values, style, lw=1.2,
+                    label=f"{r.path.parent.name}/{r.path.name}" + (f" (from t = {t0:g})" if t0 else ""))
+        f = top.fields
+        if f is not None and "window_start" in f.coords:
+            t0 = _chain(top)[-1][1]
+            for i in steady_windows(f):
+                ax.axvspan(float(f.window_start[i]) + t0, float(f.window_end[i]) + t0,
+                           alpha=0.12, color="grey")
+    ax.set_xlabel("t [sqrt(D/g)] (a run started from another continues that run's clock)")
+    ax.set_ylabel("kinetic energy per grain [m g D]")
+    ax.set_title("chute compare: kinetic energy histories (grey: averaged windows)", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="chute compare", description=__doc__.split("\n\n")[0])
     p.add_argument("reference", help="reference run directory (e.g. the paper's settings)")
     p.add_argument("candidate", help="run directory compared with it")
     p.add_argument("--out", help="write the Markdown table here (default: print it)")
     p.add_argument("--nc", help="also write the comparison as netCDF")
+    p.add_argument("--plot", metavar="PNG", help="also draw both kinetic-energy histories")
     p.add_argument("--sigma", type=float, default=DEFAULT_SIGMA,
                    help=f"agreement within this many standard errors (default {DEFAULT_SIGMA:g})")
     args = p.parse_args(argv)
@@ -203,4 +259,6 @@ def main(argv=None) -> int:
     if args.nc:
         ds.to_netcdf(args.nc)
         print(f"chute compare: wrote {args.nc}")
+    if args.plot:
+        print(f"chute compare: wrote {plot_histories(args.reference, args.candidate, args.plot)}")
     return 0

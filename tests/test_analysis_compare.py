@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from analysis.compare import compare_runs, markdown
+from analysis.summary import load_run
 from analysis.synthetic import SyntheticFlow, replace, write_run
 
 from conftest import VENV_BIN
@@ -45,6 +46,10 @@ def test_cost_of_a_fast_forward_counts_the_run_it_started_from(tmp_path):
         {"directory": str(cheap.resolve()), "time": 1200.0, "step": 1, "outcome": "steady"}))
     a = write_run(tmp_path / "a", _flow(seed=5), cost_core_hours=4.0)
     ds = compare_runs(a, b)
+    from analysis.compare import _chain, plot_histories
+
+    assert [(r.path.name, t0) for r, t0 in _chain(load_run(b))] == [("cheap", 0.0), ("b", 1200.0)]
+    assert plot_histories(a, b, tmp_path / "ke.png").stat().st_size > 10_000
     # synthetic runs received 80 % of their wall time as CPU (analysis.synthetic.write_run)
     assert ds.attrs["candidate_cpu_hours"] == pytest.approx(0.8 * (1.0 + 0.5))
     assert ds.attrs["reference_cpu_hours"] == pytest.approx(0.8 * 4.0)
