@@ -100,41 +100,52 @@ def _ke_series(sim: Simulation):
 
 
 def _run_until_steady(sim: Simulation) -> None:
+    """Run in checkpoint chunks until the drift test passes, then restart the averaging
+    windows at the last sampling step (the window in progress closes there, shorter) and
+    record run.windows_after_steady complete windows from it. A run resumed after the
+    detection goes on to the recorded end instead of detecting again."""
     from . import steady
 
     s = sim.scene
     check = s.run.checkpoint_every
+    last = s.steps(s.run.duration)
+    if sim.steady_at is not None and sim.steady_end_step is not None:
+        if sim.step < sim.steady_end_step:
+            sim.run(steps=sim.steady_end_step - sim.step)
+        sim.steady_detected_at = sim.steady_at
+        return
     steady_at = None
     while sim.time < s.run.duration - 0.5 * s.dt:
-        if steady_at is None:
-            sim.run(min(check, s.run.duration - sim.time))
-            series = _ke_series(sim)
-            if series is None:
-                raise SceneError("run.until = \"steady\" needs sampling.enabled = true "
-                                 "(the kinetic-energy time series decides)")
-            t, ke = series
+        sim.run(min(check, s.run.duration - sim.time))
+        series = _ke_series(sim)
+        if series is None:
+            raise SceneError("run.until = \"steady\" needs sampling.enabled = true "
+                             "(the kinetic-energy time series decides)")
+        t, ke = series
+        if sim.rank == 0:
+            verdict = steady.is_steady(t, ke, span=s.run.steady_span)
+        else:
+            verdict = None
+        verdict = sim.comm.bcast(verdict, root=0)
+        if verdict:
+            every, nw = s.sampling.every, sim.window_steps
+            base = (sim.step // every) * every  # the last sample: the windows restart there
+            sim.rebase_windows(base)
+            steady_at = base * s.dt
+            sim.steady_at = steady_at
+            sim.steady_end_step = min(base + s.run.windows_after_steady * nw, last)
             if sim.rank == 0:
-                verdict = steady.is_steady(t, ke, span=s.run.steady_span)
-            else:
-                verdict = None
-            verdict = sim.comm.bcast(verdict, root=0)
-            if verdict:
-                steady_at = sim.time
-                nw = sim.window_steps
-                # finish the window in progress, then windows_after_steady complete ones
-                end = (sim.step // nw + 1 + s.run.windows_after_steady) * nw
-                end = min(end, s.steps(s.run.duration))
-                if sim.rank == 0:
-                    print(f"chute: steady at t = {sim.time:g} sqrt(D/g); recording "
-                          f"{s.run.windows_after_steady} window(s) of {nw * s.dt:g}", flush=True)
-                if end > sim.step:
-                    sim.run(steps=end - sim.step)
-                break
-            if _hopeless(sim, t, ke):
-                sim.arrest_detected_at = sim.time
-                if sim.rank == 0:
-                    print(f"chute: arrested at t = {sim.time:g} sqrt(D/g); stopping", flush=True)
-                break
+                print(f"chute: steady at t = {sim.time:g} sqrt(D/g); recording "
+                      f"{s.run.windows_after_steady} window(s) of {nw * s.dt:g} from "
+                      f"t = {steady_at:g}", flush=True)
+            if sim.steady_end_step > sim.step:
+                sim.run(steps=sim.steady_end_step - sim.step)
+            break
+        if _hopeless(sim, t, ke):
+            sim.arrest_detected_at = sim.time
+            if sim.rank == 0:
+                print(f"chute: arrested at t = {sim.time:g} sqrt(D/g); stopping", flush=True)
+            break
     sim.steady_at = steady_at
     sim.steady_detected_at = steady_at
 

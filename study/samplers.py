@@ -26,6 +26,13 @@ appended to the output) when its last step is sampled, or, if the sampling inter
 not divide Nw, when the first sample of a later window arrives. Window times are
 window_start = w Nw dt and window_end = (w+1) Nw dt [sqrt(D/g)].
 
+`FieldSampler.rebase(step)` restarts the windows at `step` (the steady-state detector's
+step, so that the averaged windows begin when the flow is found steady instead of at the
+next multiple of Nw): the window in progress is closed there, shorter than Nw (its
+window_end is `step` dt, its n_samples what it holds), and window b = (its index + 1)
+then starts at `step`: window w >= b holds step + (w - b) Nw < s <= step + (w - b + 1) Nw
+(times, as above, count from s0).
+
 Per-rank sums are accumulated over the samples of a window without communication and
 reduced once when the window closes (or in `state_dict()`).
 """
@@ -435,6 +442,9 @@ class FieldSampler(_Sampler):
         self._acc_window = -1        # window being accumulated, -1 = none
         self._acc_n = 0              # samples in it
         self._windows: list[dict[str, Any]] = []   # completed windows, in order
+        # windows w >= _base_window start at _base_step + (w - _base_window) Nw (rebase)
+        self._base_step = int(ctx.start_step)
+        self._base_window = 0
         return self
 
     _coord = "window"
@@ -460,10 +470,29 @@ class FieldSampler(_Sampler):
         return -1 if self._marker is None else self._marker
 
     def window_of(self, step: int) -> int:
-        """Window index of a sample at `step` (-1 for steps <= start_step)."""
+        """Window index of a sample at `step` (-1 for steps <= start_step, and for steps
+        before the latest `rebase`, whose windows are closed)."""
         ctx = self._require()
-        rel = int(step) - int(ctx.start_step)
-        return -1 if rel <= 0 else (rel - 1) // int(ctx.window_steps)
+        rel = int(step) - self._base_step
+        return -1 if rel <= 0 else self._base_window + (rel - 1) // int(ctx.window_steps)
+
+    def _window_start_step(self, w: int) -> int:
+        return self._base_step + (int(w) - self._base_window) * int(self._ctx.window_steps)
+
+    def rebase(self, step: int) -> FieldSampler:
+        """Restart the windows at `step` (collective; see the module docstring): close the
+        window in progress there (shorter than a window), and start the next one at
+        `step`. Call at a sampling step, after that step's sample."""
+        self._require()
+        step = int(step)
+        if self._acc_window >= 0 and self._acc_n > 0:
+            w = self._acc_window
+            self._close_window(end_step=step)
+        else:
+            w = self.window_of(step)  # the last window that ended at or before `step`
+        self._base_window = max(w + 1, self._base_window)
+        self._base_step = step
+        return self
 
     def sample(self, snap: Snapshot) -> FieldSampler:
         """Accumulate one sample (collective only when it closes a window)."""
@@ -476,7 +505,7 @@ class FieldSampler(_Sampler):
         self._acc_window = w
         self._accumulate(snap)
         self._acc_n += 1
-        if int(snap.step) - int(ctx.start_step) == (w + 1) * int(ctx.window_steps):
+        if int(snap.step) == self._window_start_step(w + 1):
             self._close_window()
         return self
 
@@ -558,7 +587,7 @@ class FieldSampler(_Sampler):
             out[name] = kinetic[(a, b)]
         return out
 
-    def _close_window(self) -> None:
+    def _close_window(self, end_step: int | None = None) -> None:
         ctx = self._ctx
         tot = self._comm.sum(self._acc)
         t = {}
@@ -570,9 +599,10 @@ class FieldSampler(_Sampler):
         n = self._acc_n
         w = self._acc_window
         row = self._fields(t, n)
-        nw = int(ctx.window_steps)
-        row.update(window=w, window_start=w * nw * ctx.dt, window_end=(w + 1) * nw * ctx.dt,
-                   n_samples=n)
+        end = self._window_start_step(w + 1) if end_step is None else int(end_step)
+        s0 = int(ctx.start_step)  # window times count from the measured run's start
+        row.update(window=w, window_start=(self._window_start_step(w) - s0) * ctx.dt,
+                   window_end=(end - s0) * ctx.dt, n_samples=n)
         self._windows.append(row)
         self._acc[:] = 0.0
         self._acc_n = 0
@@ -670,6 +700,7 @@ class FieldSampler(_Sampler):
             "fs_acc_window": self._acc_window,
             "fs_acc_n": self._acc_n,
             "fs_flushed_window": self._flushed_window,
+            "fs_base": np.array([self._base_step, self._base_window], dtype=np.int64),
         }
         pending = [row for row in self._windows if row["window"] > self._flushed_window]
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
@@ -717,6 +748,8 @@ class FieldSampler(_Sampler):
                 self._views["stress_missing"] += 1
         self._acc_window = int(_scalar(d["fs_acc_window"]))
         self._acc_n = int(_scalar(d["fs_acc_n"]))
+        if "fs_base" in d:  # saved before rebase existed: the windows never moved
+            self._base_step, self._base_window = (int(v) for v in np.asarray(d["fs_base"]))
         flushed = int(_scalar(d["fs_flushed_window"]))
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
         n_pending = len(np.asarray(d["fs_pending_window"]))

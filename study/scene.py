@@ -178,8 +178,8 @@ class Numerics:
 class Run:
     """Attributes:
     duration (float): simulated time (with until = "steady": the maximum) [sqrt(D/g)].
-    until (str): "time" (run for duration) or "steady" (stop once steady, then record
-        `windows_after_steady` averaging windows).
+    until (str): "time" (run for duration) or "steady" (once steady, restart the averaging
+        windows at the detection and record `windows_after_steady` of them, then stop).
     checkpoint_every (float): interval between LAMMPS restart files [sqrt(D/g)].
     steady_span (float): span of the kinetic-energy drift test [sqrt(D/g)].
     windows_after_steady (int): averaging windows recorded once steady.

@@ -94,7 +94,11 @@ class Simulation:
         self._sampling_since = 0.0
         self._history: list[str] = []
         self.outcome = "running"
+        # run.until = "steady": when the detector fired (the windows restart there) and
+        # the step the run then stops at; kept in checkpoints, so a resumed run goes on
+        # recording its windows instead of detecting anew
         self.steady_at: float | None = None
+        self.steady_end_step: int | None = None
         show = sys.stderr.isatty() if progress is None else progress
         self.progress = Progress(enabled=show and self.rank == 0,
                                  status_file=status_file if self.rank == 0 else None)
@@ -259,6 +263,8 @@ class Simulation:
         self._sampling_since = float(ckpt.get("sampling_cpu_since", self._cpu_before)
                                      if "sampling_cpu_seconds" in ckpt else self._cpu_before)
         self.outcome = ckpt.get("outcome", "running")
+        self.steady_at = ckpt.get("steady_at")
+        self.steady_end_step = ckpt.get("steady_end_step")
         self._resume_record = ckpt
         if self.rank == 0:
             (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
@@ -514,6 +520,13 @@ class Simulation:
             raise RunError(f"non-finite kinetic energy at step {self.step} (t = {self.time:g}): "
                            f"the integration blew up; lower numerics.dt")
 
+    def rebase_windows(self, step: int) -> None:
+        """Restart the averaging windows at `step` (`FieldSampler.rebase`; collective):
+        the window in progress closes there and the next one starts there."""
+        for smp in self.samplers:
+            if hasattr(smp, "rebase"):
+                smp.rebase(step)
+
     def _sample(self) -> None:
         """Feed one snapshot to every sampler, timing each part on this rank (CPU):
         "snapshot" (reading the grains), "pair_contacts" (the per-contact read for the
@@ -588,7 +601,8 @@ class Simulation:
                       "sampler": sampler_file.name if sampler_file else None,
                       "wall_seconds": self._wall, "cpu_seconds": cpu, "mpi_ranks": self.size,
                       "outcome": self.outcome, "sampling_cpu_seconds": sampling,
-                      "sampling_cpu_since": self._sampling_since}
+                      "sampling_cpu_since": self._sampling_since,
+                      "steady_at": self.steady_at, "steady_end_step": self.steady_end_step}
             _atomic_write(ck / "latest.json", json.dumps(record, indent=1))
             self._write_run_info(cpu, sampling)
             _prune_checkpoints(ck, keep=KEEP_CHECKPOINTS)
