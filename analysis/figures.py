@@ -603,9 +603,17 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
 REGION_COLORS = {"basal": "tab:brown", "wall": "tab:blue", "core": "tab:green", "rolls": "tab:red"}
 
 
-def plot_local_rheology(run: RunData, ax=None, regime: str | None = None):
+#: What `plot_local_rheology` can put on its vertical axis.
+LOCAL_MU = {"mu": "local μ = |dev σ| / P [1]",
+            "mu_shear": "local μ of the shear stresses alone [1]"}
+
+
+def plot_local_rheology(run: RunData, ax=None, regime: str | None = None, quantity: str = "mu"):
     """Local mu against local I, one point per node, coloured by region, with the
-    paper's averaged mu(I) fits (the run's regime solid, the other dashed)."""
+    paper's averaged mu(I) fits (the run's regime solid, the other dashed).
+
+    quantity: "mu" (|dev sigma|/P, the norm of Sec. VI) or "mu_shear" (its off-diagonal
+    part: the shear stresses without the normal stress differences)."""
     f = one_window(run.fields)
     if not local_rheology.has_stress(f):
         raise Unsupported(f"{run.label}: no stress tensor in fields.nc (needs pair_model granular)")
@@ -617,7 +625,7 @@ def plot_local_rheology(run: RunData, ax=None, regime: str | None = None):
         raise Unsupported(f"{run.label}: no node with a finite local I")
     for region in local_rheology.REGIONS:
         sel = (loc["region"] == region).values
-        x, y = loc["inertial_number"].values[sel], loc["mu"].values[sel]
+        x, y = loc["inertial_number"].values[sel], loc[quantity].values[sel]
         ok = np.isfinite(x) & np.isfinite(y) & (x > 0)
         if ok.any():
             ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5, color=REGION_COLORS[region],
@@ -627,14 +635,14 @@ def plot_local_rheology(run: RunData, ax=None, regime: str | None = None):
         ax.plot(xs, rheology.mu_of_I(xs, fit["mu_s"], fit["mu_2"], fit["I_0"]),
                 "k-" if name == regime else "k--", lw=1.0 if name == regime else 0.7,
                 label=f"paper, {name} (averaged)")
-    own = local_rheology.bulk_fit(loc)
+    own = local_rheology.bulk_fit(loc) if quantity == "mu" else None
     if own is not None:
         ax.plot(xs, rheology.mu_of_I(xs, *own), "-", color="0.5", lw=1.5,
                 label=f"fit to this run's {'rolls' if regime == 'convective' else 'core'}")
     ax.set_xscale("log")
-    ax.set_ylim(0, min(2.0, float(np.nanpercentile(loc["mu"].values, 99)) * 1.2))
+    ax.set_ylim(0, min(2.0, float(np.nanpercentile(loc[quantity].values, 99)) * 1.2))
     ax.set_xlabel("local I = |dev γ̇| D / sqrt(P/ρ_g) [1]")
-    ax.set_ylabel("local μ = |dev σ| / P [1]")
+    ax.set_ylabel(LOCAL_MU[quantity])
     ax.set_title(f"{_run_label(run)} ({regime or 'regime unknown'})", fontsize=9, loc="left")
     ax.legend(fontsize=6, frameon=False, markerscale=3)
     return ax
@@ -649,26 +657,30 @@ def draw_local_rheology(runs: Sequence[RunData], summaries: Sequence[RunSummary]
         if r.fields is not None:
             groups.setdefault(regime_of.get(str(r.path)) or "unclassified", []).append(r)
     written, skipped = [], {}
+    titles = {"mu": "Local μ(I)", "mu_shear": "Local μ(I) of the shear stresses alone "
+                                            "(normal stress differences left out)"}
     for regime, rs in groups.items():
-        name = f"local_rheology_{regime}"
-        rs = [r for r in rs if local_rheology.has_stress(r.fields)]
-        if not rs:
-            skipped[name] = "no run of this regime has the stress tensor in fields.nc"
-            continue
-        plt.close("all")
-        try:
-            fig = _panel_figure(rs, ["stress_zz"], lambda r, ax: plot_local_rheology(r, ax=ax, regime=regime))
-        except (Unsupported, KeyError, ValueError) as exc:
-            skipped[name] = str(exc)
-            continue
-        width_chars = int(fig.get_figwidth() * 15)  # as the paper's figures
-        fig.suptitle("\n".join(textwrap.fill(line, width_chars) for line in
-                               f"Local μ(I), {regime} (beyond Brodu et al. 2013){note}".splitlines()),
-                     fontsize=8)
-        p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        for quantity, suffix in (("mu", ""), ("mu_shear", "_shear")):
+            name = f"local_rheology_{regime}{suffix}"
+            ok = [r for r in rs if local_rheology.has_stress(r.fields)]
+            if not ok:
+                skipped[name] = "no run of this regime has the stress tensor in fields.nc"
+                continue
+            plt.close("all")
+            try:
+                fig = _panel_figure(ok, ["stress_zz"], lambda r, ax, q=quantity: plot_local_rheology(
+                    r, ax=ax, regime=regime, quantity=q))
+            except (Unsupported, KeyError, ValueError) as exc:
+                skipped[name] = str(exc)
+                continue
+            width_chars = int(fig.get_figwidth() * 15)  # as the paper's figures
+            fig.suptitle("\n".join(textwrap.fill(line, width_chars) for line in
+                                   f"{titles[quantity]}, {regime} (beyond Brodu et al. 2013){note}"
+                                   .splitlines()), fontsize=8)
+            p = out / f"{name}.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            written.append(p)
     return written, skipped
 
 

@@ -77,9 +77,10 @@ def test_sweep_figures_are_all_drawn(sweep):
 
 def test_draw_figures_on_one_run_directory(sweep, tmp_path):
     figs = draw_figures(sweep / "theta_deg=20", out_dir=tmp_path)
-    # the paper's figures plus the local mu(I) figure of the run's regime (issue 11)
-    assert len(figs) == len(FIGURE_NUMBERS) + 1 and not figs.skipped
-    assert figs[-1].name.startswith("local_rheology_")
+    # the paper's figures plus the local mu(I) figures of the run's regime (issue 11):
+    # |dev sigma|/P and the shear stresses alone
+    assert len(figs) == len(FIGURE_NUMBERS) + 2 and not figs.skipped
+    assert figs[-2].name.startswith("local_rheology_") and figs[-1].name.endswith("_shear.png")
     assert all(p.suffix == ".png" and p.exists() for p in figs)
 
 
