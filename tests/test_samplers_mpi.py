@@ -62,13 +62,18 @@ def assembly_snapshot(step, rank, size):
                                 radius_ghost=r[order])
 
 
-def run(comm, rank, size, out_dir, state_path=None):
+REBASE_STEP = 130                    # mid-window 1: windows restart there (with --rebase)
+
+
+def run(comm, rank, size, out_dir, state_path=None, rebase=False):
     from study.samplers import make_samplers
     ts, fs = make_samplers(make_ctx(comm))
     for s in STEPS:
         snap = assembly_snapshot(s, rank, size)
         ts.sample(snap)
         fs.sample(snap)
+        if rebase and s == REBASE_STEP:
+            fs.rebase(s)                                  # collective
         if s == STATE_STEP:
             state = ts.state_dict() | fs.state_dict()     # collective
             if state_path is not None and rank == 0:
@@ -78,10 +83,10 @@ def run(comm, rank, size, out_dir, state_path=None):
     return ts, fs
 
 
-def main(out_dir):
+def main(out_dir, rebase=False):
     from mpi4py import MPI
     comm = MPI.COMM_WORLD
-    run(comm, comm.rank, comm.size, out_dir, Path(out_dir) / "state.npz")
+    run(comm, comm.rank, comm.size, out_dir, Path(out_dir) / "state.npz", rebase=rebase)
 
 
 @pytest.mark.mpi
@@ -133,6 +138,46 @@ def ref_ts(out):
     return netcdf.read(out / "timeseries.nc")
 
 
+@pytest.mark.mpi
+def test_windows_restarted_on_two_ranks_match_one_rank_and_resume(tmp_path):
+    """FieldSampler.rebase (the steady-state detection) on 2 ranks: the window cut short
+    and the restarted ones equal the serial run's, and the restart survives a state."""
+    if not MPIRUN.exists():
+        pytest.skip("no mpirun in .venv")
+    out2 = tmp_path / "np2"
+    out2.mkdir()
+    proc = subprocess.run([str(MPIRUN), "-np", "2", sys.executable, __file__, str(out2), "--rebase"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    from study import netcdf
+    from study.samplers import make_samplers
+    out1 = tmp_path / "np1"
+    run(None, 0, 1, out1, rebase=True)
+    a, b = netcdf.read(out1 / "fields.nc"), netcdf.read(out2 / "fields.nc")
+    # [0, 100], [100, 130] cut short, [130, 230]; the samples of 240-250 are in progress
+    np.testing.assert_allclose(a.window_start.values, [0.0, 0.1, 0.13], atol=1e-12)
+    np.testing.assert_allclose(a.window_end.values, [0.1, 0.13, 0.23], atol=1e-12)
+    assert list(a.n_samples.values) == [10, 3, 10]
+    for var in a.variables:
+        np.testing.assert_allclose(b[var].values, a[var].values, rtol=1e-12, atol=1e-12,
+                                   err_msg=var)
+    with np.load(out2 / "state.npz") as f:   # taken at 150, after the restart
+        state = {k: f[k] for k in f.files}
+    ts, fs = make_samplers(make_ctx(None))
+    ts.load_state_dict(state)
+    fs.load_state_dict(state)
+    for s in STEPS:
+        if s > STATE_STEP:
+            snap = assembly_snapshot(s, 0, 1)
+            ts.sample(snap)
+            fs.sample(snap)
+    got = fs.to_dataset()
+    np.testing.assert_allclose(got.window_end.values, a.window_end.values, atol=1e-12)
+    for var in a.data_vars:
+        np.testing.assert_allclose(got[var].values, a[var].values, rtol=1e-12, atol=1e-12,
+                                   err_msg=var)
+
+
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
-    main(sys.argv[1])
+    main(sys.argv[1], rebase="--rebase" in sys.argv[2:])
