@@ -67,11 +67,12 @@ def test_state_of_another_channel_is_refused(tmp_path):
         Simulation(load_scene(None, SMALL + ["channel.W=10"]), out_dir=None, start_from=path)
 
 
-COMMITTED = sorted((ROOT / "results" / "brodu2013").glob("*/state.npz"))
+# the main sweep and its companions (the fast-forward stages): every committed state
+COMMITTED = sorted((ROOT / "results").glob("brodu2013*/*/state.npz"))
 
 
 @pytest.mark.skipif(not COMMITTED, reason="no committed campaign state in results/brodu2013/")
-@pytest.mark.parametrize("path", COMMITTED, ids=[p.parent.name for p in COMMITTED])
+@pytest.mark.parametrize("path", COMMITTED, ids=[f"{p.parent.parent.name}/{p.parent.name}" for p in COMMITTED])
 def test_committed_campaign_states_start_the_paper_scene(path):
     """Every committed state of the campaign (what `make demo-paper` starts from) is a
     state of the paper's scene at its angle: the scene it carries loads, a run starts
