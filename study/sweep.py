@@ -281,8 +281,10 @@ def _run_serial(root: Path, points, *, chain: bool, quiet: bool) -> int:
         if chain and previous is not None and not resume:
             ck = latest_checkpoint(previous)
             start = ck["restart"] if ck else None
-        say(f"chute sweep: {name}: {'resuming' if resume else 'starting'}"
-            f"{' from ' + str(previous) if start else ''}")
+        origin = ""
+        if start is not None and not resume:
+            origin = f" from {previous if chain else d / START_STATE}"
+        say(f"chute sweep: {name}: {'resuming' if resume else 'starting'}{origin}")
         try:
             run_scene(scene, d, resume=resume, start_from=start,
                       progress=None if not quiet else False)
