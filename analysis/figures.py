@@ -771,6 +771,11 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
     """`draw_figures` for loaded runs (and their summaries, if already measured)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # figures an earlier call drew and this one may not (a run changed regime, a figure
+    # the data no longer supports) must not stay beside the new ones
+    # (overview.png is drawn separately, before: draw_overview)
+    for old in (*out.glob("fig[0-9][0-9]_*.png"), *out.glob("local_rheology_*.png")):
+        old.unlink()
     if summaries is None:
         summaries = [measure_run(r) for r in runs if r.fields is not None]
     summaries = [s for s in summaries if s.run.fields is not None]

@@ -54,6 +54,11 @@ def test_report_and_figure_state_the_collapse(tmp_path):
     assert "## Local μ(I) (beyond the paper)" in report
     pngs = list((run / "figures").glob("local_rheology_*.png"))
     assert pngs and all(p.stat().st_size > 1000 for p in pngs)
+    # a figure of a regime the run no longer has does not survive the next drawing
+    stale = run / "figures" / "local_rheology_oscillating.png"
+    stale.write_bytes(pngs[0].read_bytes())
+    write_report(run)
+    assert not stale.exists() and all(p.exists() for p in pngs)
 
 
 def test_runs_without_stress_are_not_measured(uni):
