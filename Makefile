@@ -25,12 +25,14 @@ demo: $(STAMP)
 	$(BIN)/chute figures runs/demo
 
 # A second demo, the paper's own flow: 10 sqrt(D/g) of the reference scene (10,287 grains,
-# the paper's settings) at 21 deg, a convective angle, started from the campaign's newest
-# committed state (results/brodu2013/README.md says how far it is from steady); draws the
-# transverse flow (fig17: the rolls, in a steady convective state) and the Bagnold
-# collapse (fig14). About 4 minutes on one core.
+# the paper's settings) at 21 deg, a convective angle, started from the campaign's steady
+# convective state (the fast-forward candidate's, results/brodu2013-spc10cal/README:
+# steady, two counter-rotating rolls); draws the transverse flow (fig17: the rolls) and
+# the Bagnold collapse (fig14). About 3 minutes on one core. PAPER_SOURCE=results/brodu2013
+# starts from the paper's-settings run instead (still developing: status.md there).
 PAPER_THETA ?= 21
-PAPER_STATE ?= results/brodu2013/theta_deg=$(PAPER_THETA)/state.npz
+PAPER_SOURCE ?= results/brodu2013-spc10cal
+PAPER_STATE ?= $(PAPER_SOURCE)/theta_deg=$(PAPER_THETA)/state.npz
 demo-paper: $(STAMP)
 	$(BIN)/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$(PAPER_THETA) \
 	    --set run.until=time --set run.duration=10 --set run.checkpoint_every=2 \
