@@ -113,7 +113,21 @@ def test_two_ranks_match_one_rank_and_resume_serially(tmp_path):
     assert netcdf.read(out2 / "fields.nc").sizes["window"] == 2
 
     # The 2-rank mid-window state resumes on 1 rank to the same result.
-    with np.load(out2 / "state.npz") as f:
+    ts, fs = resume_serially(out2 / "state.npz")
+    ref = netcdf.read(out1 / "fields.nc")
+    got = fs.to_dataset()
+    # Window 0 was complete but not yet flushed at the state: it travels in the state.
+    assert list(got.window.values) == [0, 1]
+    for var in ref.data_vars:
+        np.testing.assert_allclose(got[var].values, ref[var].values,
+                                   rtol=1e-12, atol=1e-12, err_msg=var)
+    np.testing.assert_allclose(ts.to_dataset().distance, ref_ts(out1).distance, atol=1e-12)
+
+
+def resume_serially(state_file):
+    """Samplers loaded from a saved state and fed the steps after STATE_STEP on 1 rank."""
+    from study.samplers import make_samplers
+    with np.load(state_file) as f:
         state = {k: f[k] for k in f.files}
     ts, fs = make_samplers(make_ctx(None))
     ts.load_state_dict(state)
@@ -123,14 +137,7 @@ def test_two_ranks_match_one_rank_and_resume_serially(tmp_path):
             snap = assembly_snapshot(s, 0, 1)
             ts.sample(snap)
             fs.sample(snap)
-    ref = netcdf.read(out1 / "fields.nc")
-    got = fs.to_dataset()
-    # Window 0 was complete but not yet flushed at the state: it travels in the state.
-    assert list(got.window.values) == [0, 1]
-    for var in ref.data_vars:
-        np.testing.assert_allclose(got[var].values, ref[var].values,
-                                   rtol=1e-12, atol=1e-12, err_msg=var)
-    np.testing.assert_allclose(ts.to_dataset().distance, ref_ts(out1).distance, atol=1e-12)
+    return ts, fs
 
 
 def ref_ts(out):
@@ -161,16 +168,7 @@ def test_windows_restarted_on_two_ranks_match_one_rank_and_resume(tmp_path):
     for var in a.variables:
         np.testing.assert_allclose(b[var].values, a[var].values, rtol=1e-12, atol=1e-12,
                                    err_msg=var)
-    with np.load(out2 / "state.npz") as f:   # taken at 150, after the restart
-        state = {k: f[k] for k in f.files}
-    ts, fs = make_samplers(make_ctx(None))
-    ts.load_state_dict(state)
-    fs.load_state_dict(state)
-    for s in STEPS:
-        if s > STATE_STEP:
-            snap = assembly_snapshot(s, 0, 1)
-            ts.sample(snap)
-            fs.sample(snap)
+    _, fs = resume_serially(out2 / "state.npz")   # taken at 150, after the restart
     got = fs.to_dataset()
     np.testing.assert_allclose(got.window_end.values, a.window_end.values, atol=1e-12)
     for var in a.data_vars:
