@@ -496,7 +496,7 @@ class FieldSampler(_Sampler):
 
     def sample(self, snap: Snapshot) -> FieldSampler:
         """Accumulate one sample (collective only when it closes a window)."""
-        ctx = self._require()
+        self._require()
         w = self.window_of(snap.step)
         if w < 0:
             return self

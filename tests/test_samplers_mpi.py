@@ -100,7 +100,6 @@ def test_two_ranks_match_one_rank_and_resume_serially(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
     from study import netcdf
-    from study.samplers import make_samplers
     out1 = tmp_path / "np1"
     run(None, 0, 1, out1)
     for name in ("timeseries.nc", "fields.nc"):
@@ -157,7 +156,6 @@ def test_windows_restarted_on_two_ranks_match_one_rank_and_resume(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     from study import netcdf
-    from study.samplers import make_samplers
     out1 = tmp_path / "np1"
     run(None, 0, 1, out1, rebase=True)
     a, b = netcdf.read(out1 / "fields.nc"), netcdf.read(out2 / "fields.nc")
