@@ -76,6 +76,21 @@ def cmd_state(args) -> int:
     return 0
 
 
+def cmd_restore(args) -> int:
+    from .restore import is_export_point, restore_point, restore_sweep
+
+    src, out = Path(args.export), Path(args.out)
+    if is_export_point(src):
+        info = restore_point(src, out)
+        _print(f"chute restore: {out} restored at t = {float(info['time']):g} ({info['samplers']}); "
+               f"continue it with: chute run {out / 'scene.toml'} --out {out} --resume")
+        return 0
+    for name, what in restore_sweep(src, out):
+        _print(f"chute restore: {out / name}: {what}")
+    _print(f"continue with the sweep's own command and --out {out} (it resumes every point)")
+    return 0
+
+
 def cmd_contact(args) -> int:
     from .contact import m_eff
     from .scene import load_scene
@@ -214,6 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("run_dir")
     st.add_argument("--out", default=None, help="output file (default RUN_DIR/state.npz)")
     st.set_defaults(func=cmd_state)
+
+    rs = sub.add_parser("restore", help="rebuild lost run directories from their export "
+                                         "(chute sweep --collect DIR --export OUT) to --resume")
+    rs.add_argument("export", help="an export directory (e.g. results/brodu2013) or one of its points")
+    rs.add_argument("--out", required=True, help="the run directory (or sweep directory) to make")
+    rs.set_defaults(func=cmd_restore)
 
     c = sub.add_parser("contact", help="contact-law coefficients; --measure runs binary collisions")
     _add_scene_args(c, optional=True)

@@ -11,8 +11,10 @@ to continue or start from them need:
   (coordinates keep their type): the schema of docs/output-format.md, so `chute report`,
   `chute figures` and `analysis` read the export as they read a run;
 - `state.npz`, the compact state (`study.state`) of the newest checkpoint, which
-  `chute run --start-from` accepts, and `state.json`, that checkpoint's record (time,
-  step, CPU seconds);
+  `chute run --start-from` accepts, `state.json`, that checkpoint's record (time,
+  step, CPU seconds), and `sampler_state.npz`, the samplers' state there (rows, window
+  in progress), with which `chute restore` (`study.restore`) rebuilds a lost run
+  directory that `--resume` continues;
 - `OUT/status.md`, one line per point: where it stands.
 
 Nothing is written for a point that has no run yet. An export is idempotent: running it
@@ -33,6 +35,8 @@ from . import netcdf
 
 #: files copied as they are
 COPIED = ("scene.toml", "run_info.json", "complete.json", "start_source.json")
+#: the samplers' state of the newest checkpoint (`chute restore` continues from it)
+SAMPLER_STATE = "sampler_state.npz"
 #: netCDF outputs rewritten as float32 + zlib
 COMPRESSED = ("timeseries.nc", "fields.nc")
 STATUS_FILE = "status.md"
@@ -94,6 +98,8 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         compact_run(src, dst / "state.npz")
         (dst / "state.json").write_text(json.dumps(ck, indent=1) + "\n")
         row["files"] += ["state.npz", "state.json"]
+        if _export_sampler_state(src, ck, dst / SAMPLER_STATE):
+            row["files"].append(SAMPLER_STATE)
     info = _read_json(src / "run_info.json") or {}
     row["state"] = "complete" if done else ("partial" if ck else "not started")
     row["time"] = (done or ck or {}).get("time")
@@ -103,6 +109,23 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
     if not done:
         row["drift"] = drift_note(src)
     return row
+
+
+def _export_sampler_state(src: Path, ck: dict, out: Path) -> bool:
+    """The samplers' state of the checkpoint `ck` (compressed), so that `chute restore`
+    continues the window in progress; False (and no file) if the checkpoint has none."""
+    name = ck.get("sampler")
+    path = src / "checkpoints" / Path(name).name if name else None
+    if path is None or not path.is_file():
+        if out.exists():
+            out.unlink()
+        return False
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, out)
+    return True
 
 
 def _last_kinetic_energy(path: Path) -> tuple[float, float] | None:

@@ -295,6 +295,31 @@ class TimeSeriesSampler(_Sampler):
         self._n_written = int((steps <= flushed).sum()) if flushed >= 0 else 0
         return self
 
+    def load_rows(self, ds: xr.Dataset, *, through_step: int) -> TimeSeriesSampler:
+        """Take the rows of a timeseries.nc Dataset up to `through_step` as sampled and on
+        disk: `chute restore` of an export without the samplers' state. Call after prepare.
+
+        The x reference is left unset; `reanchor_distance` sets it.
+        """
+        self._require()
+        keep = np.asarray(ds["step"].values, dtype=np.int64) <= int(through_step)
+        for key in self._columns():
+            self._rows[key] = np.asarray(ds[key].values)[keep].tolist()
+        self._x0 = None
+        steps = self._rows["step"]
+        self._restore_marker(int(steps[-1]) if steps else -1)
+        self._n_written = len(steps)
+        return self
+
+    def reanchor_distance(self, mean_x: float) -> TimeSeriesSampler:
+        """Continue `distance` across a restart whose image flags are lost (a compact
+        state is wrapped into the box): `mean_x` is the grains' mean x now, at the step
+        of the last row, whose distance the next rows continue from."""
+        self._require()
+        last = self._rows["distance"][-1] if self._rows["distance"] else 0.0
+        self._x0 = float(mean_x) - float(last)
+        return self
+
     # -- results ------------------------------------------------------------------------
 
     def kinetic_energy_series(self) -> tuple[np.ndarray, np.ndarray]:
@@ -492,6 +517,18 @@ class FieldSampler(_Sampler):
             w = self.window_of(step)  # the last window that ended at or before `step`
         self._base_window = max(w + 1, self._base_window)
         self._base_step = step
+        return self
+
+    def continue_after(self, flushed_window: int, step: int) -> FieldSampler:
+        """Windows after a lost partial window (`chute restore` of an export without the
+        samplers' state): windows up to `flushed_window` (-1: none) are on disk, nothing
+        is accumulated, and the next window starts at `step`. Call after prepare."""
+        self._require()
+        self._restore_marker(int(flushed_window))
+        self._acc[:] = 0.0
+        self._acc_window, self._acc_n, self._windows = -1, 0, []
+        self._base_window = int(flushed_window) + 1
+        self._base_step = int(step)
         return self
 
     def sample(self, snap: Snapshot) -> FieldSampler:

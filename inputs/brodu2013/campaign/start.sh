@@ -7,6 +7,8 @@ RUNS=${RUNS:-/root/chute-runs}
 name=${1:?usage: start.sh sweep|spc10cal|next}
 [ -f "$here/$name.sh" ] || { echo "start.sh: no $here/$name.sh" >&2; exit 2; }
 mkdir -p "$RUNS"
+# a lost run directory comes back from its committed export first (restore.sh)
+[ "$name" = restore ] || RUNS=$RUNS bash "$here/restore.sh" | grep -v ": kept:" || true
 if [ -f "$RUNS/$name.pid" ] && kill -0 "$(cat "$RUNS/$name.pid")" 2>/dev/null; then
     echo "start.sh: $name is already running (pid $(cat "$RUNS/$name.pid"))" >&2; exit 1
 fi

@@ -1,0 +1,157 @@
+"""Rebuild run directories from their committed export (`chute restore EXPORT --out DIR`).
+
+A campaign runs outside the checkout and what it produced is safe only once exported
+(`study.export`): per point `scene.toml`, `timeseries.nc`, `fields.nc` (float32),
+`state.npz` (the newest checkpoint as a compact state), `state.json` (its record) and
+`sampler_state.npz` (the samplers' state at that checkpoint). When the run directory
+is lost, `restore_point` makes a new one that `chute run --resume` (and a `chute sweep`
+over it) continues as if it were the lost run at its last exported checkpoint:
+
+- the same step and clock (time = step x dt goes on from the exported time), the
+  CPU and wall seconds so far, the outcome and the steady-state detection;
+- every time-series row and every closed window (on disk as float64 again, with the
+  values of the float32 export), and, with `sampler_state.npz`, the window in progress;
+- `distance` continues (the compact state is wrapped into the box: its reference is
+  moved by the grains' mean x, `TimeSeriesSampler.reanchor_distance`).
+
+What differs from the lost run: the contact histories (tangential springs) start from
+zero and rebuild within one contact time, so the trajectory is not the lost run's to
+the bit; float32 rounding of the exported velocities (7 digits). An export written
+before `sampler_state.npz` existed restores with its rows and closed windows, but the
+window in progress is lost: the windows restart at the restored step (`restored.json`
+says so); a point whose steady-state window was in progress refuses that (it would
+average less than its window).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import netcdf
+from .errors import SceneError
+from .export import COPIED, SAMPLER_STATE
+#: provenance of a restored run directory
+RESTORED = "restored.json"
+
+
+def _widen(src: Path, dst: Path) -> None:
+    """A float32 export file back as float64 data (the schema a live run appends to)."""
+    ds = netcdf.read(src).load()
+    for name, var in ds.data_vars.items():
+        if var.dtype == np.float32:
+            ds[name] = var.astype(np.float64)
+    netcdf.write_atomic(ds, dst)
+
+
+def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
+    """Make run directory `dst` from export point `src`; returns the `restored.json` record.
+
+    Raises:
+        SceneError: `src` is not an export point with a state, or `dst` already holds a
+            run, or a steady-state window in progress cannot be restored.
+    """
+    from .build import FLOWING
+    from .scene import load_scene
+    from .simulation import CHECKPOINT_DIR, Simulation
+    from .state import load_state
+
+    src, dst = Path(src), Path(dst)
+    for name in ("scene.toml", "state.npz", "state.json"):
+        if not (src / name).is_file():
+            raise SceneError(f"chute restore: {src} has no {name}: restore from a point of a "
+                             f"`chute sweep --collect DIR --export OUT` directory")
+    if (dst / CHECKPOINT_DIR / "latest.json").is_file() or (dst / "complete.json").is_file():
+        raise SceneError(f"chute restore: {dst} already holds a run; continue it with "
+                         f"`chute run --resume`, or restore into another directory")
+    record = json.loads((src / "state.json").read_text())
+    step = int(record["step"])
+    exact = (src / SAMPLER_STATE).is_file()
+    if not exact and record.get("steady_at") is not None and not (src / "complete.json").is_file():
+        raise SceneError(f"chute restore: {src} was averaging its steady-state window at "
+                         f"t = {record['time']:g} and its export has no {SAMPLER_STATE} (exported "
+                         f"before chute-study kept it): the window in progress cannot be restored. "
+                         f"Start a new run from its state instead: chute run {src / 'scene.toml'} "
+                         f"--start-from {src / 'state.npz'}")
+    scene = load_scene(src / "scene.toml")
+    state = load_state(src / "state.npz")
+    if int(state["step"]) != step:
+        raise SceneError(f"chute restore: {src}/state.npz is at step {int(state['step'])} but "
+                         f"state.json says {step}: re-export the point")
+    mean_x = float(np.mean(np.asarray(state["x"])[np.asarray(state["type"]) == FLOWING, 0]))
+
+    ck = dst / CHECKPOINT_DIR
+    ck.mkdir(parents=True, exist_ok=True)
+    for name in COPIED:
+        if (src / name).is_file():
+            shutil.copy2(src / name, dst / name)
+    for name in ("timeseries.nc", "fields.nc"):
+        if (src / name).is_file():
+            _widen(src / name, dst / name)
+
+    with Simulation(scene, out_dir=None, start_from=src / "state.npz", progress=False) as sim:
+        sim.command(f"reset_timestep {step}")
+        sim.step = step
+        ts, fs = sim.samplers
+        if exact:
+            with np.load(src / SAMPLER_STATE, allow_pickle=False) as z:
+                saved = {k: z[k] for k in z.files}
+            for i, smp in enumerate(sim.samplers):
+                smp.load_state_dict({k[len(f"{i}:"):]: v for k, v in saved.items()
+                                     if k.startswith(f"{i}:")})
+        else:
+            ts.load_rows(netcdf.read(dst / "timeseries.nc"), through_step=step)
+            flushed = -1
+            if (dst / "fields.nc").is_file():
+                windows = netcdf.read(dst / "fields.nc")["window"].values
+                flushed = int(windows.max()) if windows.size else -1
+            fs.continue_after(flushed, step)
+        ts.reanchor_distance(mean_x)
+        out: dict[str, np.ndarray] = {}
+        for i, smp in enumerate(sim.samplers):
+            out.update({f"{i}:{k}": np.asarray(v) for k, v in smp.state_dict().items()})
+        sim.command(f"write_restart {ck / f'restart.{step}'}")
+    np.savez(ck / f"sampler.{step}.npz", **out)
+    rec = dict(record, restart=f"restart.{step}", sampler=f"sampler.{step}.npz")
+    (ck / "latest.json").write_text(json.dumps(rec, indent=1))
+    info = {"from": str(src.resolve()), "time": record.get("time"), "step": step,
+            "samplers": "exact" if exact else
+            f"rebuilt from the export's netCDF files (no {SAMPLER_STATE}): the window in "
+            f"progress was lost and the windows restart at this step",
+            "contact_histories": "rebuilt (start from zero)"}
+    (dst / RESTORED).write_text(json.dumps(info, indent=1) + "\n")
+    return info
+
+
+def restore_sweep(src: str | Path, dst: str | Path) -> list[tuple[str, str]]:
+    """Restore every point of export `src` that has a state into `dst/POINT`; points
+    already in `dst` are kept. Returns (point, what was done) pairs."""
+    from .sweep import POINTS_FILE
+
+    src, dst = Path(src), Path(dst)
+    if not src.is_dir():
+        raise SceneError(f"chute restore: no export directory {src}")
+    points = sorted(p for p in src.iterdir() if p.is_dir() and (p / "state.npz").is_file())
+    if not points:
+        raise SceneError(f"chute restore: {src} holds no exported point (no */state.npz)")
+    dst.mkdir(parents=True, exist_ok=True)
+    done = []
+    for p in points:
+        d = dst / p.name
+        if (d / "checkpoints" / "latest.json").is_file() or (d / "complete.json").is_file():
+            done.append((p.name, "kept: already holds a run"))
+            continue
+        info = restore_point(p, d)
+        done.append((p.name, f"restored at t = {float(info['time']):g}"))
+    listed = src / POINTS_FILE
+    if listed.is_file() and not (dst / POINTS_FILE).is_file():
+        shutil.copy2(listed, dst / POINTS_FILE)
+    return done
+
+
+def is_export_point(path: str | Path) -> bool:
+    return (Path(path) / "state.npz").is_file() and (Path(path) / "state.json").is_file()
