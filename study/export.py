@@ -122,6 +122,9 @@ def _export_sampler_state(src: Path, ck: dict, out: Path) -> bool:
         return False
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
+    # the partial window's sums (4.4 MB for the paper's grid) as float32, like the
+    # exported fields: 7 digits, far below the statistical error of a window's mean
+    arrays = {k: v.astype(np.float32) if k.endswith(":fs_acc") else v for k, v in arrays.items()}
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}.npz")
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, out)

@@ -10,7 +10,8 @@ over it) continues as if it were the lost run at its last exported checkpoint:
 - the same step and clock (time = step x dt goes on from the exported time), the
   CPU and wall seconds so far, the outcome and the steady-state detection;
 - every time-series row and every closed window (on disk as float64 again, with the
-  values of the float32 export), and, with `sampler_state.npz`, the window in progress;
+  values of the float32 export), and, with `sampler_state.npz`, the window in progress
+  (its sums rounded to float32 in the export);
 - `distance` continues (the compact state is wrapped into the box: its reference is
   moved by the grains' mean x, `TimeSeriesSampler.reanchor_distance`).
 
