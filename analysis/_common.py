@@ -11,8 +11,10 @@ here work on ONE window (dims (z, y)) and
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
@@ -34,6 +36,21 @@ DILUTE_PACKING_FRACTION = 0.1
 TIME = "t"
 #: Its name in timeseries.nc files written before the rename (study.netcdf.LEGACY_TIME).
 LEGACY_TIME = "time"
+
+#: Provenance of a run started from another sweep's state (study.sweep.START_SOURCE).
+START_SOURCE = "start_source.json"
+
+
+def read_start_source(run_dir: str | Path) -> dict | None:
+    """The `start_source.json` record of a point started from another sweep
+    (`chute sweep --start-from`): directory, time (float, of the source's clock), step,
+    outcome; None when the point has none or it is unreadable."""
+    try:
+        rec = json.loads((Path(run_dir) / START_SOURCE).read_text())
+        rec["time"] = float(rec["time"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return rec if "directory" in rec else None
 
 
 def upgrade_timeseries(ds: xr.Dataset) -> xr.Dataset:

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._common import attrs
+from ._common import attrs, read_start_source
 from .summary import QUANTITIES, RunData, load_run, measure_run, run_cpu_hours
 
 #: a difference within this many standard errors counts as agreement
@@ -45,14 +45,11 @@ NOT_STEADY = ("time_to_steady", "time_to_arrest", "averaging_time")
 
 def _source_dir(run: RunData) -> Path | None:
     """The run directory a run started from, when recorded and present."""
-    rec = run.path / "start_source.json"
-    if rec.is_file():
-        try:
-            d = Path(json.loads(rec.read_text())["directory"])
-        except (ValueError, KeyError):
-            return None
-        return d if d.is_dir() else None
-    return None
+    rec = read_start_source(run.path)
+    if rec is None:
+        return None
+    d = Path(rec["directory"])
+    return d if d.is_dir() else None
 
 
 def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
@@ -69,15 +66,11 @@ def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
 
 
 def _start_note(run: RunData) -> str:
-    rec = run.path / "start_source.json"
-    if rec.is_file():
-        try:
-            r = json.loads(rec.read_text())
-            found = "" if Path(r["directory"]).is_dir() else " (not found here: its cost is not counted)"
-            return (f"started from {r['directory']} at t = {float(r['time']):g} "
-                    f"({r.get('outcome', '?')}){found}")
-        except (ValueError, KeyError, TypeError):
-            pass
+    r = read_start_source(run.path)
+    if r is not None:
+        found = "" if Path(r["directory"]).is_dir() else " (not found here: its cost is not counted)"
+        return (f"started from {r['directory']} at t = {r['time']:g} "
+                f"({r.get('outcome', '?')}){found}")
     if (run.path / "started_from.txt").is_file():
         return "started from " + (run.path / "started_from.txt").read_text().strip()
     return "started from the drop"
@@ -196,7 +189,7 @@ def _chain(run: RunData) -> list[tuple[RunData, float]]:
     out, offset = [], 0.0
     for k, r in enumerate(chain):
         if k > 0:
-            offset += float(json.loads((r.path / "start_source.json").read_text())["time"])
+            offset += read_start_source(r.path)["time"]
         out.append((r, offset))
     return out
 

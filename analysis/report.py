@@ -8,7 +8,6 @@ scene's value for model inputs, and "not measured" otherwise -- never a guess.
 from __future__ import annotations
 
 import importlib.resources
-import json
 import math
 import tomllib
 from collections.abc import Callable
@@ -18,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import regimes, rheology
-from ._common import Z0, steady_windows_note
+from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .summary import (QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours,
                       run_cpu_hours, summary_dataset)
@@ -589,15 +588,11 @@ def write_report(sweep_dir) -> Path:
         L += [f"### θ = {r.theta_deg:g}: `{r.path.name}`", "",
               f"- source: {r.attr('source', 'unknown')}",
               f"- history: {r.attr('history', 'unknown')}"]
-        src = r.path / "start_source.json"
-        if src.is_file():
-            try:
-                rec = json.loads(src.read_text())
-                L.append(f"- started from: `{rec['directory']}` at its t = {float(rec['time']):g} "
-                         f"({rec.get('outcome', '?')}); this run's clock starts at 0 there, so its "
-                         f"time to steady counts from the switch")
-            except (ValueError, KeyError, TypeError):
-                pass
+        rec = read_start_source(r.path)
+        if rec is not None:
+            L.append(f"- started from: `{rec['directory']}` at its t = {rec['time']:g} "
+                     f"({rec.get('outcome', '?')}); this run's clock starts at 0 there, so its "
+                     f"time to steady counts from the switch")
         elif (r.path / "started_from.txt").is_file():
             L.append(f"- started from: `{(r.path / 'started_from.txt').read_text().strip()}`")
         if r.info:

@@ -58,7 +58,7 @@ POINTS_FILE = "points.txt"
 #: in a point started from another sweep (--start-from): the state it starts from, and
 #: where that state came from
 START_STATE = "start_state.npz"
-START_SOURCE = "start_source.json"
+START_SOURCE = "start_source.json"  # read by analysis._common.read_start_source
 SLURM_SCRIPT = "sweep.sbatch"
 SLURM_LOG_DIR = "slurm"
 #: file a point's `chute run` writes its progress to (--jobs) and its output log
