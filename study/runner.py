@@ -128,9 +128,9 @@ def _run_until_steady(sim: Simulation) -> None:
             verdict = None
         verdict = sim.comm.bcast(verdict, root=0)
         if verdict:
-            every, nw = s.sampling.every, sim.window_steps
+            every, nw = s.sampling.every, sim.steady_window_steps
             base = (sim.step // every) * every  # the last sample: the windows restart there
-            sim.rebase_windows(base)
+            sim.rebase_windows(base, window_steps=nw)
             steady_at = base * s.dt
             sim.steady_at = steady_at
             sim.steady_end_step = min(base + s.run.windows_after_steady * nw, last)

@@ -470,6 +470,7 @@ class FieldSampler(_Sampler):
         # windows w >= _base_window start at _base_step + (w - _base_window) Nw (rebase)
         self._base_step = int(ctx.start_step)
         self._base_window = 0
+        self._nw = int(ctx.window_steps)  # window length [steps] (resize_windows changes it)
         return self
 
     _coord = "window"
@@ -499,15 +500,17 @@ class FieldSampler(_Sampler):
         before the latest `rebase`, whose windows are closed)."""
         ctx = self._require()
         rel = int(step) - self._base_step
-        return -1 if rel <= 0 else self._base_window + (rel - 1) // int(ctx.window_steps)
+        return -1 if rel <= 0 else self._base_window + (rel - 1) // self._nw
 
     def _window_start_step(self, w: int) -> int:
-        return self._base_step + (int(w) - self._base_window) * int(self._ctx.window_steps)
+        return self._base_step + (int(w) - self._base_window) * self._nw
 
-    def rebase(self, step: int) -> FieldSampler:
+    def rebase(self, step: int, window_steps: int | None = None) -> FieldSampler:
         """Restart the windows at `step` (collective; see the module docstring): close the
         window in progress there (shorter than a window), and start the next one at
-        `step`. Call at a sampling step, after that step's sample."""
+        `step`, `window_steps` long from then on if given (the steady-state windows'
+        length, or a new sampling.window on resume). Call at a sampling step, after that
+        step's sample."""
         self._require()
         step = int(step)
         if self._acc_window >= 0 and self._acc_n > 0:
@@ -517,7 +520,17 @@ class FieldSampler(_Sampler):
             w = self.window_of(step)  # the last window that ended at or before `step`
         self._base_window = max(w + 1, self._base_window)
         self._base_step = step
+        if window_steps is not None:
+            if int(window_steps) <= 0:
+                raise ValueError(f"FieldSampler.rebase: window_steps {window_steps} must be > 0")
+            self._nw = int(window_steps)
         return self
+
+    @property
+    def window_steps(self) -> int:
+        """The current window length [steps] (ctx.window_steps until a rebase changes it)."""
+        self._require()
+        return self._nw
 
     def continue_after(self, flushed_window: int, step: int) -> FieldSampler:
         """Windows after a lost partial window (`chute restore` of an export without the
@@ -738,6 +751,7 @@ class FieldSampler(_Sampler):
             "fs_acc_n": self._acc_n,
             "fs_flushed_window": self._flushed_window,
             "fs_base": np.array([self._base_step, self._base_window], dtype=np.int64),
+            "fs_nw": np.int64(self._nw),
         }
         pending = [row for row in self._windows if row["window"] > self._flushed_window]
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
@@ -787,6 +801,8 @@ class FieldSampler(_Sampler):
         self._acc_n = int(_scalar(d["fs_acc_n"]))
         if "fs_base" in d:  # saved before rebase existed: the windows never moved
             self._base_step, self._base_window = (int(v) for v in np.asarray(d["fs_base"]))
+        # saved before the length was kept: the run's sampling.window (Simulation fills it in)
+        self._nw = int(_scalar(d["fs_nw"])) if "fs_nw" in d else int(self._ctx.window_steps)
         flushed = int(_scalar(d["fs_flushed_window"]))
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
         n_pending = len(np.asarray(d["fs_pending_window"]))

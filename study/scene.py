@@ -183,6 +183,8 @@ class Run:
     checkpoint_every (float): interval between LAMMPS restart files [sqrt(D/g)].
     steady_span (float): span of the kinetic-energy drift test [sqrt(D/g)].
     windows_after_steady (int): averaging windows recorded once steady.
+    steady_window (float | None): their length [sqrt(D/g)] (None: sampling.window), e.g.
+        5 windows of 100 for a 500 average with a block error instead of one of 500.
     thermo_every (int): LAMMPS thermo output interval in log.lammps [steps].
     """
 
@@ -191,6 +193,7 @@ class Run:
     checkpoint_every: float = 50.0
     steady_span: float = 200.0
     windows_after_steady: int = 1
+    steady_window: float | None = None
     thermo_every: int = 10_000
 
 
@@ -498,6 +501,8 @@ def validate(s: Scene) -> None:
     _require(r.checkpoint_every > 0.0, "run.checkpoint_every", r.checkpoint_every, "> 0 [sqrt(D/g)]")
     _require(r.steady_span > 0.0, "run.steady_span", r.steady_span, "> 0 [sqrt(D/g)]")
     _require(r.windows_after_steady >= 1, "run.windows_after_steady", r.windows_after_steady, ">= 1")
+    _require(r.steady_window is None or r.steady_window > 0.0, "run.steady_window",
+             r.steady_window, "> 0 [sqrt(D/g)] (or leave it out: sampling.window)")
     _require(r.thermo_every >= 1, "run.thermo_every", r.thermo_every, ">= 1 [steps]")
     sm = s.sampling
     _require(sm.every >= 1, "sampling.every", sm.every, ">= 1 [steps]")

@@ -248,8 +248,13 @@ class Simulation:
             raise SceneError(f"--resume: no complete checkpoint in {self.out_dir / CHECKPOINT_DIR}; "
                              f"run without --resume to start afresh")
         saved = self.out_dir / "scene.toml"
+        self._saved_window_steps = None
         if saved.is_file():
-            check_resumable(load_scene(saved), self.scene)
+            old = load_scene(saved)
+            check_resumable(old, self.scene)
+            # the window length a checkpoint written before it kept its own was using
+            self._saved_window_steps = (_steady_window_steps(old) if ckpt.get("steady_at") is not None
+                                        else _window_steps(old))
         self.command(f"log {self.out_dir / 'log.lammps'} append")
         self.commands(resume_commands(self.scene, ckpt["restart"]))
         self.step = int(self.lmp.extract_global("ntimestep"))
@@ -294,8 +299,13 @@ class Simulation:
     def window_steps(self) -> int:
         """Averaging window in steps: a whole number of sampling intervals, rounded down
         so that a run.duration that is a multiple of sampling.window holds all its windows."""
-        every = self.scene.sampling.every
-        return max(every, (self.scene.steps(self.scene.sampling.window) // every) * every)
+        return _window_steps(self.scene)
+
+    @property
+    def steady_window_steps(self) -> int:
+        """Length of the windows recorded once steady (run.steady_window, default
+        sampling.window) in steps, rounded down as window_steps."""
+        return _steady_window_steps(self.scene)
 
     def global_attrs(self) -> dict:
         s = self.scene
@@ -338,9 +348,17 @@ class Simulation:
             mine = None
             if self.rank == 0:
                 mine = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+                if (hasattr(smp, "rebase") and "fs_nw" not in mine
+                        and self._saved_window_steps is not None):
+                    mine["fs_nw"] = self._saved_window_steps
             smp.load_state_dict(mine)
             if self.out_dir is not None and self.rank == 0 and hasattr(smp, "truncate_outputs"):
                 smp.truncate_outputs(self.out_dir, self.step)
+            target = self.steady_window_steps if self.steady_at is not None else self.window_steps
+            if hasattr(smp, "rebase") and smp.window_steps != target:
+                # sampling.window (or run.steady_window) changed on resume: the window in
+                # progress closes here and windows of the new length start
+                smp.rebase(self.step, window_steps=target)
 
     # -- per-atom data -------------------------------------------------------------
     def _gather_local(self, name: str) -> np.ndarray:
@@ -520,12 +538,13 @@ class Simulation:
             raise RunError(f"non-finite kinetic energy at step {self.step} (t = {self.time:g}): "
                            f"the integration blew up; lower numerics.dt")
 
-    def rebase_windows(self, step: int) -> None:
+    def rebase_windows(self, step: int, window_steps: int | None = None) -> None:
         """Restart the averaging windows at `step` (`FieldSampler.rebase`; collective):
-        the window in progress closes there and the next one starts there."""
+        the window in progress closes there and the next one starts there, `window_steps`
+        long from then on if given."""
         for smp in self.samplers:
             if hasattr(smp, "rebase"):
-                smp.rebase(step)
+                smp.rebase(step, window_steps=window_steps)
 
     def _sample(self) -> None:
         """Feed one snapshot to every sampler, timing each part on this rank (CPU):
@@ -658,6 +677,16 @@ class Simulation:
         self.close()
 
 
+def _window_steps(scene: Scene, window: float | None = None) -> int:
+    every = scene.sampling.every
+    w = scene.sampling.window if window is None else window
+    return max(every, (scene.steps(w) // every) * every)
+
+
+def _steady_window_steps(scene: Scene) -> int:
+    return _window_steps(scene, scene.run.steady_window)
+
+
 # -- checkpoint helpers ---------------------------------------------------------------
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -691,8 +720,9 @@ def _prune_checkpoints(ck: Path, keep: int) -> None:
 
 #: Sections a resumed run may change (how long to run, how to stop, logging, dumps).
 RESUMABLE_CHANGES = ("run", "output")
-#: Single keys a resumed run may change: they set speed only, never the physics.
-RESUMABLE_KEYS = (("numerics", "skin"),)
+#: Single keys a resumed run may change: they set speed or the averaging, never the
+#: physics (a new sampling.window closes the window in progress at the resume step).
+RESUMABLE_KEYS = (("numerics", "skin"), ("sampling", "window"))
 
 
 def check_resumable(saved: Scene, new: Scene) -> None:
@@ -707,7 +737,8 @@ def check_resumable(saved: Scene, new: Scene) -> None:
         if a[section] != b.get(section):
             diff = _first_diff(a[section], b.get(section), section)
             raise SceneError(f"--resume: {diff} differs from the run directory's scene.toml; "
-                             f"only [run] and [output] may change on resume. Use a new --out")
+                             f"only [run], [output], numerics.skin and sampling.window may change "
+                             f"on resume. Use a new --out")
 
 
 def _first_diff(a, b, prefix):

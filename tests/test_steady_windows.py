@@ -82,6 +82,46 @@ def test_until_steady_records_its_windows_from_the_detection(tmp_path, monkeypat
     assert steady_windows(load_run(tmp_path / "run").fields) == [2]
 
 
+def test_steady_windows_of_their_own_length(tmp_path, monkeypatch):
+    """run.steady_window: transient windows of sampling.window (1.0), then, from the
+    detection (forced at t = 1.5), run.windows_after_steady = 3 windows of 0.4, resumed
+    from a checkpoint in the middle of them with the length kept."""
+    monkeypatch.setattr(steady, "is_steady", lambda t, ke, **kw: float(t[-1]) >= 1.4)
+    s = _scene('run.until="steady"', "run.duration=10.0", "run.checkpoint_every=0.5",
+               "run.windows_after_steady=3", "run.steady_window=0.4")
+    out = tmp_path / "run"
+    every = s.sampling.every
+    w_long = (s.steps(1.0) // every) * every
+    w_short = (s.steps(0.4) // every) * every
+    sim = Simulation(s, out, progress=False)
+    try:
+        assert (sim.window_steps, sim.steady_window_steps) == (w_long, w_short)
+        sim.run(1.5)  # what _run_until_steady does up to the detection, by hand
+        base = (sim.step // every) * every
+        sim.rebase_windows(base, window_steps=sim.steady_window_steps)
+        sim.steady_at, sim.steady_end_step = base * s.dt, base + 3 * w_short
+        sim.run(0.5)  # into the second short window: then the machine goes down
+        sim.checkpoint()
+    finally:
+        sim.close()
+    rec = runner.run_scene(s, out, resume=True, progress=False)
+    assert rec["step"] == base + 3 * w_short
+    import xarray as xr
+
+    with xr.open_dataset(out / "fields.nc") as f, xr.open_dataset(out / "timeseries.nc") as ts:
+        starts = [0, w_long, base, base + w_short, base + 2 * w_short]
+        ends = [w_long, base, base + w_short, base + 2 * w_short, base + 3 * w_short]
+        np.testing.assert_allclose(f.window_start.values, np.array(starts) * s.dt, atol=1e-9)
+        np.testing.assert_allclose(f.window_end.values, np.array(ends) * s.dt, atol=1e-9)
+        st = ts["step"].values
+        for i, (lo, hi) in enumerate(zip(starts, ends)):
+            assert int(((st > lo) & (st <= hi)).sum()) == int(f.n_samples[i]) == (hi - lo) // every
+    from analysis.summary import load_run
+    from analysis._common import steady_windows
+
+    assert steady_windows(load_run(out).fields) == [2, 3, 4]
+
+
 def test_a_run_resumed_after_the_detection_goes_on_to_the_same_end(tmp_path, monkeypatch):
     monkeypatch.setattr(steady, "is_steady", lambda t, ke, **kw: float(t[-1]) >= 1.4)
     s = _scene('run.until="steady"', "run.duration=10.0", "run.checkpoint_every=0.5",
@@ -110,3 +150,44 @@ def test_a_run_resumed_after_the_detection_goes_on_to_the_same_end(tmp_path, mon
         np.testing.assert_allclose(f.window_start.values[-2:],
                                    [base * s.dt, (base + sim.window_steps) * s.dt], atol=1e-9)
         assert float(f.attrs["steady_since"]) == pytest.approx(base * s.dt)
+
+
+def test_a_resume_with_a_new_window_length_closes_the_window_in_progress(tmp_path):
+    # 2-unit windows to t ~ 3 (window 1 half done), then resumed with 1-unit windows to
+    # t ~ 6: [0, 2], [2, 3] cut short at the resume, then [3, 4], [4, 5], [5, 6]
+    out = tmp_path / "r"
+    first = _scene("sampling.window=2.0", "run.duration=3.0", "run.checkpoint_every=1.0")
+    runner.run_scene(first, out, progress=False)
+    with Simulation(first, None, progress=False) as sim:
+        nw2 = sim.window_steps
+    second = _scene("run.duration=6.0", "run.checkpoint_every=1.0")
+    runner.run_scene(second, out, resume=True, progress=False)
+    import xarray as xr
+
+    with xr.open_dataset(out / "fields.nc") as f, xr.open_dataset(out / "timeseries.nc") as ts:
+        dt, every = second.dt, second.sampling.every
+        stop = first.steps(3.0)
+        with Simulation(second, None, progress=False) as sim:
+            nw1 = sim.window_steps
+        starts = [0, nw2, stop, stop + nw1, stop + 2 * nw1]
+        ends = starts[1:] + [stop + 3 * nw1]
+        assert f.sizes["window"] == 5
+        np.testing.assert_allclose(f.window_start.values, np.array(starts) * dt, rtol=1e-12)
+        np.testing.assert_allclose(f.window_end.values, np.array(ends) * dt, rtol=1e-12)
+        # each window holds its own samples: n_samples and the mean kinetic energy of the
+        # time-series rows inside it (no sample lost or counted twice across the resume)
+        st, ke = ts["step"].values, ts["kinetic_energy"].values
+        for i, (lo, hi) in enumerate(zip(starts, ends)):
+            sel = (st > lo) & (st <= hi)
+            assert sel.sum() == int(f.n_samples[i]) == (hi - lo) // every
+            assert float(f.kinetic_energy[i]) == pytest.approx(ke[sel].mean(), rel=1e-9)
+
+
+def test_resume_refuses_a_new_sampling_interval(tmp_path):
+    out = tmp_path / "r"
+    runner.run_scene(_scene("run.duration=1.0"), out, progress=False)
+    from study.errors import SceneError
+
+    with pytest.raises(SceneError, match="sampling.every"):
+        runner.run_scene(_scene("run.duration=2.0", "sampling.every=100"), out, resume=True,
+                         progress=False)
