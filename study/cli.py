@@ -59,7 +59,7 @@ def cmd_run(args) -> int:
     signals.install()
     result = run_scene(scene, out, resume=args.resume, echo=args.echo,
                        progress=None if not args.quiet else False, status_file=args.status,
-                       start_from=args.start_from)
+                       start_from=args.start_from, steady_since=args.steady_since)
     _print(f"outcome: {result['outcome']}")
     _print(f"outputs in {out.resolve()}:")
     for name in ("scene.toml", "log.lammps", "timeseries.nc", "fields.nc", "run_info.json"):
@@ -222,6 +222,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--start-from", default=None, metavar="STATE",
                    help="start from a compact state (.npz, e.g. results/brodu2013/*/state.npz) or a "
                         "LAMMPS restart file of the same channel instead of the paper's drop")
+    r.add_argument("--steady-since", type=float, default=None, metavar="T",
+                   help="with run.until = \"time\": count the windows from T [sqrt(D/g)] on as "
+                        "steady (e.g. 0 when --start-from is a steady state); pass it again on "
+                        "--resume")
     r.add_argument("--status", metavar="FILE",
                    help="also write the progress numbers to FILE as JSON (chute sweep --jobs reads it)")
     r.set_defaults(func=cmd_run)

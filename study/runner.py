@@ -173,16 +173,22 @@ def _classify(sim: Simulation) -> str:
     return sim.comm.bcast(outcome, root=0)
 
 
+def _time_or_missing(sim: Simulation, name: str) -> float:
+    """A time attribute of `sim` for the netCDF attributes, -1 when unset (0 is a time)."""
+    v = getattr(sim, name, None)
+    return -1.0 if v is None else float(v)
+
+
 def _set_outcome(sim: Simulation) -> None:
     for smp in sim.samplers:
         if hasattr(smp, "set_attrs"):
             smp.set_attrs({"outcome": sim.outcome,
-                           "steady_since": getattr(sim, "steady_at", None) or -1.0,
+                           "steady_since": _time_or_missing(sim, "steady_at"),
                            # the drift test's own verdict (until = "steady" only): the
                            # time-to-steady observable of analysis.summary
-                           "steady_detected_at": getattr(sim, "steady_detected_at", None) or -1.0,
+                           "steady_detected_at": _time_or_missing(sim, "steady_detected_at"),
                            # when the until = "steady" loop stopped an arrested flow
-                           "arrest_detected_at": getattr(sim, "arrest_detected_at", None) or -1.0})
+                           "arrest_detected_at": _time_or_missing(sim, "arrest_detected_at")})
     if sim.rank == 0:
         why = OUTCOME_NOTES.get(sim.outcome, "")
         print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g){why}", flush=True)

@@ -50,3 +50,19 @@ def test_unknown_key_lists_allowed(tmp_path):
     r = chute("run", "--out", str(tmp_path / "x"), "--set", "channel.angle=20")
     assert r.returncode == 2
     assert "channel.angle" in r.stderr and "theta_deg" in r.stderr
+
+
+@pytest.mark.lammps
+def test_steady_since_zero_counts_every_window(tmp_path):
+    # a run started from a state known to be steady: --steady-since 0 makes all its
+    # windows the steady ones (by default an until = "time" run uses its second half)
+    out = tmp_path / "r"
+    r = chute("run", "--out", str(out), "--quiet", "--set", "channel.W=8", "--set", "run.duration=2.0",
+              "--set", "sampling.window=0.5", "--set", "sampling.every=50", "--steady-since", "0")
+    assert r.returncode == 0, r.stderr
+    import xarray as xr
+    from analysis._common import steady_windows
+
+    with xr.open_dataset(out / "fields.nc") as f:
+        assert float(f.attrs["steady_since"]) == 0.0
+        assert steady_windows(f) == list(range(f.sizes["window"])) and f.sizes["window"] == 4

@@ -1,0 +1,28 @@
+#!/bin/bash
+# On the core that spc10cal.sh frees (once its 16 deg point is complete):
+# 1. a second 500 sqrt(D/g) average of the spc10-cal 21 deg steady state, as 5 windows of
+#    100 (its own run has one window of 500, so no block error): the state goes on at
+#    the same level from its final state, every window counted as steady (--steady-since 0);
+#    it measures the averaging-time noise and gives the level's steady observables errors;
+# 2. then the 22 deg spc10-cal point from the drop (the angle-continuation reference).
+# SIGTERM stops what runs (it checkpoints); running it again resumes.
+cd "$(dirname "$0")/../../.."
+RUNS=${RUNS:-/root/chute-runs}
+CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
+     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
+     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
+while [ ! -f "$RUNS/brodu2013-spc10cal/theta_deg=16/complete.json" ]; do sleep 60; done
+out=$RUNS/brodu2013-spc10cal-avg/theta_deg=21
+mkdir -p "$(dirname "$out")"
+trap 'kill -TERM $child 2>/dev/null; wait; exit 5' TERM INT
+if [ ! -f "$out/complete.json" ]; then
+    echo "$(date -Is) spc10-cal 21 deg: second average from $RUNS/brodu2013-spc10cal/theta_deg=21"
+    nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=21 "${CAL[@]}" \
+        --set run.until=time --set run.duration=500 --set sampling.window=100 --steady-since 0 \
+        --start-from results/brodu2013-spc10cal/theta_deg=21/state.npz --out "$out" --resume --quiet &
+    child=$!; wait $child || exit
+fi
+echo "$(date -Is) spc10-cal 22 deg from the drop"
+nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=22,23 "${CAL[@]}" \
+    --only theta_deg=22 --out "$RUNS/brodu2013-spc10cal-drop" --jobs 1 --quiet &
+child=$!; wait $child
