@@ -273,8 +273,11 @@ def _level_numerics(run_dir: Path) -> dict:
     spc = num.get("steps_per_contact")
     if spc is None:
         spc = tau / float(num.get("dt", 1.0e-4))
+    calibrated = any(k.startswith("dashpot_") and v is not None
+                     for kind in ("grain_grain", "grain_wall")
+                     for k, v in sc.get("material", {}).get(kind, {}).items())
     return {"k_n": k_n, "steps_per_contact": round(float(spc), 3),
-            "pair_model": num.get("pair_model", "granular")}
+            "pair_model": num.get("pair_model", "granular"), "calibrated": calibrated}
 
 
 #: what flow a ladder compared (rules.toml `measured_state`)
@@ -286,15 +289,19 @@ def _q(v) -> str:
     return json.dumps(v, ensure_ascii=False)
 
 
-def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on: str,
+def rules_entry(root: str | Path, class_name: str, *, applies: dict | None, measured_on: str,
                 measured_state: str, tol: float = 0.03, observables=None,
-                ladder: str | None = None, match=("outcome", "regime")) -> str:
+                ladder: str | None = None, match=("outcome", "regime"),
+                table: str | None = None) -> str:
     """The rules.toml text of one scene class, from a ladder directory: its default
     fidelity (`recommend`), and per level the numerics, largest error and speed-up.
 
     `measured_state` says what flow the ladder compared: "steady" (steady states),
     "transient" (a developing flow over one common span: what `chute run` then prints
-    says the steady-state error is not measured) or "arrest" (each level to its arrest)."""
+    says the steady-state error is not measured) or "arrest" (each level to its arrest).
+    `table` is the TOML table (default `classes.CLASS`; a class's steady-state
+    comparison goes in `classes.CLASS.steady`, without `applies`)."""
+    table = table or f"classes.{class_name}"
     if measured_state not in MEASURED_STATES:
         raise ValueError(f"measured_state {measured_state!r}: one of {', '.join(MEASURED_STATES)}")
     root = Path(root)
@@ -308,9 +315,10 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
             return _q(v)
         return f"{v:g}"
 
-    lines = [f"[classes.{class_name}]",
-             "applies = {" + ", ".join(f"{k} = {val(v)}" for k, v in applies.items()) + "}",
-             f"measured_on = {_q(measured_on)}",
+    lines = [f"[{table}]"]
+    if applies is not None:
+        lines.append("applies = {" + ", ".join(f"{k} = {val(v)}" for k, v in applies.items()) + "}")
+    lines += [f"measured_on = {_q(measured_on)}",
              f"measured_state = {_q(measured_state)}",
              f"ladder = {_q(ladder or str(root / 'fidelity.nc'))}",
              f"tolerance = {tol:g}",
@@ -349,9 +357,12 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict, measured_on
         num = _level_numerics(root / name)
         worst = max(lv["errors"].items(), key=lambda kv: abs(np.nan_to_num(kv[1][0])),
                     default=(None, (float("nan"), float("nan"))))
-        lines += ["", f"[classes.{class_name}.levels.{_q(name)}]",
+        lines += ["", f"[{table}.levels.{_q(name)}]",
                   f"k_n = {num['k_n']:g}", f"steps_per_contact = {num['steps_per_contact']:g}",
-                  f"pair_model = {_q(num['pair_model'])}",
+                  f"pair_model = {_q(num['pair_model'])}"]
+        if num["calibrated"]:
+            lines.append("calibrated = true")
+        lines += [
                   # over this class's observables (ds.max_relative_error is over all)
                   f"max_relative_error = {abs(float(np.nan_to_num(worst[1][0]))):.4g}",
                   f"speedup = {lv['speedup']:.4g}",
@@ -406,6 +417,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ladder-path", help="path of fidelity.nc as stored in rules.toml")
     ap.add_argument("--match", default="outcome,regime",
                     help="labels a level must share with the paper level (comma-separated)")
+    ap.add_argument("--table", help="TOML table of the entry (default classes.CLASS; a "
+                    "steady-state comparison: classes.CLASS.steady, printed without applies)")
     ap.add_argument("--span", help="t0,t1: compare every level over the windows in [t0, t1]")
     ap.add_argument("--include-incomplete", action="store_true",
                     help="also levels without complete.json (running or stopped early)")
@@ -417,10 +430,12 @@ def main(argv=None) -> int:
         print(markdown_table(ds))
     if a.rules:
         applies = tomllib.loads("\n".join(a.applies.split(","))) if a.applies else {}
+        if a.table and not a.applies:
+            applies = None
         obs = a.observables.split(",") if a.observables else None
         print(rules_entry(a.ladder, a.rules, applies=applies, measured_on=a.measured_on,
                           measured_state=a.measured_state, tol=a.tol, observables=obs, ladder=a.ladder_path,
-                          match=tuple(m for m in a.match.split(",") if m)))
+                          match=tuple(m for m in a.match.split(",") if m), table=a.table))
     return 0
 
 

@@ -205,16 +205,27 @@ def expected_error(scene: Scene) -> str:
     head = f"scene class {cname!r} (inputs/fidelity/rules.toml), default fidelity {cls['default']!r}"
     if faithful:
         return f"{head}; these are the paper's settings, the reference level"
-    for name, lv in cls.get("levels", {}).items():
-        if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
-                and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1
-                and bool(lv.get("calibrated", False)) == calibrated):
-            state = "within" if lv.get("passes") else "NOT within"
-            text = (f"{head}; these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
-                    f"largest error {lv['max_relative_error']:.0%} ({lv.get('worst', '')}), "
-                    f"{state} the class tolerance of {cls.get('tolerance', 0.03):.0%}")
-            if cls.get("measured_state") == "transient":
-                text += (" over a developing flow (not a steady state; the error of the "
-                         "steady state this level reaches is not measured, and may be larger)")
-            return text
+    # the steady-state comparison (classes.CLASS.steady) first: it is what a run reaches
+    for table in (cls.get("steady"), cls):
+        if not table:
+            continue
+        for name, lv in table.get("levels", {}).items():
+            if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
+                    and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1
+                    and bool(lv.get("calibrated", False)) == calibrated):
+                return f"{head}; {_level_note(name, lv, table)}"
     return f"{head}; expected error of these numerics: not measured (no ladder level matches)"
+
+
+def _level_note(name: str, lv: dict, table: dict) -> str:
+    state = "within" if lv.get("passes") else "NOT within"
+    text = (f"these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
+            f"largest error {lv['max_relative_error']:.0%} ({lv.get('worst', '')}), "
+            f"{state} the class tolerance of {table.get('tolerance', 0.03):.0%}")
+    measured = table.get("measured_state")
+    if measured == "transient":
+        text += (" over a developing flow (not a steady state; the error of the "
+                 "steady state this level reaches is not measured, and may be larger)")
+    elif measured == "steady":
+        text += f" in the steady state ({table.get('measured_on', 'steady states')})"
+    return text

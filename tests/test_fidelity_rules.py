@@ -19,7 +19,9 @@ def test_rules_match_their_measured_ladders():
 
     data = tomllib.loads(RULES.read_text())
     assert data["classes"], "no class"
-    for cname, cls in data["classes"].items():
+    tables = [(c, cls) for c, cls in data["classes"].items()]
+    tables += [(f"{c}.steady", cls["steady"]) for c, cls in data["classes"].items() if "steady" in cls]
+    for cname, cls in tables:
         with xr.open_dataset(ROOT / cls["ladder"]) as ds:
             rec = recommend(ds, cls["tolerance"], cls["observables"],
                             cls.get("match", ("outcome", "regime")))
@@ -109,3 +111,51 @@ def test_mean_contact_time_is_the_scenes():
         s = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml", over)
         gg = s.material.grain_grain
         assert mean_contact_time(gg.k_n, gg.e_n) == pytest.approx(s.mean_contact_time, rel=1e-12)
+
+
+def test_a_steady_state_entry_comes_before_the_transient_one(tmp_path, monkeypatch):
+    """classes.CLASS.steady (levels compared in their steady states) answers first; a
+    level only the transient ladder has keeps the transient caveat."""
+    import study.fidelity as fid
+    from study import load_scene
+
+    rules = tmp_path / "rules.toml"
+    rules.write_text("""
+[classes.c]
+applies = {side_walls = true}
+measured_state = "transient"
+tolerance = 0.03
+default = "paper"
+[classes.c.levels."spc10"]
+k_n = 200000
+steps_per_contact = 10
+pair_model = "granular"
+max_relative_error = 0.1
+speedup = 5.0
+passes = false
+worst = "kinetic_energy +10.0% ± 1.0%"
+[classes.c.steady]
+measured_state = "steady"
+measured_on = "21 deg, 5 windows of 100"
+tolerance = 0.03
+default = "paper"
+[classes.c.steady.levels."spc10-cal"]
+k_n = 200000
+steps_per_contact = 10
+pair_model = "granular"
+calibrated = true
+max_relative_error = 0.02
+speedup = 4.2
+passes = true
+worst = "kinetic_energy +2.0% ± 0.5%"
+""")
+    monkeypatch.setattr(fid, "RULES", rules)
+    mini = ROOT / "inputs" / "ladder" / "mini-reference.toml"
+    cal = load_scene(mini, ["numerics.dt=none", "numerics.steps_per_contact=10",
+                            "material.grain_grain.dashpot_e_n=0.96"])
+    text = fid.expected_error(cal)
+    assert "level 'spc10-cal'" in text and "within the class tolerance of 3%" in text
+    assert "in the steady state (21 deg, 5 windows of 100)" in text and "developing" not in text
+    plain = load_scene(mini, ["numerics.dt=none", "numerics.steps_per_contact=10"])
+    text = fid.expected_error(plain)
+    assert "level 'spc10'" in text and "not a steady state" in text
