@@ -17,6 +17,9 @@ for a single window, trend-aware errors for the kinetic energy):
 A single window has no window-to-window scatter; its fit errors are what is left, and
 they are smaller than the run-to-run scatter, so a disagreement there is flagged but may
 still be within what two seeds give: compare with two reference seeds before concluding.
+A quantity with an error in one run only (one averaging window in the other) takes that
+error for both runs (the same scene averaged as long; `error_one_sided` = 1, "*" in the
+table); with an error in neither, `agrees` is -1 ("n/a"): not told.
 
 Costs: CPU hours each run received (run_info.json), plus, for a run that started from
 another (`start_source.json` of `chute sweep --start-from`, `started_from.txt`), the
@@ -94,11 +97,16 @@ def compare_runs(reference: str | Path, candidate: str | Path,
     vb = np.array([sb.estimates[k].value for k in keys])
     eb = np.array([sb.estimates[k].error for k in keys])
     diff = vb - va
-    err = np.hypot(ea, eb)
+    # a quantity measured in one window has no error: take the other run's for both (the
+    # same scene averaged as long), flagged; with neither, agreement cannot be told
+    one_sided = np.isfinite(ea) != np.isfinite(eb)
+    ea_, eb_ = np.where(np.isfinite(ea), ea, eb), np.where(np.isfinite(eb), eb, ea)
+    err = np.hypot(ea_, eb_)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(va != 0, diff / np.abs(va), np.nan)
         zscore = np.where(err > 0, diff / err, np.where(diff == 0, 0.0, np.inf))
-    agrees = np.abs(diff) <= sigma * err
+    told = np.isfinite(err) | (diff == 0)
+    agrees = np.where(told, (np.abs(diff) <= sigma * np.nan_to_num(err)).astype(np.int8), -1)
     steady = np.array([k not in NOT_STEADY for k in keys])
     units = [QUANTITIES[k][1] for k in keys]
     ds = xr.Dataset(
@@ -111,7 +119,10 @@ def compare_runs(reference: str | Path, candidate: str | Path,
          "relative_difference": ("quantity", rel, attrs("difference / |reference|", "1")),
          "z": ("quantity", zscore, attrs("difference / its standard error", "1")),
          "agrees": ("quantity", agrees.astype(np.int8),
-                    attrs(f"1 if |difference| <= {sigma:g} standard errors", "1")),
+                    attrs(f"1 if |difference| <= {sigma:g} standard errors, 0 if not, -1 if "
+                          f"neither run has an error for it", "1")),
+         "error_one_sided": ("quantity", one_sided.astype(np.int8),
+                             attrs("1 if only one run had an error, taken for both", "1")),
          "steady_observable": ("quantity", steady.astype(np.int8),
                                attrs("1 for a steady-state observable, 0 for a protocol time", "1"))},
         coords={"quantity": keys, "units": ("quantity", units),
@@ -166,12 +177,22 @@ def markdown(ds: xr.Dataset) -> str:
             f"{_fmt(float(r.reference), float(r.reference_error))} | "
             f"{_fmt(float(r.candidate), float(r.candidate_error))} | "
             f"{_fmt(float(r.difference), float(r.difference_error))} | "
-            f"{'' if not math.isfinite(rel) else f'{100 * rel:+.1f} %'} | {float(r.z):+.1f} | "
-            f"{'yes' if int(r.agrees) else '**no**'} |")
+            f"{'' if not math.isfinite(rel) else f'{100 * rel:+.1f} %'} | "
+            f"{float(r.z):+.1f}{'*' if int(r.get('error_one_sided', 0)) else ''} | "
+            f"{_AGREES[int(r.agrees)]} |")
     st = ds.where(ds.steady_observable == 1, drop=True)
-    n_ok = int(st.agrees.sum()) if st.sizes.get("quantity", 0) else 0
-    lines += ["", f"{n_ok} of {st.sizes.get('quantity', 0)} steady observables agree."]
+    n = st.sizes.get("quantity", 0)
+    n_ok = int((st.agrees == 1).sum()) if n else 0
+    n_na = int((st.agrees == -1).sum()) if n else 0
+    lines += ["", f"{n_ok} of {n} steady observables agree"
+              + (f" ({n_na} without an error in either run: not told)" if n_na else "") + "."]
+    if "error_one_sided" in ds and int(ds.error_one_sided.sum()):
+        lines.append("* only one run has an error for it (one averaging window in the other): "
+                     "its error is taken for both.")
     return "\n".join(lines) + "\n"
+
+
+_AGREES = {1: "yes", 0: "**no**", -1: "n/a"}
 
 
 def _chain(run: RunData) -> list[tuple[RunData, float]]:

@@ -87,3 +87,26 @@ def test_report_names_the_run_a_point_started_from(tmp_path):
         {"directory": "/runs/cheap/theta_deg=16", "time": 1234.5, "step": 1, "outcome": "steady"}))
     text = write_report(tmp_path / "sweep").read_text()
     assert "- started from: `/runs/cheap/theta_deg=16` at its t = 1234.5 (steady)" in text
+
+
+def test_a_single_window_run_borrows_the_other_runs_error(tmp_path):
+    # the reference averaged in one window (no block error), the candidate in 4: each
+    # window-scatter error is the candidate's, taken for both and flagged; agreement is
+    # then told as for two runs with errors (two seeds agree, a changed friction does not)
+    a = write_run(tmp_path / "a", _flow(seed=1, n_windows=1))
+    b = write_run(tmp_path / "b", _flow(seed=2))
+    ds = compare_runs(a, b)
+    q = list(ds.quantity.values)
+    i = q.index("wall_friction")
+    assert not np.isfinite(float(ds.reference_error[i])) and int(ds.error_one_sided[i]) == 1
+    assert float(ds.difference_error[i]) == pytest.approx(np.sqrt(2) * float(ds.candidate_error[i]))
+    assert int(ds.agrees[i]) == 1
+    c = write_run(tmp_path / "c", replace(_flow(seed=2), wall_friction=0.35))
+    ds = compare_runs(a, c)
+    assert int(ds.agrees[list(ds.quantity.values).index("wall_friction")]) == 0
+    assert "its error is taken for both" in markdown(ds)
+    # neither run with an error: not told (-1, "n/a"), unless the values are equal
+    d = write_run(tmp_path / "d", _flow(seed=3, n_windows=1))
+    ds = compare_runs(a, d)
+    i = list(ds.quantity.values).index("wall_friction")
+    assert int(ds.agrees[i]) == -1 and "n/a" in markdown(ds)

@@ -1,5 +1,5 @@
 #!/bin/bash
-# On the core that spc10cal.sh frees (once its 16 deg point is complete):
+# On a free core (stop spc10cal.sh first, or wait for it: WAIT=1 waits for its 16 deg point):
 # 1. a second 500 sqrt(D/g) average of the spc10-cal 21 deg steady state, as 5 windows of
 #    100 (its own run has one window of 500, so no block error): the state goes on at
 #    the same level from its final state, every window counted as steady (--steady-since 0);
@@ -11,7 +11,7 @@ RUNS=${RUNS:-/root/chute-runs}
 CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
      --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
      --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
-while [ ! -f "$RUNS/brodu2013-spc10cal/theta_deg=16/complete.json" ]; do sleep 60; done
+while [ -n "${WAIT:-}" ] && [ ! -f "$RUNS/brodu2013-spc10cal/theta_deg=16/complete.json" ]; do sleep 60; done
 out=$RUNS/brodu2013-spc10cal-avg/theta_deg=21
 mkdir -p "$(dirname "$out")"
 trap 'kill -TERM $child 2>/dev/null; wait; exit 5' TERM INT
