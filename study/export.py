@@ -6,7 +6,8 @@ for every point of a sweep directory, what a reader of the results and a user wh
 to continue or start from them need:
 
 - `scene.toml`, `run_info.json` (cost), `complete.json` (outcome) and, in a point started
-  from another sweep, `start_source.json` (where it started) as the run wrote them;
+  from another sweep, `start_source.json` (where it started; `started_from.txt` for a run
+  given `--start-from`) as the run wrote them;
 - `timeseries.nc` and `fields.nc` with their data variables as float32, zlib-compressed
   (coordinates keep their type): the schema of docs/output-format.md, so `chute report`,
   `chute figures` and `analysis` read the export as they read a run;
@@ -34,7 +35,7 @@ import numpy as np
 from . import netcdf
 
 #: files copied as they are
-COPIED = ("scene.toml", "run_info.json", "complete.json", "start_source.json")
+COPIED = ("scene.toml", "run_info.json", "complete.json", "start_source.json", "started_from.txt")
 #: the samplers' state of the newest checkpoint (`chute restore` continues from it)
 SAMPLER_STATE = "sampler_state.npz"
 #: netCDF outputs rewritten as float32 + zlib
