@@ -117,7 +117,7 @@ def mu_of_I(inertial, mu_s: float, mu_2: float, I_0: float):
 
 
 def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
-    """Least-squares fit of mu(I) (scipy curve_fit).
+    """Least-squares fit of mu(I) (scipy curve_fit), bounded to mu_s, mu_2 >= 0, I_0 > 0.
 
     Args:
         inertial: <I> of each run.
@@ -141,9 +141,11 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
     if x.size < 4:
         raise ValueError(f"mu(I) fit needs >= 4 points (3 parameters + 1), got {x.size}")
     if p0 is None:
-        p0 = (float(y.min()) * 0.9, float(y.max()) * 1.1, float(np.median(x)))
+        p0 = (max(float(y.min()) * 0.9, 0.0), max(float(y.max()) * 1.1, 1e-3), float(np.median(x)))
+    # the physical branch: mu_s, mu_2 >= 0 and I_0 > 0 (unbounded, a narrow range of I
+    # can also be fitted by I_0 < 0 with mu_s > mu_2, a curve with a pole at I = -I_0)
     popt, pcov = curve_fit(mu_of_I, x, y, p0=p0, sigma=sig, absolute_sigma=sig is not None,
-                           maxfev=20_000)
+                           bounds=([0.0, 0.0, 1e-9], [np.inf, np.inf, np.inf]), max_nfev=20_000)
     err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
     names = ["mu_s", "mu_2", "I_0"]
     out = {
