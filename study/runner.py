@@ -169,7 +169,16 @@ def _classify(sim: Simulation) -> str:
     t, ke = series
     outcome = None
     if sim.rank == 0:
-        outcome = steady.classify_outcome(t, ke, span=sim.scene.run.steady_span)
+        span = sim.scene.run.steady_span
+        outcome = steady.classify_outcome(t, ke, span=span)
+        if outcome == "running" and sim.steady_at is not None:
+            # found steady earlier (or started steady, --steady-since): over a long average
+            # the block errors shrink below the flow's slow fluctuations, so the 3-sigma
+            # half of the drift test fails on drifts of ~1 %; it stays steady unless the
+            # last span drifts by more than the test's relative bound
+            r = steady.drift_test(t, ke, span=span)
+            if r.enough and abs(r.drift) <= steady.DRIFT_REL_TOL * abs(r.mean):
+                outcome = "steady"
     return sim.comm.bcast(outcome, root=0)
 
 

@@ -90,3 +90,29 @@ def test_false_drift_rate_on_white_noise_matches_the_t_distribution():
 def test_drift_test_rejects_too_few_blocks():
     with pytest.raises(ValueError, match="n_blocks"):
         steady.drift_test(T, T, n_blocks=3)
+
+
+def _fake_sim(t, ke, steady_at):
+    from types import SimpleNamespace
+
+    series = SimpleNamespace(kinetic_energy_series=lambda: (np.asarray(t), np.asarray(ke)))
+    return SimpleNamespace(samplers=[series], rank=0, steady_at=steady_at,
+                           comm=SimpleNamespace(bcast=lambda v, root=0: v),
+                           scene=SimpleNamespace(run=SimpleNamespace(steady_span=200.0)))
+
+
+def test_a_run_found_steady_ends_steady_despite_a_small_significant_drift():
+    from study import runner
+
+    # the 22 deg spc10-cal run's last 200: KE 85.6 -> 85.0 (-0.8 %), 4 of its block
+    # errors: the drift test fails, but the flow found steady at t = 720 has not changed
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 1220.0, 0.5)
+    ke = 85.4 - 0.0036 * (t - 1120.0) + rng.normal(0.0, 0.05, t.size)
+    assert steady.classify_outcome(t, ke, span=200.0) == "running"
+    assert runner._classify(_fake_sim(t, ke, steady_at=720.0)) == "steady"
+    # never found steady: no verdict
+    assert runner._classify(_fake_sim(t, ke, steady_at=None)) == "running"
+    # a drift beyond the test's 5 % is not steady, found steady earlier or not
+    ke_big = 85.4 - 0.03 * (t - 1120.0) + rng.normal(0.0, 0.05, t.size)
+    assert runner._classify(_fake_sim(t, ke_big, steady_at=720.0)) != "steady"
