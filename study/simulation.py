@@ -98,6 +98,8 @@ class Simulation:
         # the step the run then stops at; kept in checkpoints, so a resumed run goes on
         # recording its windows instead of detecting anew
         self.steady_at: float | None = None
+        # step at or after which the next periodic checkpoint is due (set by run())
+        self._next_ck: int | None = None
         self.steady_end_step: int | None = None
         show = sys.stderr.isatty() if progress is None else progress
         self.progress = Progress(enabled=show and self.rank == 0,
@@ -467,8 +469,8 @@ class Simulation:
         n = self.scene.steps(duration) if steps is None else int(steps)
         target = self.step + n
         every = self.scene.sampling.every
-        ck_every = self.scene.steps(self.scene.run.checkpoint_every)
-        next_ck = (self.step // ck_every + 1) * ck_every
+        if self._next_ck is None:
+            self._next_ck = self._following_checkpoint_step()
         t0 = _time.perf_counter()
         c0 = _time.process_time()
         wall0 = self._wall
@@ -497,10 +499,9 @@ class Simulation:
                 if at_sample:
                     self._sample()
                 checkpointed = False
-                if self.out_dir is not None and at_sample and self.step >= next_ck:
-                    self.checkpoint()
+                if self.out_dir is not None and at_sample and self.step >= self._next_ck:
+                    self.checkpoint()  # sets the next one
                     checkpointed = True
-                    next_ck = (self.step // ck_every + 1) * ck_every
                 self.progress.update(self.time, self.kinetic_energy(), self.scene.dt)
                 if at_sample:
                     self._stop_on_signal(already_checkpointed=checkpointed)
@@ -588,10 +589,19 @@ class Simulation:
         return {k: self._sampling_before.get(k, 0.0) + float(v) for k, v in zip(keys, total)}
 
     # -- checkpoints -----------------------------------------------------------------
+    def _following_checkpoint_step(self) -> int:
+        """The first multiple of run.checkpoint_every after this step. A checkpoint is
+        written at the first sampling step at or after it, possibly in a later `run()`
+        call: when a call ends on the boundary between two samples (run.checkpoint_every
+        not a whole number of sampling intervals), the checkpoint stays due."""
+        ck_every = self.scene.steps(self.scene.run.checkpoint_every)
+        return (self.step // ck_every + 1) * ck_every
+
     def checkpoint(self) -> Path | None:
         """Write a restart file, the samplers' state and their outputs; then the record."""
         if self.out_dir is None:
             return None
+        self._next_ck = self._following_checkpoint_step()
         ck = self.out_dir / CHECKPOINT_DIR
         restart = ck / f"restart.{self.step}"
         self.command(f"write_restart {restart}")

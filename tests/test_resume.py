@@ -117,3 +117,26 @@ def test_resume_accepts_a_speed_only_change(tmp_path):
     r = subprocess.run(chute_cmd(out, "--resume", "--set", "run.duration=1.5", "--set",
                                  "numerics.skin=0.3"), timeout=600, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_checkpoints_are_written_when_run_calls_end_between_samples(tmp_path):
+    # run.checkpoint_every = 0.5 is 796 steps at this dt, not a whole number of sampling
+    # intervals (50): the until-steady loop runs in calls of exactly that length, each
+    # ending between two samples, on a checkpoint boundary. The checkpoint due there is
+    # written at the first sample of the next call (it used to be skipped, every time).
+    from study import Simulation, load_scene
+    from study.simulation import latest_checkpoint
+
+    s = load_scene(DEMO, SETS + ["run.checkpoint_every=0.5"])
+    ck = s.steps(0.5)
+    assert ck % s.sampling.every != 0
+    written = []
+    with Simulation(s, tmp_path / "r", progress=False) as sim:
+        for _ in range(4):
+            sim.run(0.5)
+            rec = latest_checkpoint(tmp_path / "r")
+            written.append(None if rec is None else rec["step"])
+    every = s.sampling.every
+    first_sample_after = [-(-k * ck // every) * every for k in (1, 2, 3)]
+    # after call k the checkpoint of boundary k-1 is on disk (boundary k is due next)
+    assert written == [None] + first_sample_after
