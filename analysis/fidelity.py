@@ -429,9 +429,9 @@ def main(argv=None) -> int:
     with xr.open_dataset(nc) as ds:
         print(markdown_table(ds))
     if a.rules:
-        applies = tomllib.loads("\n".join(a.applies.split(","))) if a.applies else {}
-        if a.table and not a.applies:
-            applies = None
+        # a steady-state table (--table) has no applies of its own: its class's holds
+        applies = (tomllib.loads("\n".join(a.applies.split(","))) if a.applies
+                   else None if a.table else {})
         obs = a.observables.split(",") if a.observables else None
         print(rules_entry(a.ladder, a.rules, applies=applies, measured_on=a.measured_on,
                           measured_state=a.measured_state, tol=a.tol, observables=obs, ladder=a.ladder_path,

@@ -35,9 +35,18 @@ import numpy as np
 
 from . import netcdf
 from .errors import SceneError
-from .export import COPIED, SAMPLER_STATE
+from .export import COMPRESSED, COPIED, SAMPLER_STATE
+
 #: provenance of a restored run directory
 RESTORED = "restored.json"
+
+
+def _holds_run(d: Path) -> bool:
+    """A run directory already there: a checkpoint record or a finished run."""
+    from .runner import is_complete
+    from .simulation import CHECKPOINT_DIR
+
+    return (d / CHECKPOINT_DIR / "latest.json").is_file() or is_complete(d)
 
 
 def _widen(src: Path, dst: Path) -> None:
@@ -58,7 +67,7 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
     """
     from .build import FLOWING
     from .scene import load_scene
-    from .simulation import CHECKPOINT_DIR, Simulation
+    from .simulation import CHECKPOINT_DIR, Simulation, sampler_state_of, samplers_state
     from .state import load_state
 
     src, dst = Path(src), Path(dst)
@@ -66,7 +75,7 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
         if not (src / name).is_file():
             raise SceneError(f"chute restore: {src} has no {name}: restore from a point of a "
                              f"`chute sweep --collect DIR --export OUT` directory")
-    if (dst / CHECKPOINT_DIR / "latest.json").is_file() or (dst / "complete.json").is_file():
+    if _holds_run(dst):
         raise SceneError(f"chute restore: {dst} already holds a run; continue it with "
                          f"`chute run --resume`, or restore into another directory")
     record = json.loads((src / "state.json").read_text())
@@ -90,7 +99,7 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
     for name in COPIED:
         if (src / name).is_file():
             shutil.copy2(src / name, dst / name)
-    for name in ("timeseries.nc", "fields.nc"):
+    for name in COMPRESSED:
         if (src / name).is_file():
             _widen(src / name, dst / name)
 
@@ -102,8 +111,7 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
             with np.load(src / SAMPLER_STATE, allow_pickle=False) as z:
                 saved = {k: z[k] for k in z.files}
             for i, smp in enumerate(sim.samplers):
-                smp.load_state_dict({k[len(f"{i}:"):]: v for k, v in saved.items()
-                                     if k.startswith(f"{i}:")})
+                smp.load_state_dict(sampler_state_of(saved, i))
         else:
             ts.load_rows(netcdf.read(dst / "timeseries.nc"), through_step=step)
             flushed = -1
@@ -112,9 +120,7 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
                 flushed = int(windows.max()) if windows.size else -1
             fs.continue_after(flushed, step)
         ts.reanchor_distance(mean_x)
-        out: dict[str, np.ndarray] = {}
-        for i, smp in enumerate(sim.samplers):
-            out.update({f"{i}:{k}": np.asarray(v) for k, v in smp.state_dict().items()})
+        out = samplers_state(sim.samplers)
         sim.command(f"write_restart {ck / f'restart.{step}'}")
     np.savez(ck / f"sampler.{step}.npz", **out)
     rec = dict(record, restart=f"restart.{step}", sampler=f"sampler.{step}.npz")
@@ -143,7 +149,7 @@ def restore_sweep(src: str | Path, dst: str | Path) -> list[tuple[str, str]]:
     done = []
     for p in points:
         d = dst / p.name
-        if (d / "checkpoints" / "latest.json").is_file() or (d / "complete.json").is_file():
+        if _holds_run(d):
             done.append((p.name, "kept: already holds a run"))
             continue
         info = restore_point(p, d)

@@ -470,7 +470,7 @@ class FieldSampler(_Sampler):
         # windows w >= _base_window start at _base_step + (w - _base_window) Nw (rebase)
         self._base_step = int(ctx.start_step)
         self._base_window = 0
-        self._nw = int(ctx.window_steps)  # window length [steps] (resize_windows changes it)
+        self._nw = int(ctx.window_steps)  # window length [steps] (rebase may change it)
         return self
 
     _coord = "window"
@@ -498,7 +498,7 @@ class FieldSampler(_Sampler):
     def window_of(self, step: int) -> int:
         """Window index of a sample at `step` (-1 for steps <= start_step, and for steps
         before the latest `rebase`, whose windows are closed)."""
-        ctx = self._require()
+        self._require()
         rel = int(step) - self._base_step
         return -1 if rel <= 0 else self._base_window + (rel - 1) // self._nw
 

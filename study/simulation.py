@@ -98,9 +98,9 @@ class Simulation:
         # the step the run then stops at; kept in checkpoints, so a resumed run goes on
         # recording its windows instead of detecting anew
         self.steady_at: float | None = None
+        self.steady_end_step: int | None = None
         # step at or after which the next periodic checkpoint is due (set by run())
         self._next_ck: int | None = None
-        self.steady_end_step: int | None = None
         show = sys.stderr.isatty() if progress is None else progress
         self.progress = Progress(enabled=show and self.rank == 0,
                                  status_file=status_file if self.rank == 0 else None)
@@ -346,10 +346,9 @@ class Simulation:
             with np.load(path, allow_pickle=False) as z:
                 state = {k: z[k] for k in z.files}
         for i, smp in enumerate(self.samplers):
-            prefix = f"{i}:"
             mine = None
             if self.rank == 0:
-                mine = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+                mine = sampler_state_of(state, i)
                 if (hasattr(smp, "rebase") and "fs_nw" not in mine
                         and self._saved_window_steps is not None):
                     mine["fs_nw"] = self._saved_window_steps
@@ -611,11 +610,9 @@ class Simulation:
         # checkpoint and rewrote the difference at its next flush)
         for smp in self.samplers:
             smp.flush(self.out_dir)
-        state = {}
-        for i, smp in enumerate(self.samplers):
-            d = smp.state_dict()
-            if self.rank == 0 and d:
-                state.update({f"{i}:{k}": np.asarray(v) for k, v in d.items()})
+        state = samplers_state(self.samplers)  # collective
+        if self.rank != 0:
+            state = {}
         cpu = self.cpu_seconds()  # collective
         sampling = self.sampling_cpu_seconds()  # collective
         if self.rank == 0:
@@ -698,6 +695,22 @@ def _steady_window_steps(scene: Scene) -> int:
 
 
 # -- checkpoint helpers ---------------------------------------------------------------
+
+def samplers_state(samplers) -> dict[str, np.ndarray]:
+    """Every sampler's `state_dict()` in one dict, keys "I:KEY" with I the sampler's
+    index: the content of a checkpoint's sampler.STEP.npz (collective: some state_dict()
+    calls reduce over the ranks; rank 0's copy is the one to save)."""
+    state: dict[str, np.ndarray] = {}
+    for i, smp in enumerate(samplers):
+        state.update({f"{i}:{k}": np.asarray(v) for k, v in smp.state_dict().items()})
+    return state
+
+
+def sampler_state_of(state: dict, i: int) -> dict:
+    """Sampler `i`'s part of a `samplers_state` dict, its keys without the "I:" prefix."""
+    prefix = f"{i}:"
+    return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
 
 def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_name("." + path.name + ".tmp")
