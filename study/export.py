@@ -108,8 +108,22 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
     row["cpu_seconds"] = info.get("cpu_seconds")
     row["kinetic_energy"] = _last_kinetic_energy(src / "timeseries.nc")
     if not done:
-        row["drift"] = drift_note(src)
+        row["drift"] = steady_note(ck) or drift_note(src)
     return row
+
+
+def steady_note(ck: dict[str, Any] | None) -> str | None:
+    """For a checkpoint taken after the run found its steady state (`steady_at` set by
+    the until = "steady" loop): "steady since t = 833.3 (drift test); averaging to
+    t = 1333.3"; None before (or without a checkpoint)."""
+    at = (ck or {}).get("steady_at")
+    if at is None:
+        return None
+    note = f"steady since t = {at:g} (drift test)"
+    end, step, time = ck.get("steady_end_step"), ck.get("step"), ck.get("time")
+    if end is not None and step and time is not None:
+        note += f"; averaging to t = {end * (time / step):.6g}"
+    return note
 
 
 def _export_sampler_state(src: Path, ck: dict, out: Path) -> bool:

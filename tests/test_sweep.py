@@ -308,6 +308,16 @@ def test_drift_note_says_how_far_a_point_is_from_steady(tmp_path):
     assert drift_note(tmp_path / "missing") is None
 
 
+def test_status_says_when_a_partial_point_was_found_steady():
+    from study.export import steady_note
+
+    # a checkpoint of a run that found steady at t = 833.3 and records 5 windows of 100
+    ck = {"step": 9_500_000, "time": 950.0, "steady_at": 833.3, "steady_end_step": 13_333_000}
+    assert steady_note(ck) == "steady since t = 833.3 (drift test); averaging to t = 1333.3"
+    assert steady_note({"step": 10, "time": 1.0, "steady_at": None}) is None
+    assert steady_note(None) is None
+
+
 def test_points_file_keeps_the_points_of_earlier_commands(tmp_path):
     prepare(tmp_path, plan(DEMO, ["channel.theta_deg=20,22"]))
     prepare(tmp_path, plan(DEMO, ["channel.theta_deg=22,24"]))  # e.g. --chain from 22
