@@ -5,6 +5,7 @@
     chute figures RUN_OR_SWEEP_DIR
     chute render RUN_DIR [--frame N] [--out PNG] [--color vx|vy|vz|speed]
     chute report SWEEP_DIR
+    chute campaign DIR [DIR ...] [--out TABLE.md]
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--jobs N | --slurm ...]
     chute sweep --collect DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
@@ -197,6 +198,12 @@ def cmd_compare(args) -> int:
     return main(args.rest)
 
 
+def cmd_campaign(args) -> int:
+    from analysis.campaign import main
+
+    return main(args.rest)
+
+
 def cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
@@ -277,6 +284,11 @@ def build_parser() -> argparse.ArgumentParser:
                                         "run, with errors (e.g. a fast-forward against the paper's settings)")
     cp.add_argument("rest", nargs=argparse.REMAINDER)
     cp.set_defaults(func=cmd_compare)
+
+    cg = sub.add_parser("campaign", help="one table of every run of several sweep directories "
+                                         "(numerics, start, outcome, time to steady, observables, cost)")
+    cg.add_argument("rest", nargs=argparse.REMAINDER)
+    cg.set_defaults(func=cmd_campaign)
 
     s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
     _add_scene_args(s, optional=True)

@@ -192,11 +192,7 @@ def expected_error(scene: Scene) -> str:
     if not RULES.is_file():
         return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
     rules = tomllib.loads(RULES.read_text())
-    k = scene.material.grain_grain.k_n
-    spc = scene.mean_contact_time / scene.dt
-    calibrated = bool(calibrated_kinds(scene))
-    faithful = (k == PAPER["k_n"] and scene.numerics.pair_model == PAPER["pair_model"]
-                and abs(scene.dt / PAPER["dt"] - 1) < 1e-9 and not calibrated)
+    faithful = _is_paper(scene)
     cname = scene_class(scene, rules)
     if cname is None:
         return ("no measured ladder for this kind of scene (inputs/fidelity/rules.toml): "
@@ -205,7 +201,25 @@ def expected_error(scene: Scene) -> str:
     head = f"scene class {cname!r} (inputs/fidelity/rules.toml), default fidelity {cls['default']!r}"
     if faithful:
         return f"{head}; these are the paper's settings, the reference level"
-    # the steady-state comparison (classes.CLASS.steady) first: it is what a run reaches
+    match = _matching_level(scene, cls)
+    if match is not None:
+        return f"{head}; {_level_note(*match)}"
+    return f"{head}; expected error of these numerics: not measured (no ladder level matches)"
+
+
+def _is_paper(scene: Scene) -> bool:
+    return (scene.material.grain_grain.k_n == PAPER["k_n"]
+            and scene.numerics.pair_model == PAPER["pair_model"]
+            and abs(scene.dt / PAPER["dt"] - 1) < 1e-9 and not calibrated_kinds(scene))
+
+
+def _matching_level(scene: Scene, cls: dict) -> tuple[str, dict, dict] | None:
+    """(name, level, its table) of the ladder level of class `cls` matching the scene's
+    numerics: same k_n and pair model, steps per contact within 10 %, calibrated or not;
+    the steady-state comparison (classes.CLASS.steady) first, it is what a run reaches."""
+    k = scene.material.grain_grain.k_n
+    spc = scene.mean_contact_time / scene.dt
+    calibrated = bool(calibrated_kinds(scene))
     for table in (cls.get("steady"), cls):
         if not table:
             continue
@@ -213,8 +227,26 @@ def expected_error(scene: Scene) -> str:
             if (lv.get("k_n") == k and lv.get("pair_model", "granular") == scene.numerics.pair_model
                     and abs(lv.get("steps_per_contact", spc) / spc - 1) < 0.1
                     and bool(lv.get("calibrated", False)) == calibrated):
-                return f"{head}; {_level_note(name, lv, table)}"
-    return f"{head}; expected error of these numerics: not measured (no ladder level matches)"
+                return name, lv, table
+    return None
+
+
+def level_name(scene: Scene) -> str:
+    """Short name of the scene's numerics: "paper" (Table I's k_n and dt), the matching
+    ladder level of inputs/fidelity/rules.toml (e.g. "spc10-cal"), or, if none matches,
+    "k_n=..., tau_c/N" (N steps per contact)."""
+    if _is_paper(scene):
+        return "paper"
+    rules = tomllib.loads(RULES.read_text()) if RULES.is_file() else {}
+    classes = rules.get("classes", {})
+    # the scene's own class first; a level's name means the same numerics in every class
+    own = scene_class(scene, rules)
+    for cname in ([own] if own is not None else []) + [c for c in classes if c != own]:
+        match = _matching_level(scene, classes[cname])
+        if match is not None:
+            return match[0]
+    return (f"k_n={scene.material.grain_grain.k_n:g}, "
+            f"tau_c/{scene.mean_contact_time / scene.dt:.0f}")
 
 
 def _level_note(name: str, lv: dict, table: dict) -> str:

@@ -159,3 +159,19 @@ worst = "kinetic_energy +2.0% ± 0.5%"
     plain = load_scene(mini, ["numerics.dt=none", "numerics.steps_per_contact=10"])
     text = fid.expected_error(plain)
     assert "level 'spc10'" in text and "not a steady state" in text
+
+
+def test_level_name_is_paper_a_ladder_level_or_the_numerics():
+    from study import load_scene
+    from study.fidelity import level_name
+
+    ref = ROOT / "inputs" / "brodu2013" / "reference.toml"
+    assert level_name(load_scene(ref)) == "paper"
+    cal = ["numerics.dt=none", "numerics.steps_per_contact=10",
+           "material.grain_grain.dashpot_e_n=0.9585480946", "material.grain_grain.dashpot_xgammat=8.591556675",
+           "material.grain_wall.dashpot_e_n=0.7872008061", "material.grain_wall.dashpot_xgammat=1.240381143"]
+    # the calibrated level at a convective angle (its class) and at 16 deg (named from any class)
+    assert level_name(load_scene(ref, cal)) == "spc10-cal"
+    assert level_name(load_scene(ref, cal + ["channel.theta_deg=16"])) == "spc10-cal"
+    assert level_name(load_scene(ref, ["numerics.dt=none", "numerics.steps_per_contact=37"])) == \
+        "k_n=200000, tau_c/37"

@@ -1,0 +1,53 @@
+"""chute campaign: one table of every run of several sweep directories, on synthetic runs
+whose wall friction and costs are known."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+
+from analysis.campaign import campaign_rows, campaign_table
+from analysis.synthetic import SyntheticFlow, replace, write_run
+
+from conftest import VENV_BIN
+
+
+def test_rows_sorted_by_angle_with_start_cost_and_table_ii(tmp_path):
+    cheap = write_run(tmp_path / "cheap" / "theta_deg=16",
+                      replace(SyntheticFlow.unidirectional(16.0, noise=0.003, seed=1), wall_friction=0.30),
+                      cost_core_hours=0.5)
+    ff = write_run(tmp_path / "ff" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=2),
+                   cost_core_hours=1.0)
+    (ff / "start_source.json").write_text(json.dumps(
+        {"directory": str(cheap.resolve()), "time": 900.0, "step": 1, "outcome": "steady"}))
+    write_run(tmp_path / "cheap" / "theta_deg=14", SyntheticFlow.unidirectional(14.0, noise=0.003, seed=3),
+              cost_core_hours=0.25)
+    rows = campaign_rows([tmp_path / "cheap", tmp_path / "ff"])
+    assert [(r["theta"], r["run"]) for r in rows] == [
+        (14.0, "cheap/theta_deg=14"), (16.0, "cheap/theta_deg=16"), (16.0, "ff/theta_deg=16")]
+    r14, r16, rff = rows
+    # Table II's global wall friction at the run's angle, beside ours
+    assert r14["table_II"] == "0.27" and r16["table_II"] == "0.31"
+    assert float(r16["wall_friction"].split(" ")[0]) == pytest.approx(0.30, abs=0.005)
+    assert rff["start"] == "cheap/theta_deg=16 at t = 900" and r16["start"] == "drop"
+    # synthetic runs received 80 % of their wall time as CPU (analysis.synthetic.write_run)
+    assert float(rff["cpu_h"]) == pytest.approx(0.8, abs=0.01)
+    assert float(rff["cpu_h_chain"]) == pytest.approx(0.8 * 1.5, abs=0.01)
+    text = campaign_table(rows)
+    assert text.count("\n") == 2 + len(rows) and "| Table II |" in text
+
+
+def test_cli_writes_the_table_and_refuses_an_empty_directory(tmp_path):
+    write_run(tmp_path / "s" / "theta_deg=20", SyntheticFlow.unidirectional(20.0, noise=0.003, seed=4),
+              cost_core_hours=0.1)
+    out = tmp_path / "campaign.md"
+    done = subprocess.run([str(VENV_BIN / "chute"), "campaign", str(tmp_path / "s"), "--out", str(out)],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "`s/theta_deg=20`" in out.read_text() and "CPU hours received by these 1 runs" in done.stdout
+    (tmp_path / "empty").mkdir()
+    done = subprocess.run([str(VENV_BIN / "chute"), "campaign", str(tmp_path / "empty")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "no run directory" in done.stderr
