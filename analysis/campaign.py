@@ -6,7 +6,7 @@ A campaign spreads over several sweep directories: the paper's settings from the
 a cheaper level, the fast-forward (the paper's settings started from the cheaper
 level's state), angle continuations. `chute report` compares one directory with the
 paper; this puts every run of all of them side by side, one row per run, sorted by
-angle: its numerics (`study.fidelity.level_name`), where it started, its outcome and
+angle: its numerics (run_info.json's `fidelity_level`), where it started, its outcome and
 regime, the time to steady and the averaged time, the main steady observables with
 their errors (`analysis.summary.measure_run`, over each run's own steady windows) beside
 Table II's global wall friction, and its cost: the CPU hours it received and, for a run
@@ -38,16 +38,8 @@ COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction
 
 
 def _level(run: RunData) -> str:
-    from study.fidelity import level_name
-    from study.scene import load_scene
-
-    path = run.path / "scene.toml"
-    if not path.is_file():
-        return "?"
-    try:
-        return level_name(load_scene(path))
-    except Exception:  # noqa: BLE001 - an unreadable scene: say so, keep the row
-        return "?"
+    """run_info.json's `fidelity_level` (written by chute run and chute sweep --export)."""
+    return str(run.info.get("fidelity_level", "?"))
 
 
 def _start(run: RunData) -> str:

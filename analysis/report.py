@@ -430,6 +430,7 @@ def scene_caveats(summaries: list[RunSummary], rows: list[Row]) -> list[str]:
             diffs.append(f"`{r.key}` = {_fmt_ours(o)} (paper {_fmt_paper(r.paper)})")
     if diffs:
         out.append("- inputs that differ from the paper: " + "; ".join(diffs) + ".")
+    out += _numerics_caveats(summaries)
     avg = [s.estimates["averaging_time"].value for s in summaries if "averaging_time" in s.estimates]
     if avg:
         span = _fmt_num(min(avg)) if max(avg) - min(avg) < 1e-6 else f"{_fmt_num(min(avg))}-{_fmt_num(max(avg))}"
@@ -452,6 +453,19 @@ def scene_caveats(summaries: list[RunSummary], rows: list[Row]) -> list[str]:
                    + ", ".join(f"{s.run.theta_deg:g}°" for s in few)
                    + ": such a standard error is itself uncertain by a factor of 2 or more.")
     return out + [""]
+
+
+def _numerics_caveats(summaries: list[RunSummary]) -> list[str]:
+    """One line per (level, measured error) of the runs not at the paper's settings:
+    what inputs/fidelity/rules.toml says that level does to the state it reaches
+    (run_info.json's `fidelity_level` and `fidelity_note`, written by `chute run`)."""
+    groups: dict[tuple[str, str], list[float]] = {}
+    for s in summaries:
+        name = s.run.info.get("fidelity_level")
+        if name is not None and name != "paper":
+            groups.setdefault((str(name), str(s.run.info.get("fidelity_note", ""))), []).append(s.run.theta_deg)
+    return [f"- numerics not the paper's at θ = {', '.join(f'{t:g}' for t in sorted(ts))}°: "
+            f"level `{name}`; {note}." for (name, note), ts in groups.items()]
 
 
 def local_rheology_section(summaries: list[RunSummary]) -> list[str]:

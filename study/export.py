@@ -91,6 +91,7 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         if (src / name).is_file():
             shutil.copy2(src / name, dst / name)
             row["files"].append(name)
+    _add_fidelity(dst)
     for name in COMPRESSED:
         if (src / name).is_file():
             compact_netcdf(src / name, dst / name)
@@ -124,6 +125,19 @@ def steady_note(ck: dict[str, Any] | None) -> str | None:
     if end is not None and step and time is not None:
         note += f"; averaging to t = {end * (time / step):.6g}"
     return note
+
+
+def _add_fidelity(dst: Path) -> None:
+    """run_info.json of a run written before it recorded its numerics' level: add
+    `fidelity_level` and `fidelity_note` from its scene (`simulation.fidelity_info`)."""
+    from .scene import load_scene
+    from .simulation import fidelity_info
+
+    info = _read_json(dst / "run_info.json")
+    if info is None or "fidelity_level" in info or not (dst / "scene.toml").is_file():
+        return
+    info.update(fidelity_info(load_scene(dst / "scene.toml")))
+    (dst / "run_info.json").write_text(json.dumps(info, indent=1))
 
 
 def _export_sampler_state(src: Path, ck: dict, out: Path) -> bool:

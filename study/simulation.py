@@ -661,6 +661,7 @@ class Simulation:
             "sampling_cpu_fraction": sum(sampling.values()) / timed if timed > 0 else None,
             "stress_cpu_fraction": stress / timed if timed > 0 else None,
             "outcome": self.outcome, "chute_study": __version__, "lammps": self.lammps_version,
+            **fidelity_info(self.scene),
         }
         _atomic_write(self.out_dir / "run_info.json", json.dumps(info, indent=1))
 
@@ -710,6 +711,15 @@ def sampler_state_of(state: dict, i: int) -> dict:
     """Sampler `i`'s part of a `samplers_state` dict, its keys without the "I:" prefix."""
     prefix = f"{i}:"
     return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+
+def fidelity_info(scene) -> dict[str, str]:
+    """run_info.json's `fidelity_level` ("paper", a ladder level such as "spc10-cal", or
+    the numerics) and `fidelity_note` (what inputs/fidelity/rules.toml measured that level
+    to do), so that analysis can say which numerics a run used without importing study."""
+    from .fidelity import expected_error, level_name
+
+    return {"fidelity_level": level_name(scene), "fidelity_note": expected_error(scene)}
 
 
 def _atomic_write(path: Path, text: str) -> None:

@@ -51,3 +51,21 @@ def test_cli_writes_the_table_and_refuses_an_empty_directory(tmp_path):
     done = subprocess.run([str(VENV_BIN / "chute"), "campaign", str(tmp_path / "empty")],
                           capture_output=True, text=True)
     assert done.returncode == 2 and "no run directory" in done.stderr
+
+
+def test_report_and_campaign_name_the_numerics_a_run_used(tmp_path):
+    from analysis.report import comparison_rows, scene_caveats
+    from analysis.summary import load_runs, measure_run
+
+    for theta, level in ((20.0, "spc10-cal"), (21.0, "spc10-cal"), (22.0, "paper")):
+        d = write_run(tmp_path / "s" / f"theta_deg={theta:g}",
+                      SyntheticFlow.unidirectional(theta, noise=0.003, seed=int(theta)), cost_core_hours=0.1)
+        info = json.loads((d / "run_info.json").read_text())
+        info.update(fidelity_level=level, fidelity_note="largest error 5% (kinetic_energy +4.5%)")
+        (d / "run_info.json").write_text(json.dumps(info))
+    ss = [measure_run(r) for r in load_runs(tmp_path / "s")]
+    lines = [x for x in scene_caveats(ss, comparison_rows(ss)) if "numerics not the paper's" in x]
+    # the paper-settings run is not named; the two others in one line with their measured error
+    assert lines == ["- numerics not the paper's at θ = 20, 21°: level `spc10-cal`; "
+                     "largest error 5% (kinetic_energy +4.5%)."]
+    assert [r["level"] for r in campaign_rows([tmp_path / "s"])] == ["spc10-cal", "spc10-cal", "paper"]

@@ -187,6 +187,11 @@ def test_export_writes_committable_results_that_read_back_and_restart(tmp_path):
     assert r.returncode == 0, r.stderr
     # make the second point look unfinished: its run stopped after its last checkpoint
     (out / "theta_deg=22" / "complete.json").unlink()
+    # chute run records its numerics' level; a run_info.json from before that gets it at export
+    info22 = json.loads((out / "theta_deg=22" / "run_info.json").read_text())
+    assert info22["fidelity_level"] and "scene class" in info22["fidelity_note"]
+    (out / "theta_deg=22" / "run_info.json").write_text(json.dumps(
+        {k: v for k, v in info22.items() if not k.startswith("fidelity_")}))
     exp = tmp_path / "results"
     r = subprocess.run([str(VENV_BIN / "chute"), "sweep", "--collect", str(out), "--export", str(exp)],
                        capture_output=True, text=True, timeout=600, cwd=ROOT)
@@ -212,6 +217,8 @@ def test_export_writes_committable_results_that_read_back_and_restart(tmp_path):
         assert int(st["step"]) == ck["step"] == json.loads((dst / "state.json").read_text())["step"]
     assert (exp / "theta_deg=20" / "complete.json").is_file()
     assert not (exp / "theta_deg=22" / "complete.json").exists()
+    got = json.loads((exp / "theta_deg=22" / "run_info.json").read_text())
+    assert (got["fidelity_level"], got["fidelity_note"]) == (info22["fidelity_level"], info22["fidelity_note"])
     # the exported state starts a run (the kept final state is usable as is)
     r = subprocess.run([str(VENV_BIN / "chute"), "run", str(exp / "theta_deg=20" / "scene.toml"),
                         "--start-from", str(exp / "theta_deg=20" / "state.npz"), "--set", "run.duration=0.2",
