@@ -150,10 +150,8 @@ def describe(scene: Scene) -> str:
     if calibrated:
         parts.append("dashpots calibrated for " + " and ".join(k.replace("_", "/") for k in calibrated)
                      + " (material.*.dashpot_*; paper: derived from e_n, e_t)")
-    faithful = (gg.k_n == PAPER["k_n"] and abs(scene.dt - PAPER["dt"]) < 1e-12
-                and scene.numerics.pair_model == PAPER["pair_model"] and not calibrated)
     note = expected_error(scene)
-    head = "fidelity: paper settings" if faithful else "fidelity: " + ", ".join(parts)
+    head = "fidelity: paper settings" if _is_paper(scene) else "fidelity: " + ", ".join(parts)
     return f"chute: {head}; {note}"
 
 
