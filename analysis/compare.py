@@ -47,12 +47,17 @@ NOT_STEADY = ("time_to_steady", "time_to_arrest", "averaging_time")
 
 
 def _source_dir(run: RunData) -> Path | None:
-    """The run directory a run started from, when recorded and present."""
+    """The run directory a run started from, when recorded and present: where it was
+    then, or, in exports (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own
+    sweep (the recorded path is of the machine that ran it)."""
     rec = read_start_source(run.path)
     if rec is None:
         return None
     d = Path(rec["directory"])
-    return d if d.is_dir() else None
+    if d.is_dir():
+        return d
+    sibling = run.path.parent.parent / d.parent.name / d.name
+    return sibling if sibling.is_dir() and sibling.resolve() != run.path.resolve() else None
 
 
 def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
@@ -71,7 +76,7 @@ def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
 def _start_note(run: RunData) -> str:
     r = read_start_source(run.path)
     if r is not None:
-        found = "" if Path(r["directory"]).is_dir() else " (not found here: its cost is not counted)"
+        found = "" if _source_dir(run) is not None else " (not found here: its cost is not counted)"
         return (f"started from {r['directory']} at t = {r['time']:g} "
                 f"({r.get('outcome', '?')}){found}")
     if (run.path / "started_from.txt").is_file():

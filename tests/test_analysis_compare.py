@@ -62,6 +62,20 @@ def test_cost_of_a_fast_forward_counts_the_run_it_started_from(tmp_path):
     assert "not counted" in ds.attrs["candidate_start"]  # ... and the table says so
 
 
+def test_an_export_finds_its_source_beside_it_when_the_recorded_path_is_gone(tmp_path):
+    # results/cheap/theta_deg=16 and results/ff/theta_deg=16, the source recorded as the
+    # run directory of the machine that ran it
+    cheap = write_run(tmp_path / "results" / "cheap" / "theta_deg=16", _flow(seed=6), cost_core_hours=0.5)
+    b = write_run(tmp_path / "results" / "ff" / "theta_deg=16", _flow(seed=7), cost_core_hours=1.0)
+    (b / "start_source.json").write_text(json.dumps(
+        {"directory": "/elsewhere/runs/cheap/theta_deg=16", "time": 900.0, "step": 1, "outcome": "steady"}))
+    a = write_run(tmp_path / "a", _flow(seed=8), cost_core_hours=4.0)
+    ds = compare_runs(a, b)
+    assert ds.attrs["candidate_cpu_hours"] == pytest.approx(0.8 * (1.0 + 0.5))
+    assert "not counted" not in ds.attrs["candidate_start"]
+    assert cheap.is_dir()
+
+
 def test_cli_refuses_a_run_without_a_steady_window(tmp_path):
     a = write_run(tmp_path / "a", _flow(seed=1))
     empty = tmp_path / "empty"
