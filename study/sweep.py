@@ -105,8 +105,17 @@ def plan(scene_path, overrides: list[str]) -> list[tuple[str, object]]:
     for p in points:
         scene = load_scene(scene_path, fixed + [f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}"
                                                  for k, v in p.items()])
-        out.append((point_name(p) or "point", scene))
+        out.append((point_name(p) or _single_point_name(fixed, scene), scene))
     return out
+
+
+def _single_point_name(fixed: list[str], scene) -> str:
+    """A sweep of one point: `theta_deg=17` when the angle was set (--set
+    channel.theta_deg=17: the same directory name as in a sweep of several angles, so
+    one-angle and many-angle commands can share a sweep directory), else `point`."""
+    if any(item.partition("=")[0].strip() == "channel.theta_deg" for item in fixed):
+        return point_name({"channel.theta_deg": float(scene.channel.theta_deg)})
+    return "point"
 
 
 def select(points, only: list[str] | None):

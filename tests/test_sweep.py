@@ -37,6 +37,15 @@ def test_plan_cartesian_product_with_fixed_overrides():
     assert all(s.channel.W == 8.0 for _, s in pts)
 
 
+def test_a_one_angle_sweep_names_its_point_by_the_angle():
+    # the same directory as in a sweep of several angles, so the two can share a sweep
+    (name, scene), = plan(DEMO, ["channel.theta_deg=17", "channel.W=8"])
+    assert name == "theta_deg=17" and scene.channel.theta_deg == 17.0
+    assert name in [n for n, _ in plan(DEMO, ["channel.theta_deg=16,17"])]
+    (name, _), = plan(DEMO, ["channel.W=8"])
+    assert name == "point"
+
+
 @pytest.mark.lammps
 def test_chain_starts_each_point_from_the_previous(tmp_path):
     out = tmp_path / "sw"
