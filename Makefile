@@ -26,12 +26,12 @@ demo: $(STAMP)
 
 # A second demo, the paper's own flow: 10 sqrt(D/g) of the reference scene (10,287 grains,
 # the paper's settings) at 21 deg, a convective angle, started from the campaign's steady
-# convective state (the fast-forward candidate's, results/brodu2013-spc10cal/README:
-# steady, two counter-rotating rolls); draws the transverse flow (fig17: the rolls) and
-# the Bagnold collapse (fig14). About 3 minutes on one core. PAPER_SOURCE=results/brodu2013
-# starts from the paper's-settings run instead (still developing: status.md there).
+# state at the paper's settings (results/brodu2013/theta_deg=21, from the drop: steady,
+# two counter-rotating rolls); draws the transverse flow (fig17: the rolls) and the
+# Bagnold collapse (fig14). About 3 minutes on one core. PAPER_SOURCE=results/brodu2013-spc10cal
+# starts from the calibrated cheap level's states instead (20-23 deg steady there).
 PAPER_THETA ?= 21
-PAPER_SOURCE ?= results/brodu2013-spc10cal
+PAPER_SOURCE ?= results/brodu2013
 PAPER_STATE ?= $(PAPER_SOURCE)/theta_deg=$(PAPER_THETA)/state.npz
 demo-paper: $(STAMP)
 	$(BIN)/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$(PAPER_THETA) \
