@@ -45,8 +45,13 @@ OSCILLATING_RELATIVE_FLUCTUATION = 0.05
 #: Minimum layering amplitude of the bulk packing fraction profile (1 = nu units).
 LAYERING_MIN_AMPLITUDE = 0.02
 #: A roll needs a depth-averaged mass streamfunction peak of at least this [sqrt(g D) D]
-#: (~ a vertical velocity of 0.01 sqrt(g D) over a 68 D wide pair of rolls)...
-ROLL_MIN_STREAMFUNCTION = 0.05
+#: (~ a vertical velocity of 0.004 sqrt(g D) over a 68 D wide pair of rolls)... Measured
+#: on the paper's scene (results/, 500 sqrt(D/g) averages): |psi| peaks <= 0.003 in the
+#: rollless flow at 16 deg, a counter-rotating pair of 0.047 +- 0.002 at 20 deg, 0.066-0.075
+#: at 21, 0.10 at 22, 0.146 at 23; 0.02 sits 7x above the first and 2.3x below the
+#: weakest pair. (It was 0.05, set before any paper-scale flow existed, and called the
+#: 20 deg pair "no rolls".)
+ROLL_MIN_STREAMFUNCTION = 0.02
 #: ... and a width of at least this [D].
 ROLL_MIN_WIDTH = 4.0
 

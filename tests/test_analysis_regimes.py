@@ -82,3 +82,21 @@ def test_streamfunction_vanishes_at_both_walls_for_closed_rolls():
     # no net vertical mass flux across any z: psi(W) = psi(0) = 0 up to the
     # trapezoid error of integrating a sine over 272 intervals (~1e-4 of the peak)
     assert float(abs(psi.isel(y=-1)).max()) < 1e-3 * float(abs(psi).max())
+
+
+_RESULTS = __import__("pathlib").Path(__file__).resolve().parents[1] / "results" / "brodu2013-spc10cal"
+
+
+@pytest.mark.skipif(not (_RESULTS / "theta_deg=20" / "fields.nc").is_file(),
+                    reason="the committed campaign states are not in this checkout")
+def test_rolls_found_on_the_paper_scene_down_to_their_weakest_pair():
+    """The roll threshold against the paper's scene: the 20 deg steady state (the weakest
+    counter-rotating pair measured, |psi| 0.047) has its two rolls; the rollless 16 deg
+    flow (|psi| <= 0.003) has none."""
+    from analysis._common import steady_mean
+    from analysis.summary import load_run
+
+    rolls20 = regimes.find_rolls(steady_mean(load_run(_RESULTS / "theta_deg=20").fields))
+    assert len(rolls20) == 2 and rolls20[0].streamfunction_peak * rolls20[1].streamfunction_peak < 0
+    assert all(0.04 < abs(r.streamfunction_peak) < 0.06 for r in rolls20)
+    assert regimes.find_rolls(steady_mean(load_run(_RESULTS / "theta_deg=16").fields)) == ()
