@@ -156,8 +156,13 @@ def _hopeless(sim, t, ke) -> bool:
 
     verdict = None
     if sim.rank == 0:
-        verdict = steady.classify_outcome(t, ke, span=sim.scene.run.steady_span) == "arrested"
+        verdict = steady.classify_outcome(t, ke, span=_arrest_span(sim.scene)) == "arrested"
     return bool(sim.comm.bcast(verdict, root=0))
+
+
+def _arrest_span(scene) -> float:
+    r = scene.run
+    return r.steady_span if r.arrest_span is None else r.arrest_span
 
 
 def _classify(sim: Simulation) -> str:
@@ -171,6 +176,9 @@ def _classify(sim: Simulation) -> str:
     if sim.rank == 0:
         span = sim.scene.run.steady_span
         outcome = steady.classify_outcome(t, ke, span=span)
+        if outcome != "arrested" and steady.classify_outcome(
+                t, ke, span=_arrest_span(sim.scene)) == "arrested":
+            outcome = "arrested"  # stopped over run.arrest_span, shorter than steady_span
         if outcome == "running" and sim.steady_at is not None:
             # found steady earlier (or started steady, --steady-since): over a long average
             # the block errors shrink below the flow's slow fluctuations, so the 3-sigma

@@ -182,6 +182,11 @@ class Run:
         windows at the detection and record `windows_after_steady` of them, then stop).
     checkpoint_every (float): interval between LAMMPS restart files [sqrt(D/g)].
     steady_span (float): span of the kinetic-energy drift test [sqrt(D/g)].
+    arrest_span (float | None): span over which the kinetic energy must have stayed
+        arrested (below 1e-3 m g D per grain over its last tenth, not rising) for an
+        until = "steady" run to stop early [sqrt(D/g)]; None: steady_span. A static pile
+        costs as much per step as a flow (3x more at the paper's settings, every contact
+        closed), so the paper's scene stops after 50 instead of 200.
     windows_after_steady (int): averaging windows recorded once steady.
     steady_window (float | None): their length [sqrt(D/g)] (None: sampling.window), e.g.
         5 windows of 100 for a 500 average with a block error instead of one of 500.
@@ -192,6 +197,7 @@ class Run:
     until: str = "time"
     checkpoint_every: float = 50.0
     steady_span: float = 200.0
+    arrest_span: float | None = None
     windows_after_steady: int = 1
     steady_window: float | None = None
     thermo_every: int = 10_000
@@ -500,6 +506,8 @@ def validate(s: Scene) -> None:
     _require(r.until in ("time", "steady"), "run.until", r.until, '"time" or "steady"')
     _require(r.checkpoint_every > 0.0, "run.checkpoint_every", r.checkpoint_every, "> 0 [sqrt(D/g)]")
     _require(r.steady_span > 0.0, "run.steady_span", r.steady_span, "> 0 [sqrt(D/g)]")
+    _require(r.arrest_span is None or r.arrest_span > 0.0, "run.arrest_span", r.arrest_span,
+             "> 0 [sqrt(D/g)] (or leave it out: run.steady_span)")
     _require(r.windows_after_steady >= 1, "run.windows_after_steady", r.windows_after_steady, ">= 1")
     _require(r.steady_window is None or r.steady_window > 0.0, "run.steady_window",
              r.steady_window, "> 0 [sqrt(D/g)] (or leave it out: sampling.window)")

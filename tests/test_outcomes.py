@@ -33,6 +33,15 @@ def test_narrow_channel_arrests_and_stops_early(tmp_path):
     assert rec["time"] < 100.0  # stopped well before the limit
 
 
+def test_an_arrest_stops_the_run_after_arrest_span_not_steady_span(tmp_path):
+    # a drift test over 150 could not call anything before t = 150; the arrest test over
+    # 10 stops the run as soon as the pile has been still for 10
+    s, rec = _run(tmp_path, "channel.W=8", "run.duration=200.0", "run.steady_span=150.0",
+                  "run.arrest_span=10.0", "sampling.window=5.0", "run.checkpoint_every=5.0")
+    assert rec["outcome"] == "arrested"
+    assert rec["time"] < 100.0
+
+
 def test_periodic_y_above_wall_friction_accelerates(tmp_path):
     theta = 35.0
     assert math.tan(math.radians(theta)) > 0.596
