@@ -2,14 +2,16 @@
 # (b) stage 1 (issue 10): the calibrated 10-steps-per-contact level from the drop
 # (inputs/fidelity/spc10-cal.toml's dashpots, from `chute contact --calibrate`), 16 and 21
 # deg two at a time. ONLY="17" runs just those angles (from the drop), one at a time;
-# WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes).
+# WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes);
+# OUT=DIR writes elsewhere (e.g. OUT=$RUNS/brodu2013-spc10cal-drop ONLY=19: 19 from the drop
+# beside the 19 reached by continuation).
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
 SWEEP=(inputs/brodu2013/reference.toml
     --set numerics.dt=none --set numerics.steps_per_contact=10
     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143
-    --out "$RUNS/brodu2013-spc10cal" --quiet)
+    --out "${OUT:-$RUNS/brodu2013-spc10cal}" --quiet)
 if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
 [ -n "${ONLY:-}" ] || exec nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --set channel.theta_deg=16,21 --jobs 2
 for theta in $ONLY; do
