@@ -103,7 +103,14 @@ def _run_until_steady(sim: Simulation) -> None:
     """Run in checkpoint chunks until the drift test passes, then restart the averaging
     windows at the last sampling step (the window in progress closes there, shorter) and
     record run.windows_after_steady complete windows from it. A run resumed after the
-    detection goes on to the recorded end instead of detecting again."""
+    detection goes on to the recorded end instead of detecting again.
+
+    A flow can pass the drift test over run.steady_span on a plateau and then evolve
+    again (a slow low-angle flow: 17 deg at the cheap level, flat over t = 400-600, then
+    15 % down by t = 800). So at the recorded end the drift over the whole averaged span
+    is tested too; beyond DRIFT_REL_TOL the detection was premature: it is dropped and
+    the run goes on detecting (the windows it recorded stay in fields.nc, before the
+    new `steady_since`)."""
     from . import steady
 
     s = sim.scene
@@ -112,11 +119,18 @@ def _run_until_steady(sim: Simulation) -> None:
     if sim.steady_at is not None and sim.steady_end_step is not None:
         if sim.step < sim.steady_end_step:
             sim.run(steps=sim.steady_end_step - sim.step)
-        sim.steady_detected_at = sim.steady_at
-        return
+        if not _drifted_while_averaging(sim) or sim.time >= s.run.duration - 0.5 * s.dt:
+            sim.steady_detected_at = sim.steady_at
+            return
+        sim.steady_at = sim.steady_end_step = None
+        advance = False  # test the span just recorded before running on
+    else:
+        advance = True
     steady_at = None
     while sim.time < s.run.duration - 0.5 * s.dt:
-        sim.run(min(check, s.run.duration - sim.time))
+        if advance:
+            sim.run(min(check, s.run.duration - sim.time))
+        advance = True
         series = _ke_series(sim)
         if series is None:
             raise SceneError("run.until = \"steady\" needs sampling.enabled = true "
@@ -140,6 +154,10 @@ def _run_until_steady(sim: Simulation) -> None:
                       f"t = {steady_at:g}", flush=True)
             if sim.steady_end_step > sim.step:
                 sim.run(steps=sim.steady_end_step - sim.step)
+            if _drifted_while_averaging(sim) and sim.time < s.run.duration - 0.5 * s.dt:
+                steady_at = sim.steady_at = sim.steady_end_step = None
+                advance = False
+                continue
             break
         if _hopeless(sim, t, ke):
             sim.arrest_detected_at = sim.time
@@ -148,6 +166,39 @@ def _run_until_steady(sim: Simulation) -> None:
             break
     sim.steady_at = steady_at
     sim.steady_detected_at = steady_at
+
+
+def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
+    """The drift test's relative part over [t0, now]: (beyond DRIFT_REL_TOL, relative
+    drift); (False, nan) when there is nothing to test."""
+    from . import steady
+
+    if now - t0 <= 0:
+        return False, float("nan")
+    r = steady.drift_test(t, ke, span=now - t0)
+    if not (r.enough and r.mean):
+        return False, float("nan")
+    rel = r.drift / abs(r.mean)
+    return bool(abs(rel) > steady.DRIFT_REL_TOL), float(rel)
+
+
+def _averaged_drift(sim) -> tuple[bool, float]:
+    """`_drift_since` over [steady_at, now]; rank 0 computes, every rank gets it."""
+    out = (False, float("nan"))
+    if sim.rank == 0 and sim.steady_at is not None:
+        series = _ke_series(sim)
+        if series is not None:
+            out = _drift_since(*series, sim.steady_at, sim.time)
+    return sim.comm.bcast(out, root=0)
+
+
+def _drifted_while_averaging(sim) -> bool:
+    drifted, rel = _averaged_drift(sim)
+    if drifted and sim.rank == 0:
+        print(f"chute: the kinetic energy drifted by {rel:+.1%} over the averaged windows "
+              f"(t = {sim.steady_at:g}-{sim.time:g}): not steady after all; detecting again",
+              flush=True)
+    return drifted
 
 
 def _hopeless(sim, t, ke) -> bool:
@@ -179,7 +230,10 @@ def _classify(sim: Simulation) -> str:
         if outcome != "arrested" and steady.classify_outcome(
                 t, ke, span=_arrest_span(sim.scene)) == "arrested":
             outcome = "arrested"  # stopped over run.arrest_span, shorter than steady_span
-        if outcome == "running" and sim.steady_at is not None:
+        drifted = sim.steady_at is not None and _drift_since(t, ke, sim.steady_at, float(t[-1]))[0]
+        if outcome == "steady" and drifted:
+            outcome = "running"  # steady over the last span, not over what it averaged
+        if outcome == "running" and sim.steady_at is not None and not drifted:
             # found steady earlier (or started steady, --steady-since): over a long average
             # the block errors shrink below the flow's slow fluctuations, so the 3-sigma
             # half of the drift test fails on drifts of ~1 %; it stays steady unless the

@@ -98,7 +98,7 @@ def _fake_sim(t, ke, steady_at):
     series = SimpleNamespace(kinetic_energy_series=lambda: (np.asarray(t), np.asarray(ke)))
     return SimpleNamespace(samplers=[series], rank=0, steady_at=steady_at,
                            comm=SimpleNamespace(bcast=lambda v, root=0: v),
-                           scene=SimpleNamespace(run=SimpleNamespace(steady_span=200.0)))
+                           scene=SimpleNamespace(run=SimpleNamespace(steady_span=200.0, arrest_span=None)))
 
 
 def test_a_run_found_steady_ends_steady_despite_a_small_significant_drift():

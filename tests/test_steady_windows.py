@@ -51,6 +51,13 @@ def test_rebase_closes_the_window_in_progress_and_restarts_the_windows():
         assert float(fb.kinetic_energy[i]) == pytest.approx(ke[sel].mean(), rel=1e-12)
 
 
+def _keep_forced_detection(monkeypatch):
+    """These tests force the detector on a developing flow to test the windows'
+    bookkeeping; the check that drops a detection whose average then drifted (it would
+    drop these) is tested on its own in tests/test_steady_premature.py."""
+    monkeypatch.setattr(runner, "_drift_since", lambda *a, **k: (False, float("nan")))
+
+
 def test_until_steady_records_its_windows_from_the_detection(tmp_path, monkeypatch):
     """The detector is forced to fire at the checkpoint at t = 1.5 (a real steady
     flow takes hundreds of sqrt(D/g)); then one window of 1.0 is recorded from there."""
@@ -61,6 +68,7 @@ def test_until_steady_records_its_windows_from_the_detection(tmp_path, monkeypat
         return float(t[-1]) >= 1.4  # the first checkpoint after t = 1.4: t = 1.5
 
     monkeypatch.setattr(steady, "is_steady", fake_is_steady)
+    _keep_forced_detection(monkeypatch)
     s = _scene('run.until="steady"', "run.duration=10.0", "run.checkpoint_every=0.5",
                "run.windows_after_steady=1")
     rec = runner.run_scene(s, tmp_path / "run", progress=False)
@@ -87,6 +95,7 @@ def test_steady_windows_of_their_own_length(tmp_path, monkeypatch):
     detection (forced at t = 1.5), run.windows_after_steady = 3 windows of 0.4, resumed
     from a checkpoint in the middle of them with the length kept."""
     monkeypatch.setattr(steady, "is_steady", lambda t, ke, **kw: float(t[-1]) >= 1.4)
+    _keep_forced_detection(monkeypatch)
     s = _scene('run.until="steady"', "run.duration=10.0", "run.checkpoint_every=0.5",
                "run.windows_after_steady=3", "run.steady_window=0.4")
     out = tmp_path / "run"
@@ -124,6 +133,7 @@ def test_steady_windows_of_their_own_length(tmp_path, monkeypatch):
 
 def test_a_run_resumed_after_the_detection_goes_on_to_the_same_end(tmp_path, monkeypatch):
     monkeypatch.setattr(steady, "is_steady", lambda t, ke, **kw: float(t[-1]) >= 1.4)
+    _keep_forced_detection(monkeypatch)
     s = _scene('run.until="steady"', "run.duration=10.0", "run.checkpoint_every=0.5",
                "run.windows_after_steady=2")
     out = tmp_path / "run"

@@ -1,0 +1,86 @@
+"""The until = "steady" loop against a flow that plateaus, then evolves again: the
+detection on the plateau is dropped at the end of its averaged windows (they drifted by
+more than the drift test's 5 %) and the run detects again once the flow is truly steady.
+A scripted kinetic-energy history stands in for LAMMPS (no simulation): the shape of
+the 17 deg spc10-cal run (flat over t = 400-600, 15 % down by t = 800, flat after)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from study.runner import _classify, _run_until_steady
+
+DT = 0.1  # one "step" per sample
+
+
+def _ke(t):
+    # rising to 6.4 at t = 400, plateau to 600, linear to 5.2 at 800, then flat; tiny noise
+    base = np.where(t < 400, 6.4 * t / 400, np.where(t < 600, 6.4, np.where(
+        t < 800, 6.4 - 1.2 * (t - 600) / 200, 5.2)))
+    return base * (1 + 0.002 * np.sin(7.3 * t))
+
+
+class _Comm:
+    def bcast(self, x, root=0):
+        return x
+
+
+class _Sampler:
+    def __init__(self, sim):
+        self.sim = sim
+
+    def kinetic_energy_series(self):
+        t = np.arange(1, self.sim.step + 1) * DT
+        return t, _ke(t)
+
+
+class FakeSim:
+    def __init__(self, duration=3000.0):
+        run = SimpleNamespace(checkpoint_every=50.0, duration=duration, steady_span=200.0, arrest_span=None,
+                              windows_after_steady=5)
+        self.scene = SimpleNamespace(run=run, sampling=SimpleNamespace(every=1), dt=DT,
+                                     steps=lambda t: max(1, int(round(t / DT))))
+        self.step, self.rank, self.comm = 0, 0, _Comm()
+        self.steady_at = self.steady_end_step = None
+        self.steady_window_steps = int(round(100.0 / DT))
+        self.samplers = [_Sampler(self)]
+        self.rebased = []
+
+    @property
+    def time(self):
+        return self.step * DT
+
+    def run(self, duration=None, *, steps=None):
+        self.step += steps if steps is not None else int(round(duration / DT))
+        return self
+
+    def rebase_windows(self, base, window_steps):
+        self.rebased.append(base * DT)
+
+
+def test_a_detection_on_a_plateau_is_dropped_and_the_run_detects_again(capsys):
+    sim = FakeSim()
+    _run_until_steady(sim)
+    # first detected on the plateau (t = 600: flat over 400-600), then again once flat
+    assert sim.rebased[0] == 600.0 and len(sim.rebased) == 2
+    assert sim.steady_at == sim.rebased[1] == 1100.0  # the end of the first average: flat since 800
+    assert sim.time == sim.steady_at + 500.0
+    assert "not steady after all" in capsys.readouterr().out
+    assert _classify(sim) == "steady"
+
+
+def test_a_run_that_hits_its_duration_while_drifting_is_not_called_steady():
+    sim = FakeSim(duration=1100.0)
+    _run_until_steady(sim)
+    assert sim.rebased == [600.0] and sim.time == 1100.0
+    # steady over its last 200 (900-1100), but not over what it averaged (600-1100)
+    assert _classify(sim) == "running"
+
+
+def test_a_run_resumed_during_a_premature_average_detects_again():
+    sim = FakeSim()
+    sim.step, sim.steady_at, sim.steady_end_step = 9000, 600.0, 11000  # resumed at t = 900
+    _run_until_steady(sim)
+    assert sim.rebased == [1100.0] and sim.steady_at == 1100.0 and sim.time == 1600.0
