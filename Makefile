@@ -38,6 +38,9 @@ demo-paper: $(STAMP)
 	    --set run.until=time --set run.duration=10 --set run.checkpoint_every=2 \
 	    --set sampling.window=5 --start-from $(PAPER_STATE) --out runs/demo-paper-$(PAPER_THETA) --resume
 	$(BIN)/chute figures runs/demo-paper-$(PAPER_THETA)
+	# the rolls need a long average: a 5 sqrt(D/g) window is noise (|psi| ~0.07 against
+	# its fluctuations); the state's own committed 500 average shows them
+	$(BIN)/chute figures $(PAPER_SOURCE)/theta_deg=$(PAPER_THETA) --out runs/demo-paper-$(PAPER_THETA)/steady-average
 
 test: $(STAMP)
 	# pytest exits 5 when it collects no test; that is not a failure
