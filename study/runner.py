@@ -182,23 +182,19 @@ def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
     return bool(abs(rel) > steady.DRIFT_REL_TOL), float(rel)
 
 
-def _averaged_drift(sim) -> tuple[bool, float]:
-    """`_drift_since` over [steady_at, now]; rank 0 computes, every rank gets it."""
-    out = (False, float("nan"))
+def _drifted_while_averaging(sim) -> bool:
+    """`_drift_since` over [steady_at, now] beyond the bound, said so (rank 0 computes
+    and prints, every rank gets the verdict)."""
+    drifted = False
     if sim.rank == 0 and sim.steady_at is not None:
         series = _ke_series(sim)
         if series is not None:
-            out = _drift_since(*series, sim.steady_at, sim.time)
-    return sim.comm.bcast(out, root=0)
-
-
-def _drifted_while_averaging(sim) -> bool:
-    drifted, rel = _averaged_drift(sim)
-    if drifted and sim.rank == 0:
-        print(f"chute: the kinetic energy drifted by {rel:+.1%} over the averaged windows "
-              f"(t = {sim.steady_at:g}-{sim.time:g}): not steady after all; detecting again",
-              flush=True)
-    return drifted
+            drifted, rel = _drift_since(*series, sim.steady_at, sim.time)
+            if drifted:
+                print(f"chute: the kinetic energy drifted by {rel:+.1%} over the averaged "
+                      f"windows (t = {sim.steady_at:g}-{sim.time:g}): not steady after all; "
+                      f"detecting again", flush=True)
+    return bool(sim.comm.bcast(drifted, root=0))
 
 
 def _hopeless(sim, t, ke) -> bool:

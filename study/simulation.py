@@ -101,6 +101,9 @@ class Simulation:
         self.steady_end_step: int | None = None
         # step at or after which the next periodic checkpoint is due (set by run())
         self._next_ck: int | None = None
+        # run_info.json's fidelity_level / fidelity_note: the scene's, read once (they
+        # parse inputs/fidelity/rules.toml) at the first run_info write
+        self._fidelity: dict[str, str] | None = None
         show = sys.stderr.isatty() if progress is None else progress
         self.progress = Progress(enabled=show and self.rank == 0,
                                  status_file=status_file if self.rank == 0 else None)
@@ -645,6 +648,8 @@ class Simulation:
 
     def _write_run_info(self, cpu: float, sampling: dict[str, float] | None = None) -> None:
         sampling = sampling or {}
+        if self._fidelity is None:
+            self._fidelity = fidelity_info(self.scene)
         stress = sampling.get("pair_contacts", 0.0) + sampling.get("stress_binning", 0.0)
         timed = cpu - self._sampling_since  # the CPU seconds over which the sampling was timed
         info = {
@@ -661,7 +666,7 @@ class Simulation:
             "sampling_cpu_fraction": sum(sampling.values()) / timed if timed > 0 else None,
             "stress_cpu_fraction": stress / timed if timed > 0 else None,
             "outcome": self.outcome, "chute_study": __version__, "lammps": self.lammps_version,
-            **fidelity_info(self.scene),
+            **self._fidelity,
         }
         _atomic_write(self.out_dir / "run_info.json", json.dumps(info, indent=1))
 
