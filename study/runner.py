@@ -23,7 +23,8 @@ OUTCOME_NOTES = {
     "running": (" (no verdict yet: the kinetic energy over the last run.steady_span is neither "
                 "steady nor clearly accelerating, arrested or oscillating; continue with "
                 "--resume and a larger run.duration)"),
-    "steady": " (no kinetic-energy drift over run.steady_span)",
+    "steady": (" (no kinetic-energy drift over the averaged windows, or over run.steady_span "
+               "before any)"),
 }
 
 
@@ -222,6 +223,12 @@ def _classify(sim: Simulation) -> str:
     outcome = None
     if sim.rank == 0:
         span = sim.scene.run.steady_span
+        if sim.steady_at is not None and float(t[-1]) - sim.steady_at > span:
+            # what the run averaged is what its outcome describes: a slow fluctuation
+            # inside the average (17 deg at spc10-cal: KE 4.35 -> 5.16 over its last 250,
+            # back to where the average began) reads "accelerating" over the last
+            # steady_span alone, and steady (+3.4 %, slope 0.5 sigma) over the average
+            span = float(t[-1]) - sim.steady_at
         outcome = steady.classify_outcome(t, ke, span=span)
         if outcome != "arrested" and steady.classify_outcome(
                 t, ke, span=_arrest_span(sim.scene)) == "arrested":

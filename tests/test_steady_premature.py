@@ -84,3 +84,30 @@ def test_a_run_resumed_during_a_premature_average_detects_again():
     sim.step, sim.steady_at, sim.steady_end_step = 9000, 600.0, 11000  # resumed at t = 900
     _run_until_steady(sim)
     assert sim.rebased == [1100.0] and sim.steady_at == 1100.0 and sim.time == 1600.0
+
+
+def _fluctuating(t):
+    # flat at 5.0 from t = 300 with a slow dip, 4.35 at t = 550, back to 5.0 by 750
+    dip = 0.65 * np.clip(1 - np.abs(t - 550) / 200, 0, 1)
+    base = np.where(t < 300, 5.0 * t / 300, 5.0 - dip)
+    return base * (1 + 0.002 * np.sin(7.3 * t))
+
+
+class FluctuatingSampler(_Sampler):
+    def kinetic_energy_series(self):
+        t = np.arange(1, self.sim.step + 1) * DT
+        return t, _fluctuating(t)
+
+
+def test_a_slow_fluctuation_inside_the_average_is_not_called_accelerating():
+    sim = FakeSim()
+    sim.samplers = [FluctuatingSampler(sim)]
+    sim.step, sim.steady_at = 8000, 300.0  # averaged 300-800: the dip and its recovery
+    t, ke = sim.samplers[0].kinetic_energy_series()
+    from study import steady
+    # over the last steady_span (600-800) the recovery is a rise beyond 5 % ...
+    assert steady.classify_outcome(t, ke, span=200.0) == "accelerating"
+    # ... over the averaged span it is a fluctuation with no trend
+    assert _classify(sim) == "steady"
+    sim.steady_at = None  # never averaged: the last span decides, as before
+    assert _classify(sim) == "accelerating"

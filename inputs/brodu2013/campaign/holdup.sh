@@ -1,0 +1,15 @@
+#!/bin/bash
+# Variant 3 of issue 10: mass holdup 1 and 3 at 21 deg (paper Sec. IV C: holdup 1 goes
+# dilute without secondary flows; rolls appear between holdup 3 and 4), at the spc10-cal
+# level (its steady state at 21 deg is within 5 % of the paper's settings, rules.toml
+# [classes.convective.steady]), each from the drop to steady and a 500 average. One core.
+# HOLDUPS=1,3 by default.
+cd "$(dirname "$0")/../../.."
+RUNS=${RUNS:-/root/chute-runs}
+CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
+     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
+     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
+if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=21 \
+    --set channel.mass_holdup=${HOLDUPS:-1,3} "${CAL[@]}" \
+    --out "${OUT:-$RUNS/brodu2013-holdup}" --jobs 1 --quiet
