@@ -40,7 +40,11 @@ ARRESTED_KINETIC_ENERGY = 1.0e-3
 ACCELERATING_N_SIGMA = 3.0
 #: ... and raise KE by more than this fraction of its mean over the tail.
 ACCELERATING_MIN_RELATIVE_GROWTH = 0.05
-#: std(detrended KE) / mean(KE) above which a flow is oscillating.
+#: std(detrended KE) / mean(KE) above which a flow is oscillating. Measured on the
+#: paper's scene (results/, over each steady average): 0.004-0.009 in every convective
+#: steady state (20-23 deg, both levels), 0.060 in the layered spc10-cal flow at 17 deg
+#: (KE wandering 4.35-5.16 over ~400 sqrt(D/g), no trend), 0.24 in the intermittent
+#: spc10-cal flow at 16 deg (KE 0.5-0.9); 0.05 sits 5x above the convective flows.
 OSCILLATING_RELATIVE_FLUCTUATION = 0.05
 #: Minimum layering amplitude of the bulk packing fraction profile (1 = nu units).
 LAYERING_MIN_AMPLITUDE = 0.02
@@ -259,6 +263,21 @@ def find_rolls(fields: xr.Dataset, z0: float = Z0, min_streamfunction: float = R
 
 
 # ---------------------------------------------------------------------------- classify
+
+def classify_arrest(timeseries: xr.Dataset, t_from: float | None = None) -> Classification | None:
+    """Rule 1 alone, from the time series: "arrested" when the mean kinetic energy of
+    the tail (default: the second half) is below ARRESTED_KINETIC_ENERGY, else None.
+    For a run stopped at its arrest before any averaging window completed (no fields:
+    `classify` has nothing to look at), e.g. a pile at rest 20 sqrt(D/g) after the drop."""
+    if timeseries is None or "kinetic_energy" not in timeseries:
+        return None
+    m = kinetic_energy_statistics(timeseries, t_from)
+    if not (np.isfinite(m["mean_kinetic_energy"]) and m["mean_kinetic_energy"] < ARRESTED_KINETIC_ENERGY):
+        return None
+    return Classification(regime="arrested", measurements=m, reason=(
+        f"mean KE {m['mean_kinetic_energy']:.3g} < {ARRESTED_KINETIC_ENERGY:g} m g D "
+        f"(time series only: no averaging window)"))
+
 
 def classify(fields: xr.Dataset, timeseries: xr.Dataset | None = None,
              t_from: float | None = None) -> Classification:

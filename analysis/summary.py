@@ -274,6 +274,8 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
             cls = regimes.classify(pooled, run.timeseries)
         except (KeyError, ValueError):
             cls = None
+    if cls is None and f is None:
+        cls = regimes.classify_arrest(run.timeseries)  # stopped at rest before any window
     if run.timeseries is not None and "kinetic_energy" in run.timeseries:
         since = _attr_float(run, "steady_since")
         t_from = since if since is not None and since >= 0 else None

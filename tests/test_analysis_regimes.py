@@ -100,3 +100,26 @@ def test_rolls_found_on_the_paper_scene_down_to_their_weakest_pair():
     assert len(rolls20) == 2 and rolls20[0].streamfunction_peak * rolls20[1].streamfunction_peak < 0
     assert all(0.04 < abs(r.streamfunction_peak) < 0.06 for r in rolls20)
     assert regimes.find_rolls(steady_mean(load_run(_RESULTS / "theta_deg=16").fields)) == ()
+
+
+def _ke_series(ke):
+    import xarray as xr
+    t = np.arange(1, ke.size + 1) * 0.1
+    return xr.Dataset({"kinetic_energy": ("t", ke)}, coords={"t": t})
+
+
+def test_a_pile_stopped_before_any_window_is_arrested_from_its_time_series():
+    # the periodic-y drop at 5-10 deg: KE 0.55 at landing, < 1e-6 by t = 20, stopped at
+    # t = 100 with no completed averaging window (no fields.nc data to classify)
+    from pathlib import Path
+
+    from analysis.summary import RunData, measure_run
+    t = np.arange(1, 1001) * 0.1
+    ts = _ke_series(0.55 * np.exp(-t))
+    res = regimes.classify_arrest(ts)
+    assert res.regime == "arrested" and res.measurements["mean_kinetic_energy"] < 1e-3
+    assert measure_run(RunData(path=Path("."), fields=None, timeseries=ts)).regime == "arrested"
+    # a slow flow (KE 0.5 m g D per grain, the 16 deg spc10-cal flow) is not
+    assert regimes.classify_arrest(_ke_series(np.full(1000, 0.5))) is None
+    assert measure_run(RunData(path=Path("."), fields=None,
+                               timeseries=_ke_series(np.full(1000, 0.5)))).regime is None
