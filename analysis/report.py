@@ -393,6 +393,15 @@ def _table(rows: list[Row]) -> list[str]:
     return out
 
 
+def _run_label(s: RunSummary, summaries: list[RunSummary]) -> str:
+    """θ, or θ with the point's directory name when θ alone does not tell the runs apart
+    (a sweep over mass_holdup at one angle)."""
+    thetas = [x.run.theta_deg for x in summaries]
+    if thetas.count(s.run.theta_deg) > 1:
+        return f"{s.run.theta_deg:g} (`{s.run.path.name}`)"
+    return f"{s.run.theta_deg:g}"
+
+
 def _per_run_tables(summaries: list[RunSummary]) -> list[str]:
     out = []
     for name, (long_name, unit) in QUANTITIES.items():
@@ -403,7 +412,7 @@ def _per_run_tables(summaries: list[RunSummary]) -> list[str]:
         for s in have:
             e = s.estimates[name]
             err = _fmt_num(e.error) if math.isfinite(e.error) else "n/a"
-            out.append(f"| {s.run.theta_deg:g} | {_fmt_num(e.value)} ± {err} | {e.method} |")
+            out.append(f"| {_run_label(s, summaries)} | {_fmt_num(e.value)} ± {err} | {e.method} |")
         out.append("")
     return out
 
@@ -560,7 +569,7 @@ def write_report(sweep_dir) -> Path:
         avg = steady_windows_note(r.fields) if r.fields is not None else "no averaging window yet"
         why = s.classification.reason if s.classification else "no averaging window yet"
         done = "yes" if (r.path / "complete.json").exists() else "**no (in progress or stopped)**"
-        L.append(f"| {r.theta_deg:g} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | {done} | "
+        L.append(f"| {_run_label(s, summaries)} | {s.regime or '—'} | {why} | {r.attr('outcome', '—')} | {done} | "
                  f"{r.attr('n_grains', '—')} | {r.attr('seed', '—')} | {r.attr('base', '—')} | "
                  f"{r.attr('side_walls', '—')} | {avg} | {'unknown' if cost is None else f'{cost:.3g}'} | "
                  f"{'unknown' if cpu is None else f'{cpu:.3g}'} |")

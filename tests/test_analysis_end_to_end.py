@@ -135,3 +135,18 @@ def test_analysis_sources_never_import_lammps_or_study():
     for path in (REPO / "analysis").glob("*.py"):
         src = path.read_text()
         assert not re.search(r"^\s*(import|from)\s+(lammps|study)\b", src, re.M), path
+
+
+def test_runs_at_one_angle_are_told_apart_by_their_point_name():
+    # a sweep over mass_holdup at 21 deg: two rows with theta 21 must say which is which
+    from types import SimpleNamespace
+
+    from analysis.report import _run_label
+
+    def summary(name, theta):
+        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta, path=Path("sweep") / name))
+
+    a, b, c = summary("mass_holdup=1", 21.0), summary("mass_holdup=3", 21.0), summary("theta_deg=16", 16.0)
+    runs = [a, b, c]
+    assert _run_label(a, runs) == "21 (`mass_holdup=1`)" and _run_label(b, runs) == "21 (`mass_holdup=3`)"
+    assert _run_label(c, runs) == "16"  # an angle sweep keeps its plain θ column
