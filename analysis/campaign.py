@@ -78,9 +78,26 @@ def _last_ke(run: RunData) -> str:
     return f"{ke[t >= t[-1] - 10.0].mean():.4g} (last 10, t = {t[-1]:.0f})"
 
 
+def scene_differences(run, setup: dict) -> list[str]:
+    """How a run's channel differs from the paper's (targets [setup]: W, L, holdup, side
+    walls, flat base): Table II's wall friction is of that channel only."""
+    ch = run.scene.get("channel", {}) if isinstance(run.scene, dict) else {}
+    out = []
+    for key, name in (("W", "W"), ("L", "L"), ("mass_holdup", "holdup")):
+        v = ch.get(key)
+        if v is not None and abs(float(v) - float(setup[key])) > 1e-9:
+            out.append(f"{name} {float(v):g}")
+    if ch.get("side_walls", True) is False:
+        out.append("periodic y")
+    if ch.get("base", "flat") != "flat":
+        out.append(f"{ch.get('base')} base")
+    return out
+
+
 def campaign_rows(dirs: Sequence[str | Path]) -> list[dict]:
     """One dict per run directory found under `dirs` (strings ready for the table)."""
-    targets = load_targets()["walls"]
+    all_targets = load_targets()
+    targets, setup = all_targets["walls"], all_targets["setup"]
     table2 = dict(zip(targets["theta_deg"], targets["global_wall_friction"]))
     rows = []
     for d in dirs:
@@ -90,11 +107,10 @@ def campaign_rows(dirs: Sequence[str | Path]) -> list[dict]:
                    "level": _level(run), "start": _start(run),
                    "state": "complete" if (path / "complete.json").is_file() else "partial",
                    "outcome": str(run.attr("outcome", run.info.get("outcome", "?")))}
-            est = {}
-            regime = ""
-            if run.fields is not None:
-                s = measure_run(run)
-                est, regime = s.estimates, s.regime or ""
+            # without fields (stopped at rest before any window) the time series still
+            # tells an arrest (analysis.regimes.classify_arrest)
+            s = measure_run(run)
+            est, regime = s.estimates, s.regime or ""
             row["regime"] = regime
             for key, _, digits in COLUMNS:
                 row[key] = _fmt(est.get(key), digits)
@@ -104,7 +120,11 @@ def campaign_rows(dirs: Sequence[str | Path]) -> list[dict]:
                 e = est.get(key)
                 row[key] = "" if e is None or not np.isfinite(e.value) else f"{e.value:.0f}"
             paper = table2.get(int(round(run.theta_deg)))
-            row["table_II"] = "" if paper is None else f"{paper:g}"
+            other = scene_differences(run, setup)
+            if other:  # Table II is the paper's channel's: not this one's
+                row["table_II"] = f"— ({', '.join(other)})"
+            else:
+                row["table_II"] = "" if paper is None else f"{paper:g}"
             own = run_cpu_hours(run)
             row["cpu_h"] = "" if own is None else f"{own:.2f}"
             total = _total(cost_chain(run))

@@ -69,3 +69,28 @@ def test_report_and_campaign_name_the_numerics_a_run_used(tmp_path):
     assert lines == ["- numerics not the paper's at θ = 20, 21°: level `spc10-cal`; "
                      "largest error 5% (kinetic_energy +4.5%)."]
     assert [r["level"] for r in campaign_rows([tmp_path / "s"])] == ["spc10-cal", "spc10-cal", "paper"]
+
+
+def test_table_ii_only_beside_the_papers_channel_and_an_arrest_without_fields(tmp_path):
+    import numpy as np
+    import xarray as xr
+
+    ref = write_run(tmp_path / "s" / "theta_deg=21", SyntheticFlow.unidirectional(21.0, noise=0.003, seed=5),
+                    cost_core_hours=0.1)
+    thin = write_run(tmp_path / "h" / "mass_holdup=1", SyntheticFlow.unidirectional(21.0, noise=0.003, seed=6),
+                     cost_core_hours=0.1)
+    scene = (thin / "scene.toml").read_text()
+    (thin / "scene.toml").write_text(scene.replace("mass_holdup = 4.0", "mass_holdup = 1.0"))
+    # a periodic-y pile that stopped 20 sqrt(D/g) after the drop: a time series, no fields
+    pile = write_run(tmp_path / "p" / "theta_deg=8", SyntheticFlow.unidirectional(8.0, noise=0.003, seed=7),
+                     cost_core_hours=0.1)
+    (pile / "fields.nc").unlink()
+    scene = (pile / "scene.toml").read_text()
+    (pile / "scene.toml").write_text(scene.replace("side_walls = true", "side_walls = false"))
+    t = np.arange(1, 1001) * 0.1
+    xr.Dataset({"kinetic_energy": ("t", 0.5 * np.exp(-t))}, coords={"t": t}).to_netcdf(pile / "timeseries.nc")
+    rows = {r["run"]: r for r in campaign_rows([tmp_path / "s", tmp_path / "h", tmp_path / "p"])}
+    assert rows["s/theta_deg=21"]["table_II"] == "0.37"
+    assert rows["h/mass_holdup=1"]["table_II"] == "— (holdup 1)"  # not the paper's channel
+    assert rows["p/theta_deg=8"]["table_II"].endswith("(periodic y)")
+    assert rows["p/theta_deg=8"]["regime"] == "arrested"
