@@ -1,0 +1,18 @@
+#!/bin/bash
+# End of a session: export every campaign directory of $RUNS into results/ (newest
+# checkpoint of each unfinished point as a compact state, finished points whole), then
+# write results/brodu2013/campaign.md over all of them. Commit results/ afterwards.
+# Stop the runs first (kill -TERM $(cat $RUNS/NAME.pid)): a checkpoint is written then.
+set -eu
+cd "$(dirname "$0")/../../.."
+RUNS=${RUNS:-/root/chute-runs}
+dirs=()
+for d in "$RUNS"/brodu2013*/; do
+    d=${d%/}; name=$(basename "$d")
+    [ -f "$d/points.txt" ] || continue
+    echo "export.sh: $name"
+    .venv/bin/chute sweep --collect "$d" --export "results/$name" | tail -n 3
+    dirs+=("results/$name")
+done
+.venv/bin/chute campaign "${dirs[@]}" --out results/brodu2013/campaign.md > /dev/null
+echo "export.sh: results/brodu2013/campaign.md over ${#dirs[@]} sweep(s)"
