@@ -75,14 +75,18 @@ COMMITTED = sorted((ROOT / "results").glob("brodu2013*/*/state.npz"))
 @pytest.mark.parametrize("path", COMMITTED, ids=[f"{p.parent.parent.name}/{p.parent.name}" for p in COMMITTED])
 def test_committed_campaign_states_start_the_paper_scene(path):
     """Every committed state of the campaign (what `make demo-paper` starts from) is a
-    state of the paper's scene at its angle: the scene it carries loads, a run starts
-    from it with the state's kinetic energy, and 100 steps later (1e-2 sqrt(D/g)) its
-    energy has moved by less than 1 % (a flowing state, not a pile re-settling)."""
+    state of the paper's scene, or of the variant channel it carries (periodic y, another
+    holdup or cell): the scene loads, a run starts from it with the state's kinetic
+    energy, and 100 steps later (1e-2 sqrt(D/g)) its energy has moved by less than 1 % (a
+    flowing state, not a pile re-settling); a pile that had arrested stays at rest
+    (below the arrest threshold, 1e-3 m g D per grain) with its contact histories rebuilt."""
     st = load_state(path)
     import tomllib
 
+    channel = tomllib.loads(str(st["scene"]))["channel"]
+    keys = ("theta_deg", "W", "L", "mass_holdup", "side_walls", "base")
     scene = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml",
-                       [f"channel.theta_deg={tomllib.loads(str(st['scene']))['channel']['theta_deg']}"])
+                       [f"channel.{k}={_toml_value(channel[k])}" for k in keys if k in channel])
     ke_state = 0.5 * float(np.mean(st["diameter"] ** 3
                                    * (st["v"].astype(float) ** 2).sum(axis=1)))
     sim = Simulation(scene, out_dir=None, start_from=path)
@@ -92,6 +96,15 @@ def test_committed_campaign_states_start_the_paper_scene(path):
         assert 0.5 * float(np.mean(got["mass"] * (got["v"] ** 2).sum(axis=1))) == pytest.approx(
             ke_state, rel=1e-5)
         sim.run(steps=100)
-        assert sim.kinetic_energy() == pytest.approx(ke_state, rel=0.01)
+        if ke_state < 1e-3:  # arrested: the pile must not start moving
+            assert sim.kinetic_energy() < 1e-3
+        else:
+            assert sim.kinetic_energy() == pytest.approx(ke_state, rel=0.01)
     finally:
         sim.close()
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return f'"{v}"' if isinstance(v, str) else repr(v)
