@@ -162,10 +162,14 @@ def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
         return None
     flowing = sorted(s.run.theta_deg for s in group if s.regime not in (None, "arrested"))
     stopped = sorted(s.run.theta_deg for s in group if s.regime == "arrested")
+    pending = sorted(s.run.theta_deg for s in group if s.regime is None)
     if not flowing and not stopped:
         return None  # no run has a regime yet (e.g. every run still in its transient)
     if not flowing:
-        return Ours(value=f"> {max(stopped):g}", note="no run flows")
+        above = [x for x in pending if x > max(stopped)]
+        return Ours(value=f"> {max(stopped):g}", note="no run classified flowing" + (
+            f"; θ = {', '.join(f'{x:g}' for x in above)} still in the transient (no verdict)"
+            if above else ""))
     t = flowing[0]
     below = [x for x in stopped if x < t]
     if not below:

@@ -150,3 +150,18 @@ def test_runs_at_one_angle_are_told_apart_by_their_point_name():
     runs = [a, b, c]
     assert _run_label(a, runs) == "21 (`mass_holdup=1`)" and _run_label(b, runs) == "21 (`mass_holdup=3`)"
     assert _run_label(c, runs) == "16"  # an angle sweep keeps its plain θ column
+
+
+def test_theta_min_bracket_names_the_angles_still_in_their_transient():
+    # the periodic-y cell: 5-12 arrested, 13 flowing but no averaging window yet
+    from types import SimpleNamespace
+
+    from analysis.report import _threshold_angle
+
+    def s(theta, regime):
+        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta), regime=regime)
+
+    got = _threshold_angle(None, [s(11.0, "arrested"), s(12.0, "arrested"), s(13.0, None)])
+    assert got.value == "> 12" and "θ = 13 still in the transient" in got.note
+    got = _threshold_angle(None, [s(12.0, "arrested"), s(13.0, "unidirectional")])
+    assert got.value == 12.5 and got.error == 0.5
