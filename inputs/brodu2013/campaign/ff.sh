@@ -1,0 +1,20 @@
+#!/bin/bash
+# The main sweep by the verified fast-forward (issue 10, protocol item 1, verified at
+# 21 deg: 19 of 22 steady observables of (b) within 2 sigma of (a) from the drop): the
+# paper's settings started from each complete spc10-cal steady state of
+# $RUNS/brodu2013-spc10cal, until steady again, then the 500 average. ANGLES=22,23,20
+# by default, one after another on one core; each resumes where it stopped.
+cd "$(dirname "$0")/../../.."
+RUNS=${RUNS:-/root/chute-runs}
+SRC=$RUNS/brodu2013-spc10cal
+ANGLES=${ANGLES:-22,23,20}
+for theta in ${ANGLES//,/ }; do
+    [ -f "$SRC/theta_deg=$theta/complete.json" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
+    echo "$(date -Is) theta_deg=$theta: (b) the paper's settings from $SRC/theta_deg=$theta"
+    nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml \
+        --set channel.theta_deg=16,21,22,23,20,17,19,18 --start-from "$SRC" --out "$RUNS/brodu2013-ff" \
+        --only theta_deg=$theta --jobs 1 --quiet &
+    child=$!
+    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
+    wait $child || exit
+done
