@@ -9,7 +9,7 @@ RUNS=${RUNS:-/root/chute-runs}
 dirs=()
 for d in "$RUNS"/brodu2013*/; do
     d=${d%/}; name=$(basename "$d")
-    [ -f "$d/points.txt" ] || continue
+    ls "$d"/*/scene.toml > /dev/null 2>&1 || continue  # a sweep (or a directory of runs)
     echo "export.sh: $name"
     .venv/bin/chute sweep --collect "$d" --export "results/$name" | tail -n 3
     dirs+=("results/$name")
