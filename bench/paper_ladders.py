@@ -164,9 +164,11 @@ RULES_HEADER = """# Measured fidelity rules: the default fidelity of each scene 
 # noise is not an effect.
 #
 # `applies` selects the scenes a class covers (first match wins): side_walls, W_min <= W <
-# W_max [D], theta_min <= theta < theta_max [deg]. `chute run` prints the class, its
-# default and, for the scene's numerics, the matching level's measured error. A scene in
-# no class (e.g. periodic y) gets "not measured": nothing is claimed for it.
+# W_max [D], theta_min <= theta < theta_max [deg]; a flat base and mass holdup 4 unless it
+# says otherwise (`base`, `holdup_min`/`holdup_max`: every ladder was measured so).
+# `chute run` prints the class, its default and, for the scene's numerics, the matching
+# level's measured error. A scene in no class (periodic y, a bumpy base, another holdup)
+# gets "not measured": nothing is claimed for it.
 
 """
 

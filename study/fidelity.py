@@ -19,6 +19,8 @@ directories into `DIR/fidelity.nc` and the cost/accuracy chart.
 
 from __future__ import annotations
 
+import math
+
 import tomllib
 from pathlib import Path
 
@@ -158,11 +160,28 @@ def describe(scene: Scene) -> str:
 RULES = Path(__file__).resolve().parents[1] / "inputs" / "fidelity" / "rules.toml"
 
 
+#: What every ladder of rules.toml was measured on besides its `applies` bounds: a flat
+#: base and the paper's mass holdup of 4. A class covers other bases or holdups only if
+#: its `applies` says so (`base`, `holdup_min`/`holdup_max`): a bumpy base or a holdup-1
+#: layer is another flow, and nothing measured here is claimed for it.
+LADDER_BASE = "flat"
+LADDER_HOLDUP = 4.0
+
+
 def _applies(scene: Scene, crit: dict) -> bool:
     """Whether a scene falls in a class: `side_walls` (bool), `W_min` <= W < `W_max`,
-    `theta_min` <= theta < `theta_max` [deg]; a missing bound does not restrict."""
+    `theta_min` <= theta < `theta_max` [deg], `base` (default LADDER_BASE),
+    `holdup_min` <= mass_holdup < `holdup_max` (default: LADDER_HOLDUP only); a missing
+    W or theta bound does not restrict."""
     c = scene.channel
     if "side_walls" in crit and bool(crit["side_walls"]) != bool(c.side_walls):
+        return False
+    if c.base != crit.get("base", LADDER_BASE):
+        return False
+    if "holdup_min" in crit or "holdup_max" in crit:
+        if not crit.get("holdup_min", -math.inf) <= c.mass_holdup < crit.get("holdup_max", math.inf):
+            return False
+    elif abs(c.mass_holdup - LADDER_HOLDUP) > 1e-9:
         return False
     for key, val in (("W", c.W), ("theta", c.theta_deg)):
         if f"{key}_min" in crit and not val >= crit[f"{key}_min"]:

@@ -91,6 +91,12 @@ def test_describe_names_the_class_and_the_matching_level():
     # a scene no ladder covers gets no claim
     pbc = load_scene(mini, ["channel.side_walls=false", "channel.theta_deg=25"])
     assert "not measured" in describe(pbc)
+    # every ladder ran on a flat base at holdup 4: a bumpy base or a holdup-1 layer of the
+    # same channel is another flow, and gets no claim either
+    from study.fidelity import scene_class
+    assert scene_class(s) == "narrow_channel"
+    for other in (["channel.base=\"bumpy\""], ["channel.mass_holdup=1"]):
+        assert scene_class(load_scene(mini, other)) is None, other
 
 
 def test_markdown_table_quotes_every_level_with_its_noise():
