@@ -7,8 +7,6 @@
 # against the drop, the paper suspects hysteresis there).
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
-CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
-     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
-     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=${ANGLES:-21,22,23} "${CAL[@]}" \
     --chain --out "$RUNS/brodu2013-spc10cal" --jobs 1 --quiet

@@ -6,9 +6,7 @@
 # the steady states with `chute compare`.
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
-CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
-     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
-     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 [ -f "$RUNS/brodu2013-spc10cal/theta_deg=21/complete.json" ] || {
     echo "continuation.sh: $RUNS/brodu2013-spc10cal/theta_deg=21 is not complete yet" >&2; exit 2; }
 nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=21,22 "${CAL[@]}" \

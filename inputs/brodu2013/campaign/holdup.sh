@@ -6,9 +6,7 @@
 # HOLDUPS=1,3 by default.
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
-CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
-     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
-     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=21 \
     --set channel.mass_holdup=${HOLDUPS:-1,3} "${CAL[@]}" \

@@ -5,9 +5,8 @@
 # steady states with `chute compare` once both are complete.
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.L=10 \
     --set channel.theta_deg=16,21 --only theta_deg=21 \
-    --set numerics.dt=none --set numerics.steps_per_contact=10 \
-    --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675 \
-    --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143 \
+    "${CAL[@]}" \
     --out "$RUNS/brodu2013-spc10cal-L10" --jobs 1 --quiet

@@ -8,9 +8,7 @@
 # SIGTERM stops what runs (it checkpoints); running it again resumes.
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
-CAL=(--set numerics.dt=none --set numerics.steps_per_contact=10
-     --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
-     --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143)
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 while [ -n "${WAIT:-}" ] && [ ! -f "$RUNS/brodu2013-spc10cal/theta_deg=16/complete.json" ]; do sleep 60; done
 out=$RUNS/brodu2013-spc10cal-avg/theta_deg=21
 mkdir -p "$(dirname "$out")"

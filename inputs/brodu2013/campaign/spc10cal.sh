@@ -7,10 +7,8 @@
 # beside the 19 reached by continuation).
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
-SWEEP=(inputs/brodu2013/reference.toml
-    --set numerics.dt=none --set numerics.steps_per_contact=10
-    --set material.grain_grain.dashpot_e_n=0.9585480946 --set material.grain_grain.dashpot_xgammat=8.591556675
-    --set material.grain_wall.dashpot_e_n=0.7872008061 --set material.grain_wall.dashpot_xgammat=1.240381143
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
+SWEEP=(inputs/brodu2013/reference.toml "${CAL[@]}"
     --out "${OUT:-$RUNS/brodu2013-spc10cal}" --quiet)
 if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
 [ -n "${ONLY:-}" ] || exec nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --set channel.theta_deg=16,21 --jobs 2
