@@ -86,7 +86,7 @@ def test_committed_campaign_states_start_the_paper_scene(path):
     channel = tomllib.loads(str(st["scene"]))["channel"]
     keys = ("theta_deg", "W", "L", "mass_holdup", "side_walls", "base")
     scene = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml",
-                       [f"channel.{k}={_toml_value(channel[k])}" for k in keys if k in channel])
+                       {f"channel.{k}": channel[k] for k in keys if k in channel})
     ke_state = 0.5 * float(np.mean(st["diameter"] ** 3
                                    * (st["v"].astype(float) ** 2).sum(axis=1)))
     sim = Simulation(scene, out_dir=None, start_from=path)
@@ -102,9 +102,3 @@ def test_committed_campaign_states_start_the_paper_scene(path):
             assert sim.kinetic_energy() == pytest.approx(ke_state, rel=0.01)
     finally:
         sim.close()
-
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return f'"{v}"' if isinstance(v, str) else repr(v)
