@@ -28,12 +28,12 @@ class _Comm:
 
 
 class _Sampler:
-    def __init__(self, sim):
-        self.sim = sim
+    def __init__(self, sim, ke=_ke):
+        self.sim, self.ke = sim, ke
 
     def kinetic_energy_series(self):
         t = np.arange(1, self.sim.step + 1) * DT
-        return t, _ke(t)
+        return t, self.ke(t)
 
 
 class FakeSim:
@@ -93,15 +93,9 @@ def _fluctuating(t):
     return base * (1 + 0.002 * np.sin(7.3 * t))
 
 
-class FluctuatingSampler(_Sampler):
-    def kinetic_energy_series(self):
-        t = np.arange(1, self.sim.step + 1) * DT
-        return t, _fluctuating(t)
-
-
 def test_a_slow_fluctuation_inside_the_average_is_not_called_accelerating():
     sim = FakeSim()
-    sim.samplers = [FluctuatingSampler(sim)]
+    sim.samplers = [_Sampler(sim, _fluctuating)]
     sim.step, sim.steady_at = 8000, 300.0  # averaged 300-800: the dip and its recovery
     t, ke = sim.samplers[0].kinetic_energy_series()
     from study import steady
