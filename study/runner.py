@@ -240,7 +240,7 @@ def _classify(sim: Simulation) -> str:
             # found steady earlier (or started steady, --steady-since): over a long average
             # the block errors shrink below the flow's slow fluctuations, so the 3-sigma
             # half of the drift test fails on drifts of ~1 %; it stays steady unless the
-            # last span drifts by more than the test's relative bound
+            # span tested (the average, or the last steady_span) drifts beyond the bound
             r = steady.drift_test(t, ke, span=span)
             if r.enough and abs(r.drift) <= steady.DRIFT_REL_TOL * abs(r.mean):
                 outcome = "steady"
