@@ -4,12 +4,16 @@
 # paper's settings started from each complete spc10-cal steady state of
 # $RUNS/brodu2013-spc10cal, until steady again, then the 500 average. ANGLES=22,23,20
 # by default, one after another on one core; each resumes where it stopped.
+# PARTIAL=1 also starts from an unfinished spc10-cal point's newest checkpoint (its time
+# and "unfinished" go into the point's start_source.json): (b) at 16 deg, whose spc10-cal
+# run never became steady (KE 0.5-0.9 at t = 2383, below the paper settings' ~3), starts
+# from it as the paper's robust direction, a lower energy than the final state's.
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
 SRC=$RUNS/brodu2013-spc10cal
 ANGLES=${ANGLES:-22,23,20}
 for theta in ${ANGLES//,/ }; do
-    [ -f "$SRC/theta_deg=$theta/complete.json" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
+    [ -f "$SRC/theta_deg=$theta/complete.json" ] || [ -n "${PARTIAL:-}" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
     echo "$(date -Is) theta_deg=$theta: (b) the paper's settings from $SRC/theta_deg=$theta"
     nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml \
         --set channel.theta_deg=16,21,22,23,20,17,19,18 --start-from "$SRC" --out "$RUNS/brodu2013-ff" \
