@@ -14,11 +14,20 @@ started from another, with the runs it started from (`analysis.compare.cost_chai
 
 A run that has not closed an averaging window yet has only its time series: the row
 gives its kinetic energy over the last 10 sqrt(D/g) and leaves the fields empty.
+
+`--figure PNG` draws the kinetic-energy histories of the runs of the paper's channel
+(cf. Fig. 5), one panel per angle, every run on the clock of the drop it descends from: a
+run started from another's state begins where its source was then (`chain_offset`), so
+a fast-forward continues the cheap level's curve and two levels from the same drop can
+be read at equal times.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -133,6 +142,106 @@ def campaign_rows(dirs: Sequence[str | Path]) -> list[dict]:
     return sorted(rows, key=lambda r: (r["theta"], r["level"] != "paper", r["run"]))
 
 
+def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, float | None]:
+    """The loaded run `run` started from and the time of the state it took, on the
+    source's clock: start_source.json's time; for an older `started_from.txt`, the time
+    of its restart file's step in the source's time series, or of its compact state
+    (state.json). (None, None) from the drop; (run or None, None) when unknown."""
+    rec = read_start_source(run.path)
+    if rec is not None:
+        return by_name.get(_run_of(Path(rec["directory"]))), rec["time"]
+    txt = run.path / "started_from.txt"
+    if not txt.is_file():
+        return None, None
+    path = Path(txt.read_text().strip())
+    src = by_name.get(_run_of(path))
+    if src is None:
+        return None, None
+    m = re.fullmatch(r"restart\.(\d+)", path.name)
+    ts = src.timeseries
+    if m and ts is not None and "step" in ts.coords:
+        steps = np.asarray(ts["step"].values, dtype=float)
+        if steps.size and steps[0] <= int(m.group(1)) <= steps[-1]:
+            return src, float(np.interp(int(m.group(1)), steps, np.asarray(ts["t"].values, float)))
+    if path.suffix == ".npz":
+        try:
+            return src, float(json.loads((src.path / "state.json").read_text())["time"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    return src, None
+
+
+def chain_offset(run: RunData, by_name: dict[str, RunData], _depth: int = 0) -> float | None:
+    """Time since the drop [sqrt(D/g)] at which `run`'s own clock starts: 0 from the drop;
+    for a run started from another's state, the source's time then plus the source's
+    own offset. `by_name` maps SWEEP/POINT (`_run_of`) to the loaded runs; None when the
+    chain cannot be followed (a source not loaded, or a start without its time)."""
+    if read_start_source(run.path) is None and not (run.path / "started_from.txt").is_file():
+        return 0.0
+    src, t = _source(run, by_name)
+    if src is None or t is None or _depth > 50:
+        return None
+    up = chain_offset(src, by_name, _depth + 1)
+    return None if up is None else t + up
+
+
+#: line colour per numerics level in the campaign figure (others: the matplotlib cycle)
+LEVEL_COLORS = {"paper": "k", "spc10-cal": "tab:orange"}
+
+
+def plot_ke_histories(runs: Sequence[RunData], setup: dict):
+    """The figure of `--figure`: per angle of the paper's channel (`scene_differences`
+    empty), the kinetic energy per grain of each run against the time since the drop,
+    its averaged span (from `steady_since`) drawn thicker; dashed: started from another
+    run. Returns the matplotlib figure, or None when no run qualifies."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chosen = [r for r in runs if not scene_differences(r, setup) and r.timeseries is not None
+              and "kinetic_energy" in r.timeseries and r.timeseries["kinetic_energy"].size]
+    if not chosen:
+        return None
+    by_name = {_run_of(r.path): r for r in runs}
+    thetas = sorted({round(r.theta_deg, 3) for r in chosen})
+    ncol = min(3, len(thetas))
+    nrow = -(-len(thetas) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False,
+                             constrained_layout=True)
+    others = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"][1:])
+    colors = dict(LEVEL_COLORS)
+    for ax, theta in zip(axes.flat, thetas):
+        for r in sorted((r for r in chosen if round(r.theta_deg, 3) == theta),
+                        key=lambda r: (chain_offset(r, by_name) or 0.0, _run_of(r.path))):
+            level = _level(r)
+            if level not in colors:
+                colors[level] = next(others, "tab:blue")
+            t = np.asarray(r.timeseries["t"].values, dtype=float)
+            ke = np.asarray(r.timeseries["kinetic_energy"].values, dtype=float)
+            offset = chain_offset(r, by_name)
+            x = t + (offset or 0.0)
+            started = _start(r) != "drop"
+            label = f"{level}, from {_start(r)}" if started else f"{level}, from the drop"
+            if offset is None:
+                label += " (on its own clock: its start's time is unknown)"
+            ax.plot(x, ke, color=colors[level], lw=0.7, ls="--" if started else "-", label=label)
+            since = float(r.attr("steady_since", -1.0))
+            if since >= 0 and (r.path / "complete.json").is_file():
+                sel = t >= since
+                ax.plot(x[sel], ke[sel], color=colors[level], lw=2.2)
+        ax.set_yscale("log")
+        ax.set_title(f"θ = {theta:g}°", fontsize=10)
+        ax.set_xlabel("time since the drop [√(D/g)]")
+        ax.set_ylabel("kinetic energy per grain [m g D]")
+        ax.legend(fontsize=6, frameon=False)
+    for ax in list(axes.flat)[len(thetas):]:
+        ax.set_visible(False)
+    fig.suptitle("kinetic energy per run, the paper's channel (thick: the averaged span of a "
+                 "complete run)", fontsize=10)
+    return fig
+
+
 def campaign_table(rows: list[dict]) -> str:
     """The markdown table of `campaign_rows`."""
     head = (["θ [deg]", "run", "level", "started from", "state", "outcome", "regime",
@@ -155,6 +264,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "numerics, start, outcome, regime, time to steady, steady observables, cost."))
     ap.add_argument("dirs", nargs="+", type=Path, help="sweep directories (or run directories)")
     ap.add_argument("--out", type=Path, default=None, help="write the table to this file too")
+    ap.add_argument("--figure", type=Path, default=None,
+                    help="also draw the kinetic-energy histories of the paper's channel, per angle (PNG)")
     args = ap.parse_args(argv)
     try:
         rows = campaign_rows(args.dirs)
@@ -170,6 +281,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     text += (f"\nCPU hours received by these {len(rows)} runs: {sum(own):.2f}"
              + (f" ({len(rows) - len(own)} without a recorded cost)" if len(own) < len(rows) else "")
              + ". \"With its start\" adds the runs a `--start-from` run started from.\n")
+    if args.figure is not None:
+        fig = plot_ke_histories([load_run(p) for d in args.dirs for p in find_runs(d)],
+                                load_targets()["setup"])
+        if fig is None:
+            print("chute campaign: --figure: no run of the paper's channel with a time series",
+                  file=sys.stderr)
+        else:
+            args.figure.parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(args.figure, dpi=110)
+            where = args.figure if args.out is None else Path(
+                os.path.relpath(args.figure.resolve(), args.out.resolve().parent))
+            text += f"\n![kinetic energy per run]({where.as_posix()})\n"
     if args.out is not None:
         args.out.write_text(text)
     sys.stdout.write(text)

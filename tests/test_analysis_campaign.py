@@ -94,3 +94,31 @@ def test_table_ii_only_beside_the_papers_channel_and_an_arrest_without_fields(tm
     assert rows["h/mass_holdup=1"]["table_II"] == "— (holdup 1)"  # not the paper's channel
     assert rows["p/theta_deg=8"]["table_II"].endswith("(periodic y)")
     assert rows["p/theta_deg=8"]["regime"] == "arrested"
+
+
+def test_ke_figure_puts_each_run_on_the_clock_of_its_drop(tmp_path):
+    """A fast-forward chain drop -> cheap (from the drop) -> cheap2 (started_from.txt, a
+    restart file of step 600000 = t 60) -> ff (start_source.json, t = 30 of cheap2): the
+    figure's x of each run is its own t plus where its sources were, 60 + 30 for ff."""
+    from analysis.campaign import chain_offset, plot_ke_histories
+    from analysis.report import load_targets
+    from analysis.summary import load_run
+
+    cheap = write_run(tmp_path / "cheap" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=1))
+    cheap2 = write_run(tmp_path / "cheap2" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=2))
+    (cheap2 / "started_from.txt").write_text(str(cheap / "checkpoints" / "restart.600000") + "\n")
+    ff = write_run(tmp_path / "ff" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=3))
+    (ff / "start_source.json").write_text(json.dumps(
+        {"directory": str(cheap2.resolve()), "time": 30.0, "step": 1, "outcome": "steady"}))
+    lost = write_run(tmp_path / "lost" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=4))
+    (lost / "start_source.json").write_text(json.dumps(
+        {"directory": "/elsewhere/gone/theta_deg=16", "time": 5.0, "step": 1, "outcome": "steady"}))
+    runs = [load_run(p) for p in (cheap, cheap2, ff, lost)]
+    by_name = {f"{p.parent.name}/{p.name}": r for p, r in zip((cheap, cheap2, ff, lost), runs)}
+    assert [chain_offset(r, by_name) for r in runs] == [0.0, pytest.approx(60.0), pytest.approx(90.0), None]
+    fig = plot_ke_histories(runs, load_targets()["setup"])
+    (ax,) = [a for a in fig.axes if a.get_visible()]  # one angle: one panel
+    starts = sorted(line.get_xdata()[0] for line in ax.get_lines())
+    t0 = float(runs[0].timeseries["t"][0])
+    assert starts == [pytest.approx(t0), pytest.approx(t0), pytest.approx(t0 + 60.0), pytest.approx(t0 + 90.0)]
+    assert any("own clock" in t.get_text() for t in ax.get_legend().get_texts())

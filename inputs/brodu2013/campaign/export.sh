@@ -14,5 +14,6 @@ for d in "$RUNS"/brodu2013*/; do
     .venv/bin/chute sweep --collect "$d" --export "results/$name" | tail -n 3
     dirs+=("results/$name")
 done
-.venv/bin/chute campaign "${dirs[@]}" --out results/brodu2013/campaign.md > /dev/null
+.venv/bin/chute campaign "${dirs[@]}" --out results/brodu2013/campaign.md \
+    --figure results/brodu2013/figures/campaign_ke.png > /dev/null
 echo "export.sh: results/brodu2013/campaign.md over ${#dirs[@]} sweep(s)"
