@@ -25,6 +25,9 @@ OUTCOME_NOTES = {
                 "--resume and a larger run.duration)"),
     "steady": (" (no kinetic-energy drift over the averaged windows, or over run.steady_span "
                "before any)"),
+    "oscillating": (" (the kinetic energy fluctuates by more than 10 % between blocks of "
+                    "a tenth of the span tested, about a level with no significant drift: "
+                    "a stationary oscillating flow, averaged like a steady one)"),
 }
 
 
@@ -111,7 +114,12 @@ def _run_until_steady(sim: Simulation) -> None:
     15 % down by t = 800). So at the recorded end the drift over the whole averaged span
     is tested too; beyond DRIFT_REL_TOL the detection was premature: it is dropped and
     the run goes on detecting (the windows it recorded stay in fields.nc, before the
-    new `steady_since`)."""
+    new `steady_since`).
+
+    An oscillating flow whose level does not move (`steady.persistently_oscillating`)
+    is recorded the same way, and its average holds unless it drifts beyond its own
+    noise (`_drift_since`): its outcome is then "oscillating", not a run to
+    run.duration waiting for a drift test its fluctuations keep failing."""
     from . import steady
 
     s = sim.scene
@@ -138,7 +146,9 @@ def _run_until_steady(sim: Simulation) -> None:
                              "(the kinetic-energy time series decides)")
         t, ke = series
         if sim.rank == 0:
-            verdict = steady.is_steady(t, ke, span=s.run.steady_span)
+            verdict = "steady" if steady.is_steady(t, ke, span=s.run.steady_span) else None
+            if verdict is None and steady.persistently_oscillating(t, ke, span=s.run.steady_span):
+                verdict = "oscillating"  # stationary statistics: averaged like a steady flow
         else:
             verdict = None
         verdict = sim.comm.bcast(verdict, root=0)
@@ -150,7 +160,9 @@ def _run_until_steady(sim: Simulation) -> None:
             sim.steady_at = steady_at
             sim.steady_end_step = min(base + s.run.windows_after_steady * nw, last)
             if sim.rank == 0:
-                print(f"chute: steady at t = {sim.time:g} sqrt(D/g); recording "
+                found = ("steady" if verdict == "steady" else "oscillating about a level "
+                         "with no significant drift over 2 run.steady_span")
+                print(f"chute: {found} at t = {sim.time:g} sqrt(D/g); recording "
                       f"{s.run.windows_after_steady} window(s) of {nw * s.dt:g} from "
                       f"t = {steady_at:g}", flush=True)
             if sim.steady_end_step > sim.step:
@@ -170,8 +182,12 @@ def _run_until_steady(sim: Simulation) -> None:
 
 
 def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
-    """The drift test's relative part over [t0, now]: (beyond DRIFT_REL_TOL, relative
-    drift); (False, nan) when there is nothing to test."""
+    """Whether the average over [t0, now] drifted: (drifted, relative drift); (False,
+    nan) when there is nothing to test. Drifted is the drift test's relative part,
+    beyond DRIFT_REL_TOL, unless the span's two halves pass
+    `steady.persistently_oscillating` (oscillating, equal means, no significant drift):
+    the fluctuations of an oscillating flow move its fitted line by more than 5 % with
+    no trend."""
     from . import steady
 
     if now - t0 <= 0:
@@ -180,7 +196,10 @@ def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
     if not (r.enough and r.mean):
         return False, float("nan")
     rel = r.drift / abs(r.mean)
-    return bool(abs(rel) > steady.DRIFT_REL_TOL), float(rel)
+    drifted = abs(rel) > steady.DRIFT_REL_TOL
+    if drifted and steady.persistently_oscillating(t, ke, span=0.5 * (now - t0)):
+        drifted = False  # the two halves of the average: one oscillating flow
+    return bool(drifted), float(rel)
 
 
 def _drifted_while_averaging(sim) -> bool:

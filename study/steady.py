@@ -24,6 +24,12 @@ The drift test (`drift_test`):
   OSCILLATION_REL_STD |mean| (relative standard deviation of the residuals) in both the
   first and the second half of the blocks (persistent, not one burst);
 - "steady": the drift test passes.
+
+`persistently_oscillating` says when an oscillating flow has stationary statistics, so
+that the until = "steady" loop averages it (outcome "oscillating") instead of waiting for
+a drift test its own fluctuations keep failing: oscillating over the last `span`, its
+mean and the previous span's equal within k standard errors, and no drift significant
+at k standard errors over both.
 """
 
 from __future__ import annotations
@@ -184,6 +190,41 @@ def classify_outcome(times, kinetic_energy, *, span: float = DEFAULT_SPAN,
     if r.steady:
         return "steady"
     return "running"
+
+
+def persistently_oscillating(times, kinetic_energy, *, span: float = DEFAULT_SPAN,
+                             n_blocks: int = N_BLOCKS, k: float = DRIFT_K,
+                             oscillation_rel_std: float = OSCILLATION_REL_STD) -> bool:
+    """An oscillating flow whose level does not move: `classify_outcome` says
+    "oscillating" over the last `span`, its mean and the previous `span`'s agree within
+    k standard errors of their block means, and the drift over both together is not
+    significant (|t| <= k). Such a flow has stationary statistics and can be averaged,
+    while the drift test's 5 % bound, against fluctuations of 10 % and more between
+    blocks, may never pass (spc10-cal 16 deg: block means 0.33-0.87 m g D over
+    t = 1150-2383, the drift test passing by chance at t = 1390-1400 only).
+
+    Against fluctuations like those (23 % of the mean, correlated over ~50 sqrt(D/g))
+    a trend is hard to see: on 100 synthetic series with span 200 it fires on 33 % of
+    the stationary ones, 21 % of those falling by 25 % over the last 400 and 7 % of those
+    falling by 50 %. So the until = "steady" loop tests the whole average again at its
+    end (`study.runner._drift_since`)."""
+    times = np.asarray(times, dtype=float)
+    kinetic_energy = np.asarray(kinetic_energy, dtype=float)
+    if times.size == 0:
+        return False
+    kw = dict(n_blocks=n_blocks, k=k, oscillation_rel_std=oscillation_rel_std)
+    if classify_outcome(times, kinetic_energy, span=span, **kw) != "oscillating":
+        return False
+    earlier = times <= times[-1] - span
+    last = drift_test(times, kinetic_energy, span=span, n_blocks=n_blocks, k=k)
+    before = drift_test(times[earlier], kinetic_energy[earlier], span=span, n_blocks=n_blocks, k=k)
+    if not (last.enough and before.enough):
+        return False
+    sem = np.sqrt((np.var(last.block_means, ddof=1) + np.var(before.block_means, ddof=1)) / n_blocks)
+    if abs(last.mean - before.mean) > k * sem:
+        return False
+    r = drift_test(times, kinetic_energy, span=2 * span, n_blocks=n_blocks, k=k)
+    return bool(r.enough and not r.significant)
 
 
 def is_steady(times, kinetic_energy, **kwargs) -> bool:

@@ -58,6 +58,35 @@ def test_one_burst_is_not_a_persistent_oscillation():
     assert steady.classify_outcome(T, ke) != "oscillating"
 
 
+def _two_tones(level):
+    """Fluctuations of +-40 % about `level` at periods 60 and 170 sqrt(D/g) (no trend):
+    blocks of a tenth of a 200 span scatter by ~25 %, like spc10-cal 16 deg's (23 %)."""
+    return level * (1.0 + 0.4 * np.sin(2 * np.pi * T / 60.0) + 0.4 * np.sin(2 * np.pi * T / 170.0 + 1.0))
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_a_stationary_oscillation_is_persistently_oscillating_and_a_moving_one_is_not(seed):
+    rng = np.random.default_rng(seed)
+    flat = _two_tones(0.6) + rng.normal(0, 0.02, T.size)
+    assert steady.classify_outcome(T, flat, span=200.0) == "oscillating"
+    assert not steady.is_steady(T, flat, span=200.0)
+    assert steady.persistently_oscillating(T, flat, span=200.0)
+    # the same fluctuations about a level falling to a quarter over the last 400: the
+    # two spans' means differ by several standard errors (a fall by half over 400 is
+    # within 3 of them here: the runner's test of the whole average catches that one,
+    # tests/test_steady_premature.py)
+    falling = flat * np.where(T < 600, 1.0, 1.0 - 0.75 * (T - 600) / 400)
+    assert steady.classify_outcome(T, falling, span=200.0) == "oscillating"
+    assert not steady.persistently_oscillating(T, falling, span=200.0)
+    # a level reached 100 before the end: the span before it is not the same flow
+    ramp = flat * np.where(T < 900, 0.3, 1.0)
+    assert not steady.persistently_oscillating(T, ramp, span=200.0)
+    # a noisy plateau (fluctuations 2 %) is steady, not oscillating
+    calm = 50.0 + ar1(rng, T.size, sigma=1.0, tau=5.0)
+    assert steady.is_steady(T, calm, span=200.0)
+    assert not steady.persistently_oscillating(T, calm, span=200.0)
+
+
 def test_short_or_relaxing_series_is_running():
     rng = np.random.default_rng(5)
     short = T < 300

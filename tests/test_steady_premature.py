@@ -105,3 +105,36 @@ def test_a_slow_fluctuation_inside_the_average_is_not_called_accelerating():
     assert _classify(sim) == "steady"
     sim.steady_at = None  # never averaged: the last span decides, as before
     assert _classify(sim) == "accelerating"
+
+
+def _two_tones(t, level):
+    """+-40 % fluctuations about `level` (periods 60 and 170), reached at t = 300."""
+    base = np.where(t < 300, level * t / 300, level)
+    wiggle = 0.4 * np.sin(2 * np.pi * t / 60) + 0.4 * np.sin(2 * np.pi * t / 170 + 1.0)
+    return base * (1 + np.where(t < 300, 0.0, wiggle))
+
+
+def test_a_stationary_oscillating_flow_is_averaged_and_ends_oscillating():
+    sim = FakeSim()
+    sim.samplers = [_Sampler(sim, lambda t: _two_tones(t, 0.6))]
+    _run_until_steady(sim)
+    # the drift test never passes on these fluctuations; the oscillation is found once
+    # the last two spans of 200 are both past the ramp, then averaged over 5 windows
+    assert len(sim.rebased) == 1 and 500.0 <= sim.steady_at <= 700.0
+    assert sim.time == sim.steady_at + 500.0 < sim.scene.run.duration
+    assert _classify(sim) == "oscillating"
+
+
+def test_an_oscillation_about_a_falling_level_is_not_averaged_as_one(capsys):
+    # level flat to t = 600 (the oscillation is found at 500), then falling to a
+    # quarter by t = 1000 and on to 5 % at t = 1107, flat after: the average over the
+    # fall is dropped, and only the flat end is found again
+    def falling(t):
+        return _two_tones(t, 0.6) * np.clip(1.0 - 0.75 * (t - 600) / 400, 0.05, 1.0)
+
+    sim = FakeSim(duration=1600.0)
+    sim.samplers = [_Sampler(sim, falling)]
+    _run_until_steady(sim)
+    assert sim.rebased[0] == 500.0 and sim.time == 1600.0
+    assert "averaged windows (t = 500-1000): not steady after all" in capsys.readouterr().out
+    assert all(t >= 1107.0 for t in sim.rebased[1:]) and (sim.steady_at or 1107.0) >= 1107.0
