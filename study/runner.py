@@ -211,9 +211,10 @@ def _drifted_while_averaging(sim) -> bool:
         if series is not None:
             drifted, rel = _drift_since(*series, sim.steady_at, sim.time)
             if drifted:
+                at_end = sim.time >= sim.scene.run.duration - 0.5 * sim.scene.dt
                 print(f"chute: the kinetic energy drifted by {rel:+.1%} over the averaged "
                       f"windows (t = {sim.steady_at:g}-{sim.time:g}): not steady after all; "
-                      f"detecting again", flush=True)
+                      + ("run.duration reached" if at_end else "detecting again"), flush=True)
     return bool(sim.comm.bcast(drifted, root=0))
 
 
