@@ -264,6 +264,10 @@ def _classify(sim: Simulation) -> str:
             r = steady.drift_test(t, ke, span=span)
             if r.enough and abs(r.drift) <= steady.DRIFT_REL_TOL * abs(r.mean):
                 outcome = "steady"
+            elif steady.persistently_oscillating(t, ke, span=0.5 * span):
+                # an oscillating average that held (`_drift_since`): its blocks of a
+                # tenth of the whole span may average the fluctuations below 10 %
+                outcome = "oscillating"
     return sim.comm.bcast(outcome, root=0)
 
 

@@ -10,7 +10,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
+import pytest
+
+from conftest import ROOT
 from study.runner import _classify, _run_until_steady
+
+SPC10CAL_16 = ROOT / "results" / "brodu2013-spc10cal" / "theta_deg=16" / "timeseries.nc"
 
 DT = 0.1  # one "step" per sample
 
@@ -138,3 +143,22 @@ def test_an_oscillation_about_a_falling_level_is_not_averaged_as_one(capsys):
     assert sim.rebased[0] == 500.0 and sim.time == 1600.0
     assert "averaged windows (t = 500-1000): not steady after all" in capsys.readouterr().out
     assert all(t >= 1107.0 for t in sim.rebased[1:]) and (sim.steady_at or 1107.0) >= 1107.0
+
+
+@pytest.mark.skipif(not SPC10CAL_16.is_file(), reason="no committed spc10-cal 16 deg run")
+def test_the_spc10cal_16deg_history_is_averaged_as_an_oscillating_flow():
+    """The committed spc10-cal 16 deg kinetic energy (block means wandering 0.33-0.87
+    from t ~ 1150) replayed through the loop: a chance pass of the drift test at
+    t = 1400 is dropped (its average drifts -63 %), the oscillation is found at 1900 and
+    averaged, and the run is classified oscillating. Before, it ran on to its
+    run.duration (3000), detecting."""
+    import xarray as xr
+
+    with xr.open_dataset(SPC10CAL_16) as ts:
+        ts = ts.sel(t=slice(None, 2383.1))  # as committed in session 9 (later exports append)
+        t_data, ke_data = ts["t"].values, ts["kinetic_energy"].values
+    sim = FakeSim(duration=float(t_data[-1]))  # t = 2383
+    sim.samplers = [_Sampler(sim, lambda t: np.interp(t, t_data, ke_data))]
+    _run_until_steady(sim)
+    assert sim.rebased == [1400.0, 1900.0] and sim.steady_at == 1900.0
+    assert _classify(sim) == "oscillating"
