@@ -19,8 +19,8 @@ directories into `DIR/fidelity.nc` and the cost/accuracy chart.
 
 from __future__ import annotations
 
+import functools
 import math
-
 import tomllib
 from pathlib import Path
 
@@ -191,10 +191,24 @@ def _applies(scene: Scene, crit: dict) -> bool:
     return True
 
 
+def load_rules() -> dict:
+    """inputs/fidelity/rules.toml (module attribute RULES) parsed, {} when absent; parsed
+    once per file and modification time (`chute run` asks for it several times), so the
+    dict is shared: read it, do not modify it."""
+    if not RULES.is_file():
+        return {}
+    return _parse_rules(str(RULES), RULES.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _parse_rules(path: str, mtime_ns: int) -> dict:
+    return tomllib.loads(Path(path).read_text())
+
+
 def scene_class(scene: Scene, rules: dict | None = None) -> str | None:
     """The first class of rules.toml whose `applies` criteria the scene meets, or None."""
     if rules is None:
-        rules = tomllib.loads(RULES.read_text()) if RULES.is_file() else {}
+        rules = load_rules()
     for name, cls in rules.get("classes", {}).items():
         if "applies" in cls and _applies(scene, cls["applies"]):
             return name
@@ -208,7 +222,7 @@ def expected_error(scene: Scene) -> str:
     10 %), or an honest 'not measured'."""
     if not RULES.is_file():
         return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
-    rules = tomllib.loads(RULES.read_text())
+    rules = load_rules()
     faithful = _is_paper(scene)
     cname = scene_class(scene, rules)
     if cname is None:
@@ -254,7 +268,7 @@ def level_name(scene: Scene) -> str:
     "k_n=..., tau_c/N" (N steps per contact)."""
     if _is_paper(scene):
         return "paper"
-    rules = tomllib.loads(RULES.read_text()) if RULES.is_file() else {}
+    rules = load_rules()
     classes = rules.get("classes", {})
     # the scene's own class first; a level's name means the same numerics in every class
     own = scene_class(scene, rules)
