@@ -26,8 +26,9 @@ OUTCOME_NOTES = {
     "steady": (" (no kinetic-energy drift over the averaged windows, or over run.steady_span "
                "before any)"),
     "oscillating": (" (the kinetic energy fluctuates by more than 10 % between blocks of "
-                    "a tenth of the span tested, about a level with no significant drift: "
-                    "a stationary oscillating flow, averaged like a steady one)"),
+                    "a tenth of the span tested; with run.until = \"steady\" an oscillation "
+                    "about a level with no significant drift is averaged like a steady flow, "
+                    "and steady_since says from when)"),
 }
 
 
