@@ -276,6 +276,12 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
             cls = None
     if cls is None and f is None:
         cls = regimes.classify_arrest(run.timeseries)  # stopped at rest before any window
+    if str(run.attr("outcome", "")) == "arrested" and (cls is None or cls.regime != "arrested"):
+        # the run stopped at rest: its windows (e.g. an average begun on a plateau before
+        # the arrest, spc10-cal 13 deg) describe the way there, not a flow regime
+        cls = regimes.Classification(
+            regime="arrested", measurements=cls.measurements if cls else {},
+            reason="the run's outcome: arrested (at rest when it stopped)")
     if run.timeseries is not None and "kinetic_energy" in run.timeseries:
         since = _attr_float(run, "steady_since")
         t_from = since if since is not None and since >= 0 else None

@@ -122,3 +122,19 @@ def test_ke_figure_puts_each_run_on_the_clock_of_its_drop(tmp_path):
     t0 = float(runs[0].timeseries["t"][0])
     assert starts == [pytest.approx(t0), pytest.approx(t0), pytest.approx(t0 + 60.0), pytest.approx(t0 + 90.0)]
     assert any("own clock" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_a_run_that_ended_arrested_is_labelled_arrested_despite_its_windows(tmp_path):
+    """spc10-cal 13 deg: an average begun on a plateau, then the pile stopped; its
+    windows alone read 'oscillating', the run's outcome says arrested."""
+    import xarray as xr
+
+    d = write_run(tmp_path / "s" / "theta_deg=13", SyntheticFlow.unidirectional(13.0, noise=0.003, seed=8),
+                  cost_core_hours=0.1)
+    for name in ("fields.nc", "timeseries.nc"):
+        with xr.open_dataset(d / name) as ds:
+            ds = ds.load()
+        ds.attrs["outcome"] = "arrested"
+        ds.to_netcdf(d / name)
+    (row,) = campaign_rows([tmp_path / "s"])
+    assert row["outcome"] == "arrested" and row["regime"] == "arrested"
