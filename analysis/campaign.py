@@ -103,42 +103,47 @@ def scene_differences(run, setup: dict) -> list[str]:
     return out
 
 
-def campaign_rows(dirs: Sequence[str | Path]) -> list[dict]:
-    """One dict per run directory found under `dirs` (strings ready for the table)."""
+def load_campaign(dirs: Sequence[str | Path]) -> list[tuple[Path, RunData]]:
+    """(sweep directory, loaded run) of every run directory found under `dirs`."""
+    return [(Path(d), load_run(path)) for d in dirs for path in find_runs(d)]
+
+
+def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]] | None = None) -> list[dict]:
+    """One dict per run directory found under `dirs` (strings ready for the table);
+    `loaded`: the same runs already loaded (`load_campaign(dirs)`)."""
     all_targets = load_targets()
     targets, setup = all_targets["walls"], all_targets["setup"]
     table2 = dict(zip(targets["theta_deg"], targets["global_wall_friction"]))
     rows = []
-    for d in dirs:
-        for path in find_runs(d):
-            run = load_run(path)
-            row = {"theta": run.theta_deg, "run": f"{Path(d).name}/{path.name}",
-                   "level": _level(run), "start": _start(run),
-                   "state": "complete" if (path / "complete.json").is_file() else "partial",
-                   "outcome": str(run.attr("outcome", run.info.get("outcome", "?")))}
-            # without fields (stopped at rest before any window) the time series still
-            # tells an arrest (analysis.regimes.classify_arrest)
-            s = measure_run(run)
-            est, regime = s.estimates, s.regime or ""
-            row["regime"] = regime
-            for key, _, digits in COLUMNS:
-                row[key] = _fmt(est.get(key), digits)
-            if not row["kinetic_energy"]:
-                row["kinetic_energy"] = _last_ke(run)
-            for key in ("time_to_steady", "averaging_time"):
-                e = est.get(key)
-                row[key] = "" if e is None or not np.isfinite(e.value) else f"{e.value:.0f}"
-            paper = table2.get(int(round(run.theta_deg)))
-            other = scene_differences(run, setup)
-            if other:  # Table II is the paper's channel's: not this one's
-                row["table_II"] = f"— ({', '.join(other)})"
-            else:
-                row["table_II"] = "" if paper is None else f"{paper:g}"
-            own = run_cpu_hours(run)
-            row["cpu_h"] = "" if own is None else f"{own:.2f}"
-            total = _total(cost_chain(run))
-            row["cpu_h_chain"] = "" if not np.isfinite(total) else f"{total:.2f}"
-            rows.append(row)
+    for d, run in (load_campaign(dirs) if loaded is None else loaded):
+        path = run.path
+        row = {"theta": run.theta_deg, "run": f"{d.name}/{path.name}",
+               "level": _level(run), "start": _start(run),
+               "state": "complete" if (path / "complete.json").is_file() else "partial",
+               "outcome": str(run.attr("outcome", run.info.get("outcome", "?")))}
+        # without fields (stopped at rest before any window) the time series still
+        # tells an arrest (analysis.regimes.classify_arrest)
+        s = measure_run(run)
+        est, regime = s.estimates, s.regime or ""
+        row["regime"] = regime
+        for key, _, digits in COLUMNS:
+            row[key] = _fmt(est.get(key), digits)
+        if not row["kinetic_energy"]:
+            row["kinetic_energy"] = _last_ke(run)
+        for key in ("time_to_steady", "averaging_time"):
+            e = est.get(key)
+            row[key] = "" if e is None or not np.isfinite(e.value) else f"{e.value:.0f}"
+        paper = table2.get(int(round(run.theta_deg)))
+        other = scene_differences(run, setup)
+        if other:  # Table II is the paper's channel's: not this one's
+            row["table_II"] = f"— ({', '.join(other)})"
+        else:
+            row["table_II"] = "" if paper is None else f"{paper:g}"
+        own = run_cpu_hours(run)
+        row["cpu_h"] = "" if own is None else f"{own:.2f}"
+        total = _total(cost_chain(run))
+        row["cpu_h_chain"] = "" if not np.isfinite(total) else f"{total:.2f}"
+        rows.append(row)
     return sorted(rows, key=lambda r: (r["theta"], r["level"] != "paper", r["run"]))
 
 
@@ -211,18 +216,20 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
                              constrained_layout=True)
     others = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"][1:])
     colors = dict(LEVEL_COLORS)
+    offsets = {id(r): chain_offset(r, by_name) for r in chosen}
     for ax, theta in zip(axes.flat, thetas):
         for r in sorted((r for r in chosen if round(r.theta_deg, 3) == theta),
-                        key=lambda r: (chain_offset(r, by_name) or 0.0, _run_of(r.path))):
+                        key=lambda r: (offsets[id(r)] or 0.0, _run_of(r.path))):
             level = _level(r)
             if level not in colors:
                 colors[level] = next(others, "tab:blue")
             t = np.asarray(r.timeseries["t"].values, dtype=float)
             ke = np.asarray(r.timeseries["kinetic_energy"].values, dtype=float)
-            offset = chain_offset(r, by_name)
+            offset = offsets[id(r)]
             x = t + (offset or 0.0)
-            started = _start(r) != "drop"
-            label = f"{level}, from {_start(r)}" if started else f"{level}, from the drop"
+            start = _start(r)
+            started = start != "drop"
+            label = f"{level}, from {start}" if started else f"{level}, from the drop"
             if offset is None:
                 label += " (on its own clock: its start's time is unknown)"
             ax.plot(x, ke, color=colors[level], lw=0.7, ls="--" if started else "-", label=label)
@@ -268,7 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="also draw the kinetic-energy histories of the paper's channel, per angle (PNG)")
     args = ap.parse_args(argv)
     try:
-        rows = campaign_rows(args.dirs)
+        loaded = load_campaign(args.dirs)
+        rows = campaign_rows(args.dirs, loaded)
     except FileNotFoundError as exc:
         print(f"chute campaign: {exc}", file=sys.stderr)
         return 2
@@ -282,8 +290,7 @@ def main(argv: Sequence[str] | None = None) -> int:
              + (f" ({len(rows) - len(own)} without a recorded cost)" if len(own) < len(rows) else "")
              + ". \"With its start\" adds the runs a `--start-from` run started from.\n")
     if args.figure is not None:
-        fig = plot_ke_histories([load_run(p) for d in args.dirs for p in find_runs(d)],
-                                load_targets()["setup"])
+        fig = plot_ke_histories([run for _, run in loaded], load_targets()["setup"])
         if fig is None:
             print("chute campaign: --figure: no run of the paper's channel with a time series",
                   file=sys.stderr)
