@@ -127,8 +127,8 @@ def _run_until_steady(sim: Simulation) -> None:
     check = s.run.checkpoint_every
     last = s.steps(s.run.duration)
     if sim.steady_at is not None and sim.steady_end_step is not None:
-        if sim.step < sim.steady_end_step:
-            sim.run(steps=sim.steady_end_step - sim.step)
+        if _record_average(sim):
+            return
         if not _drifted_while_averaging(sim) or sim.time >= s.run.duration - 0.5 * s.dt:
             sim.steady_detected_at = sim.steady_at
             return
@@ -166,20 +166,43 @@ def _run_until_steady(sim: Simulation) -> None:
                 print(f"chute: {found} at t = {sim.time:g} sqrt(D/g); recording "
                       f"{s.run.windows_after_steady} window(s) of {nw * s.dt:g} from "
                       f"t = {steady_at:g}", flush=True)
-            if sim.steady_end_step > sim.step:
-                sim.run(steps=sim.steady_end_step - sim.step)
+            if _record_average(sim):
+                return
             if _drifted_while_averaging(sim) and sim.time < s.run.duration - 0.5 * s.dt:
                 steady_at = sim.steady_at = sim.steady_end_step = None
                 advance = False
                 continue
             break
         if _hopeless(sim, t, ke):
-            sim.arrest_detected_at = sim.time
-            if sim.rank == 0:
-                print(f"chute: arrested at t = {sim.time:g} sqrt(D/g); stopping", flush=True)
+            _stop_arrested(sim)
             break
     sim.steady_at = steady_at
     sim.steady_detected_at = steady_at
+
+
+def _record_average(sim: Simulation) -> bool:
+    """Run on to sim.steady_end_step (the average's recorded end) in checkpoint chunks,
+    testing for arrest after each: True when the flow stopped while averaging. The
+    average is then dropped (its windows stay in fields.nc; `steady_since` is unset) and
+    the run ends arrested at once, not after the rest of the average (spc10-cal at 13
+    deg passed the drift test on a plateau at t = 300, came to rest by t = 600, and
+    recorded windows of a flow at rest to t = 799 before this test ran)."""
+    s = sim.scene
+    while sim.step < sim.steady_end_step:
+        sim.run(steps=min(s.steps(s.run.checkpoint_every), sim.steady_end_step - sim.step))
+        series = _ke_series(sim)
+        if series is not None and _hopeless(sim, *series):
+            sim.steady_at = sim.steady_end_step = sim.steady_detected_at = None
+            _stop_arrested(sim, while_averaging=True)
+            return True
+    return False
+
+
+def _stop_arrested(sim: Simulation, *, while_averaging: bool = False) -> None:
+    sim.arrest_detected_at = sim.time
+    if sim.rank == 0:
+        dropped = " (the average in progress is dropped)" if while_averaging else ""
+        print(f"chute: arrested at t = {sim.time:g} sqrt(D/g); stopping{dropped}", flush=True)
 
 
 def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:

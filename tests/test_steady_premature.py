@@ -145,6 +145,38 @@ def test_an_oscillation_about_a_falling_level_is_not_averaged_as_one(capsys):
     assert all(t >= 1107.0 for t in sim.rebased[1:]) and (sim.steady_at or 1107.0) >= 1107.0
 
 
+def _plateau_then_rest(t):
+    # the shape of spc10-cal at 13 deg: 0.38 over t = 100-350 (steady there), down to
+    # rest by t = 450, then 1e-10 per grain
+    base = np.where(t < 100, 0.38 * t / 100, np.where(t < 350, 0.38, np.where(
+        t < 450, 0.38 * (450 - t) / 100, 0.0)))
+    return base * (1 + 0.002 * np.sin(7.3 * t)) + 1e-10
+
+
+def test_a_flow_that_stops_while_averaging_ends_arrested_at_once(capsys):
+    sim = FakeSim()
+    sim.samplers = [_Sampler(sim, _plateau_then_rest)]
+    _run_until_steady(sim)
+    out = capsys.readouterr().out
+    # found steady on the plateau (flat over 100-300) and averaging to t = 800 ...
+    assert sim.rebased == [300.0]
+    # ... stopped at the first checkpoint (every 50) at which the last block of the last
+    # steady_span is at rest (at rest from t = 450), not at the average's end (800)
+    assert 450.0 < sim.time <= 550.0 and sim.arrest_detected_at == sim.time
+    assert sim.steady_at is None and sim.steady_detected_at is None  # average dropped
+    assert "the average in progress is dropped" in out
+    assert _classify(sim) == "arrested"
+
+
+def test_a_run_resumed_while_averaging_a_flow_that_stopped_ends_arrested():
+    sim = FakeSim()
+    sim.samplers = [_Sampler(sim, _plateau_then_rest)]
+    sim.step, sim.steady_at, sim.steady_end_step = 4000, 300.0, 8000  # resumed at t = 400
+    _run_until_steady(sim)
+    assert 450.0 < sim.time <= 550.0 and sim.steady_at is None
+    assert _classify(sim) == "arrested"
+
+
 @pytest.mark.skipif(not SPC10CAL_16.is_file(), reason="no committed spc10-cal 16 deg run")
 def test_the_spc10cal_16deg_history_is_averaged_as_an_oscillating_flow():
     """The committed spc10-cal 16 deg kinetic energy (block means wandering 0.33-0.87
