@@ -13,7 +13,9 @@ Table II's global wall friction, and its cost: the CPU hours it received and, fo
 started from another, with the runs it started from (`analysis.compare.cost_chain`).
 
 A run that has not closed an averaging window yet has only its time series: the row
-gives its kinetic energy over the last 10 sqrt(D/g) and leaves the fields empty.
+gives its kinetic energy over the last 10 sqrt(D/g) and leaves the fields empty. A run
+with no steady state (running, accelerating: not found yet, or its average dropped) has
+its fallback average (the record's second half) and regime in parentheses, with a note.
 
 `--figure PNG` draws the kinetic-energy histories of the runs of the paper's channel
 (cf. Fig. 5), one panel per angle, every run on the clock of the drop it descends from: a
@@ -133,6 +135,12 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         for key in ("time_to_steady", "averaging_time"):
             e = est.get(key)
             row[key] = "" if e is None or not np.isfinite(e.value) else f"{e.value:.0f}"
+        if _unsteady_fallback(run, row["outcome"]) and row["averaging_time"]:
+            # no steady state (yet, or its average was dropped): the fields are the
+            # fallback windows (the record's second half, which may hold a dropped
+            # average), not a steady average: parenthesised, see the table's footnote
+            row["averaging_time"] = f"({row['averaging_time']})"
+            row["regime"] = f"({regime})" if regime else ""
         paper = table2.get(int(round(run.theta_deg)))
         other = scene_differences(run, setup)
         if other:  # Table II is the paper's channel's: not this one's
@@ -145,6 +153,24 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         row["cpu_h_chain"] = "" if not np.isfinite(total) else f"{total:.2f}"
         rows.append(row)
     return sorted(rows, key=lambda r: (r["theta"], r["level"] != "paper", r["run"]))
+
+
+def _unsteady_fallback(run: RunData, outcome: str) -> bool:
+    """Whether `measure_run` averaged the fallback windows (no `steady_since`: never
+    found steady, or its average dropped) of a run whose outcome is not a stationary
+    state (steady, oscillating) or a rest: running, accelerating. A run of fixed
+    duration that ended steady has no `steady_since` either; its second half is steady."""
+    try:
+        since = float(run.attr("steady_since", -1.0))
+    except (TypeError, ValueError):
+        since = -1.0
+    return since < 0 and outcome not in ("steady", "oscillating", "arrested")
+
+
+UNSTEADY_NOTE = ("Parentheses in \"regime\" and \"averaged\": the run has no steady state "
+                 "(not found yet, or its average was dropped when it drifted), so its fields "
+                 "are the windows of the second half of its record (which may include a "
+                 "dropped average), not a steady average: read its observables as provisional.")
 
 
 def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, float | None]:
@@ -289,6 +315,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     text += (f"\nCPU hours received by these {len(rows)} runs: {sum(own):.2f}"
              + (f" ({len(rows) - len(own)} without a recorded cost)" if len(own) < len(rows) else "")
              + ". \"With its start\" adds the runs a `--start-from` run started from.\n")
+    if any(r["averaging_time"].startswith("(") for r in rows):
+        text += "\n" + UNSTEADY_NOTE + "\n"
     if args.figure is not None:
         fig = plot_ke_histories([run for _, run in loaded], load_targets()["setup"])
         if fig is None:

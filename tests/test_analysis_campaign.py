@@ -138,3 +138,26 @@ def test_a_run_that_ended_arrested_is_labelled_arrested_despite_its_windows(tmp_
         ds.to_netcdf(d / name)
     (row,) = campaign_rows([tmp_path / "s"])
     assert row["outcome"] == "arrested" and row["regime"] == "arrested"
+
+
+def test_a_run_with_no_steady_state_has_its_fallback_average_parenthesised(tmp_path):
+    """(a) 16 deg at the paper's settings: its average was dropped (drifted -32 %); the
+    second half of its record (which holds that average) is not a steady average."""
+    import xarray as xr
+
+    steady = write_run(tmp_path / "s" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=9),
+                       cost_core_hours=0.1)
+    running = write_run(tmp_path / "s" / "theta_deg=17", SyntheticFlow.unidirectional(17.0, noise=0.003, seed=10),
+                        cost_core_hours=0.1)
+    for d, outcome, since in ((steady, "steady", 0.0), (running, "running", -1.0)):
+        for name in ("fields.nc", "timeseries.nc"):
+            with xr.open_dataset(d / name) as ds:
+                ds = ds.load()
+            ds.attrs.update(outcome=outcome, steady_since=since)
+            ds.to_netcdf(d / name)
+    r16, r17 = campaign_rows([tmp_path / "s"])
+    assert r16["averaging_time"][0].isdigit() and r16["regime"] == "unidirectional"
+    assert r17["averaging_time"].startswith("(") and r17["regime"] == "(unidirectional)"
+    done = subprocess.run([str(VENV_BIN / "chute"), "campaign", str(tmp_path / "s")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0 and "Parentheses in \"regime\"" in done.stdout
