@@ -45,7 +45,8 @@ from .summary import RunData, find_runs, load_run, measure_run, run_cpu_hours
 COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction", 3),
            ("H_p", "H_p [D]", 3), ("nu_bar", "bulk ν", 3), ("V_s_measured", "V_s [√(gD)]", 3),
            ("mean_inertial_number", "<I>", 3), ("bagnold_max_relative_error", "Bagnold worst", 2),
-           ("surface_curvature", "surface [D]", 2))
+           ("surface_curvature", "surface [D]", 2),
+           ("surface_envelope_curvature", "envelope [D]", 2))
 
 
 def _level(run: RunData) -> str:

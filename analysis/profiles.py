@@ -43,6 +43,13 @@ SURFACE_BULK_RANGE = (Z0, Z0 + 3.0)
 #: Near-wall band for the surface shape: distances from a wall in this range [D]; the
 #: first 2 D hold the structured lateral layers (Sec. V A) and are skipped.
 SURFACE_WALL_BAND = (2.0, 2.0 + 68.0 / 6.0)
+#: The envelope of the outermost grains: the height where nu(y, z) falls below this
+#: absolute packing fraction [1], above the saltating top rather than at the dense
+#: surface. Measured on the paper's scene (results/, steady averages): the dense surface
+#: (SURFACE_LEVEL) is convex at every angle 13-23 deg (+0.4 to +0.8 D), while this
+#: envelope is convex at 13-17 (+0.3 to +0.5 D), flat at 20-21 and concave at 22-23 (-0.15,
+#: -0.41 D): the rolls lift the dilute top near the walls (the paper's Fig. 7(b)).
+ENVELOPE_PACKING_FRACTION = 0.01
 #: |h_centre - h_wall| below this is called "flat" [D]: a tenth of a grain, well above
 #: the sub-grid resolution of the interpolated crossing.
 SURFACE_FLAT_TOLERANCE = 0.1
@@ -335,12 +342,15 @@ def bulk_packing_fraction_profile(fields: xr.Dataset) -> float:
     return float(nu.where((nu["z"] >= lo) & (nu["z"] <= hi)).mean())
 
 
-def surface_height(fields: xr.Dataset, level: float = SURFACE_LEVEL) -> xr.DataArray:
+def surface_height(fields: xr.Dataset, level: float = SURFACE_LEVEL, *,
+                   nu_level: float | None = None) -> xr.DataArray:
     """Free-surface height h(y) [D]: the highest z where nu(y, z) >= level * nu_bulk
-    (linear interpolation to the crossing), nu_bulk from `bulk_packing_fraction_profile`."""
+    (linear interpolation to the crossing), nu_bulk from `bulk_packing_fraction_profile`;
+    or, given `nu_level`, where nu(y, z) >= nu_level (an absolute packing fraction, e.g.
+    ENVELOPE_PACKING_FRACTION for the envelope of the outermost grains)."""
     f = _w(fields)
     nu = f["packing_fraction"].transpose("y", "z")
-    target = level * bulk_packing_fraction_profile(f)
+    target = level * bulk_packing_fraction_profile(f) if nu_level is None else nu_level
     z = nu["z"].values
     h = np.full(nu.sizes["y"], np.nan)
     for j, col in enumerate(np.nan_to_num(nu.values)):
@@ -352,14 +362,17 @@ def surface_height(fields: xr.Dataset, level: float = SURFACE_LEVEL) -> xr.DataA
             h[j] = z[k] + (col[k] - target) * (z[k + 1] - z[k]) / (col[k] - col[k + 1])
         else:
             h[j] = z[k]
+    what = f"nu = {level:g} nu_bulk" if nu_level is None else f"nu = {nu_level:g}"
     return xr.DataArray(h, coords={"y": nu["y"]}, dims="y", name="surface_height",
-                        attrs=attrs(f"free-surface height (nu = {level:g} nu_bulk)", "D"))
+                        attrs=attrs(f"free-surface height ({what})", "D"))
 
 
 def surface_shape(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION,
                   wall_band: tuple[float, float] = SURFACE_WALL_BAND,
-                  tolerance: float = SURFACE_FLAT_TOLERANCE) -> xr.Dataset:
-    """Shape of the free surface: centre vs near-wall height.
+                  tolerance: float = SURFACE_FLAT_TOLERANCE, *,
+                  nu_level: float | None = None) -> xr.Dataset:
+    """Shape of the free surface: centre vs near-wall height (of the dense surface, or
+    with `nu_level` of the height where nu falls below it: `surface_height`).
 
     h_centre: mean of `surface_height` over the central part; h_wall: mean over the
     bands wall_band[0] <= distance to a wall <= wall_band[1]. curvature =
@@ -369,7 +382,7 @@ def surface_shape(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION
     variable `surface_convex` is +1 / 0 / -1.
     """
     f = _w(fields)
-    h = surface_height(f)
+    h = surface_height(f, nu_level=nu_level)
     y = h["y"]
     W = width(f)
     y0 = float(y.min())

@@ -19,6 +19,7 @@ import numpy as np
 from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
+from .profiles import ENVELOPE_PACKING_FRACTION
 from .summary import (QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours,
                       run_cpu_hours, summary_dataset)
 
@@ -220,7 +221,14 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
         return None
     shapes = [s.surface_shape for s in ss]
     common = max(set(shapes), key=shapes.count)
-    return Ours(value=common, note=f"{shapes.count(common)}/{len(shapes)} {regime} runs")
+    note = f"{shapes.count(common)}/{len(shapes)} {regime} runs (the dense surface, nu = 0.5 nu_bulk)"
+    env = [(s.run.theta_deg, s.envelope_shape) for s in ss if s.envelope_shape]
+    if env:
+        # the outermost grains' envelope can differ: the rolls lift the dilute top near
+        # the walls while the dense surface stays convex (profiles.ENVELOPE_PACKING_FRACTION)
+        note += ("; the envelope of the outermost grains (nu = "
+                 f"{ENVELOPE_PACKING_FRACTION:g}): " + ", ".join(f"{t:g}° {e}" for t, e in sorted(env)))
+    return Ours(value=common, note=note)
 
 
 def _regime_mean(ctx: _Context, regime: str, key: str) -> Ours | None:

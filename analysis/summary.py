@@ -143,6 +143,8 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "basal_temperature": ("granular temperature of the basal layer", "g D"),
     "surface_curvature": ("surface height centre minus near-wall", "D"),
     "surface_height": ("free-surface height, mean over y", "D"),
+    "surface_envelope_curvature": ("envelope of the outermost grains (nu = 0.01): height centre "
+                                   "minus near-wall", "D"),
     "mass_holdup": ("measured mass holdup", "1"),
     "kinetic_energy": ("mean kinetic energy per grain (time series, steady part)", "m g D"),
     "kinetic_energy_growth_rate": ("d ln(kinetic energy)/dt over the steady part (0 when steady)",
@@ -194,6 +196,8 @@ def _per_window(f: xr.Dataset) -> dict[str, float]:
         s = profiles.surface_shape(f)
         return {"surface_curvature": s["surface_curvature"], "surface_height": s["surface_height_mean"]}
     _try(out, surf)
+    _try(out, lambda: profiles.surface_shape(f, nu_level=profiles.ENVELOPE_PACKING_FRACTION)[
+        "surface_curvature"], "surface_envelope_curvature")
     _try(out, lambda: profiles.mass_holdup(f), "mass_holdup")
     return {k: v for k, v in out.items() if np.isfinite(v)}
 
@@ -218,13 +222,16 @@ class RunSummary:
         run (RunData): the run.
         estimates (dict[str, Estimate]): keys from QUANTITIES; absent = not measured.
         classification (regimes.Classification | None): None without data.
-        surface_shape (str | None): "convex", "concave" or "flat".
+        surface_shape (str | None): "convex", "concave" or "flat" (the dense surface).
+        envelope_shape (str | None): the same of the outermost grains' envelope
+            (`profiles.ENVELOPE_PACKING_FRACTION`).
     """
 
     run: RunData
     estimates: dict
     classification: regimes.Classification | None = None
     surface_shape: str | None = None
+    envelope_shape: str | None = None
 
     @property
     def regime(self) -> str | None:
@@ -247,7 +254,7 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
     (block averaging over the steady windows; fit errors for a single window; the
     larger of block and autocorrelation errors for time-series means)."""
     est: dict[str, Estimate] = {}
-    shape = None
+    shape = envelope = None
     cls = None
     f = run.fields
     if span is not None and f is not None:
@@ -268,8 +275,10 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         try:
             s = profiles.surface_shape(pooled)
             shape = s["surface_curvature"].attrs["shape"]
+            envelope = profiles.surface_shape(pooled, nu_level=profiles.ENVELOPE_PACKING_FRACTION)[
+                "surface_curvature"].attrs["shape"]
         except (KeyError, ValueError):
-            shape = None
+            shape = envelope = None
         try:
             cls = regimes.classify(pooled, run.timeseries)
         except (KeyError, ValueError):
@@ -300,7 +309,8 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
     tta = time_to_arrest(run)
     if tta is not None:
         est["time_to_arrest"] = tta
-    return RunSummary(run=run, estimates=est, classification=cls, surface_shape=shape)
+    return RunSummary(run=run, estimates=est, classification=cls, surface_shape=shape,
+                      envelope_shape=envelope)
 
 
 def _attr_float(run: RunData, key: str) -> float | None:

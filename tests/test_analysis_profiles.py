@@ -94,6 +94,45 @@ def test_surface_shape_convex_for_unidirectional_concave_for_convective(uni):
     assert profiles.surface_shape(conv)["surface_curvature"].attrs["shape"] == "concave"
 
 
+def _dense_and_dilute(curvature, tail_wall, tail_centre):
+    """nu(y, z): a dense layer (0.58) whose surface h_d(y) = 8 + curvature (2/3 - u^2)
+    (u = (y - W/2)/(W/2)) over a dilute exponential tail 0.05 exp(-(z - h_d)/lambda(y)),
+    lambda going from tail_wall at the walls to tail_centre at the centre."""
+    y = np.arange(0.25, 68.0, 0.5)
+    z = np.arange(0.125, 14.0, 0.25)
+    u = (y - 34.0) / 34.0
+    h_d = 8.0 + curvature * (2.0 / 3.0 - u ** 2)
+    lam = tail_centre + (tail_wall - tail_centre) * u ** 2
+    Z, H, L = z[None, :], h_d[:, None], lam[:, None]
+    nu = np.where(Z < H, 0.58, 0.05 * np.exp(-(Z - H) / L))
+    return xr.Dataset({"packing_fraction": (("y", "z"), nu)}, coords={"y": y, "z": z}, attrs={"W": 68.0})
+
+
+def test_the_envelope_of_the_outermost_grains_can_be_concave_over_a_convex_dense_surface():
+    # dense surface 0.5 D higher in the centre; the dilute top reaches further near the
+    # walls (lambda 1.2 D there, 0.4 D in the centre), as the rolls lift it at 22-23 deg
+    f = _dense_and_dilute(0.5, tail_wall=1.2, tail_centre=0.4)
+    dense = profiles.surface_shape(f)["surface_curvature"]
+    env = profiles.surface_shape(f, nu_level=profiles.ENVELOPE_PACKING_FRACTION)["surface_curvature"]
+    assert dense.attrs["shape"] == "convex" and env.attrs["shape"] == "concave"
+    # the envelope lies where 0.05 exp(-d/lambda) = 0.01: d = lambda ln 5 above h_d
+    h = profiles.surface_height(f, nu_level=0.01)
+    y = f["y"].values
+    u = (y - 34.0) / 34.0
+    expected = 8.0 + 0.5 * (2.0 / 3.0 - u ** 2) + (0.4 + 0.8 * u ** 2) * np.log(5.0)
+    # the crossing is interpolated linearly between z nodes 0.25 apart: exact to the
+    # chord error of the exponential, < 0.25^2 / (8 lambda_min) ~ 0.02 D
+    assert np.nanmax(np.abs(h.values - expected)) < 0.025
+    # with the same tail everywhere the envelope is the dense surface lifted by a
+    # constant: convex by h_d's own centre-minus-wall difference over the same bands
+    same = _dense_and_dilute(0.5, tail_wall=0.6, tail_centre=0.6)
+    got = profiles.surface_shape(same, nu_level=0.01)["surface_curvature"]
+    dist = np.minimum(y, 68.0 - y)
+    h_d = 8.0 + 0.5 * (2.0 / 3.0 - u ** 2)
+    want = h_d[np.abs(y - 34.0) <= 68.0 / 6].mean() - h_d[(dist >= 2.0) & (dist <= 2.0 + 68.0 / 6)].mean()
+    assert got.attrs["shape"] == "convex" and float(got) == pytest.approx(want, abs=0.02)
+
+
 def test_temperature_profiles_start_at_z0_and_basal_value_is_a_weighted_mean():
     z = np.arange(0, 8.01, 0.25)
     y = np.arange(0, 68.01, 0.5)
