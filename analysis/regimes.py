@@ -103,6 +103,29 @@ class Classification:
     def n_rolls(self) -> int:
         return len(self.rolls)
 
+    @property
+    def counter_rotating(self) -> bool:
+        """At least two rolls, neighbours turning opposite ways (the convective pattern)."""
+        return counter_rotating(self.rolls)
+
+    @property
+    def branch(self) -> str | None:
+        """The mu(I) branch of a flowing run: its regime when convective or
+        unidirectional; for an oscillating run, "convective" with counter-rotating rolls
+        and "unidirectional" when layered without them (the paper puts its oscillating 18
+        deg point on the convective branch, Fig. 20; our layered, rollless 16-17 deg flows
+        fluctuate by more than the oscillating threshold); None otherwise (at rest,
+        accelerating, unclassified, or oscillating with neither rolls nor layers)."""
+        if self.regime in ("convective", "unidirectional"):
+            return self.regime
+        if self.regime == "oscillating":
+            if self.counter_rotating:
+                return "convective"
+            layering = self.measurements.get("layering_amplitude", float("nan"))
+            if np.isfinite(layering) and layering >= LAYERING_MIN_AMPLITUDE:
+                return "unidirectional"
+        return None
+
     def to_dataset(self) -> xr.Dataset:
         units = {"mean_kinetic_energy": "m g D", "ke_relative_fluctuation": "1",
                  "ke_relative_growth": "1", "ke_trend_sigmas": "1", "layering_amplitude": "1",
@@ -113,6 +136,12 @@ class Classification:
             [r.circulation for r in self.rolls], dims="roll",
             attrs=attrs("circulation of each roll", "sqrt(g D) D"))
         return xr.Dataset(out, attrs={"regime": self.regime, "reason": self.reason})
+
+
+def counter_rotating(rolls) -> bool:
+    """At least two rolls, each turning the other way from its neighbour."""
+    senses = [r.sense for r in rolls]
+    return len(rolls) >= 2 and all(a != b for a, b in zip(senses, senses[1:]))
 
 
 REGIMES = ("arrested", "accelerating", "oscillating", "convective", "unidirectional", "unclassified")
@@ -306,9 +335,7 @@ def classify(fields: xr.Dataset, timeseries: xr.Dataset | None = None,
     if np.isfinite(m["ke_relative_fluctuation"]) and m["ke_relative_fluctuation"] > OSCILLATING_RELATIVE_FLUCTUATION:
         return Classification(regime="oscillating", measurements=m, rolls=rolls, reason=(
             f"KE fluctuation {m['ke_relative_fluctuation']:.3f} > {OSCILLATING_RELATIVE_FLUCTUATION:g} of the mean"))
-    senses = [r.sense for r in rolls]
-    counter = len(rolls) >= 2 and all(a != b for a, b in zip(senses, senses[1:]))
-    if counter:
+    if counter_rotating(rolls):
         return Classification(regime="convective", measurements=m, rolls=rolls, reason=(
             f"{len(rolls)} counter-rotating rolls, |psi| peak >= {ROLL_MIN_STREAMFUNCTION:g}"))
     if np.isfinite(m["layering_amplitude"]) and m["layering_amplitude"] >= LAYERING_MIN_AMPLITUDE:

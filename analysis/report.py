@@ -96,6 +96,14 @@ class _Context:
     def regime(self, name: str, group=None) -> list[RunSummary]:
         return [s for s in (group if group is not None else self.main) if s.regime == name]
 
+    def branch(self, name: str) -> list[RunSummary]:
+        """The runs of one branch (`regimes.Classification.branch`): its regime's runs,
+        and the oscillating runs that go with it when the run found them stationary
+        (outcome steady or oscillating: not a transient cut short)."""
+        return [s for s in self.main if s.classification is not None
+                and s.classification.branch == name
+                and (s.regime == name or str(s.run.attr("outcome", "")) in ("steady", "oscillating"))]
+
     def spacing(self, theta: float, group=None) -> float:
         th = sorted({s.run.theta_deg for s in (group if group is not None else self.main)})
         if len(th) < 2:
@@ -216,12 +224,13 @@ def _angles_of(ctx: _Context, name: str) -> Ours | None:
 
 
 def _shape(ctx: _Context, regime: str) -> Ours | None:
-    ss = [s for s in ctx.regime(regime) if s.surface_shape]
+    ss = [s for s in ctx.branch(regime) if s.surface_shape]
     if not ss:
         return None
     shapes = [s.surface_shape for s in ss]
     common = max(set(shapes), key=shapes.count)
-    note = f"{shapes.count(common)}/{len(shapes)} {regime} runs (the dense surface, nu = 0.5 nu_bulk)"
+    note = (f"{shapes.count(common)}/{len(shapes)} {regime}-branch runs{_oscillating_in(ss)} "
+            "(the dense surface, nu = 0.5 nu_bulk)")
     env = [(s.run.theta_deg, s.envelope_shape) for s in ss if s.envelope_shape]
     if env:
         # the outermost grains' envelope can differ: the rolls lift the dilute top near
@@ -231,15 +240,22 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
     return Ours(value=common, note=note)
 
 
+def _oscillating_in(ss: list[RunSummary]) -> str:
+    osc = [f"{s.run.theta_deg:g}" for s in ss if s.regime == "oscillating"]
+    return f" (incl. oscillating θ = {', '.join(osc)})" if osc else ""
+
+
 def _regime_mean(ctx: _Context, regime: str, key: str) -> Ours | None:
-    """Mean of `key` over the runs of `regime`; without any, "not measured" with the
+    """Mean of `key` over the runs of `regime`'s branch (`regimes.Classification.branch`:
+    the oscillating runs go by their rolls); without any, "not measured" with the
     per-run values (measured in other states) in the note."""
-    got = _mean_est(ctx.regime(regime), key)
+    ss = ctx.branch(regime)
+    got = _with_note(_mean_est(ss, key), _oscillating_in(ss).strip(" ()"))
     if got is not None or not ctx.main:
         return got
     others = [f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}): {_fmt_num(s.estimates[key].value)}"
               for s in ctx.main if key in s.estimates]
-    note = f"no run classified {regime}"
+    note = f"no {regime}-branch run"
     if others:
         note += "; in the other runs " + ", ".join(others)
     return Ours(value=NOT_MEASURED, note=note)
@@ -251,9 +267,16 @@ def _ke_at(group: list[RunSummary], lo: float, hi: float) -> Ours | None:
 
 
 def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
-    ss = [s for s in ctx.regime(regime) if {"mean_inertial_number", "mu_eff"} <= set(s.estimates)]
+    """One parameter of the mu(I) fit over the runs of a branch: the regime's runs and
+    the oscillating ones that go with it (`regimes.Classification.branch`); at least 4
+    runs for 3 parameters, else "not measured" with the runs it has."""
+    ss = [s for s in ctx.branch(regime) if {"mean_inertial_number", "mu_eff"} <= set(s.estimates)]
     if len(ss) < 4:
-        return None
+        if not ss:
+            return None
+        th = ", ".join(f"{s.run.theta_deg:g}" for s in ss)
+        return Ours(value=NOT_MEASURED, note=f"{len(ss)} {regime}-branch run(s) (θ = {th}): "
+                                             "a 3-parameter fit needs 4")
     x = [s.estimates["mean_inertial_number"].value for s in ss]
     y = [s.estimates["mu_eff"].value for s in ss]
     e = [s.estimates["mu_eff"].error for s in ss]
@@ -262,8 +285,10 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
         fit = rheology.fit_mu_of_I(x, y, sig)
     except (RuntimeError, ValueError):
         return None
+    osc = [f"{s.run.theta_deg:g}" for s in ss if s.regime == "oscillating"]
+    with_osc = f", incl. oscillating θ = {', '.join(osc)}" if osc else ""
     return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]),
-                note=f"curve_fit over {len(ss)} {regime} runs")
+                note=f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}")
 
 
 def _with_note(o: Ours | None, note: str) -> Ours | None:

@@ -52,6 +52,19 @@ def test_large_kinetic_energy_fluctuations_are_oscillating():
     assert res.measurements["ke_relative_fluctuation"] == pytest.approx(0.2 / np.sqrt(2), rel=0.05)
 
 
+def test_an_oscillating_run_joins_the_branch_of_its_structure():
+    # layered, no rolls, fluctuating by more than the threshold (spc10-cal 16-17 deg)
+    layered = classify(SyntheticFlow.oscillating(n_windows=1, layering_amplitude=0.06))
+    assert layered.regime == "oscillating" and layered.branch == "unidirectional"
+    # with a counter-rotating pair (the paper's 18 deg point, on the convective branch)
+    rolls = classify(SyntheticFlow.oscillating(n_windows=1, n_rolls=2, roll_strength=0.6))
+    assert rolls.regime == "oscillating" and rolls.counter_rotating and rolls.branch == "convective"
+    # neither layers (0.01 < 0.02) nor rolls: no branch
+    assert classify(SyntheticFlow.oscillating(n_windows=1)).branch is None
+    assert classify(SyntheticFlow.unidirectional(n_windows=1)).branch == "unidirectional"
+    assert classify(SyntheticFlow.convective(n_windows=1)).branch == "convective"
+
+
 def test_growing_kinetic_energy_is_accelerating():
     res = classify(SyntheticFlow.unidirectional(n_windows=1, ke_growth=0.05))
     assert res.regime == "accelerating"
@@ -123,3 +136,28 @@ def test_a_pile_stopped_before_any_window_is_arrested_from_its_time_series():
     assert regimes.classify_arrest(_ke_series(np.full(1000, 0.5))) is None
     assert measure_run(RunData(path=Path("."), fields=None,
                                timeseries=_ke_series(np.full(1000, 0.5)))).regime is None
+
+
+def test_the_report_fits_mu_of_i_over_a_branch_with_its_oscillating_runs(tmp_path):
+    """Two unidirectional runs and two layered oscillating ones (outcome steady): the
+    unidirectional mu(I) fit has its 4 points, and says which were oscillating."""
+    from analysis.report import comparison_rows
+    from analysis.summary import load_runs, measure_run
+    from analysis.synthetic import write_run
+
+    for k, th in enumerate((14.0, 15.0, 16.0, 17.0)):
+        kw = dict(noise=0.003, seed=40 + k, A=0.9 - 0.1 * k, V_s=4.0 + k, wall_friction=0.27 + 0.02 * k)
+        flow = (SyntheticFlow.unidirectional(th, **kw) if th < 16 else
+                SyntheticFlow.oscillating(th, layering_amplitude=0.06, **kw))
+        write_run(tmp_path / f"theta_deg={th:g}", flow, cost_core_hours=0.1)
+    summaries = [measure_run(r) for r in load_runs(tmp_path)]
+    assert [s.regime for s in summaries] == ["unidirectional"] * 2 + ["oscillating"] * 2
+    rows = {r.key: r for r in comparison_rows(summaries)}
+    mu_s = rows["rheology.unidirectional.mu_s"].ours
+    assert isinstance(mu_s.value, float) and np.isfinite(mu_s.value)
+    assert "4 unidirectional-branch runs, incl. oscillating θ = 16, 17" in mu_s.note
+    # the branch's bulk packing fraction: the mean of the four runs' (0.59, 0.59 and the
+    # oscillating preset's 0.53, 0.53)
+    nu = rows["packing.bulk_packing_fraction_unidirectional"].ours
+    assert "θ = 14, 15, 16, 17" in nu.note and nu.value == pytest.approx(0.56, abs=0.005)
+    assert rows["rheology.convective.mu_s"].ours is None  # no convective-branch run
