@@ -216,11 +216,15 @@ def _angles_of(ctx: _Context, name: str) -> Ours | None:
     if _unclassifiable(ctx, name):
         return _unclassifiable(ctx, name)
     th = sorted(s.run.theta_deg for s in ctx.regime(name))
+    osc = sorted(s.run.theta_deg for s in ctx.branch(name) if s.regime == "oscillating")
+    also = (f"; oscillating on the {name} branch: θ = {', '.join(f'{t:g}' for t in osc)}"
+            if osc and name in ("unidirectional", "convective") else "")
     if not th:
-        return Ours(value="none", note=f"no run classified {name}")
+        return Ours(value="none", note=f"no run classified {name}{also}")
     if len(th) == 1:
-        return Ours(value=th[0], error=ctx.spacing(th[0]), note=f"θ classified {name}")
-    return Ours(value=f"[{th[0]:g}, {th[-1]:g}]", note=f"θ classified {name}: {', '.join(f'{t:g}' for t in th)}")
+        return Ours(value=th[0], error=ctx.spacing(th[0]), note=f"θ classified {name}{also}")
+    return Ours(value=f"[{th[0]:g}, {th[-1]:g}]",
+                note=f"θ classified {name}: {', '.join(f'{t:g}' for t in th)}{also}")
 
 
 def _shape(ctx: _Context, regime: str) -> Ours | None:
@@ -229,8 +233,8 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
         return None
     shapes = [s.surface_shape for s in ss]
     common = max(set(shapes), key=shapes.count)
-    note = (f"{shapes.count(common)}/{len(shapes)} {regime}-branch runs{_oscillating_in(ss)} "
-            "(the dense surface, nu = 0.5 nu_bulk)")
+    note = (f"the dense surface (nu = 0.5 nu_bulk): {shapes.count(common)}/{len(shapes)} "
+            f"{regime}-branch runs{_oscillating_in(ss)}")
     env = [(s.run.theta_deg, s.envelope_shape) for s in ss if s.envelope_shape]
     if env:
         # the outermost grains' envelope can differ: the rolls lift the dilute top near
