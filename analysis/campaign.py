@@ -46,7 +46,8 @@ COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction
            ("H_p", "H_p [D]", 3), ("nu_bar", "bulk ν", 3), ("V_s_measured", "V_s [√(gD)]", 3),
            ("mean_inertial_number", "<I>", 3), ("bagnold_max_relative_error", "Bagnold worst", 2),
            ("surface_curvature", "surface [D]", 2),
-           ("surface_envelope_curvature", "envelope [D]", 2))
+           ("surface_envelope_curvature", "envelope [D]", 2),
+           ("force_balance_x", "ΣF_x / W sinθ", 4))
 
 
 def _level(run: RunData) -> str:

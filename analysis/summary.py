@@ -132,6 +132,8 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "wall_friction": ("global wall friction mu_w_hat", "1"),
     "wall_weight_ratio": ("mu_w_hat H_p / W", "1"),
     "wall_share_of_vertical_balance": ("wall friction share of the vertical balance", "1"),
+    "force_balance_x": ("(base + wall shear along x) / (weight sin theta): 1 when steady", "1"),
+    "force_balance_z": ("(base normal force + wall upward friction) / (weight cos theta)", "1"),
     "V_s_measured": ("sliding velocity v_x(z0)", "sqrt(g D)"),
     "V_s_fit": ("sliding velocity from the Bagnold fit", "sqrt(g D)"),
     "A": ("Bagnold coefficient A", "1"),
@@ -178,6 +180,7 @@ def _per_window(f: xr.Dataset) -> dict[str, float]:
         ["wall_shear_layer_width", "wall_shear_layer_fraction"]].items()})
     _try(out, lambda: profiles.global_wall_friction(f), "wall_friction")
     _try(out, lambda: profiles.wall_share_of_vertical_balance(f), "wall_share_of_vertical_balance")
+    _try(out, lambda: profiles.force_balance(f))
     if "wall_friction" in out and "H_p" in out:
         out["wall_weight_ratio"] = out["wall_friction"] * out["H_p"] / width(f)
         out["mu_eff"] = rheology.effective_friction(float(f.attrs["theta_deg"]), out["wall_friction"],

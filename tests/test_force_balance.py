@@ -55,3 +55,19 @@ def test_shear_force_balance_in_steady_flow(flow):
     ratio = ((f.base_shear_force_x + f.wall_shear_force_x) / (f.weight * s)).values[1:]
     assert abs(ratio.mean() - 1) < 0.03, ratio  # the issue's tolerance: 3 %
 
+
+
+def test_the_summary_reports_the_same_balances_over_the_steady_windows(flow):
+    """analysis.profiles.force_balance (the summary's force_balance_x, _z and the
+    campaign column) on the steady mean of the windows after the landing: 1 within the
+    tolerances above, and equal to the window ratios' mean to within their spread
+    (the mean of ratios vs the ratio of means: the weight is one number per window)."""
+    from analysis import profiles
+    from analysis._common import steady_mean
+
+    _, f = flow
+    got = profiles.force_balance(steady_mean(f, list(range(1, f.sizes["window"]))))
+    assert abs(got["force_balance_x"] - 1) < 0.03 and abs(got["force_balance_z"] - 1) < 0.02
+    s = math.sin(math.radians(THETA))
+    direct = ((f.base_shear_force_x + f.wall_shear_force_x) / (f.weight * s)).values[1:]
+    assert got["force_balance_x"] == pytest.approx(direct.mean(), abs=max(3 * direct.std(), 1e-3))
