@@ -175,6 +175,85 @@ UNSTEADY_NOTE = ("Parentheses in \"regime\" and \"averaged\": the run has no ste
                  "dropped average), not a steady average: read its observables as provisional.")
 
 
+#: outcomes of a finished run that describe a state the paper reports
+FINAL_OUTCOMES = ("steady", "oscillating", "arrested")
+
+
+def _table_i_differences(run: RunData, table_i: dict) -> list[str]:
+    """The contact parameters of Table I (friction, restitution) a run changed: a
+    physical variant (e.g. mu_gg = 0.4), not a numerical level of the reference."""
+    mat = run.scene.get("material", {}) if isinstance(run.scene, dict) else {}
+    out = []
+    for pair, tag in (("grain_grain", "grain"), ("grain_wall", "wall")):
+        for key in ("mu", "e_n", "e_t"):
+            v = mat.get(pair, {}).get(key)
+            paper = table_i.get(f"{key}_grain_{tag}")
+            if v is not None and paper is not None and abs(float(v) - float(paper)) > 1e-9:
+                out.append(f"{pair}.{key} {float(v):g}")
+    return out
+
+
+def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData], dict[float, str]]:
+    """Per angle, the run that best stands for the paper's reference scene: among the
+    complete runs of the paper's channel and Table I (no variant), with a final outcome
+    (steady, oscillating, arrested), the paper's settings before a cheaper level, from
+    the drop before a fast-forward, then the longest average. Returns ({theta: run},
+    {theta: why}); the reasons name the runs passed over."""
+    targets = load_targets()
+    setup, table_i = targets["setup"], targets["table_I"]
+    by_theta: dict[float, list[RunData]] = {}
+    for _, run in loaded:
+        if scene_differences(run, setup) or _table_i_differences(run, table_i):
+            continue
+        by_theta.setdefault(float(run.theta_deg), []).append(run)
+    best, why = {}, {}
+    for th, runs in sorted(by_theta.items()):
+        done = [r for r in runs if (r.path / "complete.json").is_file()
+                and str(r.attr("outcome", "")) in FINAL_OUTCOMES]
+        if not done:
+            why[th] = ("no complete run with a final outcome: "
+                       + ", ".join(f"`{_run_of(r.path)}` ({r.attr('outcome', 'running')})" for r in runs))
+            continue
+
+        def rank(r: RunData):
+            avg = measure_run(r).estimates.get("averaging_time")
+            return (_level(r) != "paper", _start(r) != "drop", -(avg.value if avg is not None else 0.0))
+
+        done.sort(key=rank)
+        best[th] = done[0]
+        others = [f"`{_run_of(r.path)}`" for r in runs if r is not done[0]]
+        why[th] = (f"`{_run_of(done[0].path)}`: {_level(done[0])}, from {_start(done[0])}, "
+                   f"{done[0].attr('outcome')}" + (f"; passed over: {', '.join(others)}" if others else ""))
+    return best, why
+
+
+def write_best(dirs: Sequence[str | Path], out: str | Path,
+               loaded: list[tuple[Path, RunData]] | None = None) -> Path:
+    """A sweep directory `out` of relative symlinks `theta_deg=X` to the best run per
+    angle (`best_runs`), with `selection.md` saying which and why; `chute report out`
+    then compares the campaign's best reproduction with the paper over every angle."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    best, why = best_runs(load_campaign(dirs) if loaded is None else loaded)
+    for old in out.glob("theta_deg=*"):
+        if old.is_symlink():
+            old.unlink()
+    lines = ["# The campaign's best run per angle", "",
+             "Written by `chute campaign ... --best` (analysis.campaign.best_runs): per angle, "
+             "among the complete runs of the paper's channel and Table I with a final outcome, "
+             "the paper's settings before a cheaper level, from the drop before a fast-forward, "
+             "then the longest average. `report.md` here is `chute report` over them: the "
+             "numerics of each angle are named there.", "",
+             "| θ [deg] | chosen |", "|---|---|"]
+    for th in sorted(why):
+        if th in best:
+            link = out / f"theta_deg={th:g}"
+            link.symlink_to(os.path.relpath(best[th].path.resolve(), out.resolve()))
+        lines.append(f"| {th:g} | {why[th]} |")
+    (out / "selection.md").write_text("\n".join(lines) + "\n")
+    return out
+
+
 def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, float | None]:
     """The loaded run `run` started from and the time of the state it took, on the
     source's clock: start_source.json's time; for an older `started_from.txt`, the time
@@ -301,6 +380,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="write the table to this file too")
     ap.add_argument("--figure", type=Path, default=None,
                     help="also draw the kinetic-energy histories of the paper's channel, per angle (PNG)")
+    ap.add_argument("--best", type=Path, default=None, metavar="DIR",
+                    help="also write DIR: symlinks to the best complete run per angle (selection.md "
+                         "says which and why) and its report.md (chute report DIR)")
     args = ap.parse_args(argv)
     try:
         loaded = load_campaign(args.dirs)
@@ -330,6 +412,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             where = args.figure if args.out is None else Path(
                 os.path.relpath(args.figure.resolve(), args.out.resolve().parent))
             text += f"\n![kinetic energy per run]({where.as_posix()})\n"
+    if args.best is not None:
+        from .report import write_report
+        best = write_best(args.dirs, args.best, loaded)
+        if any(best.glob("theta_deg=*")):
+            write_report(best)
+            where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
+            text += (f"\nThe best complete run per angle, compared with the paper: "
+                     f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "
+                     f"(which run and why: [selection.md]({where.as_posix()}/selection.md)).\n")
+        else:
+            print(f"chute campaign: --best: no complete run of the paper's channel with a final "
+                  f"outcome; {best}/selection.md says what each angle has", file=sys.stderr)
     if args.out is not None:
         args.out.write_text(text)
     sys.stdout.write(text)

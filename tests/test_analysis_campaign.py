@@ -161,3 +161,47 @@ def test_a_run_with_no_steady_state_has_its_fallback_average_parenthesised(tmp_p
     done = subprocess.run([str(VENV_BIN / "chute"), "campaign", str(tmp_path / "s")],
                           capture_output=True, text=True)
     assert done.returncode == 0 and "Parentheses in \"regime\"" in done.stdout
+
+
+def _finished(d, level, complete=True, outcome="steady"):
+    info = json.loads((d / "run_info.json").read_text())
+    info["fidelity_level"] = level
+    (d / "run_info.json").write_text(json.dumps(info))
+    if complete:
+        (d / "complete.json").write_text(json.dumps({"outcome": outcome}))
+    return d
+
+
+def test_best_run_per_angle_prefers_the_papers_settings_then_the_drop(tmp_path):
+    from analysis.campaign import best_runs, load_campaign, write_best
+
+    def run(sweep, theta, seed, **kw):
+        return write_run(tmp_path / sweep / f"theta_deg={theta:g}",
+                         SyntheticFlow.unidirectional(theta, noise=0.003, seed=seed), cost_core_hours=0.1)
+
+    # 16: the paper's settings from the drop beat the cheap level
+    a16 = _finished(run("paper", 16.0, 1), "paper")
+    _finished(run("cheap", 16.0, 2), "spc10-cal")
+    # 17: a fast-forward at the paper's settings beats the cheap level from the drop
+    ff17 = _finished(run("ff", 17.0, 3), "paper")
+    (ff17 / "start_source.json").write_text(json.dumps(
+        {"directory": str(tmp_path / "cheap" / "theta_deg=17"), "time": 900.0, "step": 1, "outcome": "steady"}))
+    _finished(run("cheap", 17.0, 4), "spc10-cal")
+    # 18: only an unfinished run; and a physical variant (mu_gg = 0.4) is never chosen
+    _finished(run("paper", 18.0, 5), "paper", complete=False)
+    mu = _finished(run("mu04", 18.0, 6), "paper")
+    (mu / "scene.toml").write_text((mu / "scene.toml").read_text().replace("mu = 0.33", "mu = 0.4"))
+    dirs = [tmp_path / n for n in ("paper", "cheap", "ff", "mu04")]
+    best, why = best_runs(load_campaign(dirs))
+    assert best[16.0].path == a16 and best[17.0].path == ff17 and 18.0 not in best
+    assert "no complete run" in why[18.0] and "mu04" not in why[18.0]
+    assert "passed over: `cheap/theta_deg=17`" in why[17.0]
+    out = write_best(dirs, tmp_path / "best")
+    links = sorted(p.name for p in out.glob("theta_deg=*"))
+    assert links == ["theta_deg=16", "theta_deg=17"]
+    assert (out / "theta_deg=16").resolve() == a16.resolve() and not (out / "theta_deg=16").readlink().is_absolute()
+    assert "| 18 | no complete run" in (out / "selection.md").read_text()
+    done = subprocess.run([str(VENV_BIN / "chute"), "campaign", *map(str, dirs), "--best", str(out)],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (out / "report.md").is_file() and "best complete run per angle" in done.stdout

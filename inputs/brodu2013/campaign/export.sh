@@ -1,7 +1,8 @@
 #!/bin/bash
 # End of a session: export every campaign directory of $RUNS into results/ (newest
 # checkpoint of each unfinished point as a compact state, finished points whole), then
-# write results/brodu2013/campaign.md over all of them. Commit results/ afterwards.
+# write results/brodu2013/campaign.md over all of them and results/reproduction/ (the best
+# complete run per angle, with its report.md). Commit results/ afterwards.
 # Stop the runs first (kill -TERM $(cat $RUNS/NAME.pid)): a checkpoint is written then.
 set -eu
 cd "$(dirname "$0")/../../.."
@@ -14,6 +15,7 @@ for d in "$RUNS"/brodu2013*/; do
     .venv/bin/chute sweep --collect "$d" --export "results/$name" | tail -n 3
     dirs+=("results/$name")
 done
+# --best: results/reproduction/, the best complete run per angle and its report.md
 .venv/bin/chute campaign "${dirs[@]}" --out results/brodu2013/campaign.md \
-    --figure results/brodu2013/figures/campaign_ke.png > /dev/null
+    --figure results/brodu2013/figures/campaign_ke.png --best results/reproduction > /dev/null
 echo "export.sh: results/brodu2013/campaign.md over ${#dirs[@]} sweep(s)"
