@@ -291,8 +291,13 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
         return None
     osc = [f"{s.run.theta_deg:g}" for s in ss if s.regime == "oscillating"]
     with_osc = f", incl. oscillating θ = {', '.join(osc)}" if osc else ""
+    chi2 = float(fit["chi2_per_dof"])
+    quality = (f"; {len(ss) - 3} degree(s) of freedom, chi²/dof = {chi2:.3g}"
+               + (" (the curve misses the points by more than their errors: the parameter "
+                  "errors understate the uncertainty)" if chi2 > 4 else "")
+               if np.isfinite(chi2) else f"; {len(ss) - 3} degree(s) of freedom")
     return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]),
-                note=f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}")
+                note=f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}{quality}")
 
 
 def _with_note(o: Ours | None, note: str) -> Ours | None:

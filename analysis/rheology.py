@@ -159,4 +159,10 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
                                      coords={"param": names, "param2": names},
                                      attrs=attrs("covariance of (mu_s, mu_2, I_0)", "1"))
     out["n_points"] = scalar(x.size, "number of points in the fit", "1")
+    # with 4 points for 3 parameters one degree of freedom is left: chi^2 per dof (with
+    # the points' errors) says whether the curve passes through them within their errors
+    res = (y - mu_of_I(x, *popt)) / (sig if sig is not None else 1.0)
+    chi2 = float(np.dot(res, res)) / (x.size - 3)
+    out["chi2_per_dof"] = scalar(chi2 if sig is not None else float("nan"),
+                                 "chi^2 per degree of freedom (nan without point errors)", "1")
     return xr.Dataset(out)

@@ -81,6 +81,11 @@ def test_mu_of_I_fit_recovers_parameters_within_three_reported_sigma():
         assert 0 < err < 0.5 * abs(v) + 0.5  # a usable, finite error
         # curve_fit errors are 1-sigma (absolute_sigma): 3 sigma fails ~0.3 % of seeds
         assert abs(float(fit[k]) - v) < 3 * err, (k, float(fit[k]), err)
+    # Gaussian noise of the stated sigma: chi^2 per dof ~ 1 (37 dof: within 0.5-1.6 at
+    # the 99.8 % level); the same points with errors 10x too small read ~100
+    assert 0.5 < float(fit["chi2_per_dof"]) < 1.6
+    tight = rheology.fit_mu_of_I(inertial, mu, np.full(inertial.size, sigma / 10))
+    assert float(tight["chi2_per_dof"]) == pytest.approx(100 * float(fit["chi2_per_dof"]), rel=0.05)
 
 
 def test_mu_of_I_fit_refuses_too_few_points():
