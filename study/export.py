@@ -198,11 +198,37 @@ def drift_note(run_dir: Path) -> str | None:
     if not r.enough:
         return f"drift test needs {span:g} of series (has {t[-1] - t[0]:.0f})"
     rel = r.drift / abs(r.mean) if r.mean else float("nan")
-    verdict = ("passes" if r.steady else
-               f"not steady yet (needs |drift| <= {steady.DRIFT_REL_TOL:.0%} and <= "
-               f"{steady.DRIFT_K:g} sigma)")
+    t_all, ke_all = t, np.asarray(ke.values, dtype=float)
+    averaging = _averaging(run_dir)
+    if averaging is not None:
+        verdict = f"averaging since t = {averaging[0]:g}, to t = {averaging[1]:g}"
+    elif r.steady:
+        verdict = "passes"
+    elif steady.persistently_oscillating(t_all, ke_all, span=span):
+        verdict = "oscillating about a level with no drift: the next check averages it"
+    else:
+        lo, hi = r.rel_std_halves
+        verdict = (f"not steady yet (needs |drift| <= {steady.DRIFT_REL_TOL:.0%} and <= "
+                   f"{steady.DRIFT_K:g} sigma, or block scatter > "
+                   f"{steady.OSCILLATION_REL_STD:.0%} in both halves with no drift: "
+                   f"{lo:.0%}, {hi:.0%})")
     return (f"drift over the last {span:g}: {rel:+.1%} ({abs(r.t):.1f} sigma) of "
             f"{r.mean:.3g}: {verdict}")
+
+
+def _averaging(run_dir: Path) -> tuple[float, float] | None:
+    """(start, end) time of the average the run's newest checkpoint is recording, or None."""
+    from .scene import load_scene
+
+    latest = run_dir / "checkpoints" / "latest.json"
+    try:
+        rec = json.loads(latest.read_text())
+        if rec.get("steady_at") is None or rec.get("steady_end_step") is None:
+            return None
+        dt = float(load_scene(run_dir / "scene.toml").dt)
+        return float(rec["steady_at"]), float(rec["steady_end_step"]) * dt
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def status_table(rows: list[dict[str, Any]]) -> str:

@@ -321,6 +321,18 @@ def test_drift_note_says_how_far_a_point_is_from_steady(tmp_path):
         # the slope 0.005 per sqrt(D/g) over 200, relative to the span's mean KE 11.5
         rel = float(note.split(": ")[1].split("%")[0])
         assert rel == pytest.approx(100 * 0.005 * 200 / 11.5, abs=0.2), note
+        assert "block scatter > 10% in both halves" in note  # the other way to an average
+    # +-40 % about a flat level (periods 60 and 170): the oscillation the loop averages
+    # (over 0-1000: the last two spans of 200 agree within 3 sem; over 0-400 they do not)
+    tw = np.arange(0.0, 1000.0, 0.5)
+    wiggle = 10.0 * (1 + 0.4 * np.sin(2 * np.pi * tw / 60) + 0.4 * np.sin(2 * np.pi * tw / 170 + 1.0))
+    xr.Dataset({"kinetic_energy": ("t", wiggle)}, coords={"t": tw}).to_netcdf(d / "timeseries.nc")
+    assert "oscillating about a level with no drift" in drift_note(d)
+    # a checkpoint recording an average says so, whatever the series
+    (d / "checkpoints").mkdir()
+    (d / "checkpoints" / "latest.json").write_text(json.dumps(
+        {"step": 1, "steady_at": 300.0, "steady_end_step": scene.steps(800.0)}))
+    assert "averaging since t = 300, to t = 800" in drift_note(d)
     assert drift_note(tmp_path / "missing") is None
 
 
