@@ -33,6 +33,14 @@ def single_grain_overrides(theta_deg: float, drop_height: float = 0.5) -> dict:
     }
 
 
+def two_tones(t):
+    """Relative fluctuations of +-40 % at periods 60 and 170 sqrt(D/g), no trend: blocks
+    of a tenth of a 200 span scatter by ~25 % of the mean, like spc10-cal 16 deg's (23 %)."""
+    import numpy as np
+
+    return 0.4 * np.sin(2 * np.pi * t / 60.0) + 0.4 * np.sin(2 * np.pi * t / 170.0 + 1.0)
+
+
 @pytest.fixture
 def reference_path() -> Path:
     return REFERENCE

@@ -5,6 +5,7 @@ import pytest
 from scipy import stats
 
 from study import steady
+from conftest import two_tones
 
 T = np.arange(0.0, 1000.0, 0.5)     # 1000 sqrt(D/g), sampled every 0.5: two default spans
 
@@ -59,9 +60,8 @@ def test_one_burst_is_not_a_persistent_oscillation():
 
 
 def _two_tones(level):
-    """Fluctuations of +-40 % about `level` at periods 60 and 170 sqrt(D/g) (no trend):
-    blocks of a tenth of a 200 span scatter by ~25 %, like spc10-cal 16 deg's (23 %)."""
-    return level * (1.0 + 0.4 * np.sin(2 * np.pi * T / 60.0) + 0.4 * np.sin(2 * np.pi * T / 170.0 + 1.0))
+    """`conftest.two_tones` fluctuations about `level` over T."""
+    return level * (1.0 + two_tones(T))
 
 
 @pytest.mark.parametrize("seed", [11, 12, 13])

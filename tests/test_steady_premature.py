@@ -12,7 +12,7 @@ import numpy as np
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, two_tones
 from study.runner import _classify, _run_until_steady
 
 SPC10CAL_16 = ROOT / "results" / "brodu2013-spc10cal" / "theta_deg=16" / "timeseries.nc"
@@ -115,8 +115,7 @@ def test_a_slow_fluctuation_inside_the_average_is_not_called_accelerating():
 def _two_tones(t, level):
     """+-40 % fluctuations about `level` (periods 60 and 170), reached at t = 300."""
     base = np.where(t < 300, level * t / 300, level)
-    wiggle = 0.4 * np.sin(2 * np.pi * t / 60) + 0.4 * np.sin(2 * np.pi * t / 170 + 1.0)
-    return base * (1 + np.where(t < 300, 0.0, wiggle))
+    return base * (1 + np.where(t < 300, 0.0, two_tones(t)))
 
 
 def test_a_stationary_oscillating_flow_is_averaged_and_ends_oscillating():

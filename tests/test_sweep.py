@@ -16,7 +16,7 @@ import xarray as xr
 from study.errors import SceneError
 from study.sweep import expand, plan, point_command, prepare, slurm_script
 
-from conftest import ROOT, VENV_BIN
+from conftest import ROOT, VENV_BIN, two_tones
 
 DEMO = ROOT / "study" / "scenes" / "demo.toml"
 
@@ -325,7 +325,7 @@ def test_drift_note_says_how_far_a_point_is_from_steady(tmp_path):
     # +-40 % about a flat level (periods 60 and 170): the oscillation the loop averages
     # (over 0-1000: the last two spans of 200 agree within 3 sem; over 0-400 they do not)
     tw = np.arange(0.0, 1000.0, 0.5)
-    wiggle = 10.0 * (1 + 0.4 * np.sin(2 * np.pi * tw / 60) + 0.4 * np.sin(2 * np.pi * tw / 170 + 1.0))
+    wiggle = 10.0 * (1 + two_tones(tw))
     xr.Dataset({"kinetic_energy": ("t", wiggle)}, coords={"t": tw}).to_netcdf(d / "timeseries.nc")
     assert "oscillating about a level with no drift" in drift_note(d)
     # a checkpoint recording an average says so, whatever the series
