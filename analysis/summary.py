@@ -283,7 +283,7 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         except (KeyError, ValueError):
             shape = envelope = None
         try:
-            cls = regimes.classify(pooled, run.timeseries)
+            cls = regimes.classify(pooled, *_series_over_windows(run, f, windows))
         except (KeyError, ValueError):
             cls = None
     if cls is None and f is None:
@@ -314,6 +314,24 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         est["time_to_arrest"] = tta
     return RunSummary(run=run, estimates=est, classification=cls, surface_shape=shape,
                       envelope_shape=envelope)
+
+
+def _series_over_windows(run: RunData, f: xr.Dataset, windows=None):
+    """(timeseries, t_from) for `regimes.classify`: the time series cut to the span of
+    the pooled windows, so that the energy criteria (oscillation, trend) judge what the
+    fields average (17 deg at spc10-cal: KE fluctuation 0.051 over the second half of
+    the record, which starts 400 before its average, against 0.060 over the average);
+    the whole series from its second half when the windows have no bounds."""
+    ts = run.timeseries
+    if ts is None or "window_start" not in f.coords or "window" not in f.dims:
+        return ts, None
+    idx = steady_windows(f, windows)
+    t0 = float(f["window_start"].values[idx[0]])
+    t1 = float(f["window_end"].values[idx[-1]])
+    cut = ts.where(ts[TIME] <= t1 + 1e-9, drop=True)
+    if cut.sizes.get(TIME, 0) == 0 or float(cut[TIME].values[-1]) < t0:
+        return ts, None
+    return cut, t0
 
 
 def _attr_float(run: RunData, key: str) -> float | None:
