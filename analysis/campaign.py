@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import read_start_source
+from ._common import read_start_source, steady_windows
 from .compare import _total, cost_chain
 from .report import load_targets
 from .summary import RunData, find_runs, load_run, measure_run, run_cpu_hours
@@ -216,8 +216,7 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
             continue
 
         def rank(r: RunData):
-            avg = measure_run(r).estimates.get("averaging_time")
-            return (_level(r) != "paper", _start(r) != "drop", -(avg.value if avg is not None else 0.0))
+            return (_level(r) != "paper", _start(r) != "drop", -_averaged_time(r))
 
         done.sort(key=rank)
         best[th] = done[0]
@@ -225,6 +224,15 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
         why[th] = (f"`{_run_of(done[0].path)}`: {_level(done[0])}, from {_start(done[0])}, "
                    f"{done[0].attr('outcome')}" + (f"; passed over: {', '.join(others)}" if others else ""))
     return best, why
+
+
+def _averaged_time(run: RunData) -> float:
+    """Total duration of the run's steady windows (`steady_windows`), 0 without any."""
+    f = run.fields
+    if f is None or "window" not in f.dims or "window_start" not in f.coords:
+        return 0.0
+    idx = steady_windows(f)
+    return float((f["window_end"] - f["window_start"]).isel(window=idx).sum())
 
 
 def write_best(dirs: Sequence[str | Path], out: str | Path,
