@@ -207,11 +207,17 @@ def _stop_arrested(sim: Simulation, *, while_averaging: bool = False) -> None:
 
 def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
     """Whether the average over [t0, now] drifted: (drifted, relative drift); (False,
-    nan) when there is nothing to test. Drifted is the drift test's relative part,
-    beyond DRIFT_REL_TOL, unless the span's two halves pass
+    nan) when there is nothing to test. Drifted: beyond DRIFT_REL_TOL and significant
+    (|t| > DRIFT_K over 10 blocks), unless the span's two halves pass
     `steady.persistently_oscillating` (oscillating, equal means, no significant drift):
     the fluctuations of an oscillating flow move its fitted line by more than 5 % with
-    no trend."""
+    no trend. The detection needs a small AND insignificant drift; dropping an average
+    needs a large AND significant one. A slow fluctuation (16 deg at the paper's
+    settings: KE 0.7-1.0 over hundreds of sqrt(D/g)) drifts by 7-21 % over 500 at
+    0.8-3.2 sigma, and the 5 % bound alone would drop most of its averages. The price:
+    a fall of 20 % over 500 hidden in +-12 % fluctuations of period 300 (1.3 sigma) is
+    held too; one of 40 % (4 sigma) is dropped. The three averages the campaign dropped
+    drifted -26 %, -32 % and -413 % at 5-9 sigma."""
     from . import steady
 
     if now - t0 <= 0:
@@ -220,7 +226,7 @@ def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
     if not (r.enough and r.mean):
         return False, float("nan")
     rel = r.drift / abs(r.mean)
-    drifted = abs(rel) > steady.DRIFT_REL_TOL
+    drifted = abs(rel) > steady.DRIFT_REL_TOL and r.significant
     if drifted and steady.persistently_oscillating(t, ke, span=0.5 * (now - t0)):
         drifted = False  # the two halves of the average: one oscillating flow
     return bool(drifted), float(rel)
@@ -292,6 +298,10 @@ def _classify(sim: Simulation) -> str:
                 # an oscillating average that held (`_drift_since`): its blocks of a
                 # tenth of the whole span may average the fluctuations below 10 %
                 outcome = "oscillating"
+            elif r.enough and not r.significant:
+                # held because its drift beyond 5 % is not significant: a slow
+                # fluctuation of a stationary flow (16 deg at the paper's settings)
+                outcome = "steady"
     return sim.comm.bcast(outcome, root=0)
 
 

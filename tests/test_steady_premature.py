@@ -193,3 +193,35 @@ def test_the_spc10cal_16deg_history_is_averaged_as_an_oscillating_flow():
     _run_until_steady(sim)
     assert sim.rebased == [1400.0, 1900.0] and sim.steady_at == 1900.0
     assert _classify(sim) == "oscillating"
+
+
+def test_an_average_is_dropped_only_for_a_drift_both_large_and_significant():
+    """At its end an average is dropped when its drift exceeds 5 % AND 3 standard errors
+    of the block means. A slow stationary fluctuation (+-12 %, period 300: block scatter
+    7 %, like the 16 deg slow state at the paper's settings) drifts +9 % over a 500
+    average by its phase alone, at 0.9 sigma: held. The same with a fall of 40 % over
+    the average (4 sigma): dropped; one of 20 % (1.3 sigma) cannot be told from the
+    fluctuation and is held. (The three averages dropped in the campaign drifted -26 %,
+    -32 % and -413 % at 5-9 sigma; every held one stays held.)"""
+    from study.runner import _drift_since
+
+    t = np.arange(0.1, 1000.0, 0.1)
+    wave = 0.85 * (1 + 0.12 * np.sin(2 * np.pi * t / 300.0))
+    drifted, rel = _drift_since(t, wave, 499.9, float(t[-1]))
+    assert not drifted and rel == pytest.approx(0.090, abs=0.005)
+    for fall, dropped in ((0.4, True), (0.2, False)):
+        falling = wave * np.where(t < 500, 1.0, 1.0 - fall * (t - 500) / 500)
+        drifted, rel = _drift_since(t, falling, 499.9, float(t[-1]))
+        assert drifted == dropped and rel < -0.1, (fall, rel)
+
+
+def test_a_held_average_of_a_slow_fluctuation_ends_steady():
+    """The loop resumed while averaging the +-12 % fluctuation of period 300 (block
+    scatter ~7 %, below the oscillation threshold) over t = 500-1000 (+9 % by its phase,
+    0.9 sigma): held at its end, no new detection, and classified steady."""
+    sim = FakeSim()
+    sim.samplers = [_Sampler(sim, lambda t: 0.85 * (1 + 0.12 * np.sin(2 * np.pi * t / 300.0)))]
+    sim.step, sim.steady_at, sim.steady_end_step = 6000, 500.0, 10000  # resumed at t = 600
+    _run_until_steady(sim)
+    assert sim.rebased == [] and sim.time == 1000.0 and sim.steady_at == 500.0
+    assert _classify(sim) == "steady"
