@@ -36,10 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import read_start_source, steady_windows
+from ._common import read_start_source
 from .compare import _total, cost_chain
 from .report import load_targets
-from .summary import RunData, find_runs, load_run, measure_run, run_cpu_hours
+from .summary import (RunData, _attr_float, find_runs, load_run, measure_run, run_cpu_hours,
+                      steady_windows_span)
 
 #: (estimate key, column header, digits) of the steady observables in the table
 COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction", 3),
@@ -162,11 +163,8 @@ def _unsteady_fallback(run: RunData, outcome: str) -> bool:
     found steady, or its average dropped) of a run whose outcome is not a stationary
     state (steady, oscillating) or a rest: running, accelerating. A run of fixed
     duration that ended steady has no `steady_since` either; its second half is steady."""
-    try:
-        since = float(run.attr("steady_since", -1.0))
-    except (TypeError, ValueError):
-        since = -1.0
-    return since < 0 and outcome not in ("steady", "oscillating", "arrested")
+    since = _attr_float(run, "steady_since")
+    return (since is None or since < 0) and outcome not in ("steady", "oscillating", "arrested")
 
 
 UNSTEADY_NOTE = ("Parentheses in \"regime\" and \"averaged\": the run has no steady state "
@@ -216,7 +214,7 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
             continue
 
         def rank(r: RunData):
-            return (_level(r) != "paper", _start(r) != "drop", -_averaged_time(r))
+            return (_level(r) != "paper", _start(r) != "drop", -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0))
 
         done.sort(key=rank)
         best[th] = done[0]
@@ -224,15 +222,6 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
         why[th] = (f"`{_run_of(done[0].path)}`: {_level(done[0])}, from {_start(done[0])}, "
                    f"{done[0].attr('outcome')}" + (f"; passed over: {', '.join(others)}" if others else ""))
     return best, why
-
-
-def _averaged_time(run: RunData) -> float:
-    """Total duration of the run's steady windows (`steady_windows`), 0 without any."""
-    f = run.fields
-    if f is None or "window" not in f.dims or "window_start" not in f.coords:
-        return 0.0
-    idx = steady_windows(f)
-    return float((f["window_end"] - f["window_start"]).isel(window=idx).sum())
 
 
 def write_best(dirs: Sequence[str | Path], out: str | Path,

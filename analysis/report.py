@@ -216,9 +216,8 @@ def _angles_of(ctx: _Context, name: str) -> Ours | None:
     if _unclassifiable(ctx, name):
         return _unclassifiable(ctx, name)
     th = sorted(s.run.theta_deg for s in ctx.regime(name))
-    osc = sorted(s.run.theta_deg for s in ctx.branch(name) if s.regime == "oscillating")
-    also = (f"; oscillating on the {name} branch: θ = {', '.join(f'{t:g}' for t in osc)}"
-            if osc and name in ("unidirectional", "convective") else "")
+    osc = _oscillating_thetas(ctx.branch(name))
+    also = f"; oscillating on the {name} branch: θ = {osc}" if osc else ""
     if not th:
         return Ours(value="none", note=f"no run classified {name}{also}")
     if len(th) == 1:
@@ -233,8 +232,9 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
         return None
     shapes = [s.surface_shape for s in ss]
     common = max(set(shapes), key=shapes.count)
+    osc = _oscillating_thetas(ss)
     note = (f"the dense surface (nu = 0.5 nu_bulk): {shapes.count(common)}/{len(shapes)} "
-            f"{regime}-branch runs{_oscillating_in(ss)}")
+            f"{regime}-branch runs" + (f" (incl. oscillating θ = {osc})" if osc else ""))
     env = [(s.run.theta_deg, s.envelope_shape) for s in ss if s.envelope_shape]
     if env:
         # the outermost grains' envelope can differ: the rolls lift the dilute top near
@@ -244,9 +244,10 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
     return Ours(value=common, note=note)
 
 
-def _oscillating_in(ss: list[RunSummary]) -> str:
-    osc = [f"{s.run.theta_deg:g}" for s in ss if s.regime == "oscillating"]
-    return f" (incl. oscillating θ = {', '.join(osc)})" if osc else ""
+def _oscillating_thetas(ss: list[RunSummary]) -> str:
+    """The angles of the oscillating runs among `ss` ("16, 17"), "" without any."""
+    return ", ".join(f"{s.run.theta_deg:g}" for s in sorted(ss, key=lambda s: s.run.theta_deg)
+                     if s.regime == "oscillating")
 
 
 def _regime_mean(ctx: _Context, regime: str, key: str) -> Ours | None:
@@ -254,7 +255,8 @@ def _regime_mean(ctx: _Context, regime: str, key: str) -> Ours | None:
     the oscillating runs go by their rolls); without any, "not measured" with the
     per-run values (measured in other states) in the note."""
     ss = ctx.branch(regime)
-    got = _with_note(_mean_est(ss, key), _oscillating_in(ss).strip(" ()"))
+    osc = _oscillating_thetas(ss)
+    got = _with_note(_mean_est(ss, key), f"incl. oscillating θ = {osc}" if osc else "")
     if got is not None or not ctx.main:
         return got
     others = [f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}): {_fmt_num(s.estimates[key].value)}"
@@ -289,8 +291,8 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
         fit = rheology.fit_mu_of_I(x, y, sig)
     except (RuntimeError, ValueError):
         return None
-    osc = [f"{s.run.theta_deg:g}" for s in ss if s.regime == "oscillating"]
-    with_osc = f", incl. oscillating θ = {', '.join(osc)}" if osc else ""
+    osc = _oscillating_thetas(ss)
+    with_osc = f", incl. oscillating θ = {osc}" if osc else ""
     chi2 = float(fit["chi2_per_dof"])
     quality = (f"; {len(ss) - 3} degree(s) of freedom, chi²/dof = {chi2:.3g}"
                + (" (the curve misses the points by more than their errors: the parameter "

@@ -266,14 +266,13 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         windows = windows_in_span(f, *span)
     if f is not None:
         est.update(window_estimates(_per_window, f, windows, fallback_errors=_fit_errors))
-        if "window_start" in f.coords and "window" in f.dims:
-            idx = steady_windows(f, windows)
-            dur = (f["window_end"] - f["window_start"]).isel(window=idx)
+        total, idx = steady_windows_span(f, windows)
+        if idx:
             # the paper's "averaging time" is the span averaged over: our windows
             # are pooled, so it is their total
             est["averaging_time"] = Estimate(
-                value=float(dur.sum()), error=0.0, n=len(idx),
-                method=f"exact (window bounds): {len(idx)} windows of {float(dur.mean()):.4g}")
+                value=total, error=0.0, n=len(idx),
+                method=f"exact (window bounds): {len(idx)} windows of {total / len(idx):.4g}")
         pooled = steady_mean(f, windows)
         try:
             s = profiles.surface_shape(pooled)
@@ -283,7 +282,7 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         except (KeyError, ValueError):
             shape = envelope = None
         try:
-            cls = regimes.classify(pooled, *_series_over_windows(run, f, windows))
+            cls = regimes.classify(pooled, *_series_over_windows(run, f, idx))
         except (KeyError, ValueError):
             cls = None
     if cls is None and f is None:
@@ -316,16 +315,25 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
                       envelope_shape=envelope)
 
 
-def _series_over_windows(run: RunData, f: xr.Dataset, windows=None):
-    """(timeseries, t_from) for `regimes.classify`: the time series cut to the span of
-    the pooled windows, so that the energy criteria (oscillation, trend) judge what the
-    fields average (17 deg at spc10-cal: KE fluctuation 0.051 over the second half of
-    the record, which starts 400 before its average, against 0.060 over the average);
-    the whole series from its second half when the windows have no bounds."""
-    ts = run.timeseries
-    if ts is None or "window_start" not in f.coords or "window" not in f.dims:
-        return ts, None
+def steady_windows_span(f: xr.Dataset, windows=None) -> tuple[float, list[int]]:
+    """(total duration [sqrt(D/g)], positions) of the steady windows (`steady_windows`)
+    of fields.nc `f`; (0.0, []) when its windows have no bounds."""
+    if "window_start" not in f.coords or "window" not in f.dims:
+        return 0.0, []
     idx = steady_windows(f, windows)
+    return float((f["window_end"] - f["window_start"]).isel(window=idx).sum()), idx
+
+
+def _series_over_windows(run: RunData, f: xr.Dataset, idx: list[int]):
+    """(timeseries, t_from) for `regimes.classify`: the time series cut to the span of
+    the pooled windows (positions `idx`), so that the energy criteria (oscillation,
+    trend) judge what the fields average (17 deg at spc10-cal: KE fluctuation 0.051 over
+    the second half of the record, which starts 400 before its average, against 0.060
+    over the average); the whole series from its second half when the windows have no
+    bounds (`idx` empty)."""
+    ts = run.timeseries
+    if ts is None or not idx:
+        return ts, None
     t0 = float(f["window_start"].values[idx[0]])
     t1 = float(f["window_end"].values[idx[-1]])
     cut = ts.where(ts[TIME] <= t1 + 1e-9, drop=True)

@@ -186,25 +186,25 @@ def drift_note(run_dir: Path) -> str | None:
     if not path.is_file() or not (run_dir / "scene.toml").is_file():
         return None
     try:
-        span = float(load_scene(run_dir / "scene.toml").run.steady_span)
+        scene = load_scene(run_dir / "scene.toml")
+        span = float(scene.run.steady_span)
     except Exception:  # noqa: BLE001 - an unreadable scene: no note
         return None
     ds = netcdf.read(path)
     if "kinetic_energy" not in ds or ds["kinetic_energy"].size == 0:
         return None
-    ke = ds["kinetic_energy"]
-    t = np.asarray(ds[ke.dims[0]].values, dtype=float)
-    r = steady.drift_test(t, np.asarray(ke.values, dtype=float), span=span)
+    t = np.asarray(ds[ds["kinetic_energy"].dims[0]].values, dtype=float)
+    ke = np.asarray(ds["kinetic_energy"].values, dtype=float)
+    r = steady.drift_test(t, ke, span=span)
     if not r.enough:
         return f"drift test needs {span:g} of series (has {t[-1] - t[0]:.0f})"
     rel = r.drift / abs(r.mean) if r.mean else float("nan")
-    t_all, ke_all = t, np.asarray(ke.values, dtype=float)
-    averaging = _averaging(run_dir)
+    averaging = _averaging(run_dir, scene.dt)
     if averaging is not None:
         verdict = f"averaging since t = {averaging[0]:g}, to t = {averaging[1]:g}"
     elif r.steady:
         verdict = "passes"
-    elif steady.persistently_oscillating(t_all, ke_all, span=span):
+    elif steady.persistently_oscillating(t, ke, span=span):
         verdict = "oscillating about a level with no drift: the next check averages it"
     else:
         lo, hi = r.rel_std_halves
@@ -216,17 +216,14 @@ def drift_note(run_dir: Path) -> str | None:
             f"{r.mean:.3g}: {verdict}")
 
 
-def _averaging(run_dir: Path) -> tuple[float, float] | None:
-    """(start, end) time of the average the run's newest checkpoint is recording, or None."""
-    from .scene import load_scene
-
-    latest = run_dir / "checkpoints" / "latest.json"
+def _averaging(run_dir: Path, dt: float) -> tuple[float, float] | None:
+    """(start, end) time of the average the run's newest checkpoint is recording, or None
+    (`dt`: the scene's time step, to turn the end step into a time)."""
     try:
-        rec = json.loads(latest.read_text())
+        rec = json.loads((run_dir / "checkpoints" / "latest.json").read_text())
         if rec.get("steady_at") is None or rec.get("steady_end_step") is None:
             return None
-        dt = float(load_scene(run_dir / "scene.toml").dt)
-        return float(rec["steady_at"]), float(rec["steady_end_step"]) * dt
+        return float(rec["steady_at"]), float(rec["steady_end_step"]) * float(dt)
     except (OSError, ValueError, KeyError, TypeError):
         return None
 
