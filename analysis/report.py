@@ -323,7 +323,9 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["setup.initial_drop_height"] = lambda: _scene_value(ctx, "initial.drop_height")
     h["setup.angles_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input",
                                           error=0.0, note="angles of this sweep") if ctx.thetas else None)
-    h["setup.averaging_time"] = lambda: _mean_est(ctx.main, "averaging_time")
+    # "in steady state": an arrested run's windows (recorded before it stopped) are not
+    h["setup.averaging_time"] = lambda: _mean_est([s for s in ctx.main if s.regime != "arrested"],
+                                                  "averaging_time")
     h["regimes.theta_min_side_walls"] = lambda: _threshold_angle(ctx, ctx.main)
     periodic = [s for s in ctx.all if int(s.run.attr("side_walls", 1)) == 0]
     h["regimes.theta_min_periodic_y"] = lambda: _threshold_angle(ctx, periodic)

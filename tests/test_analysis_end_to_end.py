@@ -165,3 +165,26 @@ def test_theta_min_bracket_names_the_angles_still_in_their_transient():
     assert got.value == "> 12" and "θ = 13 still in the transient" in got.note
     got = _threshold_angle(None, [s(12.0, "arrested"), s(13.0, "unidirectional")])
     assert got.value == 12.5 and got.error == 0.5
+
+
+def test_averaging_time_counts_only_flows_in_steady_state(tmp_path):
+    """spc10-cal 13 deg recorded 399 sqrt(D/g) of windows before its pile stopped: the
+    paper's averaging time is taken in steady state, so an arrested run does not count."""
+    import xarray as xr
+
+    from analysis.report import write_report
+
+    from analysis.synthetic import SyntheticFlow, write_run
+
+    root = write_sweep(tmp_path / "s", thetas=(16.0, 20.0))
+    d = write_run(root / "theta_deg=13", SyntheticFlow.unidirectional(13.0, noise=0.003, seed=8),
+                  cost_core_hours=0.1)
+    for name in ("fields.nc", "timeseries.nc"):
+        with xr.open_dataset(d / name) as ds:
+            ds = ds.load()
+        ds.attrs["outcome"] = "arrested"
+        ds.to_netcdf(d / name)
+    rows = _rows(write_report(root).read_text())
+    assert rows["setup.averaging_time"][1] != NOT_MEASURED
+    assert "θ = 16, 20" in rows["setup.averaging_time"][-1]
+    assert "13" not in rows["setup.averaging_time"][-1]
