@@ -337,8 +337,8 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
             if offset is None:
                 label += " (on its own clock: its start's time is unknown)"
             ax.plot(x, ke, color=colors[level], lw=0.7, ls="--" if started else "-", label=label)
-            since = float(r.attr("steady_since", -1.0))
-            if since >= 0 and (r.path / "complete.json").is_file():
+            since = _attr_float(r, "steady_since")
+            if since is not None and (r.path / "complete.json").is_file():
                 sel = t >= since
                 ax.plot(x[sel], ke[sel], color=colors[level], lw=2.2)
         ax.set_yscale("log")
