@@ -419,6 +419,22 @@ def _fmt_ours(o: Ours | None) -> str:
     return str(o.value)
 
 
+def paper_rounding_error(value: float) -> float:
+    """The standard error of a number the paper prints to its last digit: the true value
+    lies anywhere within half a unit of that digit, sigma = half / sqrt(3) (a uniform
+    distribution). 0.36 -> 0.0029; 0.0046 -> 2.9e-5; 14 -> 0.29. Table II's 0.36 is
+    between 0.355 and 0.365, which a measurement to +-0.001 must not call 10 sigma off.
+    The digits are those of the value as read from targets.toml (a TOML float keeps no
+    trailing zeros: a printed 0.370 counts as 0.37, the cautious reading)."""
+    from decimal import Decimal
+
+    v = float(value)
+    if not math.isfinite(v):
+        return 0.0
+    exponent = 0 if v == int(v) else Decimal(repr(v)).as_tuple().exponent
+    return 0.5 * 10.0 ** exponent / math.sqrt(3.0)
+
+
 def _fmt_diff(paper, o: Ours | None) -> str:
     if o is None or isinstance(paper, (list, str, bool)) or not isinstance(o.value, (int, float)):
         if o is not None and isinstance(paper, str) and isinstance(o.value, str):
@@ -429,7 +445,8 @@ def _fmt_diff(paper, o: Ours | None) -> str:
         return "exact" if abs(d) <= 1e-12 * max(1.0, abs(float(paper))) else f"differs by {_fmt_num(d)}"
     if not math.isfinite(o.error):
         return "— (no error)"
-    return f"{d / o.error:+.1f} σ"
+    sigma = math.hypot(o.error, paper_rounding_error(float(paper)))
+    return f"{d / sigma:+.1f} σ"
 
 
 def _table(rows: list[Row]) -> list[str]:
@@ -637,7 +654,10 @@ def write_report(sweep_dir) -> Path:
           f"{regimes.ROLL_MIN_STREAMFUNCTION:g} sqrt(g D) D over ≥ {regimes.ROLL_MIN_WIDTH:g} D; "
           f"layering amplitude ≥ {regimes.LAYERING_MIN_AMPLITUDE:g}.", ""]
 
-    L += ["## Comparison with the paper (every entry of targets.toml)", ""]
+    L += ["## Comparison with the paper (every entry of targets.toml)", "",
+          "σ combines our standard error with the paper's rounding: a number printed to "
+          "its last digit is known to half a unit of it (standard error half/√3: 0.0029 "
+          "for Table II's 0.36, 0.29 for 14°).", ""]
     sections: dict[str, list[Row]] = {}
     for row in rows:
         sections.setdefault(row.key.split(".")[0], []).append(row)

@@ -188,3 +188,21 @@ def test_averaging_time_counts_only_flows_in_steady_state(tmp_path):
     assert rows["setup.averaging_time"][1] != NOT_MEASURED
     assert "θ = 16, 20" in rows["setup.averaging_time"][-1]
     assert "13" not in rows["setup.averaging_time"][-1]
+
+
+def test_sigma_counts_the_papers_rounding():
+    """Table II prints 0.36: the true value is anywhere in [0.355, 0.365], so a
+    measurement of 0.374 +- 0.001 is 14 sigma from 0.36 by our error alone but ~4.5 by
+    both; an integer angle (14 deg) is known to +-0.5, i.e. sigma 0.29."""
+    import math
+
+    from analysis.report import Ours, _fmt_diff, paper_rounding_error
+
+    assert paper_rounding_error(0.36) == pytest.approx(0.005 / math.sqrt(3))
+    assert paper_rounding_error(0.0046) == pytest.approx(0.00005 / math.sqrt(3))
+    assert paper_rounding_error(14.0) == pytest.approx(0.5 / math.sqrt(3))
+    o = Ours(value=0.374, error=0.001, kind="measured")
+    assert _fmt_diff(0.36, o) == f"{0.014 / math.hypot(0.001, 0.005 / math.sqrt(3)):+.1f} σ" == "+4.6 σ"
+    # a precise paper number leaves our error in charge (TOML keeps no trailing zeros:
+    # 0.3700 reads as 0.37, so precision shows only through non-zero digits)
+    assert _fmt_diff(0.3705, Ours(value=0.3707, error=0.0001, kind="measured")) == "+1.9 σ"
