@@ -41,6 +41,23 @@ def two_tones(t):
     return 0.4 * np.sin(2 * np.pi * t / 60.0) + 0.4 * np.sin(2 * np.pi * t / 170.0 + 1.0)
 
 
+def write_arrested_run(run_dir: Path, theta_deg: float = 13.0) -> Path:
+    """A synthetic layered run whose outcome says arrested (spc10-cal 13 deg: it recorded
+    windows on a plateau before its pile stopped)."""
+    import xarray as xr
+
+    from analysis.synthetic import SyntheticFlow, write_run
+
+    d = write_run(run_dir, SyntheticFlow.unidirectional(theta_deg, noise=0.003, seed=8),
+                  cost_core_hours=0.1)
+    for name in ("fields.nc", "timeseries.nc"):
+        with xr.open_dataset(d / name) as ds:
+            ds = ds.load()
+        ds.attrs["outcome"] = "arrested"
+        ds.to_netcdf(d / name)
+    return d
+
+
 @pytest.fixture
 def reference_path() -> Path:
     return REFERENCE

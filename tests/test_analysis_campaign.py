@@ -11,7 +11,7 @@ import pytest
 from analysis.campaign import campaign_rows, campaign_table
 from analysis.synthetic import SyntheticFlow, replace, write_run
 
-from conftest import VENV_BIN
+from conftest import VENV_BIN, write_arrested_run
 
 
 def test_rows_sorted_by_angle_with_start_cost_and_table_ii(tmp_path):
@@ -127,15 +127,7 @@ def test_ke_figure_puts_each_run_on_the_clock_of_its_drop(tmp_path):
 def test_a_run_that_ended_arrested_is_labelled_arrested_despite_its_windows(tmp_path):
     """spc10-cal 13 deg: an average begun on a plateau, then the pile stopped; its
     windows alone read 'oscillating', the run's outcome says arrested."""
-    import xarray as xr
-
-    d = write_run(tmp_path / "s" / "theta_deg=13", SyntheticFlow.unidirectional(13.0, noise=0.003, seed=8),
-                  cost_core_hours=0.1)
-    for name in ("fields.nc", "timeseries.nc"):
-        with xr.open_dataset(d / name) as ds:
-            ds = ds.load()
-        ds.attrs["outcome"] = "arrested"
-        ds.to_netcdf(d / name)
+    write_arrested_run(tmp_path / "s" / "theta_deg=13")
     (row,) = campaign_rows([tmp_path / "s"])
     assert row["outcome"] == "arrested" and row["regime"] == "arrested"
 

@@ -12,6 +12,7 @@ from analysis import cli
 from analysis.figures import FIGURE_NUMBERS, draw_figures, figure_name, plot_kinetic_energy_history
 from analysis.report import NOT_MEASURED, flatten_targets, load_targets
 from analysis.synthetic import write_sweep
+from conftest import write_arrested_run
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -170,20 +171,10 @@ def test_theta_min_bracket_names_the_angles_still_in_their_transient():
 def test_averaging_time_counts_only_flows_in_steady_state(tmp_path):
     """spc10-cal 13 deg recorded 399 sqrt(D/g) of windows before its pile stopped: the
     paper's averaging time is taken in steady state, so an arrested run does not count."""
-    import xarray as xr
-
     from analysis.report import write_report
 
-    from analysis.synthetic import SyntheticFlow, write_run
-
     root = write_sweep(tmp_path / "s", thetas=(16.0, 20.0))
-    d = write_run(root / "theta_deg=13", SyntheticFlow.unidirectional(13.0, noise=0.003, seed=8),
-                  cost_core_hours=0.1)
-    for name in ("fields.nc", "timeseries.nc"):
-        with xr.open_dataset(d / name) as ds:
-            ds = ds.load()
-        ds.attrs["outcome"] = "arrested"
-        ds.to_netcdf(d / name)
+    write_arrested_run(root / "theta_deg=13")
     rows = _rows(write_report(root).read_text())
     assert rows["setup.averaging_time"][1] != NOT_MEASURED
     assert "θ = 16, 20" in rows["setup.averaging_time"][-1]
