@@ -20,8 +20,9 @@ from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
-from .summary import (QUANTITIES, RunSummary, load_runs, measure_run, run_cost_core_hours,
-                      run_cpu_hours, summary_dataset)
+from .summary import (FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunSummary, load_runs, measure_run,
+                      run_cost_core_hours, run_cpu_hours, summary_dataset,
+                      wall_friction_against_energy)
 
 NOT_MEASURED = "not measured"
 #: Regimes in which a run has not reached the steady flow the paper's numbers describe
@@ -601,6 +602,48 @@ def local_rheology_section(summaries: list[RunSummary]) -> list[str]:
     return out
 
 
+#: A run's KE must span at least this factor (max/min over its windows) for
+#: `friction_energy_section` to call its slope a measurement of d mu_w / d ln KE.
+FRICTION_ENERGY_MIN_SPAN = 1.25
+
+
+def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
+    """Markdown: per run, its windows' global wall friction against ln KE
+    (`summary.wall_friction_against_energy`), and what that says about Table II."""
+    out = ["## Wall friction against the flow's energy (beyond the paper)", "",
+           "Each averaging window's global wall friction μ_w = |F_t|/|F_n| against the log of "
+           "its kinetic energy per grain, transient windows included, fitted μ_w = a + b ln KE "
+           "(weighted by window duration; the slope's error treats windows as independent). "
+           f"A slope is a measurement only where the run's KE spans a factor "
+           f"≥ {FRICTION_ENERGY_MIN_SPAN:g}; otherwise the row shows that μ_w does not move "
+           "measurably within a steady state. A positive slope means Table II's friction "
+           "depends on the energy a flow settles at, so a flow with less energy than the "
+           "paper's reads a lower μ_w at the same angle.", "",
+           "| θ [deg] | run | windows | KE range [m g D] | μ_w range | b = dμ_w/d ln KE | r | slope measured |",
+           "|---|---|---|---|---|---|---|---|"]
+    found, any_row = [], False
+    for s in summaries:
+        f = s.run.fields
+        fe = None if f is None else wall_friction_against_energy(f)
+        if fe is None:
+            continue
+        span = fe.ke_range[1] / fe.ke_range[0]
+        measured, any_row = span >= FRICTION_ENERGY_MIN_SPAN, True
+        if measured:
+            found.append((s.run.theta_deg, fe))
+        out.append(f"| {s.run.theta_deg:g} | `{s.run.path.name}` | {fe.n_windows} | "
+                   f"{fe.ke_range[0]:.3g}-{fe.ke_range[1]:.3g} | {fe.mu_range[0]:.3f}-{fe.mu_range[1]:.3f} | "
+                   f"{fe.slope:+.3f} ± {fe.slope_error:.3f} | {fe.correlation:+.2f} | "
+                   f"{'yes' if measured else f'no (KE spans x{span:.2f})'} |")
+    if not any_row:
+        return out[:2] + [f"not measured: no run has {FRICTION_ENERGY_MIN_WINDOWS} or more flowing windows.", ""]
+    if found:
+        txt = "; ".join(f"{t:g}°: {fe.slope:+.3f} ± {fe.slope_error:.3f} over KE "
+                        f"{fe.ke_range[0]:.3g}-{fe.ke_range[1]:.3g}" for t, fe in found)
+        out += ["", f"Measured slopes: {txt}."]
+    return out + [""]
+
+
 def write_report(sweep_dir) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
@@ -665,6 +708,8 @@ def write_report(sweep_dir) -> Path:
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
 
     L += ["## Measured quantities per run", ""] + _per_run_tables(summaries)
+
+    L += friction_energy_section(summaries)
 
     L += local_rheology_section(summaries)
 

@@ -410,6 +410,75 @@ def growth_rate(ts: xr.DataArray, t_from: float | None = None, n_blocks: int = 1
                     method=f"least squares on {n_blocks} block means")
 
 
+@dataclass(frozen=True)
+class FrictionEnergy:
+    """Global wall friction against the flow's energy across a run's averaging windows.
+
+    Attributes:
+        n_windows (int): windows in the fit.
+        slope (float), slope_error (float): d mu_w / d ln KE and its standard error.
+        intercept (float): mu_w at KE = 1 m g D.
+        correlation (float): weighted Pearson r of mu_w and ln KE.
+        ke_range, mu_range (tuple[float, float]): (min, max) over the windows.
+    """
+
+    n_windows: int
+    slope: float
+    slope_error: float
+    intercept: float
+    correlation: float
+    ke_range: tuple[float, float]
+    mu_range: tuple[float, float]
+
+    def shift(self, ke_from: float, ke_to: float) -> float:
+        """The change of mu_w this relation gives from KE `ke_from` to `ke_to`."""
+        return self.slope * math.log(ke_to / ke_from)
+
+
+#: Fewest windows `wall_friction_against_energy` fits a line through.
+FRICTION_ENERGY_MIN_WINDOWS = 4
+
+
+def wall_friction_against_energy(fields: xr.Dataset,
+                                 min_windows: int = FRICTION_ENERGY_MIN_WINDOWS) -> FrictionEnergy | None:
+    """mu_w = a + b ln KE over every averaging window of a run (transient ones included).
+
+    Weighted least squares, each window weighted by its duration (a window mean's
+    variance falls as 1/duration); the slope's error is from the scatter about the line
+    (s^2 = sum w r^2 / (n - 2), weights normalised to mean 1), which treats windows as
+    independent: valid when a window is much longer than the KE correlation time. Windows
+    below the arrested KE (`regimes.ARRESTED_KINETIC_ENERGY`) are left out: their wall
+    friction is static. None when fewer than `min_windows` windows remain.
+    """
+    if "window" not in fields.dims or "wall_friction" not in fields or "kinetic_energy" not in fields:
+        return None
+    mu = np.asarray(fields["wall_friction"].values, dtype=float)
+    ke = np.asarray(fields["kinetic_energy"].values, dtype=float)
+    if "window_start" in fields.coords and "window_end" in fields.coords:
+        w = np.asarray(fields["window_end"].values - fields["window_start"].values, dtype=float)
+    else:
+        w = np.ones_like(mu)
+    # an arrested window's wall friction is static friction, not set by the flow
+    ok = (np.isfinite(mu) & np.isfinite(ke) & (ke >= regimes.ARRESTED_KINETIC_ENERGY)
+          & np.isfinite(w) & (w > 0))
+    if ok.sum() < max(min_windows, 3):
+        return None
+    mu, x, w = mu[ok], np.log(ke[ok]), w[ok] / w[ok].mean()
+    xm, ym = np.average(x, weights=w), np.average(mu, weights=w)
+    sxx = float(np.sum(w * (x - xm) ** 2))
+    syy = float(np.sum(w * (mu - ym) ** 2))
+    if sxx == 0.0:
+        return None
+    b = float(np.sum(w * (x - xm) * (mu - ym)) / sxx)
+    a = float(ym - b * xm)
+    s2 = float(np.sum(w * (mu - a - b * x) ** 2)) / (mu.size - 2)
+    r = b * math.sqrt(sxx / syy) if syy > 0 else float("nan")
+    return FrictionEnergy(n_windows=int(mu.size), slope=b, slope_error=math.sqrt(s2 / sxx),
+                          intercept=a, correlation=float(r),
+                          ke_range=(float(np.exp(x.min())), float(np.exp(x.max()))),
+                          mu_range=(float(mu.min()), float(mu.max())))
+
+
 def summary_dataset(summaries: list[RunSummary]) -> xr.Dataset:
     """The sweep's scalars as a Dataset with dim `run` (coords theta_deg, regime)."""
     names = [n for n in QUANTITIES if any(n in s.estimates for s in summaries)]
