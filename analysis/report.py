@@ -602,6 +602,44 @@ def local_rheology_section(summaries: list[RunSummary]) -> list[str]:
     return out
 
 
+def paper_curve_section(summaries: list[RunSummary], targets: dict | None = None) -> list[str]:
+    """Markdown: each branch run's (<I>, mu_eff) against the paper's mu(I) curve of its
+    branch, both ways: the paper's mu at our <I>, and the paper's I at our mu_eff.
+
+    A three-parameter fit to a handful of runs over a narrow range of I is degenerate
+    (the `rheology.*` rows above); the distance of each run from the paper's own curve is
+    not, and says which way our flows differ."""
+    fits = (targets or load_targets()).get("rheology", {})
+    ctx = _Context(summaries)
+    out = ["## Our runs on the paper's μ(I) curves", "",
+           "Each run of a branch (its regime's runs and the stationary oscillating ones that "
+           "go with it) against the paper's μ(I) = μ_s + (μ_2 − μ_s)/(1 + I_0/I) of that "
+           "branch (targets.toml [rheology]). μ_eff = tan θ − μ_w (H_p − z0)/W is set mostly "
+           "by θ, so the telling column is the last: how far our <I> lies from the I at "
+           "which the paper's curve gives our μ_eff (the paper's curve has no stated error).", "",
+           "| θ [deg] | branch | <I> | μ_eff | paper's μ at our <I> | μ_eff − paper's | paper's I at our μ_eff | <I> / paper's I − 1 |",
+           "|---|---|---|---|---|---|---|---|"]
+    rows = 0
+    for branch in ("unidirectional", "convective"):
+        p = fits.get(branch)
+        if not p:
+            continue
+        ss = [s for s in ctx.branch(branch) if {"mean_inertial_number", "mu_eff"} <= set(s.estimates)]
+        for s in sorted(ss, key=lambda s: s.run.theta_deg):
+            i, m = s.estimates["mean_inertial_number"], s.estimates["mu_eff"]
+            mu_p = float(rheology.mu_of_I(i.value, p["mu_s"], p["mu_2"], p["I_0"]))
+            i_p = float(rheology.inertial_number_of_mu(m.value, p["mu_s"], p["mu_2"], p["I_0"]))
+            rel = f"{i.value / i_p - 1:+.1%}" if np.isfinite(i_p) else "— (μ_eff outside (μ_s, μ_2))"
+            osc = " (oscillating)" if s.regime == "oscillating" else ""
+            out.append(f"| {s.run.theta_deg:g} | {branch}{osc} | {i.value:.4g} ± {i.error:.2g} | "
+                       f"{m.value:.4g} ± {m.error:.2g} | {mu_p:.4g} | {m.value - mu_p:+.4f} | "
+                       f"{'—' if not np.isfinite(i_p) else f'{i_p:.4g}'} | {rel} |")
+            rows += 1
+    if not rows:
+        return out[:2] + ["not measured: no run on a branch with <I> and μ_eff.", ""]
+    return out + [""]
+
+
 #: A run's KE must span at least this factor (max/min over its windows) for
 #: `friction_energy_section` to call its slope a measurement of d mu_w / d ln KE.
 FRICTION_ENERGY_MIN_SPAN = 1.25
@@ -708,6 +746,8 @@ def write_report(sweep_dir) -> Path:
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
 
     L += ["## Measured quantities per run", ""] + _per_run_tables(summaries)
+
+    L += paper_curve_section(summaries, targets)
 
     L += friction_energy_section(summaries)
 

@@ -116,6 +116,15 @@ def mu_of_I(inertial, mu_s: float, mu_2: float, I_0: float):
     return mu_s + (mu_2 - mu_s) / (1.0 + I_0 / np.asarray(inertial, dtype=float))
 
 
+def inertial_number_of_mu(mu, mu_s: float, mu_2: float, I_0: float):
+    """The inverse of `mu_of_I`: I = I_0 (mu - mu_s) / (mu_2 - mu); NaN where no I > 0
+    gives `mu` (mu <= mu_s or mu >= mu_2)."""
+    mu = np.asarray(mu, dtype=float)
+    inside = (mu > mu_s) & (mu < mu_2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(inside, I_0 * (mu - mu_s) / (mu_2 - mu), np.nan)
+
+
 def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
     """Least-squares fit of mu(I) (scipy curve_fit), bounded to mu_s, mu_2 >= 0, I_0 > 0.
 

@@ -91,3 +91,13 @@ def test_mu_of_I_fit_recovers_parameters_within_three_reported_sigma():
 def test_mu_of_I_fit_refuses_too_few_points():
     with pytest.raises(ValueError):
         rheology.fit_mu_of_I([0.1, 0.2, 0.3], [0.3, 0.35, 0.4])
+
+
+@pytest.mark.parametrize("branch", [(0.0046, 0.479, 0.13), (0.16, 1.02, 2.06)])  # the paper's fits
+def test_inertial_number_of_mu_inverts_mu_of_I(branch):
+    inertial = np.geomspace(0.01, 5.0, 40)
+    back = rheology.inertial_number_of_mu(rheology.mu_of_I(inertial, *branch), *branch)
+    assert back == pytest.approx(inertial, rel=1e-9)
+    mu_s, mu_2, _ = branch
+    # no I > 0 gives mu_s or less (static) or mu_2 or more (the limiting friction)
+    assert np.all(np.isnan(rheology.inertial_number_of_mu([mu_s - 0.01, mu_s, mu_2, mu_2 + 0.1], *branch)))
