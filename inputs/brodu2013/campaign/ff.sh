@@ -3,7 +3,8 @@
 # 21 deg: 19 of 22 steady observables of (b) within 2 sigma of (a) from the drop): the
 # paper's settings started from each complete spc10-cal steady state of
 # $RUNS/brodu2013-spc10cal, until steady again, then the 500 average. ANGLES=22,23,20
-# by default, one after another on one core; each resumes where it stopped.
+# by default, one after another on one core; each resumes where it stopped. WAIT as in
+# chain.sh.
 # PARTIAL=1 also starts from an unfinished spc10-cal point's newest checkpoint (its time
 # and "unfinished" go into the point's start_source.json): (b) at 16 deg, whose spc10-cal
 # run never became steady (KE 0.5-0.9 at t = 2383, below the paper settings' ~3), starts
@@ -12,6 +13,8 @@ cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
 SRC=$RUNS/brodu2013-spc10cal
 ANGLES=${ANGLES:-22,23,20}
+# WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes)
+if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
 for theta in ${ANGLES//,/ }; do
     [ -f "$SRC/theta_deg=$theta/complete.json" ] || [ -n "${PARTIAL:-}" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
     echo "$(date -Is) theta_deg=$theta: (b) the paper's settings from $SRC/theta_deg=$theta"
