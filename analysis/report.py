@@ -87,6 +87,11 @@ class _Context:
         self.thetas = sorted({s.run.theta_deg for s in self.main})
         #: runs whose state is not a steady flow the paper's numbers refer to
         self.unsteady = [s for s in self.main if s.regime in UNSTEADY_REGIMES or s.regime is None]
+        #: the steady flows (SFD) the paper's statements on flow properties are about: not
+        #: arrested (an arrested run's windows were recorded as its pile stopped), not
+        #: unsteady, classified
+        self.flowing = [s for s in self.main if s.regime is not None and s.regime != "arrested"
+                        and s.regime not in UNSTEADY_REGIMES]
 
     def unsteady_note(self) -> str:
         if not self.unsteady:
@@ -325,8 +330,7 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["setup.angles_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input",
                                           error=0.0, note="angles of this sweep") if ctx.thetas else None)
     # "in steady state": an arrested run's windows (recorded before it stopped) are not
-    h["setup.averaging_time"] = lambda: _mean_est([s for s in ctx.main if s.regime != "arrested"],
-                                                  "averaging_time")
+    h["setup.averaging_time"] = lambda: _mean_est(ctx.flowing, "averaging_time")
     h["regimes.theta_min_side_walls"] = lambda: _threshold_angle(ctx, ctx.main)
     periodic = [s for s in ctx.all if int(s.run.attr("side_walls", 1)) == 0]
     h["regimes.theta_min_periodic_y"] = lambda: _threshold_angle(ctx, periodic)
@@ -350,10 +354,11 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["walls.wall_share_of_vertical_balance"] = lambda: _max_est(ctx.main, "wall_share_of_vertical_balance")
     h["velocity.wall_shear_layer_fraction"] = lambda: _regime_mean(ctx, "unidirectional", "wall_shear_layer_fraction")
     h["velocity.z0"] = lambda: Ours(value=Z0, error=0.0, kind="definition", note="analysis._common.Z0")
-    h["velocity.bagnold_fit_worst_error"] = lambda: _max_est(ctx.main, "bagnold_max_relative_error")
+    # the paper's 5 % and its deviator bound are statements on steady flows
+    h["velocity.bagnold_fit_worst_error"] = lambda: _max_est(ctx.flowing, "bagnold_max_relative_error")
     h["rheology.I_average_range"] = lambda: Ours(value=list(rheology.I_AVERAGE_RANGE), error=0.0,
                                                  kind="definition", note="rheology.I_AVERAGE_RANGE")
-    h["rheology.deviator_norm_difference_max"] = lambda: _max_est(ctx.main, "deviator_norm_difference")
+    h["rheology.deviator_norm_difference_max"] = lambda: _max_est(ctx.flowing, "deviator_norm_difference")
     for reg in ("convective", "unidirectional"):
         for p in ("mu_s", "mu_2", "I_0"):
             h[f"rheology.{reg}.{p}"] = (lambda r=reg, q=p: _mu_fit(ctx, r, q))

@@ -6,6 +6,7 @@ import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,9 +42,10 @@ def two_tones(t):
     return 0.4 * np.sin(2 * np.pi * t / 60.0) + 0.4 * np.sin(2 * np.pi * t / 170.0 + 1.0)
 
 
-def write_arrested_run(run_dir: Path, theta_deg: float = 13.0) -> Path:
+def write_arrested_run(run_dir: Path, theta_deg: float = 13.0, creep: bool = False) -> Path:
     """A synthetic layered run whose outcome says arrested (spc10-cal 13 deg: it recorded
-    windows on a plateau before its pile stopped)."""
+    windows on a plateau before its pile stopped). `creep`: its v_x is a stopping pile's
+    creep, 1e-3 of the flow's and not of Bagnold's shape (x (1 + 0.5 sin z))."""
     import xarray as xr
 
     from analysis.synthetic import SyntheticFlow, write_run
@@ -54,6 +56,9 @@ def write_arrested_run(run_dir: Path, theta_deg: float = 13.0) -> Path:
         with xr.open_dataset(d / name) as ds:
             ds = ds.load()
         ds.attrs["outcome"] = "arrested"
+        if creep and name == "fields.nc":
+            for v in ("velocity_x", "velocity_x_profile"):
+                ds[v] = ds[v] * 1e-3 * (1 + 0.5 * np.sin(ds["z"]))
         ds.to_netcdf(d / name)
     return d
 

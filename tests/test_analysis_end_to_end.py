@@ -168,17 +168,25 @@ def test_theta_min_bracket_names_the_angles_still_in_their_transient():
     assert got.value == 12.5 and got.error == 0.5
 
 
-def test_averaging_time_counts_only_flows_in_steady_state(tmp_path):
+def test_steady_flow_quantities_leave_out_an_arrested_run(tmp_path):
     """spc10-cal 13 deg recorded 399 sqrt(D/g) of windows before its pile stopped: the
-    paper's averaging time is taken in steady state, so an arrested run does not count."""
+    paper's averaging time is taken in steady state, and its Bagnold 5 % and deviator
+    bound are statements on steady flows, so an arrested run counts in none of them
+    (here its creep would give the worst Bagnold fit)."""
     from analysis.report import write_report
+    from analysis.summary import load_run, measure_run
 
     root = write_sweep(tmp_path / "s", thetas=(16.0, 20.0))
-    write_arrested_run(root / "theta_deg=13")
+    write_arrested_run(root / "theta_deg=13", creep=True)
+    worst = {d.name: measure_run(load_run(d)).estimates["bagnold_max_relative_error"].value
+             for d in root.iterdir() if d.is_dir() and d.name.startswith("theta_deg=")}
+    assert max(worst, key=worst.get) == "theta_deg=13"  # the test would see it if counted
     rows = _rows(write_report(root).read_text())
     assert rows["setup.averaging_time"][1] != NOT_MEASURED
     assert "θ = 16, 20" in rows["setup.averaging_time"][-1]
     assert "13" not in rows["setup.averaging_time"][-1]
+    for key in ("velocity.bagnold_fit_worst_error", "rheology.deviator_norm_difference_max"):
+        assert rows[key][1] != NOT_MEASURED and "at θ = 13" not in rows[key][-1], rows[key]
 
 
 def test_sigma_counts_the_papers_rounding():
