@@ -87,6 +87,11 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         row["state"] = "not started"
         return row
     dst.mkdir(parents=True, exist_ok=True)
+    # a complete point exported before is final: its state files stay as they are (a run
+    # directory rebuilt by `chute restore` gives the same grains, but the rebuilt box and
+    # samplers' reference differ in the last digits, and a rewritten npz is new bytes)
+    final = (done is not None and _read_json(dst / "complete.json") == done
+             and (dst / "state.npz").is_file() and (dst / "state.json").is_file())
     for name in COPIED:
         if (src / name).is_file():
             shutil.copy2(src / name, dst / name)
@@ -96,7 +101,9 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         if (src / name).is_file():
             compact_netcdf(src / name, dst / name)
             row["files"].append(name)
-    if ck is not None:
+    if final:
+        row["files"] += ["state.npz", "state.json"] + ([SAMPLER_STATE] if (dst / SAMPLER_STATE).is_file() else [])
+    elif ck is not None:
         compact_run(src, dst / "state.npz")
         (dst / "state.json").write_text(json.dumps(ck, indent=1) + "\n")
         row["files"] += ["state.npz", "state.json"]

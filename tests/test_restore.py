@@ -117,6 +117,26 @@ def test_restored_run_continues_the_lost_one(runs, tmp_path):
     assert json.loads((out / "run_info.json").read_text())["cpu_seconds"] > rec["cpu_seconds"]
 
 
+def test_a_complete_point_exports_once(runs, tmp_path):
+    """Re-exporting a complete point (from its run, or from a run directory `chute
+    restore` rebuilt from the export) leaves its committed state files as they were:
+    the campaign's complete points are not rewritten, byte for byte, every session."""
+    ref, _, _ = runs
+    export = tmp_path / "export"
+    export_point(ref, export)
+    names = ("state.npz", "state.json", SAMPLER_STATE)
+    def files():
+        return {n: ((export / n).read_bytes(), (export / n).stat().st_mtime_ns) for n in names}
+
+    first = files()
+    restored = tmp_path / "restored"
+    restore_point(export, restored)
+    export_point(restored, export)
+    export_point(ref, export)
+    assert files() == first  # not rewritten (same bytes and same modification time)
+    assert (export / "complete.json").is_file()
+
+
 def test_restore_without_sampler_state_restarts_the_windows(runs, tmp_path):
     ref, export, stop = runs
     old = tmp_path / "old-export"
