@@ -19,7 +19,9 @@ to continue or start from them need:
 - `OUT/status.md`, one line per point: where it stands.
 
 Nothing is written for a point that has no run yet. An export is idempotent: running it
-again replaces each point's files with the newest ones.
+again replaces each point's files with the newest ones, except the state files of a point
+whose exported state is already of its newest step (complete, or not run since), which
+stay byte for byte as they were.
 """
 
 from __future__ import annotations
@@ -87,11 +89,15 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         row["state"] = "not started"
         return row
     dst.mkdir(parents=True, exist_ok=True)
-    # a complete point exported before is final: its state files stay as they are (a run
-    # directory rebuilt by `chute restore` gives the same grains, but the rebuilt box and
-    # samplers' reference differ in the last digits, and a rewritten npz is new bytes)
-    final = (done is not None and _read_json(dst / "complete.json") == done
-             and (dst / "state.npz").is_file() and (dst / "state.json").is_file())
+    # a state exported before at the same step stays as it is: a complete point, or one
+    # that has not run since (a run directory rebuilt by `chute restore` gives the same
+    # grains, but its rebuilt box and samplers' x reference differ in the last digits, and
+    # a rewritten npz is new bytes to commit)
+    before = _read_json(dst / "state.json") if (dst / "state.npz").is_file() else None
+    if done is not None:
+        final = before is not None and _read_json(dst / "complete.json") == done
+    else:
+        final = before is not None and ck is not None and before.get("step") == ck.get("step")
     for name in COPIED:
         if (src / name).is_file():
             shutil.copy2(src / name, dst / name)

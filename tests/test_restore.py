@@ -137,6 +137,24 @@ def test_a_complete_point_exports_once(runs, tmp_path):
     assert (export / "complete.json").is_file()
 
 
+def test_a_partial_point_that_has_not_run_since_is_not_rewritten(runs, tmp_path):
+    """A point restored but not yet resumed (the campaign's waiting runs) exports as it
+    was; once it runs on, its newer checkpoint is exported."""
+    _, export0, _ = runs
+    export = tmp_path / "export"
+    shutil.copytree(export0, export)
+    names = ("state.npz", "state.json", SAMPLER_STATE)
+    first = {n: (export / n).stat().st_mtime_ns for n in names}
+    restored = tmp_path / "restored"
+    restore_point(export, restored)
+    export_point(restored, export)
+    assert {n: (export / n).stat().st_mtime_ns for n in names} == first
+    step = json.loads((export / "state.json").read_text())["step"]
+    run_scene(_scene(), restored, resume=True, progress=False)  # to the end
+    export_point(restored, export)
+    assert json.loads((export / "state.json").read_text())["step"] > step
+
+
 def test_restore_without_sampler_state_restarts_the_windows(runs, tmp_path):
     ref, export, stop = runs
     old = tmp_path / "old-export"
