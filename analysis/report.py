@@ -656,7 +656,7 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
     out = ["## Wall friction against the flow's energy (beyond the paper)", "",
            "Each averaging window's global wall friction μ_w = |F_t|/|F_n| against the log of "
            "its kinetic energy per grain, transient windows included, fitted μ_w = a + b ln KE "
-           "(weighted by window duration; the slope's error treats windows as independent). "
+           "(weighted by each window's samples; the slope's error treats windows as independent). "
            f"A slope is a measurement only where the run's KE spans a factor "
            f"≥ {FRICTION_ENERGY_MIN_SPAN:g}; otherwise the row shows that μ_w does not move "
            "measurably within a steady state. A positive slope means Table II's friction "

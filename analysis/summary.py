@@ -18,7 +18,8 @@ import numpy as np
 import xarray as xr
 
 from . import bagnold, profiles, regimes, rheology
-from ._common import TIME, Z0, attrs, steady_mean, steady_windows, upgrade_timeseries, width
+from ._common import (TIME, Z0, attrs, steady_mean, steady_windows, upgrade_timeseries, width,
+                      window_weights)
 from .stats import Estimate, block_trend, trend_aware_mean, window_estimates
 
 FIELDS_FILE = "fields.nc"
@@ -443,8 +444,8 @@ def wall_friction_against_energy(fields: xr.Dataset,
                                  min_windows: int = FRICTION_ENERGY_MIN_WINDOWS) -> FrictionEnergy | None:
     """mu_w = a + b ln KE over every averaging window of a run (transient ones included).
 
-    Weighted least squares, each window weighted by its duration (a window mean's
-    variance falls as 1/duration); the slope's error is from the scatter about the line
+    Weighted least squares, each window weighted by its samples (`window_weights`, as
+    `steady_mean` weighs them: a window mean's variance falls as 1/duration); the slope's error is from the scatter about the line
     (s^2 = sum w r^2 / (n - 2), weights normalised to mean 1), which treats windows as
     independent: valid when a window is much longer than the KE correlation time. Windows
     below the arrested KE (`regimes.ARRESTED_KINETIC_ENERGY`) are left out: their wall
@@ -454,10 +455,8 @@ def wall_friction_against_energy(fields: xr.Dataset,
         return None
     mu = np.asarray(fields["wall_friction"].values, dtype=float)
     ke = np.asarray(fields["kinetic_energy"].values, dtype=float)
-    if "window_start" in fields.coords and "window_end" in fields.coords:
-        w = np.asarray(fields["window_end"].values - fields["window_start"].values, dtype=float)
-    else:
-        w = np.ones_like(mu)
+    weights = window_weights(fields)  # samples per window, as in steady_mean
+    w = np.ones_like(mu) if weights is None else np.asarray(weights.values, dtype=float)
     # an arrested window's wall friction is static friction, not set by the flow
     ok = (np.isfinite(mu) & np.isfinite(ke) & (ke >= regimes.ARRESTED_KINETIC_ENERGY)
           & np.isfinite(w) & (w > 0))

@@ -26,9 +26,10 @@ def _windows(ke, mu, durations=None, theta=16.0):
     ds = make_fields(SyntheticFlow(theta_deg=theta, n_windows=n, W=12.0, z_top=8.0, seed=7))
     ds["kinetic_energy"].values[:] = ke
     ds["wall_friction"].values[:] = mu
-    if durations is not None:
+    if durations is not None:  # samples in proportion to each window's duration
         start = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
         ds = ds.assign_coords(window_start=("window", start), window_end=("window", start + durations))
+        ds["n_samples"].values[:] = 10 * np.asarray(durations)
     return ds
 
 
