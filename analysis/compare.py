@@ -47,13 +47,19 @@ NOT_STEADY = ("time_to_steady", "time_to_arrest", "averaging_time")
 
 
 def _source_dir(run: RunData) -> Path | None:
-    """The run directory a run started from, when recorded and present: where it was
-    then, or, in exports (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own
+    """The run directory a run started from (start_source.json, or an older
+    started_from.txt), when recorded and present: where it was then, or, in exports (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own
     sweep (the recorded path is of the machine that ran it)."""
     rec = read_start_source(run.path)
-    if rec is None:
+    txt = run.path / "started_from.txt"
+    if rec is not None:
+        d = Path(rec["directory"])
+    elif txt.is_file():
+        # before start_source.json: the restart file or compact state it started from
+        d = Path(txt.read_text().strip())
+        d = d.parent.parent if d.parent.name == "checkpoints" else (d.parent if d.suffix == ".npz" else d)
+    else:
         return None
-    d = Path(rec["directory"])
     if d.is_dir():
         return d
     sibling = run.path.parent.parent / d.parent.name / d.name

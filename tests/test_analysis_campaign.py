@@ -197,3 +197,55 @@ def test_best_run_per_angle_prefers_the_papers_settings_then_the_drop(tmp_path):
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert (out / "report.md").is_file() and "best complete run per angle" in done.stdout
+
+
+def _with_attrs(d, **attrs):
+    """Rewrite fields.nc of run directory `d` with these global attributes."""
+    import xarray as xr
+
+    with xr.open_dataset(d / "fields.nc") as f:
+        ds = f.load()
+    ds.attrs.update(attrs)
+    ds.to_netcdf(d / "fields.nc")
+    return d
+
+
+def test_cost_against_the_papers_settings_from_the_drop(tmp_path):
+    """Estimate = (time to steady from the drop + time averaged) x the paper's settings'
+    CPU-s per sqrt(D/g) at the nearest angle; an angle reached by continuation takes its
+    branch's measured time from the drop; the spent cost counts each start once."""
+    from analysis.campaign import load_campaign, paper_cost_rows, paper_cost_section
+
+    def run(sweep, flow, level, rate, steady_at=None, **kw):
+        d = write_run(tmp_path / sweep / f"theta_deg={flow.theta_deg:g}", flow, cost_core_hours=1.0)
+        info = json.loads((d / "run_info.json").read_text())
+        info.update(fidelity_level=level, cpu_seconds_per_time=rate, time=1000.0)
+        (d / "run_info.json").write_text(json.dumps(info))
+        (d / "scene.toml").write_text((d / "scene.toml").read_text() + "\n[run]\nsteady_span = 200.0\n")
+        (d / "complete.json").write_text(json.dumps({"outcome": "steady"}))
+        return _with_attrs(d, outcome="steady", steady_detected_at=steady_at if steady_at else -1.0)
+
+    conv = dict(noise=0.003, n_windows=5, window=100.0)
+    a21 = run("paper", SyntheticFlow.convective(21.0, seed=1, **conv), "paper", 10.0, steady_at=700.0)
+    c23 = run("cheap", SyntheticFlow.convective(23.0, seed=2, **conv), "spc10-cal", 3.0, steady_at=400.0)
+    (c23 / "start_source.json").write_text(json.dumps(
+        {"directory": str(a21.resolve()), "time": 1000.0, "step": 1, "outcome": "steady"}))
+    # a cheap run from the drop at 16 gives its angle's time; the rate is the nearest
+    # paper-settings angle's (21)
+    run("cheap", SyntheticFlow.unidirectional(16.0, seed=3, **conv), "spc10-cal", 3.0, steady_at=1500.0)
+    dirs = [tmp_path / "paper", tmp_path / "cheap"]
+    loaded = load_campaign(dirs)
+    rows = {r["theta"]: r for r in paper_cost_rows(loaded, campaign_rows(dirs, loaded))}
+    assert sorted(rows) == [16.0, 21.0, 23.0]
+    r16, r21, r23 = rows[16.0], rows[21.0], rows[23.0]
+    assert r21["t_drop"] == pytest.approx(500.0) and r21["t_avg"] == pytest.approx(500.0)
+    assert r21["estimate"] == pytest.approx(1000.0 * 10.0 / 3600.0)
+    # 23 started from 21: no drop there; the convective branch's mean (21's 500) stands in
+    assert r23["t_drop"] == pytest.approx(500.0) and "mean of 1 convective" in r23["t_drop_from"]
+    assert r16["t_drop"] == pytest.approx(1300.0) and r16["rate_at"] == 21.0
+    # synthetic runs received 0.8 of their wall hour; 23's chain adds 21's
+    assert r23["spent"] == pytest.approx(1.6) and r21["spent"] == pytest.approx(0.8)
+    text = paper_cost_section(list(rows.values()), 2.4)
+    # 21 counted once although 23's chain holds it too
+    assert "received 2.4 CPU-h (a run shared by two chains counted once)" in text
+    assert f"about {(1000 + 1000 + 1800) * 10 / 3600:.1f} CPU-h" in text
