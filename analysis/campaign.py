@@ -191,11 +191,24 @@ def _table_i_differences(run: RunData, table_i: dict) -> list[str]:
     return out
 
 
+#: the reference scene's seed (inputs/brodu2013/reference.toml numerics.seed): `best_runs`
+#: takes this realisation before a second seed's (seed.sh) at the same level and start
+REFERENCE_SEED = 2013
+
+
+def _seed(run: RunData) -> int | None:
+    try:
+        return int(run.attr("seed", run.scene.get("numerics", {}).get("seed")))
+    except (TypeError, ValueError):
+        return None
+
+
 def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData], dict[float, str]]:
     """Per angle, the run that best stands for the paper's reference scene: among the
     complete runs of the paper's channel and Table I (no variant), with a final outcome
     (steady, oscillating, arrested), the paper's settings before a cheaper level, from
-    the drop before a fast-forward, then the longest average. Returns ({theta: run},
+    the drop before a fast-forward, the reference realisation (REFERENCE_SEED) before
+    another seed, then the longest average. Returns ({theta: run},
     {theta: why}); the reasons name the runs passed over."""
     targets = load_targets()
     setup, table_i = targets["setup"], targets["table_I"]
@@ -214,7 +227,8 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
             continue
 
         def rank(r: RunData):
-            return (_level(r) != "paper", _start(r) != "drop", -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0))
+            return (_level(r) != "paper", _start(r) != "drop", _seed(r) != REFERENCE_SEED,
+                    -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0))
 
         done.sort(key=rank)
         best[th] = done[0]
@@ -368,7 +382,7 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
              "Written by `chute campaign ... --best` (analysis.campaign.best_runs): per angle, "
              "among the complete runs of the paper's channel and Table I with a final outcome, "
              "the paper's settings before a cheaper level, from the drop before a fast-forward, "
-             "then the longest average. `report.md` here is `chute report` over them: the "
+             "the reference seed before another, then the longest average. `report.md` here is `chute report` over them: the "
              "numerics of each angle are named there.", "",
              "| θ [deg] | chosen |", "|---|---|"]
     for th in sorted(why):

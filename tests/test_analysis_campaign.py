@@ -249,3 +249,26 @@ def test_cost_against_the_papers_settings_from_the_drop(tmp_path):
     # 21 counted once although 23's chain holds it too
     assert "received 2.4 CPU-h (a run shared by two chains counted once)" in text
     assert f"about {(1000 + 1000 + 1800) * 10 / 3600:.1f} CPU-h" in text
+
+
+def test_best_run_takes_the_reference_seed_before_a_second_one(tmp_path):
+    """A second realisation (seed.sh) with a longer average does not displace the
+    reference seed's run; REFERENCE_SEED is the reference scene's."""
+    import tomllib
+
+    from analysis.campaign import REFERENCE_SEED, best_runs, load_campaign
+    from conftest import ROOT
+
+    ref = tomllib.loads((ROOT / "inputs" / "brodu2013" / "reference.toml").read_text())
+    assert ref["numerics"]["seed"] == REFERENCE_SEED
+    a = _finished(write_run(tmp_path / "a" / "theta_deg=16", SyntheticFlow.unidirectional(
+        16.0, noise=0.003, seed=1, n_windows=3), cost_core_hours=0.1), "spc10-cal")
+    b = _finished(write_run(tmp_path / "b" / "theta_deg=16", SyntheticFlow.unidirectional(
+        16.0, noise=0.003, seed=2, n_windows=5), cost_core_hours=0.1), "spc10-cal")
+    for d, seed in ((a, REFERENCE_SEED), (b, 7)):
+        _with_attrs(d, seed=seed)
+    best, why = best_runs(load_campaign([tmp_path / "a", tmp_path / "b"]))
+    assert best[16.0].path == a and "passed over: `b/theta_deg=16`" in why[16.0]
+    _with_attrs(a, seed=11)  # neither is the reference: the longer average wins
+    best, _ = best_runs(load_campaign([tmp_path / "a", tmp_path / "b"]))
+    assert best[16.0].path == b
