@@ -382,8 +382,8 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
              "Written by `chute campaign ... --best` (analysis.campaign.best_runs): per angle, "
              "among the complete runs of the paper's channel and Table I with a final outcome, "
              "the paper's settings before a cheaper level, from the drop before a fast-forward, "
-             "the reference seed before another, then the longest average. `report.md` here is `chute report` over them: the "
-             "numerics of each angle are named there.", "",
+             "the reference seed before another, then the longest average. `report.md` here is "
+             "`chute report` over them: the numerics of each angle are named there.", "",
              "| θ [deg] | chosen |", "|---|---|"]
     for th in sorted(why):
         if th in best:

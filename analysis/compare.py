@@ -48,8 +48,9 @@ NOT_STEADY = ("time_to_steady", "time_to_arrest", "averaging_time")
 
 def _source_dir(run: RunData) -> Path | None:
     """The run directory a run started from (start_source.json, or an older
-    started_from.txt), when recorded and present: where it was then, or, in exports (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own
-    sweep (the recorded path is of the machine that ran it)."""
+    started_from.txt), when recorded and present: where it was then, or, in exports
+    (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own sweep (the
+    recorded path is of the machine that ran it)."""
     rec = read_start_source(run.path)
     txt = run.path / "started_from.txt"
     if rec is not None:

@@ -272,3 +272,20 @@ def test_best_run_takes_the_reference_seed_before_a_second_one(tmp_path):
     _with_attrs(a, seed=11)  # neither is the reference: the longer average wins
     best, _ = best_runs(load_campaign([tmp_path / "a", tmp_path / "b"]))
     assert best[16.0].path == b
+
+
+def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
+    """Runs started before start_source.json record the restart file in started_from.txt,
+    on the machine that ran them: in an export the same SWEEP/POINT beside the run's
+    sweep is its source, and its cost counts."""
+    from analysis.compare import cost_chain
+    from analysis.summary import load_run
+
+    src = write_run(tmp_path / "results" / "cal" / "theta_deg=21",
+                    SyntheticFlow.unidirectional(21.0, noise=0.003, seed=1), cost_core_hours=1.0)
+    run = write_run(tmp_path / "results" / "cal" / "theta_deg=20",
+                    SyntheticFlow.unidirectional(20.0, noise=0.003, seed=2), cost_core_hours=0.5)
+    (run / "started_from.txt").write_text("/root/elsewhere/cal/theta_deg=21/checkpoints/restart.2981000\n")
+    chain = cost_chain(load_run(run))
+    assert [p for p, _ in chain] == [str(run), str(src)]
+    assert sum(h for _, h in chain) == pytest.approx(0.8 * 1.5)
