@@ -217,6 +217,10 @@ def _onset(ctx: _Context, name: str) -> Ours | None:
 
 
 def _angles_of(ctx: _Context, name: str) -> Ours | None:
+    """The angles of regime `name`, as a range over its branch: the runs classified
+    `name` and the oscillating runs of its branch (the layered flows of 15-17 deg whose
+    energy fluctuates beyond the oscillation threshold are unidirectional flows still;
+    the note says which angles are which)."""
     if not ctx.main:
         return None
     if _unclassifiable(ctx, name):
@@ -224,12 +228,13 @@ def _angles_of(ctx: _Context, name: str) -> Ours | None:
     th = sorted(s.run.theta_deg for s in ctx.regime(name))
     osc = _oscillating_thetas(ctx.branch(name))
     also = f"; oscillating on the {name} branch: θ = {osc}" if osc else ""
-    if not th:
+    every = sorted(set(th) | {s.run.theta_deg for s in ctx.branch(name) if s.regime == "oscillating"})
+    if not every:
         return Ours(value="none", note=f"no run classified {name}{also}")
-    if len(th) == 1:
-        return Ours(value=th[0], error=ctx.spacing(th[0]), note=f"θ classified {name}{also}")
-    return Ours(value=f"[{th[0]:g}, {th[-1]:g}]",
-                note=f"θ classified {name}: {', '.join(f'{t:g}' for t in th)}{also}")
+    listed = f"θ classified {name}: {', '.join(f'{t:g}' for t in th)}" if th else f"no run classified {name}"
+    if len(every) == 1:
+        return Ours(value=every[0], error=ctx.spacing(every[0]), note=f"{listed}{also}")
+    return Ours(value=f"[{every[0]:g}, {every[-1]:g}]", note=f"{listed}{also}")
 
 
 def _shape(ctx: _Context, regime: str) -> Ours | None:

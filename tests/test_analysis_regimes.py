@@ -161,3 +161,9 @@ def test_the_report_fits_mu_of_i_over_a_branch_with_its_oscillating_runs(tmp_pat
     nu = rows["packing.bulk_packing_fraction_unidirectional"].ours
     assert "θ = 14, 15, 16, 17" in nu.note and nu.value == pytest.approx(0.56, abs=0.005)
     assert rows["rheology.convective.mu_s"].ours is None  # no convective-branch run
+    # the unidirectional range spans the branch: its oscillating runs are layered flows too
+    layered = rows["regimes.unidirectional_layered"].ours
+    assert layered.value == "[14, 17]"
+    assert layered.note == ("θ classified unidirectional: 14, 15; "
+                            "oscillating on the unidirectional branch: θ = 16, 17")
+    assert rows["regimes.oscillating"].ours.value == "[16, 17]"
