@@ -25,7 +25,7 @@ import xarray as xr  # noqa: E402
 from . import bagnold, local_rheology, profiles, rheology  # noqa: E402
 from ._common import (DILUTE_PACKING_FRACTION, TIME, axis_label, cell_mean, one_window,  # noqa: E402
                       steady_windows, steady_windows_note)
-from .summary import RunData, RunSummary, load_runs, measure_run  # noqa: E402
+from .summary import RunData, RunSummary, load_runs, measure_run, on_branch  # noqa: E402
 
 FIGURE_NUMBERS = (5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20)
 #: Experimental chute length [D] (targets.toml [setup] experiment_chute_length), Fig. 5.
@@ -553,8 +553,15 @@ def plot_fig19(runs, ax=None):
     return ax
 
 
+#: point colour per regime in Fig. 20 (others: grey)
+REGIME_COLORS = {"arrested": "tab:blue", "oscillating": "tab:orange", "unidirectional": "tab:green",
+                 "convective": "tab:red"}
+
+
 def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
-    """Fig. 20: (a) mu vs <I> with mu(I) fits per regime, (b) nu_bar vs <I>."""
+    """Fig. 20: (a) mu vs <I> per regime, with the mu(I) fit of each branch (its runs and
+    its stationary oscillating ones, as `chute report` fits them: solid) and the paper's
+    fit of that branch (targets.toml [rheology]: dashed); (b) nu_bar vs <I>."""
     if summaries is None:
         summaries = [measure_run(r) for r in runs if r.fields is not None]
     pts = [s for s in summaries if {"mean_inertial_number", "mu_eff", "nu_bar"} <= set(s.estimates)]
@@ -563,29 +570,41 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
     if axes is None:
         fig, axes = _new_fig(figsize=(10, 4), ncols=2)
     a, b = axes
+
+    def col(ss, key):
+        return (np.array([s.estimates[key].value for s in ss]),
+                np.nan_to_num([s.estimates[key].error for s in ss]))
+
     groups: dict[str, list[RunSummary]] = {}
     for s in pts:
         groups.setdefault(s.regime or "unknown", []).append(s)
     for name, ss in groups.items():
-        x = [s.estimates["mean_inertial_number"].value for s in ss]
-        xe = np.nan_to_num([s.estimates["mean_inertial_number"].error for s in ss])
-        y = [s.estimates["mu_eff"].value for s in ss]
-        ye = np.nan_to_num([s.estimates["mu_eff"].error for s in ss])
-        nu = [s.estimates["nu_bar"].value for s in ss]
-        nue = np.nan_to_num([s.estimates["nu_bar"].error for s in ss])
-        line = a.errorbar(x, y, xerr=xe, yerr=ye, fmt="o", ms=4, label=name)
-        b.errorbar(x, nu, xerr=xe, yerr=nue, fmt="o", ms=4, label=name, color=line[0].get_color())
+        (x, xe), (y, ye), (nu, nue) = col(ss, "mean_inertial_number"), col(ss, "mu_eff"), col(ss, "nu_bar")
+        c = REGIME_COLORS.get(name, "0.5")
+        a.errorbar(x, y, xerr=xe, yerr=ye, fmt="o", ms=4, label=name, color=c)
+        b.errorbar(x, nu, xerr=xe, yerr=nue, fmt="o", ms=4, label=name, color=c)
         for s, xx, yy, nn in zip(ss, x, y, nu):
             a.annotate(s.run.label, (xx, yy), textcoords="offset points", xytext=(4, 4), fontsize=7)
             b.annotate(s.run.label, (xx, nn), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    x_all = col(pts, "mean_inertial_number")[0]
+    span = np.linspace(max(0.5 * x_all.min(), 1e-3), 1.2 * x_all.max(), 200)
+    paper = local_rheology.paper_fits()
+    for branch in ("unidirectional", "convective"):
+        c = REGIME_COLORS[branch]
+        fit = paper.get(branch)
+        if fit:
+            a.plot(span, rheology.mu_of_I(span, fit["mu_s"], fit["mu_2"], fit["I_0"]), "--", lw=0.9,
+                   color=c, label=f"paper's fit, {branch}")
+        ss = [s for s in pts if on_branch(s, branch)]
         if len(ss) >= 4:
+            x, y = col(ss, "mean_inertial_number")[0], col(ss, "mu_eff")[0]
             try:
-                fit = rheology.fit_mu_of_I(x, y)
-                xs = np.linspace(min(x) * 0.8, max(x) * 1.2, 100)
-                a.plot(xs, rheology.mu_of_I(xs, float(fit.mu_s), float(fit.mu_2), float(fit.I_0)),
-                       "-", lw=0.8, color=line[0].get_color())
+                own = rheology.fit_mu_of_I(x, y)
             except (RuntimeError, ValueError):
-                pass
+                continue
+            xs = np.linspace(0.8 * x.min(), 1.2 * x.max(), 100)
+            a.plot(xs, rheology.mu_of_I(xs, float(own.mu_s), float(own.mu_2), float(own.I_0)), "-",
+                   lw=0.9, color=c, label=f"our fit, {branch} branch ({len(ss)} runs)")
     for ax in (a, b):
         ax.margins(0.3)
     a.set_xlabel("<I> [1]")
@@ -593,8 +612,8 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
     b.set_xlabel("<I> [1]")
     b.set_ylabel("ν̄ (hydrostatic fit) [1]")
     a.legend(fontsize=7, frameon=False, title="regime", title_fontsize=7)
-    if len(pts) < 4:
-        a.text(0.99, 0.02, f"{len(pts)} point(s): no μ(I) fit (needs ≥ 4 per regime)", transform=a.transAxes,
+    if not any(len([s for s in pts if on_branch(s, br)]) >= 4 for br in ("unidirectional", "convective")):
+        a.text(0.99, 0.02, "no branch has the 4 runs a μ(I) fit needs", transform=a.transAxes,
                ha="right", fontsize=7)
     return axes
 

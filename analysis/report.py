@@ -21,7 +21,7 @@ from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
 from .summary import (FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunSummary, load_runs, measure_run,
-                      run_cost_core_hours, run_cpu_hours, summary_dataset,
+                      on_branch, run_cost_core_hours, run_cpu_hours, summary_dataset,
                       wall_friction_against_energy)
 
 NOT_MEASURED = "not measured"
@@ -106,9 +106,7 @@ class _Context:
         """The runs of one branch (`regimes.Classification.branch`): its regime's runs,
         and the oscillating runs that go with it when the run found them stationary
         (outcome steady or oscillating: not a transient cut short)."""
-        return [s for s in self.main if s.classification is not None
-                and s.classification.branch == name
-                and (s.regime == name or str(s.run.attr("outcome", "")) in ("steady", "oscillating"))]
+        return [s for s in self.main if on_branch(s, name)]
 
     def spacing(self, theta: float, group=None) -> float:
         th = sorted({s.run.theta_deg for s in (group if group is not None else self.main)})

@@ -242,6 +242,14 @@ class RunSummary:
         return self.classification.regime if self.classification else None
 
 
+def on_branch(s: RunSummary, name: str) -> bool:
+    """Whether run `s` is on the mu(I) branch `name` (`regimes.Classification.branch`):
+    a run of that regime, or an oscillating run that goes with it when the run found it
+    stationary (outcome steady or oscillating: not a transient cut short)."""
+    return (s.classification is not None and s.classification.branch == name
+            and (s.regime == name or str(s.run.attr("outcome", "")) in ("steady", "oscillating")))
+
+
 def windows_in_span(fields: xr.Dataset, t0: float, t1: float) -> list[int]:
     """Positions of the averaging windows lying within [t0, t1]."""
     start = np.asarray(fields["window_start"].values, dtype=float)

@@ -167,3 +167,29 @@ def test_the_report_fits_mu_of_i_over_a_branch_with_its_oscillating_runs(tmp_pat
     assert layered.note == ("θ classified unidirectional: 14, 15; "
                             "oscillating on the unidirectional branch: θ = 16, 17")
     assert rows["regimes.oscillating"].ours.value == "[16, 17]"
+
+
+def test_fig20_fits_each_branch_with_its_oscillating_runs_beside_the_papers_fit(tmp_path):
+    """Fig. 20 draws the mu(I) fit of a branch over its 4 runs (2 unidirectional, 2
+    oscillating layered), as the report fits it, and the paper's fit of each branch."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from analysis import figures, rheology
+    from analysis.summary import load_runs, measure_run
+    from analysis.synthetic import write_run
+
+    for k, th in enumerate((14.0, 15.0, 16.0, 17.0)):
+        kw = dict(noise=0.003, seed=40 + k, A=0.9 - 0.1 * k, V_s=4.0 + k, wall_friction=0.27 + 0.02 * k)
+        flow = (SyntheticFlow.unidirectional(th, **kw) if th < 16 else
+                SyntheticFlow.oscillating(th, layering_amplitude=0.06, **kw))
+        write_run(tmp_path / f"theta_deg={th:g}", flow, cost_core_hours=0.1)
+    runs = load_runs(tmp_path)
+    a, _ = figures.plot_fig20(runs, summaries=[measure_run(r) for r in runs])
+    lines = {ln.get_label(): ln for ln in a.get_lines()}
+    assert "our fit, unidirectional branch (4 runs)" in lines
+    assert not any(k.startswith("our fit, convective") for k in lines)
+    # the paper's unidirectional curve is drawn as published (mu_s 0.16, mu_2 1.02, I_0 2.06)
+    paper = lines["paper's fit, unidirectional"]
+    x, y = paper.get_data()
+    assert np.allclose(y, rheology.mu_of_I(np.asarray(x), 0.16, 1.02, 2.06))
+    assert "paper's fit, convective" in lines
