@@ -296,6 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="sweep directory (one subdirectory per state point)")
     s.add_argument("--chain", action="store_true",
                    help="start each angle from the final state of the previous, lower one")
+    s.add_argument("--chain-from", metavar="POINT_DIR",
+                   help="with --chain: the first point starts from the newest state of this run "
+                        "directory (e.g. the top angle of another sweep's chain) instead of the drop")
     s.add_argument("--start-from", metavar="SRC",
                    help="start each point from the newest state of the point of the same name "
                         "in sweep directory SRC (e.g. the same angles at a cheaper fidelity "

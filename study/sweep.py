@@ -13,7 +13,10 @@ newest checkpoint; `DIR/points.txt` lists the points in sweep order.
 
 With --chain, each point (in sweep order) starts from the final state of the previous
 one instead of the dropped assembly (the paper notes final states are robust to
-initial conditions of lower energy): sweep angles upwards.
+initial conditions of lower energy): sweep angles upwards. --chain-from POINT_DIR starts
+the first point from the newest state of that run directory (e.g. continue another
+sweep's chain upwards into a new directory: `--set channel.theta_deg=20 --chain
+--chain-from OTHER/theta_deg=19`).
 
 With --start-from SRC, each point starts from the newest state of the point of the
 same name in sweep SRC (e.g. the same angles run at a cheaper fidelity level: the
@@ -250,6 +253,14 @@ def run_sweep(args) -> int:
         raise SceneError("chute sweep needs SCENE.toml and --out DIR (or --collect DIR)")
     if args.jobs is None:
         args.jobs = 1 if args.chain or args.slurm else default_jobs(args)
+    chain_from = getattr(args, "chain_from", None)
+    if chain_from and not args.chain:
+        raise SceneError("--chain-from names where a chain starts: it goes with --chain")
+    if chain_from:
+        from .simulation import latest_checkpoint
+        if latest_checkpoint(Path(chain_from)) is None:
+            raise SceneError(f"--chain-from {chain_from}: no checkpoint there to start from "
+                             f"(a run directory of chute run or chute sweep)")
     if args.chain and getattr(args, "start_from", None):
         raise SceneError("--chain and --start-from both say where a point starts: choose one")
     if args.chain and (args.slurm or args.jobs > 1):
@@ -271,14 +282,15 @@ def run_sweep(args) -> int:
     signals.install()
     if args.jobs > 1:
         return run_parallel(root, names, args.jobs, quiet=args.quiet)
-    return _run_serial(root, points, chain=args.chain, quiet=args.quiet)
+    return _run_serial(root, points, chain=args.chain, quiet=args.quiet,
+                       chain_from=Path(chain_from) if chain_from else None)
 
 
-def _run_serial(root: Path, points, *, chain: bool, quiet: bool) -> int:
+def _run_serial(root: Path, points, *, chain: bool, quiet: bool, chain_from: Path | None = None) -> int:
     from .runner import is_complete, run_scene
     from .simulation import latest_checkpoint
 
-    previous = None
+    previous = chain_from
     for name, scene in points:
         d = root / name
         if is_complete(d):

@@ -61,6 +61,15 @@ def test_chain_starts_each_point_from_the_previous(tmp_path):
     # a second call skips both complete points
     r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r2.stdout.count("complete, skipped") == 2
+    # --chain-from: a chain in another directory goes on from this one's top angle
+    up = tmp_path / "up"
+    cmd3 = cmd[:cmd.index("channel.theta_deg=20,22")] + ["channel.theta_deg=24"] + \
+        cmd[cmd.index("channel.theta_deg=20,22") + 1:cmd.index("--out")] + \
+        ["--out", str(up), "--chain", "--chain-from", str(out / "theta_deg=22"), "--quiet"]
+    r3 = subprocess.run(cmd3, capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r3.returncode == 0, r3.stderr
+    assert "theta_deg=22" in (up / "theta_deg=24" / "started_from.txt").read_text()
+    assert (up / "theta_deg=24" / "complete.json").exists() and not (up / "theta_deg=22").exists()
 
 
 def test_slurm_script_one_task_per_point_resumes_and_requeues(tmp_path):
@@ -112,6 +121,16 @@ def test_collect_names_unfinished_points_and_how_to_continue(tmp_path):
     assert "7_1.out: chute: stopped by SIGTERM" in out  # the task's last log line
     assert "theta_deg=24  unfinished: not started" in out
     assert f"sbatch --array=1,2 {(root / 'sweep.sbatch').resolve()}" in out
+
+
+def test_chain_from_needs_chain_and_a_checkpoint(tmp_path):
+    base = [str(VENV_BIN / "chute"), "sweep", str(DEMO), "--set", "channel.theta_deg=20",
+            "--out", str(tmp_path / "x")]
+    r = subprocess.run(base + ["--chain-from", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "goes with --chain" in r.stderr
+    r = subprocess.run(base + ["--chain", "--chain-from", str(tmp_path)], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 2 and "no checkpoint there" in r.stderr
 
 
 def test_sweep_refuses_chain_with_parallel_points(tmp_path):

@@ -11,5 +11,8 @@ RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 # WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes)
 if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+# CHAIN_FROM=POINT_DIR starts the first angle from that run's newest state (--chain-from),
+# OUT=DIR writes the chain there (upchain.sh: 20 from 19 beside the 20 reached from 21)
+FROM=(); [ -n "${CHAIN_FROM:-}" ] && FROM=(--chain-from "$CHAIN_FROM")
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=${ANGLES:-21,22,23} "${CAL[@]}" \
-    --chain --out "$RUNS/brodu2013-spc10cal" --jobs 1 --quiet
+    --chain "${FROM[@]}" --out "${OUT:-$RUNS/brodu2013-spc10cal}" --jobs 1 --quiet
