@@ -78,10 +78,12 @@ of 5). Where the paper level has one window, its standard error is unknown (nan)
 {table}
 """
 
-#: scene class of each reference angle: name and `applies` criteria (rules.toml)
+#: scene class of each reference angle: name and `applies` criteria (rules.toml). The
+#: boundary is 19 deg: the paper's rolls start there, and spc10-cal 18 deg ended a steady
+#: unidirectional flow (results/brodu2013-spc10cal/theta_deg=18)
 CLASSES = {16: ("unidirectional", {"side_walls": True, "W_min": 40.0, "theta_min": 14.0,
-                                   "theta_max": 18.0}),
-           21: ("convective", {"side_walls": True, "W_min": 40.0, "theta_min": 18.0})}
+                                   "theta_max": 19.0}),
+           21: ("convective", {"side_walls": True, "W_min": 40.0, "theta_min": 19.0})}
 
 
 def main(argv=None) -> int:
