@@ -141,15 +141,23 @@ def steady_note(ck: dict[str, Any] | None) -> str | None:
 
 
 def _add_fidelity(dst: Path) -> None:
-    """run_info.json of a run written before it recorded its numerics' level: add
-    `fidelity_level` and `fidelity_note` from its scene (`simulation.fidelity_info`)."""
+    """`fidelity_level` and `fidelity_note` of run_info.json from its scene
+    (`simulation.fidelity_info`) under today's inputs/fidelity/rules.toml: added to a run
+    written before it recorded them, and brought up to date when the rules have changed
+    since the run printed its note (a new steady ladder, a moved class boundary), the
+    note it printed then kept as `fidelity_note_at_run`; the report quotes the note."""
     from .scene import load_scene
     from .simulation import fidelity_info
 
     info = _read_json(dst / "run_info.json")
-    if info is None or "fidelity_level" in info or not (dst / "scene.toml").is_file():
+    if info is None or not (dst / "scene.toml").is_file():
         return
-    info.update(fidelity_info(load_scene(dst / "scene.toml")))
+    now = fidelity_info(load_scene(dst / "scene.toml"))
+    if all(info.get(k) == v for k, v in now.items()):
+        return
+    if "fidelity_note" in info and info["fidelity_note"] != now["fidelity_note"]:
+        info.setdefault("fidelity_note_at_run", info["fidelity_note"])
+    info.update(now)
     (dst / "run_info.json").write_text(json.dumps(info, indent=1))
 
 

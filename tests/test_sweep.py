@@ -220,6 +220,10 @@ def test_export_writes_committable_results_that_read_back_and_restart(tmp_path):
     assert info22["fidelity_level"] and "scene class" in info22["fidelity_note"]
     (out / "theta_deg=22" / "run_info.json").write_text(json.dumps(
         {k: v for k, v in info22.items() if not k.startswith("fidelity_")}))
+    # a note printed under older rules is brought up to date, the old one kept beside it
+    info20 = json.loads((out / "theta_deg=20" / "run_info.json").read_text())
+    (out / "theta_deg=20" / "run_info.json").write_text(json.dumps(
+        {**info20, "fidelity_note": "under the rules of last year"}))
     exp = tmp_path / "results"
     r = subprocess.run([str(VENV_BIN / "chute"), "sweep", "--collect", str(out), "--export", str(exp)],
                        capture_output=True, text=True, timeout=600, cwd=ROOT)
@@ -247,6 +251,10 @@ def test_export_writes_committable_results_that_read_back_and_restart(tmp_path):
     assert not (exp / "theta_deg=22" / "complete.json").exists()
     got = json.loads((exp / "theta_deg=22" / "run_info.json").read_text())
     assert (got["fidelity_level"], got["fidelity_note"]) == (info22["fidelity_level"], info22["fidelity_note"])
+    assert "fidelity_note_at_run" not in got
+    got = json.loads((exp / "theta_deg=20" / "run_info.json").read_text())
+    assert got["fidelity_note"] == info20["fidelity_note"]
+    assert got["fidelity_note_at_run"] == "under the rules of last year"
     # the exported state starts a run (the kept final state is usable as is)
     r = subprocess.run([str(VENV_BIN / "chute"), "run", str(exp / "theta_deg=20" / "scene.toml"),
                         "--start-from", str(exp / "theta_deg=20" / "state.npz"), "--set", "run.duration=0.2",
