@@ -22,10 +22,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from . import bagnold, local_rheology, profiles, rheology  # noqa: E402
+from . import bagnold, local_rheology, profiles, regimes, rheology  # noqa: E402
 from ._common import (DILUTE_PACKING_FRACTION, TIME, axis_label, cell_mean, one_window,  # noqa: E402
                       steady_windows, steady_windows_note)
-from .summary import RunData, RunSummary, load_runs, measure_run, on_branch  # noqa: E402
+from .summary import (RunData, RunSummary, load_runs, measure_run, on_branch,  # noqa: E402
+                      pooled_windows, wall_friction_against_energy)
 
 FIGURE_NUMBERS = (5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20)
 #: Experimental chute length [D] (targets.toml [setup] experiment_chute_length), Fig. 5.
@@ -618,6 +619,58 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
     return axes
 
 
+#: KE span of a run's windows beyond which its mu_w(ln KE) slope is drawn; the report's
+#: FRICTION_ENERGY_MIN_SPAN (tests/test_analysis_friction_energy.py checks they agree)
+FRICTION_ENERGY_MIN_SPAN = 1.25
+
+
+def plot_wall_friction_energy(summaries: Sequence[RunSummary], ax=None):
+    """Beyond the paper: every flowing averaging window's global wall friction against its
+    kinetic energy per grain (log axis), one colour per run, the fit mu_w = a + b ln KE
+    (`summary.wall_friction_against_energy`) where the run's KE spans enough to measure
+    it, and Table II's value of each run's angle as a tick on the right edge."""
+    from .report import load_targets
+
+    pts = []
+    for s in summaries:
+        f = s.run.fields
+        if f is None or "window" not in f.dims or not {"wall_friction", "kinetic_energy"} <= set(f):
+            continue
+        ke = np.asarray(f["kinetic_energy"].values, dtype=float)
+        mu = np.asarray(f["wall_friction"].values, dtype=float)
+        # an arrested window's friction is static (left out of the fit too)
+        ok = np.isfinite(ke) & np.isfinite(mu) & (ke >= regimes.ARRESTED_KINETIC_ENERGY)
+        if ok.any():
+            pts.append((s.run, ke[ok], mu[ok], wall_friction_against_energy(f)))
+    if not pts:
+        raise Unsupported("no run has per-window wall friction and kinetic energy")
+    ax = _ax(ax)
+    walls = load_targets().get("walls", {})
+    table2 = dict(zip(walls.get("theta_deg", []), walls.get("global_wall_friction", [])))
+    for (r, ke, mu, fe), c in zip(pts, _colors([p[0] for p in pts])):
+        ax.plot(ke, mu, "o", ms=3, color=c, label=_run_label(r))
+        if fe is not None and fe.ke_range[1] / fe.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN:
+            x = np.geomspace(*fe.ke_range, 50)
+            ax.plot(x, fe.intercept + fe.slope * np.log(x), "-", lw=0.9, color=c)
+        paper = table2.get(int(round(r.theta_deg)))
+        if paper is not None:
+            ax.axhline(paper, xmin=0.97, xmax=1.0, color=c, lw=2)
+    rollless = [s for s in summaries if getattr(s, "regime", None) not in (None, "convective")]
+    pooled = pooled_windows(rollless)
+    fe = wall_friction_against_energy(pooled) if pooled is not None and len(rollless) > 1 else None
+    if fe is not None and fe.ke_range[1] / fe.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN:
+        x = np.geomspace(*fe.ke_range, 50)
+        ax.plot(x, fe.intercept + fe.slope * np.log(x), "--", lw=1.0, color="k",
+                label=f"runs without rolls pooled: {fe.intercept:.3f} {fe.slope:+.4f} ln KE")
+    ax.set_xscale("log")
+    ax.set_xlabel("kinetic energy per grain of the window [m g D]")
+    ax.set_ylabel("global wall friction μ̂_w of the window [1]")
+    ax.text(0.99, 0.02, "lines: μ_w = a + b ln KE per run; ticks at the right: Table II at the run's θ",
+            transform=ax.transAxes, ha="right", fontsize=7)
+    _legend(ax, len(pts), loc="upper left")
+    return ax
+
+
 #: Colours of the local-rheology regions.
 REGION_COLORS = {"basal": "tab:brown", "wall": "tab:blue", "core": "tab:green", "rolls": "tab:red"}
 
@@ -793,7 +846,8 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
     # figures an earlier call drew and this one may not (a run changed regime, a figure
     # the data no longer supports) must not stay beside the new ones
     # (overview.png is drawn separately, before: draw_overview)
-    for old in (*out.glob("fig[0-9][0-9]_*.png"), *out.glob("local_rheology_*.png")):
+    for old in (*out.glob("fig[0-9][0-9]_*.png"), *out.glob("local_rheology_*.png"),
+                *out.glob("wall_friction_energy.png")):
         old.unlink()
     if summaries is None:
         summaries = [measure_run(r) for r in runs if r.fields is not None]
@@ -841,6 +895,15 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
         fig.savefig(p, dpi=110)
         plt.close(fig)
         written.append(p)
+    plt.close("all")
+    try:
+        ax = plot_wall_friction_energy(summaries)
+        ax.figure.suptitle(f"Wall friction against the flow's energy (beyond the paper){note}", fontsize=8)
+        ax.figure.savefig(out / "wall_friction_energy.png", dpi=110)
+        written.append(out / "wall_friction_energy.png")
+    except Unsupported as exc:
+        skipped["wall_friction_energy"] = str(exc)
+    plt.close("all")
     local, local_skipped = draw_local_rheology(runs, summaries, out, note)
     written += local
     skipped.update(local_skipped)

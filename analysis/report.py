@@ -21,7 +21,7 @@ from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
 from .summary import (FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunSummary, load_runs, measure_run,
-                      on_branch, run_cost_core_hours, run_cpu_hours, summary_dataset,
+                      on_branch, pooled_windows, run_cost_core_hours, run_cpu_hours, summary_dataset,
                       wall_friction_against_energy)
 
 NOT_MEASURED = "not measured"
@@ -687,6 +687,17 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
         txt = "; ".join(f"{t:g}°: {fe.slope:+.3f} ± {fe.slope_error:.3f} over KE "
                         f"{fe.ke_range[0]:.3g}-{fe.ke_range[1]:.3g}" for t, fe in found)
         out += ["", f"Measured slopes: {txt}."]
+    rollless = [s for s in summaries if getattr(s, "regime", None) not in (None, "convective")
+                and s.run.fields is not None]
+    fe = wall_friction_against_energy(pooled) if (pooled := pooled_windows(rollless)) is not None else None
+    if fe is not None and len(rollless) > 1 and fe.ke_range[1] / fe.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN:
+        th = sorted({s.run.theta_deg for s in rollless})
+        out += ["", f"Pooled over the flowing windows of every run without rolls (θ = "
+                f"{', '.join(f'{t:g}' for t in th)}; {fe.n_windows} windows, each weighted by its "
+                f"duration): μ_w = {fe.intercept:.3f} {fe.slope:+.4f} ln KE, slope ± {fe.slope_error:.4f}, "
+                f"r = {fe.correlation:+.2f}, over KE {fe.ke_range[0]:.3g}-{fe.ke_range[1]:.3g}. Where the "
+                "per-run slopes above match this across-angle one, the wall friction of a flow "
+                "without rolls follows its energy rather than θ itself."]
     return out + [""]
 
 

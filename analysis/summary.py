@@ -242,6 +242,26 @@ class RunSummary:
         return self.classification.regime if self.classification else None
 
 
+def pooled_windows(summaries) -> xr.Dataset | None:
+    """The averaging windows of several runs as one fields-like Dataset (`window` dim) of
+    their `wall_friction` and `kinetic_energy`, each weighted by its duration (`n_samples`
+    holds the window's length in sqrt(D/g): runs at different time steps sample at
+    different rates), for `wall_friction_against_energy` across runs; None without any."""
+    parts = []
+    for s in summaries:
+        f = s.run.fields
+        if f is None or "window" not in f.dims or not {"wall_friction", "kinetic_energy"} <= set(f):
+            continue
+        if "window_start" in f.coords and "window_end" in f.coords:
+            dur = np.asarray((f["window_end"] - f["window_start"]).values, dtype=float)
+        else:
+            dur = np.ones(f.sizes["window"])
+        parts.append(xr.Dataset({k: ("window", np.asarray(f[k].values, dtype=float))
+                                 for k in ("wall_friction", "kinetic_energy")}
+                                | {"n_samples": ("window", dur)}))
+    return xr.concat(parts, dim="window") if parts else None
+
+
 def on_branch(s: RunSummary, name: str) -> bool:
     """Whether run `s` is on the mu(I) branch `name` (`regimes.Classification.branch`):
     a run of that regime, or an oscillating run that goes with it when the run found it

@@ -111,3 +111,37 @@ def test_report_section_without_enough_windows_says_not_measured():
     ke = np.array([1.0, 2.0])
     runs = [SimpleNamespace(run=RunData(path=Path("theta_deg=16"), fields=_windows(ke, _line(ke))))]
     assert "not measured: no run has 4 or more flowing windows." in friction_energy_section(runs)
+
+
+def test_pooled_fit_across_runs_without_rolls_weighs_windows_by_duration():
+    """Three rollless runs at different angles on one line mu_w(ln KE) give that line
+    pooled; a convective run off the line is left out; a window counts by its duration,
+    whatever the run's sampling rate."""
+    from analysis import figures
+    from analysis.report import FRICTION_ENERGY_MIN_SPAN
+    from analysis.summary import pooled_windows
+
+    assert figures.FRICTION_ENERGY_MIN_SPAN == FRICTION_ENERGY_MIN_SPAN
+    runs = []
+    for k, (theta, lo, hi) in enumerate(((14.0, 0.1, 0.5), (16.0, 0.5, 2.0), (18.0, 2.0, 8.0))):
+        ke = np.geomspace(lo, hi, 5)
+        ds = _windows(ke, _line(ke, seed=k), durations=[100.0] * 5, theta=theta)
+        ds["n_samples"].values[:] *= 10 ** k  # a different sampling rate per run
+        runs.append(SimpleNamespace(run=RunData(path=Path(f"theta_deg={theta:g}"), fields=ds),
+                                    regime="unidirectional"))
+    conv = np.full(5, 60.0) * (1 + 0.01 * np.arange(5))
+    runs.append(SimpleNamespace(run=RunData(path=Path("theta_deg=21"),
+                                            fields=_windows(conv, np.full(5, 0.37), theta=21.0)),
+                                regime="convective"))
+    pooled = pooled_windows(runs[:3])
+    assert pooled.sizes["window"] == 15 and np.allclose(pooled["n_samples"].values, 100.0)
+    fe = wall_friction_against_energy(pooled)
+    assert fe.slope == pytest.approx(SLOPE, abs=3 * fe.slope_error) and fe.correlation > 0.95
+    text = "\n".join(friction_energy_section(runs))
+    assert "Pooled over the flowing windows of every run without rolls (θ = 14, 16, 18; 15 windows" in text
+    assert f"slope ± {fe.slope_error:.4f}" in text
+    import matplotlib
+    matplotlib.use("Agg")
+    ax = figures.plot_wall_friction_energy(runs)
+    labels = [ln.get_label() for ln in ax.get_lines()]
+    assert any(lb.startswith(f"runs without rolls pooled: {fe.intercept:.3f}") for lb in labels)
