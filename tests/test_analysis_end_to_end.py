@@ -78,9 +78,10 @@ def test_sweep_figures_are_all_drawn(sweep):
 
 def test_draw_figures_on_one_run_directory(sweep, tmp_path):
     figs = draw_figures(sweep / "theta_deg=20", out_dir=tmp_path)
-    # the paper's figures plus the local mu(I) figures of the run's regime (issue 11):
-    # |dev sigma|/P and the shear stresses alone
-    assert len(figs) == len(FIGURE_NUMBERS) + 2 and not figs.skipped
+    # the paper's figures, the wall friction against the energy, and the local mu(I)
+    # figures of the run's regime (issue 11): |dev sigma|/P and the shear stresses alone
+    assert len(figs) == len(FIGURE_NUMBERS) + 3 and not figs.skipped
+    assert figs[-3].name == "wall_friction_energy.png"
     assert figs[-2].name.startswith("local_rheology_") and figs[-1].name.endswith("_shear.png")
     assert all(p.suffix == ".png" and p.exists() for p in figs)
 
@@ -91,7 +92,7 @@ def test_draw_figures_skips_and_lists_what_a_timeseries_only_run_cannot_support(
     (run / "timeseries.nc").write_bytes((sweep / "theta_deg=16" / "timeseries.nc").read_bytes())
     figs = draw_figures(run)
     assert [p.name for p in figs] == [f"{figure_name(5)}.png"]
-    assert set(figs.skipped) == {figure_name(n) for n in FIGURE_NUMBERS if n != 5}
+    assert set(figs.skipped) == {figure_name(n) for n in FIGURE_NUMBERS if n != 5} | {"wall_friction_energy"}
     assert "fig06" in (run / "figures" / "skipped.txt").read_text()
 
 
