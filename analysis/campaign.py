@@ -285,8 +285,8 @@ def paper_cost_rows(loaded: list[tuple[Path, RunData]], rows: list[dict]) -> lis
     (mean over the runs there), as the ranks received it (`cpu_seconds_per_time`). An
     angle whose paper-settings run from the drop is unfinished says what it has cost so
     far: the estimate is a lower bound there if that run is not steady by then."""
-    setup = load_targets()["setup"]
-    table_i = load_targets()["table_I"]
+    targets = load_targets()
+    setup, table_i = targets["setup"], targets["table_I"]
     ours = [run for _, run in loaded
             if not scene_differences(run, setup) and not _table_i_differences(run, table_i)]
     best, _ = best_runs(loaded)
