@@ -408,7 +408,7 @@ def main(argv=None) -> int:
     ap.add_argument("ladder", help="ladder directory (written by chute fidelity)")
     ap.add_argument("--rules", metavar="CLASS", help="print the rules.toml entry of CLASS")
     ap.add_argument("--applies", default="", help="class criteria, TOML values: side_walls=true,"
-                    "W_min=40,theta_min=14,theta_max=19")
+                    "W_min=40,theta_min=14,theta_max=20")
     ap.add_argument("--measured-on", default="", help="what the ladder ran on, in words")
     ap.add_argument("--measured-state", choices=MEASURED_STATES, default="transient",
                     help="what flow the levels were compared on (rules.toml measured_state)")

@@ -79,11 +79,12 @@ of 5). Where the paper level has one window, its standard error is unknown (nan)
 """
 
 #: scene class of each reference angle: name and `applies` criteria (rules.toml). The
-#: boundary is 19 deg: the paper's rolls start there, and spc10-cal 18 deg ended a steady
-#: unidirectional flow (results/brodu2013-spc10cal/theta_deg=18)
+#: boundary is 20 deg: spc10-cal 18 and 19 deg ended steady unidirectional flows and 20-23
+#: convective ones (results/brodu2013-spc10cal/theta_deg=18, 19, 20); the paper's rolls
+#: start at 19
 CLASSES = {16: ("unidirectional", {"side_walls": True, "W_min": 40.0, "theta_min": 14.0,
-                                   "theta_max": 19.0}),
-           21: ("convective", {"side_walls": True, "W_min": 40.0, "theta_min": 19.0})}
+                                   "theta_max": 20.0}),
+           21: ("convective", {"side_walls": True, "W_min": 40.0, "theta_min": 20.0})}
 
 
 def main(argv=None) -> int:
