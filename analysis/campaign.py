@@ -390,8 +390,30 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
             link = out / f"theta_deg={th:g}"
             link.symlink_to(os.path.relpath(best[th].path.resolve(), out.resolve()))
         lines.append(f"| {th:g} | {why[th]} |")
+    lines += variants_note(load_campaign(dirs) if loaded is None else loaded, out)
     (out / "selection.md").write_text("\n".join(lines) + "\n")
     return out
+
+
+def variants_note(loaded: list[tuple[Path, RunData]], out: Path) -> list[str]:
+    """Markdown lines naming the sweep directories of variants (another channel or
+    Table I), which `best_runs` never selects: their own `report.md` compares them with
+    the paper (so the variant rows of this selection's report read "not measured")."""
+    targets = load_targets()
+    found: dict[Path, set[str]] = {}
+    for d, run in loaded:
+        diff = scene_differences(run, targets["setup"]) + _table_i_differences(run, targets["table_I"])
+        if diff:
+            found.setdefault(d, set()).update(diff)
+    if not found:
+        return []
+    lines = ["", "Variants of the channel or of Table I are not selected here; each sweep "
+             "directory's own report compares them with the paper (their rows in this "
+             "selection's report read \"not measured\"):", ""]
+    for d, diff in sorted(found.items(), key=lambda kv: str(kv[0])):
+        rel = Path(os.path.relpath(d.resolve(), out.resolve()))
+        lines.append(f"- [`{d.name}`]({rel.as_posix()}/report.md): {', '.join(sorted(diff))}")
+    return lines
 
 
 def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, float | None]:

@@ -192,7 +192,10 @@ def test_best_run_per_angle_prefers_the_papers_settings_then_the_drop(tmp_path):
     links = sorted(p.name for p in out.glob("theta_deg=*"))
     assert links == ["theta_deg=16", "theta_deg=17"]
     assert (out / "theta_deg=16").resolve() == a16.resolve() and not (out / "theta_deg=16").readlink().is_absolute()
-    assert "| 18 | no complete run" in (out / "selection.md").read_text()
+    sel = (out / "selection.md").read_text()
+    assert "| 18 | no complete run" in sel
+    # the variant's sweep is named, with how it differs and a link to its own report
+    assert "- [`mu04`](../mu04/report.md): grain_grain.mu 0.4" in sel
     done = subprocess.run([str(VENV_BIN / "chute"), "campaign", *map(str, dirs), "--best", str(out)],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
