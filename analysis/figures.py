@@ -25,8 +25,8 @@ import xarray as xr  # noqa: E402
 from . import bagnold, local_rheology, profiles, regimes, rheology  # noqa: E402
 from ._common import (DILUTE_PACKING_FRACTION, TIME, axis_label, cell_mean, one_window,  # noqa: E402
                       steady_windows, steady_windows_note)
-from .summary import (RunData, RunSummary, load_runs, measure_run, on_branch,  # noqa: E402
-                      pooled_windows, wall_friction_against_energy)
+from .summary import (FRICTION_ENERGY_MIN_SPAN, RunData, RunSummary, load_runs,  # noqa: E402, F401
+                      measure_run, on_branch, rollless_friction_energy, wall_friction_against_energy)
 
 FIGURE_NUMBERS = (5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20)
 #: Experimental chute length [D] (targets.toml [setup] experiment_chute_length), Fig. 5.
@@ -619,11 +619,6 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
     return axes
 
 
-#: KE span of a run's windows beyond which its mu_w(ln KE) slope is drawn; the report's
-#: FRICTION_ENERGY_MIN_SPAN (tests/test_analysis_friction_energy.py checks they agree)
-FRICTION_ENERGY_MIN_SPAN = 1.25
-
-
 def plot_wall_friction_energy(summaries: Sequence[RunSummary], ax=None):
     """Beyond the paper: every flowing averaging window's global wall friction against its
     kinetic energy per grain (log axis), one colour per run, the fit mu_w = a + b ln KE
@@ -649,16 +644,15 @@ def plot_wall_friction_energy(summaries: Sequence[RunSummary], ax=None):
     table2 = dict(zip(walls.get("theta_deg", []), walls.get("global_wall_friction", [])))
     for (r, ke, mu, fe), c in zip(pts, _colors([p[0] for p in pts])):
         ax.plot(ke, mu, "o", ms=3, color=c, label=_run_label(r))
-        if fe is not None and fe.ke_range[1] / fe.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN:
+        if fe is not None and fe.measured:
             x = np.geomspace(*fe.ke_range, 50)
             ax.plot(x, fe.intercept + fe.slope * np.log(x), "-", lw=0.9, color=c)
         paper = table2.get(int(round(r.theta_deg)))
         if paper is not None:
             ax.axhline(paper, xmin=0.97, xmax=1.0, color=c, lw=2)
-    rollless = [s for s in summaries if getattr(s, "regime", None) not in (None, "convective")]
-    pooled = pooled_windows(rollless)
-    fe = wall_friction_against_energy(pooled) if pooled is not None and len(rollless) > 1 else None
-    if fe is not None and fe.ke_range[1] / fe.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN:
+    pooled = rollless_friction_energy(summaries)
+    if pooled is not None:
+        fe = pooled[0]
         x = np.geomspace(*fe.ke_range, 50)
         ax.plot(x, fe.intercept + fe.slope * np.log(x), "--", lw=1.0, color="k",
                 label=f"runs without rolls pooled: {fe.intercept:.3f} {fe.slope:+.4f} ln KE")

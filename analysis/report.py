@@ -20,9 +20,9 @@ from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
-from .summary import (FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunSummary, load_runs, measure_run,
-                      on_branch, pooled_windows, run_cost_core_hours, run_cpu_hours, summary_dataset,
-                      wall_friction_against_energy)
+from .summary import (FRICTION_ENERGY_MIN_SPAN, FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunSummary,
+                      load_runs, measure_run, on_branch, rollless_friction_energy, run_cost_core_hours,
+                      run_cpu_hours, summary_dataset, wall_friction_against_energy)
 
 NOT_MEASURED = "not measured"
 #: Regimes in which a run has not reached the steady flow the paper's numbers describe
@@ -648,9 +648,6 @@ def paper_curve_section(summaries: list[RunSummary], targets: dict | None = None
     return out + [""]
 
 
-#: A run's KE must span at least this factor (max/min over its windows) for
-#: `friction_energy_section` to call its slope a measurement of d mu_w / d ln KE.
-FRICTION_ENERGY_MIN_SPAN = 1.25
 
 
 def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
@@ -674,7 +671,7 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
         if fe is None:
             continue
         span = fe.ke_range[1] / fe.ke_range[0]
-        measured, any_row = span >= FRICTION_ENERGY_MIN_SPAN, True
+        measured, any_row = fe.measured, True
         if measured:
             found.append((s.run.theta_deg, fe))
         out.append(f"| {s.run.theta_deg:g} | `{s.run.path.name}` | {fe.n_windows} | "
@@ -687,11 +684,9 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
         txt = "; ".join(f"{t:g}°: {fe.slope:+.3f} ± {fe.slope_error:.3f} over KE "
                         f"{fe.ke_range[0]:.3g}-{fe.ke_range[1]:.3g}" for t, fe in found)
         out += ["", f"Measured slopes: {txt}."]
-    rollless = [s for s in summaries if getattr(s, "regime", None) not in (None, "convective")
-                and s.run.fields is not None]
-    fe = wall_friction_against_energy(pooled) if (pooled := pooled_windows(rollless)) is not None else None
-    if fe is not None and len(rollless) > 1 and fe.ke_range[1] / fe.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN:
-        th = sorted({s.run.theta_deg for s in rollless})
+    pooled = rollless_friction_energy(summaries)
+    if pooled is not None:
+        fe, th = pooled
         out += ["", f"Pooled over the flowing windows of every run without rolls (θ = "
                 f"{', '.join(f'{t:g}' for t in th)}; {fe.n_windows} windows, each weighted by its "
                 f"duration): μ_w = {fe.intercept:.3f} {fe.slope:+.4f} ln KE, slope ± {fe.slope_error:.4f}, "

@@ -459,6 +459,12 @@ class FrictionEnergy:
     ke_range: tuple[float, float]
     mu_range: tuple[float, float]
 
+    @property
+    def measured(self) -> bool:
+        """Whether the windows' KE spans enough (FRICTION_ENERGY_MIN_SPAN) for the slope
+        to be a measurement of d mu_w / d ln KE."""
+        return self.ke_range[1] / self.ke_range[0] >= FRICTION_ENERGY_MIN_SPAN
+
     def shift(self, ke_from: float, ke_to: float) -> float:
         """The change of mu_w this relation gives from KE `ke_from` to `ke_to`."""
         return self.slope * math.log(ke_to / ke_from)
@@ -466,6 +472,22 @@ class FrictionEnergy:
 
 #: Fewest windows `wall_friction_against_energy` fits a line through.
 FRICTION_ENERGY_MIN_WINDOWS = 4
+#: Smallest KE span (max/min over a run's windows) for `FrictionEnergy.measured`: within
+#: a steady state (spans x1.01-1.09 here) the slope is noise, not a measurement.
+FRICTION_ENERGY_MIN_SPAN = 1.25
+
+
+def rollless_friction_energy(summaries) -> tuple[FrictionEnergy, list[float]] | None:
+    """`wall_friction_against_energy` over the pooled windows (`pooled_windows`) of every
+    classified run without rolls (regime not convective), with their angles; None with
+    fewer than two such runs, too few windows, or a KE span too small to measure."""
+    rollless = [s for s in summaries if getattr(s, "regime", None) not in (None, "convective")
+                and s.run.fields is not None]
+    pooled = pooled_windows(rollless) if len(rollless) > 1 else None
+    fe = wall_friction_against_energy(pooled) if pooled is not None else None
+    if fe is None or not fe.measured:
+        return None
+    return fe, sorted({s.run.theta_deg for s in rollless})
 
 
 def wall_friction_against_energy(fields: xr.Dataset,
