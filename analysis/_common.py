@@ -178,6 +178,16 @@ def weighted_mean(da: xr.DataArray, weights: xr.DataArray | None, dim) -> xr.Dat
     return (num / den.where(den > 0)).assign_attrs(da.attrs)
 
 
+def run_dir_of(path: Path) -> Path:
+    """The run directory of a run directory, of one of its checkpoints
+    (RUN/checkpoints/restart.N) or of its compact state (RUN/state.npz), as recorded by
+    a run started from it (`started_from.txt`, `start_source.json`)."""
+    path = Path(path)
+    if path.parent.name == "checkpoints":
+        return path.parent.parent
+    return path.parent if path.suffix == ".npz" else path
+
+
 def window_weights(ds: xr.Dataset) -> xr.DataArray | None:
     """Weights of each window (its `n_samples`), or None for equal weights."""
     if "n_samples" in ds and "window" in ds["n_samples"].dims:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import read_start_source
+from ._common import read_start_source, run_dir_of
 from .compare import _total, cost_chain
 from .report import load_targets
 from .summary import (RunData, _attr_float, find_runs, load_run, measure_run, run_cpu_hours,
@@ -69,11 +69,7 @@ def _start(run: RunData) -> str:
 
 def _run_of(path: Path) -> str:
     """SWEEP/POINT of a run directory, its checkpoint or its compact state."""
-    if path.parent.name == "checkpoints":
-        path = path.parent.parent
-    elif path.suffix == ".npz":
-        path = path.parent
-    return "/".join(path.parts[-2:])
+    return "/".join(run_dir_of(path).parts[-2:])
 
 
 def _fmt(est, digits: int) -> str:

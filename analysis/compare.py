@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._common import attrs, read_start_source
+from ._common import attrs, read_start_source, run_dir_of
 from .summary import QUANTITIES, RunData, load_run, measure_run, run_cpu_hours
 
 #: a difference within this many standard errors counts as agreement
@@ -57,8 +57,7 @@ def _source_dir(run: RunData) -> Path | None:
         d = Path(rec["directory"])
     elif txt.is_file():
         # before start_source.json: the restart file or compact state it started from
-        d = Path(txt.read_text().strip())
-        d = d.parent.parent if d.parent.name == "checkpoints" else (d.parent if d.suffix == ".npz" else d)
+        d = run_dir_of(Path(txt.read_text().strip()))
     else:
         return None
     if d.is_dir():
