@@ -12,6 +12,7 @@ mkdir -p "$RUNS"
 if [ -f "$RUNS/$name.pid" ] && kill -0 "$(cat "$RUNS/$name.pid")" 2>/dev/null; then
     echo "start.sh: $name is already running (pid $(cat "$RUNS/$name.pid"))" >&2; exit 1
 fi
-RUNS=$RUNS nohup bash "$here/$name.sh" >> "$RUNS/$name.out" 2>&1 &
+# setsid: each job is its own process group, so stopping one (kill -TERM -- -PID) spares the others
+RUNS=$RUNS setsid nohup bash "$here/$name.sh" >> "$RUNS/$name.out" 2>&1 &
 echo $! > "$RUNS/$name.pid"
 echo "start.sh: $name started (pid $!), output in $RUNS/$name.out"
