@@ -67,6 +67,22 @@ def _start(run: RunData) -> str:
     return "drop"
 
 
+def _start_angle(run: RunData) -> float | None:
+    """The angle of the state a run started from (its `theta_deg=` directory), or None
+    (the drop, or a source not named by angle)."""
+    rec = read_start_source(run.path)
+    txt = run.path / "started_from.txt"
+    src = rec["directory"] if rec is not None else (txt.read_text().strip() if txt.is_file() else "")
+    m = re.search(r"theta_deg=([0-9.]+)", src)
+    return float(m.group(1)) if m else None
+
+
+def _from_above(run: RunData, theta: float) -> bool:
+    """Whether the run started from a steeper angle's state (a continuation downwards)."""
+    src = _start_angle(run)
+    return src is not None and src > theta
+
+
 def _run_of(path: Path) -> str:
     """SWEEP/POINT of a run directory, its checkpoint or its compact state."""
     return "/".join(run_dir_of(path).parts[-2:])
@@ -203,8 +219,10 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
     """Per angle, the run that best stands for the paper's reference scene: among the
     complete runs of the paper's channel and Table I (no variant), with a final outcome
     (steady, oscillating, arrested), the paper's settings before a cheaper level, from
-    the drop before a fast-forward, the reference realisation (REFERENCE_SEED) before
-    another seed, then the longest average. Returns ({theta: run},
+    the drop before a fast-forward, a continuation from a lower angle before one from a
+    higher angle (the paper's robust direction: a start with less energy than the final
+    state), the reference realisation (REFERENCE_SEED) before another seed, then the
+    longest average. Returns ({theta: run},
     {theta: why}); the reasons name the runs passed over."""
     targets = load_targets()
     setup, table_i = targets["setup"], targets["table_I"]
@@ -223,7 +241,8 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
             continue
 
         def rank(r: RunData):
-            return (_level(r) != "paper", _start(r) != "drop", _seed(r) != REFERENCE_SEED,
+            return (_level(r) != "paper", _start(r) != "drop", _from_above(r, th),
+                    _seed(r) != REFERENCE_SEED,
                     -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0))
 
         done.sort(key=rank)
@@ -378,7 +397,9 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
              "Written by `chute campaign ... --best` (analysis.campaign.best_runs): per angle, "
              "among the complete runs of the paper's channel and Table I with a final outcome, "
              "the paper's settings before a cheaper level, from the drop before a fast-forward, "
-             "the reference seed before another, then the longest average. `report.md` here is "
+             "a continuation from a lower angle before one from a higher angle (the paper's "
+             "robust direction), the reference seed before another, then the longest average. "
+             "`report.md` here is "
              "`chute report` over them: the numerics of each angle are named there.", "",
              "| θ [deg] | chosen |", "|---|---|"]
     for th in sorted(why):

@@ -277,6 +277,30 @@ def test_best_run_takes_the_reference_seed_before_a_second_one(tmp_path):
     assert best[16.0].path == b
 
 
+def test_best_run_takes_a_continuation_from_below_before_one_from_above(tmp_path):
+    """Two continuations at 20 deg at the same level, one from 19's state (upwards, the
+    paper's robust direction: less energy than the final state) and one from 21's: the
+    upward one is chosen even with the shorter average; a fast-forward from the same
+    angle is not "from above"."""
+    from analysis.campaign import _from_above, best_runs, load_campaign
+
+    def run(sweep, src_theta, n_windows):
+        d = _finished(write_run(tmp_path / sweep / "theta_deg=20", SyntheticFlow.unidirectional(
+            20.0, noise=0.003, seed=int(src_theta), n_windows=n_windows), cost_core_hours=0.1), "spc10-cal")
+        (d / "started_from.txt").write_text(
+            f"/runs/cal/theta_deg={src_theta:g}/checkpoints/restart.1000\n")
+        return d
+
+    up = run("up", 19.0, 3)
+    down = run("down", 21.0, 5)
+    best, why = best_runs(load_campaign([tmp_path / "down", tmp_path / "up"]))
+    assert best[20.0].path == up and "passed over: `down/theta_deg=20`" in why[20.0]
+    loaded = dict((r.path, r) for _, r in load_campaign([tmp_path / "down", tmp_path / "up"]))
+    assert _from_above(loaded[down], 20.0) and not _from_above(loaded[up], 20.0)
+    (up / "started_from.txt").write_text("/runs/cal/theta_deg=20/checkpoints/restart.1000\n")
+    assert not _from_above(load_campaign([tmp_path / "up"])[0][1], 20.0)
+
+
 def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
     """Runs started before start_source.json record the restart file in started_from.txt,
     on the machine that ran them: in an export the same SWEEP/POINT beside the run's
