@@ -145,6 +145,9 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         row["regime"] = regime
         for key, _, digits in COLUMNS:
             row[key] = _fmt(est.get(key), digits)
+        row["_kinetic_energy"] = est.get("kinetic_energy")
+        row["_reference_scene"] = not (scene_differences(run, setup)
+                                       or _table_i_differences(run, all_targets["table_I"]))
         if not row["kinetic_energy"]:
             row["kinetic_energy"] = _last_ke(run)
         for key in ("time_to_steady", "averaging_time"):
@@ -535,6 +538,55 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
     return fig
 
 
+def history_section(rows: list[dict]) -> str:
+    """Markdown: per angle and numerics level, the complete runs of the paper's channel
+    and Table I that started from different states (the drop, a lower or a higher
+    angle's steady state, a cheaper level's state), whether they reach the same state:
+    the same regime and kinetic energies within 2 standard errors of their difference.
+    The paper finds its final states robust to starts with less energy than the final
+    one and suspects hysteresis above. A run continued from a run of its own angle and
+    level (a second average) is left out. '' when no angle has two starts."""
+    groups: dict[tuple[float, str], list[dict]] = {}
+    for r in rows:
+        if r["state"] == "complete" and r["outcome"] in FINAL_OUTCOMES and r["_reference_scene"]:
+            groups.setdefault((r["theta"], r["level"]), []).append(r)
+    for rs in groups.values():
+        # a run continued from a run of its own angle and level (a second average of the
+        # same flow) is not another start
+        names = {r["run"] for r in rs}
+        rs[:] = [r for r in rs if r["start"].split(" at t = ")[0] not in names]
+    lines = []
+    for (th, level), rs in sorted(groups.items()):
+        if len({r["start"] for r in rs}) < 2:
+            continue
+        regimes = {r["regime"].strip("()") or r["outcome"] for r in rs}
+        kes = [r["_kinetic_energy"] for r in rs]
+        if len(regimes) > 1:
+            verdict = "**differs**: " + " and ".join(sorted(regimes))
+        elif all(k is not None and np.isfinite(k.value) and np.isfinite(k.error) for k in kes):
+            lo, hi = min(kes, key=lambda k: k.value), max(kes, key=lambda k: k.value)
+            z = (hi.value - lo.value) / max(np.hypot(hi.error, lo.error), 1e-300)
+            rel = (hi.value - lo.value) / abs(lo.value) if lo.value else np.inf
+            verdict = (f"same regime; KE spread {100 * rel:.1f} % ({z:.1f} σ)"
+                       + (": the same state" if z <= 2.0 else ": the energies differ"))
+        else:
+            verdict = "same regime"
+        for r in rs:
+            lines.append(f"| {th:g} | {level} | {r['start']} | `{r['run']}` | {r['outcome']} | "
+                         f"{r['regime'] or '—'} | {r['kinetic_energy']} | {verdict} |")
+    if not lines:
+        return ""
+    return ("## Does the final state depend on the start?\n\n"
+            "Complete runs of the paper's channel and Table I at one angle and one numerics "
+            "level that started from different states. The paper (Sec. IV B) finds its final "
+            "states robust to starts whose energy is below the final one (the drop, or a lower "
+            "angle's state) and suspects hysteresis above; a start from a higher angle's state "
+            "begins above. Same state: the same regime and KE within 2 standard errors of "
+            "their difference.\n\n"
+            "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | verdict |\n"
+            "|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+
+
 def campaign_table(rows: list[dict]) -> str:
     """The markdown table of `campaign_rows`."""
     head = (["θ [deg]", "run", "level", "started from", "state", "outcome", "regime",
@@ -580,6 +632,9 @@ def main(argv: Sequence[str] | None = None) -> int:
              + ". \"With its start\" adds the runs a `--start-from` run started from.\n")
     if any(r["averaging_time"].startswith("(") for r in rows):
         text += "\n" + UNSTEADY_NOTE + "\n"
+    history = history_section(rows)
+    if history:
+        text += "\n" + history
     cost = paper_cost_rows(loaded, rows)
     if cost:
         text += "\n" + paper_cost_section(cost, sum(own))

@@ -301,6 +301,31 @@ def test_best_run_takes_a_continuation_from_below_before_one_from_above(tmp_path
     assert not _from_above(load_campaign([tmp_path / "up"])[0][1], 20.0)
 
 
+def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_path):
+    """19 deg reached upwards from 18 (unidirectional) and downwards from 20 (convective):
+    'differs'; a second average continued from the same run is not another start; one
+    start per angle gives no section."""
+    from analysis.campaign import campaign_rows, history_section, load_campaign
+
+    def run(sweep, flow, src):
+        d = _finished(write_run(tmp_path / sweep / f"theta_deg={flow.theta_deg:g}", flow,
+                                cost_core_hours=0.1), "spc10-cal")
+        if src:
+            (d / "started_from.txt").write_text(f"/runs/{src}/checkpoints/restart.1000\n")
+        return d
+
+    run("up", SyntheticFlow.unidirectional(19.0, noise=0.003, seed=1), "cal/theta_deg=18")
+    run("down", SyntheticFlow.convective(19.0, noise=0.003, seed=2), "cal/theta_deg=20")
+    run("avg", SyntheticFlow.convective(19.0, noise=0.003, seed=3), "down/theta_deg=19")
+    dirs = [tmp_path / n for n in ("up", "down", "avg")]
+    text = history_section(campaign_rows(dirs, load_campaign(dirs)))
+    rows = [line for line in text.splitlines() if line.startswith("| 19 |")]
+    assert len(rows) == 2 and all("**differs**: convective and unidirectional" in r for r in rows)
+    assert "avg/theta_deg=19" not in text
+    one = [tmp_path / "up"]
+    assert history_section(campaign_rows(one, load_campaign(one))) == ""
+
+
 def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
     """Runs started before start_source.json record the restart file in started_from.txt,
     on the machine that ran them: in an export the same SWEEP/POINT beside the run's
