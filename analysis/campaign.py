@@ -386,10 +386,12 @@ def paper_cost_section(cost: list[dict], total_spent: float) -> str:
 
 
 def write_best(dirs: Sequence[str | Path], out: str | Path,
-               loaded: list[tuple[Path, RunData]] | None = None) -> Path:
+               loaded: list[tuple[Path, RunData]] | None = None, history: str = "") -> Path:
     """A sweep directory `out` of relative symlinks `theta_deg=X` to the best run per
-    angle (`best_runs`), with `selection.md` saying which and why; `chute report out`
-    then compares the campaign's best reproduction with the paper over every angle."""
+    angle (`best_runs`), with `selection.md` saying which and why (and `history`, the
+    markdown of `history_section`, after it: where the chosen run is one of two states);
+    `chute report out` then compares the campaign's best reproduction with the paper
+    over every angle."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     best, why = best_runs(load_campaign(dirs) if loaded is None else loaded)
@@ -411,6 +413,8 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
             link.symlink_to(os.path.relpath(best[th].path.resolve(), out.resolve()))
         lines.append(f"| {th:g} | {why[th]} |")
     lines += variants_note(load_campaign(dirs) if loaded is None else loaded, out)
+    if history:
+        lines += ["", history.rstrip("\n")]
     (out / "selection.md").write_text("\n".join(lines) + "\n")
     return out
 
@@ -651,7 +655,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             text += f"\n![kinetic energy per run]({where.as_posix()})\n"
     if args.best is not None:
         from .report import write_report
-        best = write_best(args.dirs, args.best, loaded)
+        best = write_best(args.dirs, args.best, loaded, history)
         if any(best.glob("theta_deg=*")):
             write_report(best)
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))

@@ -324,6 +324,12 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     assert "avg/theta_deg=19" not in text
     one = [tmp_path / "up"]
     assert history_section(campaign_rows(one, load_campaign(one))) == ""
+    # chute campaign --best puts the section in selection.md too
+    done = subprocess.run([str(VENV_BIN / "chute"), "campaign", *map(str, dirs), "--best",
+                           str(tmp_path / "best")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    sel = (tmp_path / "best" / "selection.md").read_text()
+    assert "## Does the final state depend on the start?" in sel and "**differs**" in sel
 
 
 def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
