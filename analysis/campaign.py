@@ -68,12 +68,9 @@ def _start(run: RunData) -> str:
 
 
 def _start_angle(run: RunData) -> float | None:
-    """The angle of the state a run started from (its `theta_deg=` directory), or None
-    (the drop, or a source not named by angle)."""
-    rec = read_start_source(run.path)
-    txt = run.path / "started_from.txt"
-    src = rec["directory"] if rec is not None else (txt.read_text().strip() if txt.is_file() else "")
-    m = re.search(r"theta_deg=([0-9.]+)", src)
+    """The angle of the state a run started from (the `theta_deg=` point of `_start`), or
+    None (the drop, or a source not named by angle)."""
+    m = re.search(r"theta_deg=([0-9.]+)", _start(run))
     return float(m.group(1)) if m else None
 
 
@@ -146,8 +143,7 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         for key, _, digits in COLUMNS:
             row[key] = _fmt(est.get(key), digits)
         row["_kinetic_energy"] = est.get("kinetic_energy")
-        row["_reference_scene"] = not (scene_differences(run, setup)
-                                       or _table_i_differences(run, all_targets["table_I"]))
+        row["_reference_scene"] = not variant_differences(run, all_targets)
         if not row["kinetic_energy"]:
             row["kinetic_energy"] = _last_ke(run)
         for key in ("time_to_steady", "averaging_time"):
@@ -206,6 +202,13 @@ def _table_i_differences(run: RunData, table_i: dict) -> list[str]:
     return out
 
 
+def variant_differences(run: RunData, targets: dict) -> list[str]:
+    """How a run's channel (`scene_differences`) and contact parameters
+    (`_table_i_differences`) differ from the paper's reference scene; [] for the
+    reference scene itself (at any numerics level)."""
+    return scene_differences(run, targets["setup"]) + _table_i_differences(run, targets["table_I"])
+
+
 #: the reference scene's seed (inputs/brodu2013/reference.toml numerics.seed): `best_runs`
 #: takes this realisation before a second seed's (seed.sh) at the same level and start
 REFERENCE_SEED = 2013
@@ -228,10 +231,9 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
     longest average. Returns ({theta: run},
     {theta: why}); the reasons name the runs passed over."""
     targets = load_targets()
-    setup, table_i = targets["setup"], targets["table_I"]
     by_theta: dict[float, list[RunData]] = {}
     for _, run in loaded:
-        if scene_differences(run, setup) or _table_i_differences(run, table_i):
+        if variant_differences(run, targets):
             continue
         by_theta.setdefault(float(run.theta_deg), []).append(run)
     best, why = {}, {}
@@ -304,9 +306,7 @@ def paper_cost_rows(loaded: list[tuple[Path, RunData]], rows: list[dict]) -> lis
     angle whose paper-settings run from the drop is unfinished says what it has cost so
     far: the estimate is a lower bound there if that run is not steady by then."""
     targets = load_targets()
-    setup, table_i = targets["setup"], targets["table_I"]
-    ours = [run for _, run in loaded
-            if not scene_differences(run, setup) and not _table_i_differences(run, table_i)]
+    ours = [run for _, run in loaded if not variant_differences(run, targets)]
     best, _ = best_runs(loaded)
     regime = {r["run"]: r["regime"].strip("()") for r in rows}
     name = {run.path: f"{d.name}/{run.path.name}" for d, run in loaded}
@@ -426,7 +426,7 @@ def variants_note(loaded: list[tuple[Path, RunData]], out: Path) -> list[str]:
     targets = load_targets()
     found: dict[Path, set[str]] = {}
     for d, run in loaded:
-        diff = scene_differences(run, targets["setup"]) + _table_i_differences(run, targets["table_I"])
+        diff = variant_differences(run, targets)
         if diff:
             found.setdefault(d, set()).update(diff)
     if not found:
