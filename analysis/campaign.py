@@ -577,7 +577,9 @@ def history_section(rows: list[dict]) -> str:
             verdict = "same regime"
         for r in rs:
             lines.append(f"| {th:g} | {level} | {r['start']} | `{r['run']}` | {r['outcome']} | "
-                         f"{r['regime'] or '—'} | {r['kinetic_energy']} | {verdict} |")
+                         f"{r['regime'] or '—'} | {r['kinetic_energy']} | "
+                         f"{r['wall_friction'] or '—'} | {r['table_II'] or '—'} | "
+                         f"{r['nu_bar'] or '—'} | {r['mean_inertial_number'] or '—'} | {verdict} |")
     if not lines:
         return ""
     return ("## Does the final state depend on the start?\n\n"
@@ -586,9 +588,11 @@ def history_section(rows: list[dict]) -> str:
             "states robust to starts whose energy is below the final one (the drop, or a lower "
             "angle's state) and suspects hysteresis above; a start from a higher angle's state "
             "begins above. Same state: the same regime and KE within 2 standard errors of "
-            "their difference.\n\n"
-            "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | verdict |\n"
-            "|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+            "their difference. μ_w is the global wall friction against Table II's at that "
+            "angle: where the states differ, so does the wall friction each would report.\n\n"
+            "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | μ_w | "
+            "Table II | bulk ν | <I> | verdict |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
 
 
 def campaign_table(rows: list[dict]) -> str:
@@ -657,7 +661,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .report import write_report
         best = write_best(args.dirs, args.best, loaded, history)
         if any(best.glob("theta_deg=*")):
-            write_report(best)
+            write_report(best, appendix=history)
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

@@ -696,10 +696,12 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
     return out + [""]
 
 
-def write_report(sweep_dir) -> Path:
+def write_report(sweep_dir, appendix: str = "") -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
-    treated as a sweep of one."""
+    treated as a sweep of one. `appendix`: markdown placed after the comparison with the
+    paper (chute campaign --best: the runs of other directories that reached another
+    state at the same angle, `analysis.campaign.history_section`)."""
     sweep_dir = Path(sweep_dir)
     runs = load_runs(sweep_dir)
     if not runs:
@@ -758,6 +760,9 @@ def write_report(sweep_dir) -> Path:
         sections.setdefault(row.key.split(".")[0], []).append(row)
     for sec, rs in sections.items():
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
+
+    if appendix.strip():
+        L += appendix.rstrip("\n").splitlines() + [""]
 
     L += ["## Measured quantities per run", ""] + _per_run_tables(summaries)
 

@@ -9,6 +9,7 @@ import subprocess
 import pytest
 
 from analysis.campaign import campaign_rows, campaign_table
+from analysis.report import load_targets
 from analysis.synthetic import SyntheticFlow, replace, write_run
 
 from conftest import VENV_BIN, write_arrested_run
@@ -330,6 +331,16 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     assert done.returncode == 0, done.stderr
     sel = (tmp_path / "best" / "selection.md").read_text()
     assert "## Does the final state depend on the start?" in sel and "**differs**" in sel
+    # and in report.md, beside the comparison with Table II: each state's wall friction
+    # with the paper's at 19 deg
+    rep = (tmp_path / "best" / "report.md").read_text()
+    assert rep.index("## Comparison with the paper") < rep.index(
+        "## Does the final state depend on the start?") < rep.index("## Measured quantities per run")
+    assert "| μ_w | Table II | bulk ν | <I> |" in rep
+    table2 = dict(zip(load_targets()["walls"]["theta_deg"], load_targets()["walls"]["global_wall_friction"]))
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert 0.0 < float(cells[7].split(" ± ")[0]) < 1.0 and cells[8] == f"{table2[19]:g}"
 
 
 def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
