@@ -6,7 +6,14 @@
 # below, one above the paper's threshold), one core. A dense slow pile costs ~3x a flow
 # per step (25 CPU-s per sqrt(D/g) at 13 deg on the flat base): plan ~1 CPU-h per
 # arrest, more for a flow.
+# LEVEL=spc10-cal runs the calibrated cheap level instead (cal.sh; ~6x cheaper, verified
+# within 5 % at 21-22 deg on the flat base), into $RUNS/brodu2013-spc10cal-bumpy.
+# WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes).
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
+source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
+if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+NUM=(); DEF=$RUNS/brodu2013-bumpy
+if [ "${LEVEL:-paper}" = spc10-cal ]; then NUM=("${CAL[@]}"); DEF=$RUNS/brodu2013-spc10cal-bumpy; fi
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.base=bumpy \
-    --set channel.theta_deg=${ANGLES:-21,23} --out "${OUT:-$RUNS/brodu2013-bumpy}" --jobs 1 --quiet
+    --set channel.theta_deg=${ANGLES:-21,23} "${NUM[@]}" --out "${OUT:-$DEF}" --jobs 1 --quiet
