@@ -1,6 +1,7 @@
 """Every steady observable of one run against a reference run, with errors (`chute compare`).
 
-    chute compare REFERENCE CANDIDATE [--out TABLE.md] [--nc TABLE.nc] [--sigma K]
+    chute compare REFERENCE CANDIDATE [--out TABLE.md] [--nc TABLE.nc] [--plot KE.png]
+                  [--profiles PROFILES.png] [--sigma K]
 
 Made for issue 10's verification of the fast-forward protocol: (a) the paper's settings
 from the drop, (b) a cheap level from the drop and then the paper's settings from
@@ -261,6 +262,72 @@ def plot_histories(reference, candidate, path) -> Path:
     return path
 
 
+def profile_curves(fields: xr.Dataset) -> dict[str, xr.DataArray]:
+    """The steady-averaged profiles `plot_profiles` draws, from a run's fields.nc:
+    `packing_fraction` nu(z) (y-averaged), `velocity_x_central` v_x(z) in the central
+    part, `temperature` T(z) (y-averaged, above z0), `velocity_x_transverse` v_x(y)
+    (z-averaged); heights with nu < DILUTE_PACKING_FRACTION are NaN in v_x(z) and T(z)."""
+    from . import profiles
+    from ._common import DILUTE_PACKING_FRACTION, cell_mean, one_window
+
+    f = one_window(fields)
+    return {"packing_fraction": cell_mean(f["packing_fraction"], "y"),
+            "velocity_x_central": profiles.central_velocity_profile(
+                f, min_packing_fraction=DILUTE_PACKING_FRACTION),
+            "temperature": profiles.temperature_profile(f, min_packing_fraction=DILUTE_PACKING_FRACTION),
+            "velocity_x_transverse": profiles.transverse_velocity_profile(f)}
+
+
+def plot_profiles(reference, candidate, path) -> Path:
+    """Both runs' steady-averaged profiles on one figure, to see how two states of one
+    scene differ (e.g. two steady states at one angle reached from different starts):
+    the y-averaged packing fraction nu(z) (Fig. 6), the central v_x(z) (Fig. 13), the
+    y-averaged granular temperature T(z) (Fig. 15) and the z-averaged v_x(y) (Fig. 12).
+    Heights with nu < DILUTE_PACKING_FRACTION are not drawn in v_x(z) and T(z)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = []
+    for role, where in (("reference", reference), ("candidate", candidate)):
+        run = load_run(where)
+        if run.fields is None or not {"packing_fraction", "velocity_x",
+                                       "granular_temperature"} <= set(run.fields.data_vars):
+            raise ValueError(f"{where}: no fields.nc with packing_fraction, velocity_x and "
+                             f"granular_temperature: --profiles needs both runs' averaged fields")
+        runs.append((f"{role}: {run.path.parent.name}/{run.path.name}", profile_curves(run.fields)))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8), layout="constrained")
+    (a_nu, a_v), (a_t, a_y) = axes
+    top = 0.0
+    for (label, c), style in zip(runs, ("-", "--")):
+        nu, v, t, vy = (c[k] for k in ("packing_fraction", "velocity_x_central", "temperature",
+                                       "velocity_x_transverse"))
+        a_nu.plot(nu, nu["z"], style, label=label)
+        a_v.plot(v, v["z"], style, label=label)
+        a_t.plot(t, t["z"], style, label=label)
+        a_y.plot(vy["y"], vy, style, label=label)
+        dense = nu["z"].values[np.nan_to_num(nu.values) >= 0.01]
+        top = max(top, float(dense.max()) + 1.0 if dense.size else float(nu["z"].max()))
+    a_nu.set_xlabel("ν, y-averaged [1]")
+    a_v.set_xlabel("v_x, central part [sqrt(g D)]")
+    a_t.set_xlabel("T, y-averaged [g D]")
+    for ax in (a_nu, a_v, a_t):
+        ax.set_ylabel("z [D]")
+        ax.set_ylim(0, top)
+        ax.set_xlim(left=0)
+    a_y.set_xlabel("y [D]")
+    a_y.set_ylabel("v_x, z-averaged [sqrt(g D)]")
+    a_y.set_ylim(bottom=0)
+    a_nu.legend(fontsize=8, frameon=False)
+    fig.suptitle("chute compare: steady-averaged profiles (solid: reference, dashed: candidate)",
+                 fontsize=10)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="chute compare", description=__doc__.split("\n\n")[0])
     p.add_argument("reference", help="reference run directory (e.g. the paper's settings)")
@@ -268,6 +335,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", help="write the Markdown table here (default: print it)")
     p.add_argument("--nc", help="also write the comparison as netCDF")
     p.add_argument("--plot", metavar="PNG", help="also draw both kinetic-energy histories")
+    p.add_argument("--profiles", metavar="PNG",
+                   help="also draw both runs' averaged profiles: ν(z), central v_x(z), T(z), v_x(y)")
     p.add_argument("--sigma", type=float, default=DEFAULT_SIGMA,
                    help=f"agreement within this many standard errors (default {DEFAULT_SIGMA:g})")
     args = p.parse_args(argv)
@@ -286,4 +355,9 @@ def main(argv=None) -> int:
         print(f"chute compare: wrote {args.nc}")
     if args.plot:
         print(f"chute compare: wrote {plot_histories(args.reference, args.candidate, args.plot)}")
+    if args.profiles:
+        try:
+            print(f"chute compare: wrote {plot_profiles(args.reference, args.candidate, args.profiles)}")
+        except ValueError as exc:
+            p.exit(2, f"chute compare: --profiles: {exc}\n")
     return 0

@@ -124,3 +124,36 @@ def test_a_single_window_run_borrows_the_other_runs_error(tmp_path):
     ds = compare_runs(a, d)
     i = list(ds.quantity.values).index("wall_friction")
     assert int(ds.agrees[i]) == -1 and "n/a" in markdown(ds)
+
+
+def test_profiles_of_two_states_show_where_they_differ(tmp_path):
+    """--profiles draws each run's steady-averaged profiles; the curves it draws are the
+    fields' own: the bulk of the y-averaged packing fraction is the flow's nu_bar, and a
+    flow sliding 3 sqrt(gD) faster (V_s, the same Bagnold shape and shear layers) sits
+    3 x (central / y-averaged v_x) higher at every height of the central v_x(z). A run
+    without averaged fields is refused."""
+    from analysis.compare import plot_profiles, profile_curves
+    from analysis.synthetic import bagnold_profile
+
+    flows = {"slow": _flow(seed=1, V_s=4.0), "fast": _flow(seed=1, V_s=7.0),
+             "loose": _flow(seed=2, nu_bar=0.54)}
+    dirs = {k: write_run(tmp_path / k, f) for k, f in flows.items()}
+    c = {k: profile_curves(load_run(d).fields) for k, d in dirs.items()}
+    for k in ("slow", "loose"):
+        bulk = c[k]["packing_fraction"].sel(z=slice(2.0, 5.0)).mean()
+        assert float(bulk) == pytest.approx(flows[k].nu_bar, abs=0.02)
+    slow = c["slow"]["velocity_x_central"].sel(z=slice(1.5, 6.0))
+    shift = c["fast"]["velocity_x_central"].sel(z=slice(1.5, 6.0)) - slow
+    centre_share = slow / bagnold_profile(flows["slow"], slow["z"].values)  # > 1: the walls shear
+    assert float(centre_share.min()) > 1.0
+    np.testing.assert_allclose(shift, 3.0 * centre_share, rtol=0.02)
+    png = tmp_path / "p.png"
+    r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(dirs["slow"]), str(dirs["fast"]),
+                        "--out", str(tmp_path / "t.md"), "--profiles", str(png)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert png.stat().st_size > 20_000
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError, match="no fields.nc with packing_fraction"):
+        plot_profiles(dirs["slow"], empty, png)
