@@ -143,6 +143,9 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         for key, _, digits in COLUMNS:
             row[key] = _fmt(est.get(key), digits)
         row["_kinetic_energy"] = est.get("kinetic_energy")
+        lay = (s.classification.measurements.get("layering_amplitude")
+               if s.classification is not None else None)
+        row["layering"] = "" if lay is None or not np.isfinite(lay) else f"{lay:.3f}"
         row["_reference_scene"] = not variant_differences(run, all_targets)
         if not row["kinetic_energy"]:
             row["kinetic_energy"] = _last_ke(run)
@@ -579,7 +582,8 @@ def history_section(rows: list[dict]) -> str:
             lines.append(f"| {th:g} | {level} | {r['start']} | `{r['run']}` | {r['outcome']} | "
                          f"{r['regime'] or '—'} | {r['kinetic_energy']} | "
                          f"{r['wall_friction'] or '—'} | {r['table_II'] or '—'} | "
-                         f"{r['nu_bar'] or '—'} | {r['mean_inertial_number'] or '—'} | {verdict} |")
+                         f"{r['nu_bar'] or '—'} | {r['mean_inertial_number'] or '—'} | "
+                         f"{r['layering'] or '—'} | {verdict} |")
     if not lines:
         return ""
     return ("## Does the final state depend on the start?\n\n"
@@ -589,10 +593,13 @@ def history_section(rows: list[dict]) -> str:
             "angle's state) and suspects hysteresis above; a start from a higher angle's state "
             "begins above. Same state: the same regime and KE within 2 standard errors of "
             "their difference. μ_w is the global wall friction against Table II's at that "
-            "angle: where the states differ, so does the wall friction each would report.\n\n"
+            "angle: where the states differ, so does the wall friction each would report. "
+            "Layering: the amplitude of the layering of the y-averaged ν(z) "
+            "(analysis.regimes.layering_amplitude), which tells an ordered flow of sliding "
+            "layers from a disordered one.\n\n"
             "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | μ_w | "
-            "Table II | bulk ν | <I> | verdict |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+            "Table II | bulk ν | <I> | layering | verdict |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
 
 
 def campaign_table(rows: list[dict]) -> str:

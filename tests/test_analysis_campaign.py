@@ -320,6 +320,7 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     run("avg", SyntheticFlow.convective(19.0, noise=0.003, seed=3), "down/theta_deg=19")
     dirs = [tmp_path / n for n in ("up", "down", "avg")]
     text = history_section(campaign_rows(dirs, load_campaign(dirs)))
+    assert "| layering | verdict |" in text
     rows = [line for line in text.splitlines() if line.startswith("| 19 |")]
     assert len(rows) == 2 and all("**differs**: convective and unidirectional" in r for r in rows)
     assert "avg/theta_deg=19" not in text
@@ -336,11 +337,18 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     rep = (tmp_path / "best" / "report.md").read_text()
     assert rep.index("## Comparison with the paper") < rep.index(
         "## Does the final state depend on the start?") < rep.index("## Measured quantities per run")
-    assert "| μ_w | Table II | bulk ν | <I> |" in rep
+    assert "| μ_w | Table II | bulk ν | <I> | layering |" in rep
     table2 = dict(zip(load_targets()["walls"]["theta_deg"], load_targets()["walls"]["global_wall_friction"]))
     for line in rows:
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert 0.0 < float(cells[7].split(" ± ")[0]) < 1.0 and cells[8] == f"{table2[19]:g}"
+    # the layering column is the regime classifier's measurement: the synthetic
+    # unidirectional flow is layered (amplitude 0.06 prescribed, read through the
+    # classifier's smoothing), the convective one is not (0 prescribed)
+    lay = {c[3]: float(c[11]) for c in ([x.strip() for x in line.strip("|").split("|")]
+                                        for line in rows)}
+    assert lay["`up/theta_deg=19`"] == pytest.approx(0.06, abs=0.01)
+    assert lay["`down/theta_deg=19`"] < 0.005
 
 
 def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
