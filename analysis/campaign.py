@@ -86,10 +86,21 @@ def _run_of(path: Path) -> str:
 
 
 def _fmt(est, digits: int) -> str:
+    """'value ± error', both to the error's second significant digit (0.2997 ± 0.0022,
+    101 ± 18); `digits` significant digits where that would print more than digits + 2
+    of them (an error far below the value's scale, e.g. an exact synthetic input)."""
     if est is None or not np.isfinite(est.value):
         return ""
-    v = f"{est.value:.{digits}g}"
-    return f"{v} ± {est.error:.2g}" if np.isfinite(est.error) else f"{v} (one window)"
+    v, e = float(est.value), float(est.error)
+    if not np.isfinite(e):
+        return f"{v:.{digits}g} (one window)"
+    if e > 0:
+        dec = 1 - int(np.floor(np.log10(e)))
+        lead = int(np.floor(np.log10(abs(v)))) + 1 if v else 1
+        if dec + lead <= digits + 2:
+            dec = max(dec, 0)
+            return f"{v:.{dec}f} ± {e:.{dec}f}"
+    return f"{v:.{digits}g} ± {e:.2g}"
 
 
 def _last_ke(run: RunData) -> str:

@@ -366,3 +366,22 @@ def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
     chain = cost_chain(load_run(run))
     assert [p for p, _ in chain] == [str(run), str(src)]
     assert sum(h for _, h in chain) == pytest.approx(0.8 * 1.5)
+
+
+def test_table_entries_are_rounded_to_their_errors_second_digit():
+    """A value is printed to the decimal of its error's second significant digit (the
+    trailing zeros of 0.3000 are kept: they are measured); an error far below the value's
+    scale falls back to the column's significant digits."""
+    from types import SimpleNamespace
+
+    from analysis.campaign import _fmt
+
+    def fmt(v, e, digits=3):
+        return _fmt(SimpleNamespace(value=v, error=e), digits)
+
+    assert fmt(0.3, 0.0022) == "0.3000 ± 0.0022"
+    assert fmt(101.04, 17.66, 4) == "101 ± 18"
+    assert fmt(30.634, 0.6, 4) == "30.63 ± 0.60"
+    assert fmt(0.36, 2.3e-17) == "0.36 ± 2.3e-17"
+    assert fmt(1.0, float("nan")) == "1 (one window)"
+    assert fmt(float("nan"), 0.1) == ""
