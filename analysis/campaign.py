@@ -103,6 +103,17 @@ def _fmt(est, digits: int) -> str:
     return f"{v:.{digits}g} ± {e:.2g}"
 
 
+def _drift(rate, averaged) -> str:
+    """The relative change of the kinetic energy over the averaged span, from its
+    growth rate d ln KE/dt (summary.QUANTITIES `kinetic_energy_growth_rate`), with how
+    many standard errors the rate is from 0: '+4.5 % (6.8 σ)'. A state that passed the
+    drift test (run.steady_span, 5 % at 3 σ) can still be moving on."""
+    if rate is None or averaged is None or not (np.isfinite(rate.value) and np.isfinite(averaged.value)):
+        return ""
+    z = rate.value / rate.error if np.isfinite(rate.error) and rate.error > 0 else np.nan
+    return f"{100 * rate.value * averaged.value:+.1f} %" + (f" ({z:+.1f} σ)" if np.isfinite(z) else "")
+
+
 def _last_ke(run: RunData) -> str:
     ts = run.timeseries
     if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
@@ -157,6 +168,7 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         lay = (s.classification.measurements.get("layering_amplitude")
                if s.classification is not None else None)
         row["layering"] = "" if lay is None or not np.isfinite(lay) else f"{lay:.3f}"
+        row["ke_drift"] = _drift(est.get("kinetic_energy_growth_rate"), est.get("averaging_time"))
         row["_reference_scene"] = not variant_differences(run, all_targets)
         if not row["kinetic_energy"]:
             row["kinetic_energy"] = _last_ke(run)
@@ -594,7 +606,7 @@ def history_section(rows: list[dict]) -> str:
                          f"{r['regime'] or '—'} | {r['kinetic_energy']} | "
                          f"{r['wall_friction'] or '—'} | {r['table_II'] or '—'} | "
                          f"{r['nu_bar'] or '—'} | {r['mean_inertial_number'] or '—'} | "
-                         f"{r['layering'] or '—'} | {verdict} |")
+                         f"{r['layering'] or '—'} | {r['ke_drift'] or '—'} | {verdict} |")
     if not lines:
         return ""
     return ("## Does the final state depend on the start?\n\n"
@@ -607,10 +619,13 @@ def history_section(rows: list[dict]) -> str:
             "angle: where the states differ, so does the wall friction each would report. "
             "Layering: the amplitude of the layering of the y-averaged ν(z) "
             "(analysis.regimes.layering_amplitude), which tells an ordered flow of sliding "
-            "layers from a disordered one.\n\n"
+            "layers from a disordered one. KE drift: the change of the kinetic energy over "
+            "the averaged span from its fitted growth rate, and that rate in standard errors; "
+            "a state can pass the drift test (5 % at 3 σ) and still be moving on, towards "
+            "another start's state.\n\n"
             "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | μ_w | "
-            "Table II | bulk ν | <I> | layering | verdict |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+            "Table II | bulk ν | <I> | layering | KE drift | verdict |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
 
 
 def campaign_table(rows: list[dict]) -> str:

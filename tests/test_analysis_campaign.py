@@ -8,7 +8,7 @@ import subprocess
 
 import pytest
 
-from analysis.campaign import campaign_rows, campaign_table
+from analysis.campaign import campaign_rows, campaign_table, load_campaign
 from analysis.report import load_targets
 from analysis.synthetic import SyntheticFlow, replace, write_run
 
@@ -320,7 +320,7 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     run("avg", SyntheticFlow.convective(19.0, noise=0.003, seed=3), "down/theta_deg=19")
     dirs = [tmp_path / n for n in ("up", "down", "avg")]
     text = history_section(campaign_rows(dirs, load_campaign(dirs)))
-    assert "| layering | verdict |" in text
+    assert "| layering | KE drift | verdict |" in text
     rows = [line for line in text.splitlines() if line.startswith("| 19 |")]
     assert len(rows) == 2 and all("**differs**: convective and unidirectional" in r for r in rows)
     assert "avg/theta_deg=19" not in text
@@ -349,6 +349,11 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
                                         for line in rows)}
     assert lay["`up/theta_deg=19`"] == pytest.approx(0.06, abs=0.01)
     assert lay["`down/theta_deg=19`"] < 0.005
+    # KE drift: the synthetic flows are stationary, so neither drifts measurably
+    for line in rows:
+        drift = [x.strip() for x in line.strip("|").split("|")][12]
+        pct, z = drift.split(" % (")
+        assert abs(float(pct)) < 2.0 and abs(float(z.rstrip(" σ)"))) < 4.0, drift
 
 
 def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
@@ -385,3 +390,22 @@ def test_table_entries_are_rounded_to_their_errors_second_digit():
     assert fmt(0.36, 2.3e-17) == "0.36 ± 2.3e-17"
     assert fmt(1.0, float("nan")) == "1 (one window)"
     assert fmt(float("nan"), 0.1) == ""
+
+
+def test_ke_drift_reads_a_creeping_state_from_its_growth_rate(tmp_path):
+    """The drift column is the fitted growth rate d ln KE/dt times the averaged span: a
+    synthetic state whose KE rises linearly by 5 % of its level over its 500 reads
+    +5 %, many errors from zero; the same state without the rise reads ~0."""
+    from analysis.campaign import _drift
+
+    flow = SyntheticFlow.unidirectional(19.0, noise=0.003, seed=1, n_windows=5, window=100.0)
+    creeping = replace(flow, ke_growth=0.05 * flow.kinetic_energy / 500.0)
+    for name, f in (("flat", flow), ("creep", creeping)):
+        _finished(write_run(tmp_path / name / "theta_deg=19", f, cost_core_hours=0.1), "spc10-cal")
+    dirs = [tmp_path / "flat", tmp_path / "creep"]
+    rows = {r["run"].split("/")[0]: r for r in campaign_rows(dirs, load_campaign(dirs))}
+    pct, z = (float(x.rstrip(" σ)")) for x in rows["creep"]["ke_drift"].split(" % ("))
+    assert pct == pytest.approx(5.0, abs=0.5) and z > 5.0
+    pct, _ = (float(x.rstrip(" σ)")) for x in rows["flat"]["ke_drift"].split(" % ("))
+    assert abs(pct) < 1.0
+    assert _drift(None, None) == ""

@@ -1,26 +1,28 @@
 #!/bin/bash
-# Does a steady state still drift? The spc10-cal 19 deg state reached upwards from 18
-# passed the drift test (KE 18.81 averaged over 1604-2104) but its KE was still rising:
-# 17.7, 18.4, 18.8, 19.1 over t = 1600-2300 in steps of 200. The same angle from the drop
-# settled higher, at 25.6 (its KE 23.4 at t = 1000, 25.2 at 2700). The paper finds its final
-# states robust to starts below the final energy: both starts are below. This continues the
-# committed final state (results/brodu2013-spc10cal/theta_deg=19/state.npz) at the same
-# angle and level for DURATION (1000) as windows of 100, every one kept (--steady-since 0),
-# so each window's KE shows whether it moves on towards the drop's state.
-# SRC, THETA, DURATION, OUT choose another point; WAIT=POINT_DIR waits for its complete.json.
+# Does a steady state still drift? At 19 deg (spc10-cal) three starts passed the drift test
+# (5 % at 3 sigma over run.steady_span) with three energies: from 18 KE 18.81, still rising
+# (+4.5 % over its average, 6.8 sigma of its growth rate); from the drop 25.55 (-0.8 %,
+# 0.3 sigma); from 20 37.96, falling (-4.7 %, 3.5 sigma). Are the first and last on their
+# way to the drop's state? The paper finds its final states robust to starts below the
+# final energy. Each committed final state of SRCS (results/SWEEP/theta_deg=X) goes on at
+# its angle and level for DURATION (1000) as windows of 100, every one kept
+# (--steady-since 0), into $RUNS/SWEEP-creep/theta_deg=X; each window's KE shows whether
+# it moves on. WAIT=POINT_DIR first waits for that point's complete.json.
 cd "$(dirname "$0")/../../.."
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
-THETA=${THETA:-19}
-SRC=${SRC:-results/brodu2013-spc10cal/theta_deg=$THETA}
-OUT=${OUT:-$RUNS/brodu2013-spc10cal-creep/theta_deg=$THETA}
+SRCS=${SRCS:-results/brodu2013-spc10cal/theta_deg=19 results/brodu2013-spc10cal-down/theta_deg=19}
 if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
-mkdir -p "$(dirname "$OUT")"
-[ -f "$OUT/complete.json" ] && { echo "creep.sh: $OUT complete"; exit 0; }
-echo "$(date -Is) spc10-cal $THETA deg: continued from $SRC for ${DURATION:-1000}"
-nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$THETA "${CAL[@]}" \
-    --set run.until=time --set run.duration=${DURATION:-1000} --set sampling.window=100 --steady-since 0 \
-    --start-from "$SRC/state.npz" --out "$OUT" --resume --quiet &
-child=$!
-trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
-wait $child
+for src in $SRCS; do
+    point=$(basename "$src"); theta=${point#theta_deg=}
+    out=$RUNS/$(basename "$(dirname "$src")")-creep/$point
+    mkdir -p "$(dirname "$out")"
+    [ -f "$out/complete.json" ] && { echo "creep.sh: $out complete"; continue; }
+    echo "$(date -Is) spc10-cal $theta deg: continued from $src for ${DURATION:-1000}"
+    nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${CAL[@]}" \
+        --set run.until=time --set run.duration=${DURATION:-1000} --set sampling.window=100 --steady-since 0 \
+        --start-from "$src/state.npz" --out "$out" --resume --quiet &
+    child=$!
+    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
+    wait $child || exit
+done
