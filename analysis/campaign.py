@@ -168,6 +168,11 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         lay = (s.classification.measurements.get("layering_amplitude")
                if s.classification is not None else None)
         row["layering"] = "" if lay is None or not np.isfinite(lay) else f"{lay:.3f}"
+        row["_wall_friction"] = est.get("wall_friction")
+        src = _start_angle(run)
+        row["_direction"] = ("drop" if row["start"] == "drop" else "same angle" if src is None
+                             or abs(src - run.theta_deg) < 1e-6 else "from below"
+                             if src < run.theta_deg else "from above")
         row["ke_drift"] = _drift(est.get("kinetic_energy_growth_rate"), est.get("averaging_time"))
         row["_reference_scene"] = not variant_differences(run, all_targets)
         if not row["kinetic_energy"]:
@@ -568,6 +573,62 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
     return fig
 
 
+#: marker of each start in the states figure: the drop, a lower angle's state
+#: (continuation upwards), a higher angle's (downwards), the same angle's (a cheaper
+#: level's state, a second average)
+DIRECTION_MARKERS = {"drop": "o", "from below": "^", "from above": "v", "same angle": "s"}
+
+
+def plot_states(rows: list[dict], table2: dict[float, float]):
+    """The figure of `--states`: every complete steady (or oscillating) run of the
+    paper's channel and Table I against θ, its kinetic energy (log) and its global wall
+    friction with Table II's, marked by where it started (`DIRECTION_MARKERS`) and
+    coloured by numerics level: where two starts at one angle give two points apart, the
+    state depends on the start. Returns the figure, or None when no run qualifies."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    done = [r for r in rows if r["state"] == "complete" and r["outcome"] in ("steady", "oscillating")
+            and r["_reference_scene"] and r.get("_kinetic_energy") is not None
+            and np.isfinite(r["_kinetic_energy"].value)]
+    if not done:
+        return None
+    fig, (a_ke, a_mu) = plt.subplots(1, 2, figsize=(11, 4.3), constrained_layout=True)
+    others = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"][1:])
+    colors = dict(LEVEL_COLORS)
+    seen = set()
+    for r in sorted(done, key=lambda r: (r["level"], r["_direction"], r["theta"])):
+        if r["level"] not in colors:
+            colors[r["level"]] = next(others, "tab:blue")
+        key = (r["level"], r["_direction"])
+        label = f"{r['level']}, {r['_direction']}" if key not in seen else None
+        seen.add(key)
+        style = dict(color=colors[r["level"]], marker=DIRECTION_MARKERS[r["_direction"]], ms=6,
+                     ls="none", mfc="none" if r["_direction"] == "same angle" else colors[r["level"]])
+        ke = r["_kinetic_energy"]
+        a_ke.errorbar([r["theta"]], [ke.value], yerr=[ke.error if np.isfinite(ke.error) else 0.0],
+                      label=label, **style)
+        mu = r.get("_wall_friction")
+        if mu is not None and np.isfinite(mu.value):
+            a_mu.errorbar([r["theta"]], [mu.value], yerr=[mu.error if np.isfinite(mu.error) else 0.0],
+                          **style)
+    th = sorted(table2)
+    a_mu.plot(th, [table2[t] for t in th], "k-", lw=1, label="Table II (the paper)")
+    a_ke.set_yscale("log")
+    a_ke.set_ylabel("steady kinetic energy per grain [m g D]")
+    a_mu.set_ylabel("global wall friction μ_w [1]")
+    for ax in (a_ke, a_mu):
+        ax.set_xlabel("θ [deg]")
+        ax.grid(alpha=0.3)
+    a_ke.legend(fontsize=7, frameon=False)
+    a_mu.legend(fontsize=7, frameon=False)
+    fig.suptitle("steady states of the paper's channel per angle, by start "
+                 "(o drop, ^ from a lower angle, v from a higher, □ same angle)", fontsize=10)
+    return fig
+
+
 def history_section(rows: list[dict]) -> str:
     """Markdown: per angle and numerics level, the complete runs of the paper's channel
     and Table I that started from different states (the drop, a lower or a higher
@@ -652,6 +713,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="write the table to this file too")
     ap.add_argument("--figure", type=Path, default=None,
                     help="also draw the kinetic-energy histories of the paper's channel, per angle (PNG)")
+    ap.add_argument("--states", type=Path, default=None, metavar="PNG",
+                    help="also draw every steady run's kinetic energy and wall friction against θ, "
+                         "marked by where it started (the hysteresis diagram)")
     ap.add_argument("--best", type=Path, default=None, metavar="DIR",
                     help="also write DIR: symlinks to the best complete run per angle (selection.md "
                          "says which and why) and its report.md (chute report DIR)")
@@ -690,6 +754,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             where = args.figure if args.out is None else Path(
                 os.path.relpath(args.figure.resolve(), args.out.resolve().parent))
             text += f"\n![kinetic energy per run]({where.as_posix()})\n"
+    if args.states is not None:
+        walls = load_targets()["walls"]
+        fig = plot_states(rows, dict(zip(map(float, walls["theta_deg"]), walls["global_wall_friction"])))
+        if fig is None:
+            print("chute campaign: --states: no complete steady run of the paper's channel",
+                  file=sys.stderr)
+        else:
+            args.states.parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(args.states, dpi=110)
+            where = args.states if args.out is None else Path(
+                os.path.relpath(args.states.resolve(), args.out.resolve().parent))
+            text += f"\n![steady states per angle, by start]({where.as_posix()})\n"
     if args.best is not None:
         from .report import write_report
         best = write_best(args.dirs, args.best, loaded, history)

@@ -409,3 +409,37 @@ def test_ke_drift_reads_a_creeping_state_from_its_growth_rate(tmp_path):
     pct, _ = (float(x.rstrip(" σ)")) for x in rows["flat"]["ke_drift"].split(" % ("))
     assert abs(pct) < 1.0
     assert _drift(None, None) == ""
+
+
+def test_states_figure_places_each_start_at_its_angle_and_energy(tmp_path):
+    """--states: each complete steady run is one point at (θ, KE) and (θ, μ_w), marked by
+    its start: the drop (o), a lower angle (^), a higher (v); Table II is the line."""
+    from analysis.campaign import DIRECTION_MARKERS, plot_states
+
+    def run(sweep, flow, src):
+        d = _finished(write_run(tmp_path / sweep / f"theta_deg={flow.theta_deg:g}", flow,
+                                cost_core_hours=0.1), "spc10-cal")
+        if src:
+            (d / "started_from.txt").write_text(f"/runs/{src}/checkpoints/restart.1000\n")
+
+    run("drop", SyntheticFlow.unidirectional(18.0, noise=0.003, seed=1, kinetic_energy=7.0), "")
+    run("up", SyntheticFlow.unidirectional(19.0, noise=0.003, seed=2, kinetic_energy=19.0), "drop/theta_deg=18")
+    run("down", SyntheticFlow.convective(19.0, noise=0.003, seed=3, kinetic_energy=38.0,
+                                         wall_friction=0.364), "cal/theta_deg=20")
+    dirs = [tmp_path / n for n in ("drop", "up", "down")]
+    rows = campaign_rows(dirs, load_campaign(dirs))
+    assert {r["run"]: r["_direction"] for r in rows} == {
+        "drop/theta_deg=18": "drop", "up/theta_deg=19": "from below", "down/theta_deg=19": "from above"}
+    fig = plot_states(rows, {18.0: 0.35, 19.0: 0.36})
+    a_ke, a_mu = fig.axes
+    points = {(line.get_marker(), float(line.get_xdata()[0])): float(line.get_ydata()[0])
+              for line in a_ke.get_lines() if line.get_marker() in DIRECTION_MARKERS.values()}
+    assert points[("o", 18.0)] == pytest.approx(7.0, rel=0.05)
+    assert points[("^", 19.0)] == pytest.approx(19.0, rel=0.05)
+    assert points[("v", 19.0)] == pytest.approx(38.0, rel=0.05)
+    mus = {float(line.get_xdata()[0]): float(line.get_ydata()[0]) for line in a_mu.get_lines()
+           if line.get_marker() == "v"}
+    assert mus[19.0] == pytest.approx(0.364, abs=0.005)
+    table = [line for line in a_mu.get_lines() if line.get_label() == "Table II (the paper)"]
+    assert list(table[0].get_ydata()) == [0.35, 0.36]
+    assert plot_states([], {}) is None

@@ -17,5 +17,6 @@ for d in "$RUNS"/brodu2013*/; do
 done
 # --best: results/reproduction/, the best complete run per angle and its report.md
 .venv/bin/chute campaign "${dirs[@]}" --out results/brodu2013/campaign.md \
-    --figure results/brodu2013/figures/campaign_ke.png --best results/reproduction > /dev/null
+    --figure results/brodu2013/figures/campaign_ke.png --states results/brodu2013/figures/campaign_states.png \
+    --best results/reproduction > /dev/null
 echo "export.sh: results/brodu2013/campaign.md over ${#dirs[@]} sweep(s)"
