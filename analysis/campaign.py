@@ -705,6 +705,19 @@ def campaign_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _save_figure(fig, path: Path, table: Path | None, caption: str, missing: str) -> str:
+    """Save `fig` to `path` and return the markdown line that shows it in the table
+    written to `table` (a path relative to it); with no figure, say `missing` on stderr
+    and return ''."""
+    if fig is None:
+        print(f"chute campaign: {missing}", file=sys.stderr)
+        return ""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    where = path if table is None else Path(os.path.relpath(path.resolve(), table.resolve().parent))
+    return f"\n![{caption}]({where.as_posix()})\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="chute campaign", description=(
         "One table of every run of several sweep directories (exports or run directories): "
@@ -744,28 +757,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cost:
         text += "\n" + paper_cost_section(cost, sum(own))
     if args.figure is not None:
-        fig = plot_ke_histories([run for _, run in loaded], load_targets()["setup"])
-        if fig is None:
-            print("chute campaign: --figure: no run of the paper's channel with a time series",
-                  file=sys.stderr)
-        else:
-            args.figure.parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(args.figure, dpi=110)
-            where = args.figure if args.out is None else Path(
-                os.path.relpath(args.figure.resolve(), args.out.resolve().parent))
-            text += f"\n![kinetic energy per run]({where.as_posix()})\n"
+        text += _save_figure(plot_ke_histories([run for _, run in loaded], load_targets()["setup"]),
+                             args.figure, args.out, "kinetic energy per run",
+                             "--figure: no run of the paper's channel with a time series")
     if args.states is not None:
         walls = load_targets()["walls"]
-        fig = plot_states(rows, dict(zip(map(float, walls["theta_deg"]), walls["global_wall_friction"])))
-        if fig is None:
-            print("chute campaign: --states: no complete steady run of the paper's channel",
-                  file=sys.stderr)
-        else:
-            args.states.parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(args.states, dpi=110)
-            where = args.states if args.out is None else Path(
-                os.path.relpath(args.states.resolve(), args.out.resolve().parent))
-            text += f"\n![steady states per angle, by start]({where.as_posix()})\n"
+        text += _save_figure(plot_states(rows, dict(zip(map(float, walls["theta_deg"]),
+                                                        walls["global_wall_friction"]))),
+                             args.states, args.out, "steady states per angle, by start",
+                             "--states: no complete steady run of the paper's channel")
     if args.best is not None:
         from .report import write_report
         best = write_best(args.dirs, args.best, loaded, history)
