@@ -106,8 +106,9 @@ def _fmt(est, digits: int) -> str:
 def _drift(rate, averaged) -> str:
     """The relative change of the kinetic energy over the averaged span, from its
     growth rate d ln KE/dt (summary.QUANTITIES `kinetic_energy_growth_rate`), with how
-    many standard errors the rate is from 0: '+4.5 % (6.8 σ)'. A state that passed the
-    drift test (run.steady_span, 5 % at 3 σ) can still be moving on."""
+    many standard errors the rate is from 0: '+4.5 % (6.8 σ)'. A hint, not a verdict:
+    the rate's error understates slow fluctuations of the KE (converged states read
+    3-5 σ); continuing the state tells whether it moves on."""
     if rate is None or averaged is None or not (np.isfinite(rate.value) and np.isfinite(averaged.value)):
         return ""
     z = rate.value / rate.error if np.isfinite(rate.error) and rate.error > 0 else np.nan
@@ -681,9 +682,10 @@ def history_section(rows: list[dict]) -> str:
             "Layering: the amplitude of the layering of the y-averaged ν(z) "
             "(analysis.regimes.layering_amplitude), which tells an ordered flow of sliding "
             "layers from a disordered one. KE drift: the change of the kinetic energy over "
-            "the averaged span from its fitted growth rate, and that rate in standard errors; "
-            "a state can pass the drift test (5 % at 3 σ) and still be moving on, towards "
-            "another start's state.\n\n"
+            "the averaged span from its fitted growth rate, and that rate in standard errors. "
+            "Its error understates slow KE fluctuations (states that agree with another start "
+            "read 3-5 σ): a drifting state is told by continuing it (campaign creep.sh), not "
+            "by this column alone.\n\n"
             "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | μ_w | "
             "Table II | bulk ν | <I> | layering | KE drift | verdict |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
