@@ -80,6 +80,18 @@ def _from_above(run: RunData, theta: float) -> bool:
     return src is not None and src > theta
 
 
+def _direction(run: RunData) -> str:
+    """Where a run started, against its own angle: 'drop', 'from below' (a lower angle's
+    state), 'from above' (`_from_above`) or 'same angle' (its own angle's state, or a
+    source not named by angle); the keys of DIRECTION_MARKERS."""
+    if _start(run) == "drop":
+        return "drop"
+    src = _start_angle(run)
+    if src is None or abs(src - run.theta_deg) < 1e-6:
+        return "same angle"
+    return "from above" if _from_above(run, run.theta_deg) else "from below"
+
+
 def _run_of(path: Path) -> str:
     """SWEEP/POINT of a run directory, its checkpoint or its compact state."""
     return "/".join(run_dir_of(path).parts[-2:])
@@ -170,10 +182,7 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
                if s.classification is not None else None)
         row["layering"] = "" if lay is None or not np.isfinite(lay) else f"{lay:.3f}"
         row["_wall_friction"] = est.get("wall_friction")
-        src = _start_angle(run)
-        row["_direction"] = ("drop" if row["start"] == "drop" else "same angle" if src is None
-                             or abs(src - run.theta_deg) < 1e-6 else "from below"
-                             if src < run.theta_deg else "from above")
+        row["_direction"] = _direction(run)
         row["ke_drift"] = _drift(est.get("kinetic_energy_growth_rate"), est.get("averaging_time"))
         row["_reference_scene"] = not variant_differences(run, all_targets)
         if not row["kinetic_energy"]:

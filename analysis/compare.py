@@ -289,6 +289,8 @@ def plot_profiles(reference, candidate, path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .figures import grain_top
+
     runs = []
     for role, where in (("reference", reference), ("candidate", candidate)):
         run = load_run(where)
@@ -307,8 +309,7 @@ def plot_profiles(reference, candidate, path) -> Path:
         a_v.plot(v, v["z"], style, label=label)
         a_t.plot(t, t["z"], style, label=label)
         a_y.plot(vy["y"], vy, style, label=label)
-        dense = nu["z"].values[np.nan_to_num(nu.values) >= 0.01]
-        top = max(top, float(dense.max()) + 1.0 if dense.size else float(nu["z"].max()))
+        top = max(top, min(grain_top(nu) + 1.0, float(nu["z"].max())))
     a_nu.set_xlabel("ν, y-averaged [1]")
     a_v.set_xlabel("v_x, central part [sqrt(g D)]")
     a_t.set_xlabel("T, y-averaged [g D]")

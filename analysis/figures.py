@@ -103,13 +103,18 @@ def _legend(ax, n, **kw):
         ax.legend(fontsize=7, frameon=False, **kw)
 
 
-def _grain_top(f: xr.Dataset) -> float:
-    """Highest z [D] whose y-averaged packing fraction reaches GRAIN_TOP_PACKING_FRACTION."""
-    nu = cell_mean(f["packing_fraction"], "y") if "packing_fraction" in f else None
-    if nu is None:
-        return float(f["z"].max())
+def grain_top(nu: xr.DataArray) -> float:
+    """Highest z [D] where a y-averaged packing fraction profile nu(z) reaches
+    GRAIN_TOP_PACKING_FRACTION (the top of the grid if it never does)."""
     z = nu["z"].values[np.nan_to_num(nu.values) >= GRAIN_TOP_PACKING_FRACTION]
-    return float(z.max()) if z.size else float(f["z"].max())
+    return float(z.max()) if z.size else float(nu["z"].max())
+
+
+def _grain_top(f: xr.Dataset) -> float:
+    """`grain_top` of a fields dataset's y-averaged packing fraction."""
+    if "packing_fraction" not in f:
+        return float(f["z"].max())
+    return grain_top(cell_mean(f["packing_fraction"], "y"))
 
 
 def _zlim(ax, fs: Sequence[xr.Dataset], axis: str = "y") -> None:
