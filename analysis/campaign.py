@@ -39,6 +39,7 @@ import numpy as np
 from ._common import read_start_source, run_dir_of
 from .compare import _total, cost_chain
 from .report import load_targets
+from .rheology import mu_of_I
 from .summary import (RunData, _attr_float, find_runs, load_run, measure_run, run_cpu_hours,
                       steady_windows_span, time_to_arrest, time_to_steady)
 
@@ -182,6 +183,9 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
                if s.classification is not None else None)
         row["layering"] = "" if lay is None or not np.isfinite(lay) else f"{lay:.3f}"
         row["_wall_friction"] = est.get("wall_friction")
+        # the global mu(I) point of the state (Sec. VI): mu_eff = tan(theta) - mu_w (H_p - z0)/W
+        row["mu_eff"] = _fmt(est.get("mu_eff"), 3)
+        row["_mu_eff"], row["_inertial"] = est.get("mu_eff"), est.get("mean_inertial_number")
         row["_direction"] = _direction(run)
         row["ke_drift"] = _drift(est.get("kinetic_energy_growth_rate"), est.get("averaging_time"))
         row["_reference_scene"] = not variant_differences(run, all_targets)
@@ -589,12 +593,16 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
 DIRECTION_MARKERS = {"drop": "o", "from below": "^", "from above": "v", "same angle": "s"}
 
 
-def plot_states(rows: list[dict], table2: dict[float, float]):
+def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | None = None):
     """The figure of `--states`: every complete steady (or oscillating) run of the
     paper's channel and Table I against θ, its kinetic energy (log) and its global wall
     friction with Table II's, marked by where it started (`DIRECTION_MARKERS`) and
     coloured by numerics level: where two starts at one angle give two points apart, the
-    state depends on the start. Returns the figure, or None when no run qualifies."""
+    state depends on the start. A third panel puts each state at its (<I>, μ_eff), the
+    paper's global μ(I) plane (Sec. VI), labelled with its angle, beside the paper's
+    fitted curve of each branch (`rheology`: targets.toml [rheology], branch -> {mu_s,
+    mu_2, I_0}): states of one angle on one increasing μ(I) curve would have their μ_eff
+    in the order of their <I>. Returns the figure, or None when no run qualifies."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -605,7 +613,7 @@ def plot_states(rows: list[dict], table2: dict[float, float]):
             and np.isfinite(r["_kinetic_energy"].value)]
     if not done:
         return None
-    fig, (a_ke, a_mu) = plt.subplots(1, 2, figsize=(11, 4.3), constrained_layout=True)
+    fig, (a_ke, a_mu, a_mi) = plt.subplots(1, 3, figsize=(15, 4.3), constrained_layout=True)
     others = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"][1:])
     colors = dict(LEVEL_COLORS)
     seen = set()
@@ -624,6 +632,23 @@ def plot_states(rows: list[dict], table2: dict[float, float]):
         if mu is not None and np.isfinite(mu.value):
             a_mu.errorbar([r["theta"]], [mu.value], yerr=[mu.error if np.isfinite(mu.error) else 0.0],
                           **style)
+        i, me = r.get("_inertial"), r.get("_mu_eff")
+        if i is not None and me is not None and np.isfinite(i.value) and np.isfinite(me.value):
+            a_mi.errorbar([i.value], [me.value], xerr=[i.error if np.isfinite(i.error) else 0.0],
+                          yerr=[me.error if np.isfinite(me.error) else 0.0], **style)
+            a_mi.annotate(f"{r['theta']:g}", (i.value, me.value), textcoords="offset points",
+                          xytext=(4, 3), fontsize=6, color=style["color"])
+    if rheology:
+        lo, hi = a_mi.get_xlim() if a_mi.has_data() else (0.01, 1.0)
+        grid = np.linspace(max(lo, 1e-3), hi, 200)
+        for (branch, p), ls in zip(sorted((b, p) for b, p in rheology.items() if isinstance(p, dict)
+                                          and {"mu_s", "mu_2", "I_0"} <= set(p)), ("-", "--", ":")):
+            a_mi.plot(grid, mu_of_I(grid, p["mu_s"], p["mu_2"], p["I_0"]), "k", ls=ls,
+                      lw=1, label=f"the paper's μ(I), {branch}")
+    a_mi.set_xlabel("<I> [1]")
+    a_mi.set_ylabel("μ_eff = tan θ − μ_w (H_p − z0)/W [1]")
+    a_mi.grid(alpha=0.3)
+    a_mi.legend(fontsize=7, frameon=False)
     th = sorted(table2)
     a_mu.plot(th, [table2[t] for t in th], "k-", lw=1, label="Table II (the paper)")
     a_ke.set_yscale("log")
@@ -677,7 +702,7 @@ def history_section(rows: list[dict]) -> str:
                          f"{r['regime'] or '—'} | {r['kinetic_energy']} | "
                          f"{r['wall_friction'] or '—'} | {r['table_II'] or '—'} | "
                          f"{r['nu_bar'] or '—'} | {r['mean_inertial_number'] or '—'} | "
-                         f"{r['layering'] or '—'} | {r['ke_drift'] or '—'} | {verdict} |")
+                         f"{r['mu_eff'] or '—'} | {r['layering'] or '—'} | {r['ke_drift'] or '—'} | {verdict} |")
     if not lines:
         return ""
     return ("## Does the final state depend on the start?\n\n"
@@ -690,14 +715,16 @@ def history_section(rows: list[dict]) -> str:
             "angle: where the states differ, so does the wall friction each would report. "
             "Layering: the amplitude of the layering of the y-averaged ν(z) "
             "(analysis.regimes.layering_amplitude), which tells an ordered flow of sliding "
-            "layers from a disordered one. KE drift: the change of the kinetic energy over "
+            "layers from a disordered one. <I> and μ_eff = tan θ − μ_w (H_p − z0)/W: the "
+            "state's point of the paper's global μ(I) (Sec. VI); states of one angle that "
+            "lie on one increasing μ(I) have their μ_eff in the order of their <I>. KE drift: the change of the kinetic energy over "
             "the averaged span from its fitted growth rate, and that rate in standard errors. "
             "Its error understates slow KE fluctuations (states that agree with another start "
             "read 3-5 σ): a drifting state is told by continuing it (campaign creep.sh), not "
             "by this column alone.\n\n"
             "| θ [deg] | level | started from | run | outcome | regime | KE [m g D] | μ_w | "
-            "Table II | bulk ν | <I> | layering | KE drift | verdict |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+            "Table II | bulk ν | <I> | μ_eff | layering | KE drift | verdict |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
 
 
 def campaign_table(rows: list[dict]) -> str:
@@ -739,7 +766,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="also draw the kinetic-energy histories of the paper's channel, per angle (PNG)")
     ap.add_argument("--states", type=Path, default=None, metavar="PNG",
                     help="also draw every steady run's kinetic energy and wall friction against θ, "
-                         "marked by where it started (the hysteresis diagram)")
+                         "marked by where it started (the hysteresis diagram), and its (<I>, μ_eff)")
     ap.add_argument("--best", type=Path, default=None, metavar="DIR",
                     help="also write DIR: symlinks to the best complete run per angle (selection.md "
                          "says which and why) and its report.md (chute report DIR)")
@@ -774,7 +801,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.states is not None:
         walls = load_targets()["walls"]
         text += _save_figure(plot_states(rows, dict(zip(map(float, walls["theta_deg"]),
-                                                        walls["global_wall_friction"]))),
+                                                        walls["global_wall_friction"])),
+                                         load_targets().get("rheology")),
                              args.states, args.out, "steady states per angle, by start",
                              "--states: no complete steady run of the paper's channel")
     if args.best is not None:

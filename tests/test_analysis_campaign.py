@@ -4,7 +4,10 @@ whose wall friction and costs are known."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
+
+import numpy as np
 
 import pytest
 
@@ -337,7 +340,7 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     rep = (tmp_path / "best" / "report.md").read_text()
     assert rep.index("## Comparison with the paper") < rep.index(
         "## Does the final state depend on the start?") < rep.index("## Measured quantities per run")
-    assert "| μ_w | Table II | bulk ν | <I> | layering |" in rep
+    assert "| μ_w | Table II | bulk ν | <I> | μ_eff | layering |" in rep
     table2 = dict(zip(load_targets()["walls"]["theta_deg"], load_targets()["walls"]["global_wall_friction"]))
     for line in rows:
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -345,13 +348,13 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     # the layering column is the regime classifier's measurement: the synthetic
     # unidirectional flow is layered (amplitude 0.06 prescribed, read through the
     # classifier's smoothing), the convective one is not (0 prescribed)
-    lay = {c[3]: float(c[11]) for c in ([x.strip() for x in line.strip("|").split("|")]
+    lay = {c[3]: float(c[12]) for c in ([x.strip() for x in line.strip("|").split("|")]
                                         for line in rows)}
     assert lay["`up/theta_deg=19`"] == pytest.approx(0.06, abs=0.01)
     assert lay["`down/theta_deg=19`"] < 0.005
     # KE drift: the synthetic flows are stationary, so neither drifts measurably
     for line in rows:
-        drift = [x.strip() for x in line.strip("|").split("|")][12]
+        drift = [x.strip() for x in line.strip("|").split("|")][13]
         pct, z = drift.split(" % (")
         assert abs(float(pct)) < 2.0 and abs(float(z.rstrip(" σ)"))) < 4.0, drift
 
@@ -430,8 +433,9 @@ def test_states_figure_places_each_start_at_its_angle_and_energy(tmp_path):
     rows = campaign_rows(dirs, load_campaign(dirs))
     assert {r["run"]: r["_direction"] for r in rows} == {
         "drop/theta_deg=18": "drop", "up/theta_deg=19": "from below", "down/theta_deg=19": "from above"}
-    fig = plot_states(rows, {18.0: 0.35, 19.0: 0.36})
-    a_ke, a_mu = fig.axes
+    rheology = load_targets()["rheology"]
+    fig = plot_states(rows, {18.0: 0.35, 19.0: 0.36}, rheology)
+    a_ke, a_mu, a_mi = fig.axes
     points = {(line.get_marker(), float(line.get_xdata()[0])): float(line.get_ydata()[0])
               for line in a_ke.get_lines() if line.get_marker() in DIRECTION_MARKERS.values()}
     assert points[("o", 18.0)] == pytest.approx(7.0, rel=0.05)
@@ -442,4 +446,22 @@ def test_states_figure_places_each_start_at_its_angle_and_energy(tmp_path):
     assert mus[19.0] == pytest.approx(0.364, abs=0.005)
     table = [line for line in a_mu.get_lines() if line.get_label() == "Table II (the paper)"]
     assert list(table[0].get_ydata()) == [0.35, 0.36]
+    # the third panel: each state at (<I>, mu_eff), mu_eff = tan(theta) - mu_w (H_p - z0)/W
+    # from the state's own wall friction and surface height (W = 68 D, z0 = Z0)
+    from analysis.summary import Z0
+    for r in rows:
+        mu_w, h_p = (float(r[k].split(" ± ")[0]) for k in ("wall_friction", "H_p"))
+        expect = math.tan(math.radians(r["theta"])) - mu_w * (h_p - Z0) / 68.0
+        assert r["_mu_eff"].value == pytest.approx(expect, abs=2e-3)
+        assert float(r["mu_eff"].split(" ± ")[0]) == pytest.approx(expect, abs=2e-3)
+    pts = sorted((float(line.get_xdata()[0]), float(line.get_ydata()[0])) for line in a_mi.get_lines()
+                 if line.get_marker() in DIRECTION_MARKERS.values())
+    np.testing.assert_allclose(pts, sorted((r["_inertial"].value, r["_mu_eff"].value) for r in rows))
+    # and the paper's curve of each branch, mu_s + (mu_2 - mu_s) I / (I + I_0), spans the states
+    for branch in ("convective", "unidirectional"):
+        p = rheology[branch]
+        curve = next(line for line in a_mi.get_lines() if line.get_label().endswith(branch))
+        x, y = np.asarray(curve.get_xdata()), np.asarray(curve.get_ydata())
+        np.testing.assert_allclose(y, p["mu_s"] + (p["mu_2"] - p["mu_s"]) * x / (x + p["I_0"]), rtol=1e-12)
+        assert x.min() <= min(i for i, _ in pts) and x.max() >= max(i for i, _ in pts)
     assert plot_states([], {}) is None
