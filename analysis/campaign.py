@@ -121,7 +121,12 @@ def _drift(rate, averaged) -> str:
     growth rate d ln KE/dt (summary.QUANTITIES `kinetic_energy_growth_rate`), with how
     many standard errors the rate is from 0: '+4.5 % (6.8 σ)'. A hint, not a verdict:
     the rate's error understates slow fluctuations of the KE (converged states read
-    3-5 σ); continuing the state tells whether it moves on."""
+    3-5 σ); continuing the state tells whether it moves on. Measured (session 16): the
+    KE's integrated correlation time in the steady states is 15-50 sqrt(D/g) against
+    blocks of 50, where on AR(1) series of such correlation the block error of a slope
+    is ~20 % low; a Newey-West (autocorrelation-aware) error of the same slope is no
+    larger on the creep runs (19 deg from 18 over 1000: -0.26 σ by blocks, -0.25 σ), so
+    what the σ misses is wandering slower than the span, not a poor estimator."""
     if rate is None or averaged is None or not (np.isfinite(rate.value) and np.isfinite(averaged.value)):
         return ""
     z = rate.value / rate.error if np.isfinite(rate.error) and rate.error > 0 else np.nan
