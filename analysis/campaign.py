@@ -722,8 +722,9 @@ def history_section(rows: list[dict]) -> str:
             "(analysis.regimes.layering_amplitude), which tells an ordered flow of sliding "
             "layers from a disordered one. <I> and μ_eff = tan θ − μ_w (H_p − z0)/W: the "
             "state's point of the paper's global μ(I) (Sec. VI); states of one angle that "
-            "lie on one increasing μ(I) have their μ_eff in the order of their <I>. KE drift: the change of the kinetic energy over "
-            "the averaged span from its fitted growth rate, and that rate in standard errors. "
+            "lie on one increasing μ(I) have their μ_eff in the order of their <I>. "
+            "KE drift: the change of the kinetic energy over the averaged span from its "
+            "fitted growth rate, and that rate in standard errors. "
             "Its error understates slow KE fluctuations (states that agree with another start "
             "read 3-5 σ): a drifting state is told by continuing it (campaign creep.sh), not "
             "by this column alone.\n\n"
@@ -804,10 +805,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                              args.figure, args.out, "kinetic energy per run",
                              "--figure: no run of the paper's channel with a time series")
     if args.states is not None:
-        walls = load_targets()["walls"]
+        targets = load_targets()
+        walls = targets["walls"]
         text += _save_figure(plot_states(rows, dict(zip(map(float, walls["theta_deg"]),
                                                         walls["global_wall_friction"])),
-                                         load_targets().get("rheology")),
+                                         targets.get("rheology")),
                              args.states, args.out, "steady states per angle, by start",
                              "--states: no complete steady run of the paper's channel")
     if args.best is not None:
