@@ -669,6 +669,69 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
     return fig
 
 
+def start_groups(rows: list[dict]) -> dict[tuple[float, str], list[dict]]:
+    """(θ, level) -> the complete runs of the paper's channel and Table I with a final
+    outcome at that angle and numerics level, where they started from at least two
+    different states. A run continued from a run of its own angle and level (a second
+    average of the same flow) is not another start and is left out."""
+    groups: dict[tuple[float, str], list[dict]] = {}
+    for r in rows:
+        if r["state"] == "complete" and r["outcome"] in FINAL_OUTCOMES and r["_reference_scene"]:
+            groups.setdefault((r["theta"], r["level"]), []).append(r)
+    for rs in groups.values():
+        names = {r["run"] for r in rs}
+        rs[:] = [r for r in rs if r["start"].split(" at t = ")[0] not in names]
+    return {k: rs for k, rs in groups.items() if len({r["start"] for r in rs}) >= 2}
+
+
+#: Kinetic energies of one regime closer than this (relative) are one state whatever their
+#: standard errors: the drift test lets a steady state's KE move this much over its
+#: average (study.steady.DRIFT_REL_TOL), so closer energies are not resolved as two states.
+SAME_STATE_KE_REL = 0.05
+
+
+def _verdict(rs: list[dict]) -> tuple[bool, str]:
+    """(whether the runs of one `start_groups` entry reached different states, the
+    verdict in words): different regimes, or one regime with kinetic energies more than
+    2 standard errors of their difference and more than `SAME_STATE_KE_REL` apart."""
+    regimes = {r["regime"].strip("()") or r["outcome"] for r in rs}
+    kes = [r["_kinetic_energy"] for r in rs]
+    if len(regimes) > 1:
+        return True, "**differs**: " + " and ".join(sorted(regimes))
+    if all(k is not None and np.isfinite(k.value) and np.isfinite(k.error) for k in kes):
+        lo, hi = min(kes, key=lambda k: k.value), max(kes, key=lambda k: k.value)
+        z = (hi.value - lo.value) / max(np.hypot(hi.error, lo.error), 1e-300)
+        rel = (hi.value - lo.value) / abs(lo.value) if lo.value else np.inf
+        differ = z > 2.0 and rel > SAME_STATE_KE_REL
+        why = ("" if differ or z <= 2.0 else
+               f", within the {100 * SAME_STATE_KE_REL:g} % a steady state may drift over its average")
+        return differ, (f"same regime; KE spread {100 * rel:.1f} % ({z:.1f} σ{why})"
+                        + (": the energies differ" if differ else ": the same state"))
+    return False, "same regime"
+
+
+def start_dependence_caveat(rows: list[dict]) -> str:
+    """A line for the report's "How this sweep differs from the paper" (chute campaign
+    --best): the angles where runs from different starts reached different states, with
+    the spread of their wall friction against Table II's, since the report's numbers at
+    such an angle are those of the one state its selected run reached. '' when none."""
+    parts = []
+    for (th, level), rs in sorted(start_groups(rows).items()):
+        if not _verdict(rs)[0]:
+            continue
+        mus = [r["_wall_friction"] for r in rs if r.get("_wall_friction") is not None
+               and np.isfinite(r["_wall_friction"].value)]
+        spread = (f"μ_w {min(m.value for m in mus):.3f}-{max(m.value for m in mus):.3f}"
+                  if mus else "μ_w not measured")
+        paper = f", Table II {rs[0]['table_II']}" if rs[0]["table_II"] else ""
+        parts.append(f"{th:g}° ({level}: {len(rs)} states, {spread}{paper})")
+    if not parts:
+        return ""
+    return ("- the steady state depends on the start at " + "; ".join(parts) + ". Each angle's "
+            "numbers here are those of the state its selected run reached (selection.md); the "
+            "others are in \"Does the final state depend on the start?\" below.")
+
+
 def history_section(rows: list[dict]) -> str:
     """Markdown: per angle and numerics level, the complete runs of the paper's channel
     and Table I that started from different states (the drop, a lower or a higher
@@ -677,31 +740,9 @@ def history_section(rows: list[dict]) -> str:
     The paper finds its final states robust to starts with less energy than the final
     one and suspects hysteresis above. A run continued from a run of its own angle and
     level (a second average) is left out. '' when no angle has two starts."""
-    groups: dict[tuple[float, str], list[dict]] = {}
-    for r in rows:
-        if r["state"] == "complete" and r["outcome"] in FINAL_OUTCOMES and r["_reference_scene"]:
-            groups.setdefault((r["theta"], r["level"]), []).append(r)
-    for rs in groups.values():
-        # a run continued from a run of its own angle and level (a second average of the
-        # same flow) is not another start
-        names = {r["run"] for r in rs}
-        rs[:] = [r for r in rs if r["start"].split(" at t = ")[0] not in names]
     lines = []
-    for (th, level), rs in sorted(groups.items()):
-        if len({r["start"] for r in rs}) < 2:
-            continue
-        regimes = {r["regime"].strip("()") or r["outcome"] for r in rs}
-        kes = [r["_kinetic_energy"] for r in rs]
-        if len(regimes) > 1:
-            verdict = "**differs**: " + " and ".join(sorted(regimes))
-        elif all(k is not None and np.isfinite(k.value) and np.isfinite(k.error) for k in kes):
-            lo, hi = min(kes, key=lambda k: k.value), max(kes, key=lambda k: k.value)
-            z = (hi.value - lo.value) / max(np.hypot(hi.error, lo.error), 1e-300)
-            rel = (hi.value - lo.value) / abs(lo.value) if lo.value else np.inf
-            verdict = (f"same regime; KE spread {100 * rel:.1f} % ({z:.1f} σ)"
-                       + (": the same state" if z <= 2.0 else ": the energies differ"))
-        else:
-            verdict = "same regime"
+    for (th, level), rs in sorted(start_groups(rows).items()):
+        verdict = _verdict(rs)[1]
         for r in rs:
             lines.append(f"| {th:g} | {level} | {r['start']} | `{r['run']}` | {r['outcome']} | "
                          f"{r['regime'] or '—'} | {r['kinetic_energy']} | "
@@ -716,7 +757,9 @@ def history_section(rows: list[dict]) -> str:
             "states robust to starts whose energy is below the final one (the drop, or a lower "
             "angle's state) and suspects hysteresis above; a start from a higher angle's state "
             "begins above. Same state: the same regime and KE within 2 standard errors of "
-            "their difference. μ_w is the global wall friction against Table II's at that "
+            f"their difference, or closer than {100 * SAME_STATE_KE_REL:g} % (the drift a "
+            "steady state may have over its average). μ_w is the global wall friction "
+            "against Table II's at that "
             "angle: where the states differ, so does the wall friction each would report. "
             "Layering: the amplitude of the layering of the y-averaged ν(z) "
             "(analysis.regimes.layering_amplitude), which tells an ordered flow of sliding "
@@ -816,7 +859,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .report import write_report
         best = write_best(args.dirs, args.best, loaded, history)
         if any(best.glob("theta_deg=*")):
-            write_report(best, appendix=history)
+            caveat = start_dependence_caveat(rows)
+            write_report(best, appendix=history, caveats=[caveat] if caveat else [])
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib.resources
 import math
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -696,12 +696,14 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
     return out + [""]
 
 
-def write_report(sweep_dir, appendix: str = "") -> Path:
+def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = ()) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
     treated as a sweep of one. `appendix`: markdown placed after the comparison with the
     paper (chute campaign --best: the runs of other directories that reached another
-    state at the same angle, `analysis.campaign.history_section`)."""
+    state at the same angle, `analysis.campaign.history_section`); `caveats`: markdown
+    list items added to "How this sweep differs from the paper" (chute campaign --best:
+    `analysis.campaign.start_dependence_caveat`)."""
     sweep_dir = Path(sweep_dir)
     runs = load_runs(sweep_dir)
     if not runs:
@@ -722,7 +724,7 @@ def write_report(sweep_dir, appendix: str = "") -> Path:
                     "for a single window; the larger of block and autocorrelation errors for "
                     "time-series means). \"not measured\" means this sweep's data does not give "
                     "the quantity; nothing is filled in.", ""]
-    L += scene_caveats(summaries, rows)
+    L += scene_caveats(summaries, rows)[:-1] + list(caveats) + [""]
     L += ["## Runs", "", "| θ [deg] | regime | why | outcome (run) | complete | n_grains | seed | base | "
           "side walls | windows averaged | cost [core-h] | CPU received [h] |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -341,6 +341,8 @@ def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_pat
     assert rep.index("## Comparison with the paper") < rep.index(
         "## Does the final state depend on the start?") < rep.index("## Measured quantities per run")
     assert "| μ_w | Table II | bulk ν | <I> | μ_eff | layering |" in rep
+    # and "How this sweep differs from the paper" names the angle before any number
+    assert rep.index("- the steady state depends on the start at 19° (spc10-cal: 2 states") < rep.index("## Runs")
     table2 = dict(zip(load_targets()["walls"]["theta_deg"], load_targets()["walls"]["global_wall_friction"]))
     for line in rows:
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -465,3 +467,40 @@ def test_states_figure_places_each_start_at_its_angle_and_energy(tmp_path):
         np.testing.assert_allclose(y, p["mu_s"] + (p["mu_2"] - p["mu_s"]) * x / (x + p["I_0"]), rtol=1e-12)
         assert x.min() <= min(i for i, _ in pts) and x.max() >= max(i for i, _ in pts)
     assert plot_states([], {}) is None
+
+
+def test_two_starts_differ_only_beyond_errors_and_the_drift_a_steady_state_may_have(tmp_path):
+    """One angle, one regime, two starts: KE 1 % apart reads 'the same state' however small
+    the errors (the drift test lets a steady KE move 5 % over its average); 40 % apart
+    reads 'the energies differ', and the report's caveat then names the angle with the
+    spread of its wall friction beside Table II's."""
+    from analysis.campaign import start_dependence_caveat, start_groups
+
+    def run(sweep, ke, mu, src):
+        flow = SyntheticFlow.unidirectional(18.0, noise=0.001, seed=len(sweep), kinetic_energy=ke,
+                                            wall_friction=mu)
+        d = _finished(write_run(tmp_path / sweep / "theta_deg=18", flow, cost_core_hours=0.1), "spc10-cal")
+        if src:
+            (d / "started_from.txt").write_text(f"/runs/{src}/checkpoints/restart.1000\n")
+
+    run("drop", 10.0, 0.31, "")
+    run("up", 10.1, 0.31, "cal/theta_deg=17")
+    run("down", 14.0, 0.35, "cal/theta_deg=19")
+    near = [tmp_path / n for n in ("drop", "up")]
+    rows = campaign_rows(near, load_campaign(near))
+    (group,) = start_groups(rows).values()
+    assert len(group) == 2
+    from analysis.campaign import _verdict
+    differ, words = _verdict(group)
+    z = float(words.split("(")[1].split(" σ")[0])
+    assert not differ and "the same state" in words and z > 2.0, words
+    assert start_dependence_caveat(rows) == ""
+    far = [tmp_path / n for n in ("drop", "down")]
+    rows = campaign_rows(far, load_campaign(far))
+    differ, words = _verdict(next(iter(start_groups(rows).values())))
+    assert differ and "the energies differ" in words
+    caveat = start_dependence_caveat(rows)
+    assert caveat.startswith("- the steady state depends on the start at 18° (spc10-cal: 2 states, μ_w ")
+    lo, hi = (float(x) for x in caveat.split("μ_w ")[1].split(",")[0].split("-"))
+    assert lo == pytest.approx(0.31, abs=0.01) and hi == pytest.approx(0.35, abs=0.01)
+    assert "Table II 0.35" in caveat
