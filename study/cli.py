@@ -70,10 +70,38 @@ def cmd_run(args) -> int:
 
 
 def cmd_state(args) -> int:
-    from .state import compact_run
+    from .state import compact_run, load_state, resize_state, save_state
 
-    out = compact_run(Path(args.run_dir), Path(args.out) if args.out else None)
-    _print(f"compact state: {out} ({out.stat().st_size / 1e6:.2f} MB)")
+    src = Path(args.run_dir)
+    if args.length is None:
+        if src.suffix == ".npz":
+            print(f"chute state: {src} is a compact state already; give --length L to resize it",
+                  file=sys.stderr)
+            return 2
+        out = compact_run(src, Path(args.out) if args.out else None)
+        _print(f"compact state: {out} ({out.stat().st_size / 1e6:.2f} MB)")
+        return 0
+    if src.suffix == ".npz":
+        state = load_state(src)
+        default = src.with_name(f"{src.stem}-L{args.length:g}.npz")
+    else:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            state = load_state(compact_run(src, Path(tmp) / "state.npz"))
+        default = src / f"state-L{args.length:g}.npz"
+    try:
+        resized = resize_state(state, args.length)
+    except ValueError as err:
+        print(f"chute state: {err}", file=sys.stderr)
+        return 2
+    out = save_state(resized, Path(args.out) if args.out else default)
+    L0 = float(resized["resized_from"])
+    how = (f"{args.length / L0:g} copies along x" if args.length > L0 else
+           f"a window of it; {int(resized['reinserted'])} grains that overlapped across the new "
+           f"period were moved above the free surface")
+    _print(f"compact state: {out}: L = {L0:g} -> {args.length:g} D, {resized['ids'].size} grains ({how}); "
+           f"start from it with --set channel.L={args.length:g} --start-from {out}")
     return 0
 
 
@@ -236,9 +264,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--status", metavar="FILE",
                    help="also write the progress numbers to FILE as JSON (chute sweep --jobs reads it)")
     r.set_defaults(func=cmd_run)
-    st = sub.add_parser("state", help="write a run's newest checkpoint as a compact state (.npz)")
-    st.add_argument("run_dir")
-    st.add_argument("--out", default=None, help="output file (default RUN_DIR/state.npz)")
+    st = sub.add_parser("state", help="write a run's newest checkpoint as a compact state (.npz), "
+                                      "or give a state another periodic length (--length)")
+    st.add_argument("run_dir", help="a run directory, or a compact state (.npz) with --length")
+    st.add_argument("--out", default=None, help="output file (default RUN_DIR/state.npz; with "
+                                                "--length, STATE-L<L>.npz)")
+    st.add_argument("--length", type=float, default=None, metavar="L",
+                    help="resize to periodic length L [D]: a whole multiple tiles copies along x, a "
+                         "shorter L cuts a window holding the holdup's grains (study/state.py)")
     st.set_defaults(func=cmd_state)
 
     rs = sub.add_parser("restore", help="rebuild lost run directories from their export "

@@ -9,7 +9,20 @@ and started from. Contact histories are not kept: they rebuild within one contac
 Arrays (all sorted by atom id): ids (int32), type (int8), x (float64 [D], wrapped into
 the box), v (float32 [sqrt(gD)]), omega (float32 [1/sqrt(D/g)]), diameter (float64
 [D]); scalars box (6,) [D], time [sqrt(D/g)] of the run when saved, step; and `scene`,
-the resolved scene TOML of the run.
+the resolved scene TOML of the run. A resized state (`resize_state`) also has
+`resized_from` (the source's box length [D]) and `reinserted` (how many grains were
+moved to the top of the flow to keep the holdup exact).
+
+`resize_state` gives a state another periodic length L (`chute state STATE.npz --length
+L`): a whole multiple of its length tiles copies of it along x (exact: the copies meet
+as the periodic images did); a shorter one cuts a window of length L out of it. A cut
+joins grains across the new period that were never neighbours, so the grains of the
+window that would overlap an image across the seam by more than `SEAM_OVERLAP` are
+taken out and put back, with their diameters, velocities and spins, in a loose layer
+above the free surface, where they fall back in. The window's offset is chosen so that
+it holds exactly the resized scene's number of grains (the mass holdup of the channel):
+the flow keeps its holdup, its size distribution and, but for the reinserted grains,
+its positions and velocities.
 """
 
 from __future__ import annotations
@@ -23,6 +36,10 @@ from .build import FLOWING, Grains, preamble_commands, write_data
 from .scene import Scene, load_scene
 
 FORMAT = "chute-study compact state 1"
+#: Largest overlap [D] a cut may leave between grains joined across its new period; a
+#: contact of the paper's stiffness (k_n = 2e5 m g/D) at this overlap stores
+#: k_n SEAM_OVERLAP^2 / 2 = 0.1 m g D, a tenth of a slow flow's kinetic energy per grain.
+SEAM_OVERLAP = 1.0e-3
 
 
 def newest_restart(run_dir: Path) -> tuple[Path, dict]:
@@ -80,9 +97,11 @@ def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:
     box = tuple(float(b) for b in state["box"])
     c = scene.channel
     if abs(box[1] - box[0] - c.L) > 1e-9 or abs(box[3] - box[2] - c.W) > 1e-9:
+        again = (f"; or give the state this length first: chute state STATE.npz --length {c.L:g}"
+                 if abs(box[3] - box[2] - c.W) <= 1e-9 else "")
         raise ValueError(f"the state's box is {box[1] - box[0]:g} x {box[3] - box[2]:g} D but the "
                          f"scene's channel is L = {c.L:g} x W = {c.W:g}: start only from a state "
-                         f"of the same channel")
+                         f"of the same channel{again}")
     n_flow = int(np.count_nonzero(state["type"] == FLOWING))
     if n_flow != scene.n_grains:
         raise ValueError(f"the state holds {n_flow} grains but the scene makes {scene.n_grains}: "
@@ -92,3 +111,141 @@ def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:
                     box=box)
     write_data(grains, path, title="chute-study compact state", omega=np.asarray(state["omega"], float))
     return Path(path)
+
+
+def _n_grains_at(state: dict, length: float) -> tuple[int, str]:
+    """The number of flowing grains the state's own scene makes at periodic length
+    `length` (its mass holdup), and that scene's TOML."""
+    from .scene import Scene
+    import tomllib
+
+    scene = Scene.from_dict(tomllib.loads(str(state["scene"])))
+    resized = scene.replace(**{"channel.L": float(length)})
+    return resized.n_grains, resized.to_toml()
+
+
+def _seam_overlaps(x: np.ndarray, radius: np.ndarray, length: float) -> np.ndarray:
+    """Indices of the grains near the end of a period of `length` (x in [0, length))
+    that overlap a grain near its start, seen across the period, by more than
+    SEAM_OVERLAP: the later grain of each such pair."""
+    reach = 2.0 * float(radius.max())
+    left = np.flatnonzero(x[:, 0] < reach)
+    right = np.flatnonzero(x[:, 0] >= length - reach)
+    if left.size == 0 or right.size == 0:
+        return np.array([], dtype=int)
+    d = x[left][None, :, :] - x[right][:, None, :]
+    d[..., 0] += length  # the left grains seen as the right grains' images across the period
+    gap = np.sqrt((d ** 2).sum(axis=-1)) - (radius[right][:, None] + radius[left][None, :])
+    return right[np.unique(np.nonzero(gap < -SEAM_OVERLAP)[0])]
+
+
+def _top_layer(n: int, diameter: np.ndarray, box: np.ndarray, z_floor: float,
+               side_walls: bool) -> np.ndarray:
+    """Centres for `n` grains on a square lattice of spacing 1.05 max(diameter), in
+    layers from `z_floor` up, across the box in x and y (clear of side walls)."""
+    a = 1.05 * float(diameter.max())
+    margin = 0.5 * a if side_walls else 0.0
+    nx = max(int((box[1] - box[0]) // a), 1)
+    ny = max(int((box[3] - box[2] - 2 * margin) // a), 1)
+    k = np.arange(n)
+    layer, cell = np.divmod(k, nx * ny)
+    iy, ix = np.divmod(cell, nx)
+    return np.column_stack([box[0] + (ix + 0.5) * a, box[2] + margin + (iy + 0.5) * a,
+                            z_floor + (layer + 0.5) * a])
+
+
+def resize_state(state: dict, length: float) -> dict:
+    """The state with periodic length `length` [D]: tiled copies of it for a whole
+    multiple of its length, a window cut out of it for a shorter one (module docstring);
+    its embedded scene gets the new L and its grain count is that scene's. Ids are
+    renumbered 1..n in x order of the copies. Raises ValueError for a length that is
+    neither, and for a cut of a state with fixed base grains (a bumpy base: the cut
+    would break the base's periodicity)."""
+    box = np.array(state["box"], dtype=float)
+    L0 = box[1] - box[0]
+    length = float(length)
+    x = np.array(state["x"], dtype=float)
+    v, w = np.array(state["v"]), np.array(state["omega"])
+    d, typ = np.array(state["diameter"], dtype=float), np.array(state["type"])
+    n_target, scene_toml = _n_grains_at(state, length)
+    multiple = length / L0
+    moved = 0
+    if length > L0 * (1 + 1e-12):
+        k = int(round(multiple))
+        if abs(multiple - k) > 1e-9:
+            raise ValueError(f"a state of length {L0:g} D tiles only to whole multiples of it "
+                             f"(2L = {2 * L0:g}, 3L = {3 * L0:g}, ...), not {length:g}; cut it "
+                             f"shorter, or tile it and cut that")
+        x = np.concatenate([x + np.array([j * L0, 0.0, 0.0]) for j in range(k)])
+        v, w, d, typ = (np.concatenate([a] * k) for a in (v, w, d, typ))
+    elif length < L0 * (1 - 1e-12):
+        if np.any(typ != FLOWING):
+            raise ValueError("this state has fixed base grains (a bumpy base): a cut would break "
+                             "the base's periodicity; tile it to a whole multiple instead")
+        rel = (x[:, 0] - box[0]) % L0
+        # the offset whose window [s, s + length) holds exactly n_target grains: the count
+        # steps by one as grains enter and leave, so a fine scan of offsets finds one
+        offsets = np.linspace(0.0, L0, 20001)[:-1]
+        order = np.sort(rel)
+        counts = (np.searchsorted(order, offsets + length) - np.searchsorted(order, offsets)
+                  + np.searchsorted(order, offsets + length - L0))
+        hits = np.flatnonzero(counts == n_target)
+        if hits.size == 0:
+            raise ValueError(f"no window of length {length:g} D in this state holds the {n_target} "
+                             f"grains of its holdup (windows hold {counts.min()}-{counts.max()}): "
+                             f"is it a state of this scene?")
+
+        def window(s0: float):
+            shifted = (rel - s0) % L0
+            keep = shifted < length
+            xk = x[keep].copy()
+            xk[:, 0] = shifted[keep]
+            return keep, xk, _seam_overlaps(xk, d[keep] / 2.0, length)
+
+        # of up to 50 offsets spread over those that fit, the one with the fewest seam
+        # overlaps (a random packing meets its new image with ~4 % of its grains overlapping)
+        cands = [window(offsets[h]) for h in hits[np.linspace(0, hits.size - 1, min(50, hits.size)).astype(int)]]
+        keep, xk, out = min(cands, key=lambda c: c[2].size)
+        x, v, w, d, typ = xk, v[keep], w[keep], d[keep], typ[keep]
+        moved = out.size
+        if moved:
+            import tomllib
+
+            side_walls = bool(tomllib.loads(scene_toml)["channel"].get("side_walls", True))
+            top = float((x[:, 2] + d / 2.0).max())
+            x[out] = _top_layer(moved, d, np.array([0.0, length, box[2], box[3]]), top + 0.5,
+                                side_walls)
+        x[:, 0] += box[0]
+    extra = int(np.count_nonzero(typ == FLOWING)) - n_target
+    if extra:  # k copies of a count that rounded the other way than k L's: +-1 grain or so
+        flowing = np.flatnonzero(typ == FLOWING)
+        highest = flowing[np.argsort(x[flowing, 2] + d[flowing] / 2.0)[::-1][:abs(extra)]]
+        if extra > 0:  # the highest grains, the most dilute, go
+            x, v, w, d, typ = (np.delete(a, highest, axis=0) for a in (x, v, w, d, typ))
+        else:  # copies of the highest grains join them from above
+            import tomllib
+
+            side_walls = bool(tomllib.loads(scene_toml)["channel"].get("side_walls", True))
+            top = float((x[:, 2] + d / 2.0).max())
+            new = _top_layer(-extra, d, np.array([box[0], box[0] + length, box[2], box[3]]),
+                             top + 0.5, side_walls)
+            x = np.concatenate([x, new])
+            v, w, d, typ = (np.concatenate([a, a[highest]]) for a in (v, w, d, typ))
+        moved += abs(extra)
+    new_box = box.copy()
+    new_box[1] = box[0] + length
+    new_box[5] = max(box[5], float((x[:, 2] + d).max()))
+    order = np.lexsort((x[:, 1], x[:, 0]))
+    resized = dict(state)
+    resized.update(ids=np.arange(1, order.size + 1, dtype=np.int32), type=typ[order].astype(np.int8),
+                   x=x[order], v=v[order].astype(np.float32), omega=w[order].astype(np.float32),
+                   diameter=d[order], box=new_box, scene=scene_toml,
+                   resized_from=np.float64(L0), reinserted=np.int64(moved))
+    return resized
+
+
+def save_state(state: dict, path: Path) -> Path:
+    """Write a state dict (as `load_state` returns it) as a compact state."""
+    path = Path(path)
+    np.savez_compressed(path, **{k: state[k] for k in state})
+    return path
