@@ -94,7 +94,12 @@ def _direction(run: RunData) -> str:
 
 
 def _run_of(path: Path) -> str:
-    """SWEEP/POINT of a run directory, its checkpoint or its compact state."""
+    """SWEEP/POINT of a run directory, its checkpoint or its compact state (RUN/state.npz);
+    DIR/FILE.npz of a state file made apart from a run (`chute state --length`, a
+    perturbed copy)."""
+    path = Path(path)
+    if path.suffix == ".npz" and path.name != "state.npz":
+        return "/".join(path.parts[-2:])
     return "/".join(run_dir_of(path).parts[-2:])
 
 

@@ -504,3 +504,19 @@ def test_two_starts_differ_only_beyond_errors_and_the_drift_a_steady_state_may_h
     lo, hi = (float(x) for x in caveat.split("μ_w ")[1].split(",")[0].split("-"))
     assert lo == pytest.approx(0.31, abs=0.01) and hi == pytest.approx(0.35, abs=0.01)
     assert "Table II 0.35" in caveat
+
+
+def test_a_run_started_from_a_state_file_names_the_file(tmp_path):
+    """A run started from a state file made apart from a run (a cut, a perturbed copy)
+    names that file, and its angle makes it a start at the same angle; one started from a
+    run's own state.npz names the run."""
+    from analysis.campaign import _direction, _start
+
+    d = _finished(write_run(tmp_path / "L10" / "theta_deg=21", SyntheticFlow.convective(21.0, noise=0.003, seed=1),
+                            cost_core_hours=0.1), "spc10-cal")
+    (d / "started_from.txt").write_text("/runs/brodu2013-spc10cal-L10/cut-theta_deg=21.npz\n")
+    run = load_campaign([tmp_path / "L10"])[0][1]
+    assert _start(run) == "brodu2013-spc10cal-L10/cut-theta_deg=21.npz" and _direction(run) == "same angle"
+    (d / "started_from.txt").write_text("/runs/brodu2013-spc10cal/theta_deg=20/state.npz\n")
+    run = load_campaign([tmp_path / "L10"])[0][1]
+    assert _start(run) == "brodu2013-spc10cal/theta_deg=20" and _direction(run) == "from below"
