@@ -493,10 +493,10 @@ def _per_run_tables(summaries: list[RunSummary]) -> list[str]:
     return out
 
 
-def scene_caveats(summaries: list[RunSummary], rows: list[Row]) -> list[str]:
+def scene_caveats(summaries: list[RunSummary], rows: list[Row], extra: Sequence[str] = ()) -> list[str]:
     """Markdown lines saying how this sweep differs from the paper's scene and state
-    (inputs that differ, averaging time, runs not steady or not complete): the
-    reader must see this before any number."""
+    (inputs that differ, averaging time, runs not steady or not complete, then the list
+    items of `extra`): the reader must see this before any number."""
     scenes = sorted({str(s.run.scene.get("name", "")) or str(s.run.attr("title", "?")) for s in summaries})
     out = ["## How this sweep differs from the paper", "",
            f"Scene(s): {', '.join(f'`{n}`' for n in scenes)}. Every difference below limits the "
@@ -537,7 +537,7 @@ def scene_caveats(summaries: list[RunSummary], rows: list[Row]) -> list[str]:
         out.append("- errors are block averages over fewer than 5 windows for θ = "
                    + ", ".join(f"{s.run.theta_deg:g}°" for s in few)
                    + ": such a standard error is itself uncertain by a factor of 2 or more.")
-    return out + [""]
+    return out + list(extra) + [""]
 
 
 def _numerics_caveats(summaries: list[RunSummary]) -> list[str]:
@@ -724,7 +724,7 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = ()) -> 
                     "for a single window; the larger of block and autocorrelation errors for "
                     "time-series means). \"not measured\" means this sweep's data does not give "
                     "the quantity; nothing is filled in.", ""]
-    L += scene_caveats(summaries, rows)[:-1] + list(caveats) + [""]
+    L += scene_caveats(summaries, rows, caveats)
     L += ["## Runs", "", "| θ [deg] | regime | why | outcome (run) | complete | n_grains | seed | base | "
           "side walls | windows averaged | cost [core-h] | CPU received [h] |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|"]

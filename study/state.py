@@ -28,6 +28,7 @@ its positions and velocities.
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -113,15 +114,9 @@ def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:
     return Path(path)
 
 
-def _n_grains_at(state: dict, length: float) -> tuple[int, str]:
-    """The number of flowing grains the state's own scene makes at periodic length
-    `length` (its mass holdup), and that scene's TOML."""
-    from .scene import Scene
-    import tomllib
-
-    scene = Scene.from_dict(tomllib.loads(str(state["scene"])))
-    resized = scene.replace(**{"channel.L": float(length)})
-    return resized.n_grains, resized.to_toml()
+def _scene_of(state: dict) -> Scene:
+    """The resolved scene a compact state embeds."""
+    return Scene.from_dict(tomllib.loads(str(state["scene"])))
 
 
 def _seam_overlaps(x: np.ndarray, radius: np.ndarray, length: float) -> np.ndarray:
@@ -139,11 +134,14 @@ def _seam_overlaps(x: np.ndarray, radius: np.ndarray, length: float) -> np.ndarr
     return right[np.unique(np.nonzero(gap < -SEAM_OVERLAP)[0])]
 
 
-def _top_layer(n: int, diameter: np.ndarray, box: np.ndarray, z_floor: float,
-               side_walls: bool) -> np.ndarray:
-    """Centres for `n` grains on a square lattice of spacing 1.05 max(diameter), in
-    layers from `z_floor` up, across the box in x and y (clear of side walls)."""
+def _above_surface(n: int, x: np.ndarray, diameter: np.ndarray, xy: np.ndarray,
+                   side_walls: bool) -> np.ndarray:
+    """Centres for `n` grains in a loose layer above the grains (x, diameter): a square
+    lattice of spacing 1.05 max(diameter), in layers from 0.5 D above their highest
+    surface up, across xy = (xlo, xhi, ylo, yhi) (clear of side walls)."""
+    z_floor = float((x[:, 2] + diameter / 2.0).max()) + 0.5
     a = 1.05 * float(diameter.max())
+    box = xy
     margin = 0.5 * a if side_walls else 0.0
     nx = max(int((box[1] - box[0]) // a), 1)
     ny = max(int((box[3] - box[2] - 2 * margin) // a), 1)
@@ -167,7 +165,8 @@ def resize_state(state: dict, length: float) -> dict:
     x = np.array(state["x"], dtype=float)
     v, w = np.array(state["v"]), np.array(state["omega"])
     d, typ = np.array(state["diameter"], dtype=float), np.array(state["type"])
-    n_target, scene_toml = _n_grains_at(state, length)
+    scene = _scene_of(state).replace(**{"channel.L": length})
+    n_target, side_walls = scene.n_grains, scene.channel.side_walls
     multiple = length / L0
     moved = 0
     if length > L0 * (1 + 1e-12):
@@ -209,12 +208,7 @@ def resize_state(state: dict, length: float) -> dict:
         x, v, w, d, typ = xk, v[keep], w[keep], d[keep], typ[keep]
         moved = out.size
         if moved:
-            import tomllib
-
-            side_walls = bool(tomllib.loads(scene_toml)["channel"].get("side_walls", True))
-            top = float((x[:, 2] + d / 2.0).max())
-            x[out] = _top_layer(moved, d, np.array([0.0, length, box[2], box[3]]), top + 0.5,
-                                side_walls)
+            x[out] = _above_surface(moved, x, d, np.array([0.0, length, box[2], box[3]]), side_walls)
         x[:, 0] += box[0]
     extra = int(np.count_nonzero(typ == FLOWING)) - n_target
     if extra:  # k copies of a count that rounded the other way than k L's: +-1 grain or so
@@ -223,12 +217,8 @@ def resize_state(state: dict, length: float) -> dict:
         if extra > 0:  # the highest grains, the most dilute, go
             x, v, w, d, typ = (np.delete(a, highest, axis=0) for a in (x, v, w, d, typ))
         else:  # copies of the highest grains join them from above
-            import tomllib
-
-            side_walls = bool(tomllib.loads(scene_toml)["channel"].get("side_walls", True))
-            top = float((x[:, 2] + d / 2.0).max())
-            new = _top_layer(-extra, d, np.array([box[0], box[0] + length, box[2], box[3]]),
-                             top + 0.5, side_walls)
+            new = _above_surface(-extra, x, d, np.array([box[0], box[0] + length, box[2], box[3]]),
+                                 side_walls)
             x = np.concatenate([x, new])
             v, w, d, typ = (np.concatenate([a, a[highest]]) for a in (v, w, d, typ))
         moved += abs(extra)
@@ -239,9 +229,20 @@ def resize_state(state: dict, length: float) -> dict:
     resized = dict(state)
     resized.update(ids=np.arange(1, order.size + 1, dtype=np.int32), type=typ[order].astype(np.int8),
                    x=x[order], v=v[order].astype(np.float32), omega=w[order].astype(np.float32),
-                   diameter=d[order], box=new_box, scene=scene_toml,
+                   diameter=d[order], box=new_box, scene=scene.to_toml(),
                    resized_from=np.float64(L0), reinserted=np.int64(moved))
     return resized
+
+
+def move_above_surface(state: dict, index: np.ndarray) -> dict:
+    """The state with the grains `index` moved into a loose layer above the free surface
+    (`_above_surface`), keeping their diameters, velocities and spins: a local disorder
+    of the flow at constant holdup (campaign perturb.sh; a cut's seam does the same)."""
+    x, d = np.array(state["x"], dtype=float), np.array(state["diameter"], dtype=float)
+    box = np.array(state["box"], dtype=float)
+    x[index] = _above_surface(len(index), x, d, box[:4], _scene_of(state).channel.side_walls)
+    box[5] = max(box[5], float((x[:, 2] + d).max()))
+    return {**state, "x": x, "box": box}
 
 
 def save_state(state: dict, path: Path) -> Path:

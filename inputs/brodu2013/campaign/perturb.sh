@@ -21,16 +21,13 @@ for src in $SRCS; do
     [ -f "$state" ] || .venv/bin/python - "$src/state.npz" "$state" "${N:-244}" <<'PY' || exit
 import sys
 import numpy as np
-from study.state import _top_layer, load_state, save_state
+from study.state import load_state, move_above_surface, save_state
 src, out, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 st = load_state(src)
-x, d, box = np.array(st["x"]), np.array(st["diameter"]), np.array(st["box"], float)
+x, box = np.array(st["x"]), np.array(st["box"], float)
 L = box[1] - box[0]
 pick = np.concatenate([np.argsort((x[:, 0] - s) % L)[:n] for s in (box[0] + L / 4, box[0] + 3 * L / 4)])
-top = float((x[:, 2] + d / 2).max())
-x[pick] = _top_layer(pick.size, d, box[:4], top + 0.5, True)
-box[5] = max(box[5], float((x[:, 2] + d).max()))
-save_state({**st, "x": x, "box": box}, out)
+save_state(move_above_surface(st, pick), out)
 print(f"perturb.sh: {out}: {pick.size} of {len(x)} grains moved above the surface")
 PY
     echo "$(date -Is) spc10-cal $theta deg: $src with two slabs moved on top, for ${DURATION:-300}"
