@@ -10,9 +10,10 @@
 # within 5 % at 21-22 deg on the flat base), into $RUNS/brodu2013-spc10cal-bumpy.
 # WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes).
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 NUM=(); DEF=$RUNS/brodu2013-bumpy
 if [ "${LEVEL:-paper}" = spc10-cal ]; then NUM=("${CAL[@]}"); DEF=$RUNS/brodu2013-spc10cal-bumpy; fi
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.base=bumpy \

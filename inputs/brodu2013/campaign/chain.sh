@@ -7,10 +7,11 @@
 # against the drop, the paper suspects hysteresis there); ANGLES=17,18,19 upward from the
 # complete 17 (the paper's robust direction, from a lower energy). WAIT as in spc10cal.sh.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 # WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes)
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 # CHAIN_FROM=POINT_DIR starts the first angle from that run's newest state (--chain-from),
 # OUT=DIR writes the chain there (upchain.sh: 20 from 19 beside the 20 reached from 21)
 FROM=(); [ -n "${CHAIN_FROM:-}" ] && FROM=(--chain-from "$CHAIN_FROM")

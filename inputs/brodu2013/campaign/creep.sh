@@ -9,20 +9,18 @@
 # (--steady-since 0), into $RUNS/SWEEP-creep/theta_deg=X; each window's KE shows whether
 # it moves on. WAIT=POINT_DIR first waits for that point's complete.json.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 SRCS=${SRCS:-results/brodu2013-spc10cal/theta_deg=19 results/brodu2013-spc10cal-down/theta_deg=19}
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 for src in $SRCS; do
     point=$(basename "$src"); theta=${point#theta_deg=}
     out=$RUNS/$(basename "$(dirname "$src")")-creep/$point
     mkdir -p "$(dirname "$out")"
     [ -f "$out/complete.json" ] && { echo "creep.sh: $out complete"; continue; }
     echo "$(date -Is) spc10-cal $theta deg: continued from $src for ${DURATION:-1000}"
-    nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${CAL[@]}" \
+    run_child nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${CAL[@]}" \
         --set run.until=time --set run.duration=${DURATION:-1000} --set sampling.window=100 --steady-since 0 \
-        --start-from "$src/state.npz" --out "$out" --resume --quiet &
-    child=$!
-    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
-    wait $child || exit
+        --start-from "$src/state.npz" --out "$out" --resume --quiet
 done

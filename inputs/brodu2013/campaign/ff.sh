@@ -10,20 +10,18 @@
 # run never became steady (KE 0.5-0.9 at t = 2383, below the paper settings' ~3), starts
 # from it as the paper's robust direction, a lower energy than the final state's.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 # SRC: the sweep whose states (b) starts from; OUT: where (b) goes (ffdown.sh: the fast branch)
 SRC=${SRC:-$RUNS/brodu2013-spc10cal}
 OUT=${OUT:-$RUNS/brodu2013-ff}
 ANGLES=${ANGLES:-22,23,20}
 # WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes)
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 for theta in ${ANGLES//,/ }; do
     [ -f "$SRC/theta_deg=$theta/complete.json" ] || [ -n "${PARTIAL:-}" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
     echo "$(date -Is) theta_deg=$theta: (b) the paper's settings from $SRC/theta_deg=$theta"
-    nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml \
+    run_child nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml \
         --set channel.theta_deg=16,21,22,23,20,17,19,18 --start-from "$SRC" --out "$OUT" \
-        --only theta_deg=$theta --jobs 1 --quiet &
-    child=$!
-    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
-    wait $child || exit
+        --only theta_deg=$theta --jobs 1 --quiet
 done

@@ -5,9 +5,10 @@
 # [classes.convective.steady]), each from the drop to steady and a 500 average. One core.
 # HOLDUPS=1,3 by default.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=21 \
     --set channel.mass_holdup=${HOLDUPS:-1,3} "${CAL[@]}" \
     --out "${OUT:-$RUNS/brodu2013-holdup}" --jobs 1 --quiet

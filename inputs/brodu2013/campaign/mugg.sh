@@ -7,10 +7,11 @@
 # above a threshold, tells whether both move up (15 arrests, 20 has no rolls). MU sets
 # another mu_gg. WAIT=POINT_DIR first waits for that point's complete.json.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 MU=${MU:-0.4}
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml "${CAL[@]}" \
     --set material.grain_grain.mu=$MU --set channel.theta_deg=${ANGLES:-15,20} \
     --out "${OUT:-$RUNS/brodu2013-spc10cal-mugg$MU}" --jobs 1 --quiet

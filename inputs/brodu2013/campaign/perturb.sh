@@ -8,10 +8,11 @@
 # DURATION (300) as windows of 100 into $RUNS/brodu2013-spc10cal-seam/theta_deg=X-slab-SWEEP.
 # The reinserted grains fall ~1 D: 0.05 m g D per grain, against KE 19-38. WAIT as usual.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 SRCS=${SRCS:-results/brodu2013-spc10cal/theta_deg=19 results/brodu2013-spc10cal-down-creep/theta_deg=19}
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 for src in $SRCS; do
     point=$(basename "$src"); theta=${point#theta_deg=}; sweep=$(basename "$(dirname "$src")")
     out=$RUNS/brodu2013-spc10cal-seam/$point-slab-${sweep#brodu2013-}
@@ -31,10 +32,7 @@ save_state(move_above_surface(st, pick), out)
 print(f"perturb.sh: {out}: {pick.size} of {len(x)} grains moved above the surface")
 PY
     echo "$(date -Is) spc10-cal $theta deg: $src with two slabs moved on top, for ${DURATION:-300}"
-    nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${CAL[@]}" \
+    run_child nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${CAL[@]}" \
         --set run.until=time --set run.duration=${DURATION:-300} --set sampling.window=100 --steady-since 0 \
-        --start-from "$state" --out "$out" --resume --quiet &
-    child=$!
-    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
-    wait $child || exit
+        --start-from "$state" --out "$out" --resume --quiet
 done

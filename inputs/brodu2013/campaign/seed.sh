@@ -6,6 +6,7 @@
 # (cal.sh), whose 2013 realisation is brodu2013-spc10cal; LEVEL=paper the paper's
 # settings (beside brodu2013). WAIT=POINT_DIR first waits for that point's complete.json.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 SEED=${SEED:-7}
 LEVEL=${LEVEL:-spc10-cal}
@@ -14,7 +15,7 @@ case "$LEVEL" in
     paper) CAL=(); OUT=${OUT:-$RUNS/brodu2013-seed$SEED} ;;
     *) echo "seed.sh: LEVEL=$LEVEL: use spc10-cal or paper" >&2; exit 2 ;;
 esac
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml "${CAL[@]}" \
     --set numerics.seed=$SEED --set channel.theta_deg=${ANGLES:-16} \
     --out "$OUT" --jobs 1 --quiet

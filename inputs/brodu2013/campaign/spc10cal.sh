@@ -6,16 +6,14 @@
 # OUT=DIR writes elsewhere (e.g. OUT=$RUNS/brodu2013-spc10cal-drop ONLY=19: 19 from the drop
 # beside the 19 reached by continuation).
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 SWEEP=(inputs/brodu2013/reference.toml "${CAL[@]}"
     --out "${OUT:-$RUNS/brodu2013-spc10cal}" --quiet)
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 [ -n "${ONLY:-}" ] || exec nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --set channel.theta_deg=16,21 --jobs 2
 for theta in $ONLY; do
     echo "$(date -Is) theta_deg=$theta: spc10-cal from the drop"
-    nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --set channel.theta_deg=$theta --jobs 1 &
-    child=$!
-    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
-    wait $child || exit
+    run_child nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --set channel.theta_deg=$theta --jobs 1
 done

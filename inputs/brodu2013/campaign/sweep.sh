@@ -4,15 +4,13 @@
 # angles, which arrest within ~200 sqrt(D/g) and are cheap at the paper's settings);
 # WAIT=DIR waits for DIR/complete.json first (a point running on the core this one takes).
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 SWEEP=(inputs/brodu2013/reference.toml --set channel.theta_deg=16,21,13,14,18,23,20,15,17,19,22
        --out "$RUNS/brodu2013" --quiet)
-if [ -n "${WAIT:-}" ]; then while [ ! -f "$WAIT/complete.json" ]; do sleep 60; done; fi
+wait_for "${WAIT:-}"
 if [ -z "${ONLY:-}" ]; then exec nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --jobs 2; fi
 for theta in $ONLY; do
     echo "$(date -Is) theta_deg=$theta: (a) the paper's settings from the drop"
-    nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --only theta_deg=$theta --jobs 1 &
-    child=$!
-    trap 'kill -TERM $child 2>/dev/null; wait $child; exit 5' TERM INT
-    wait $child || exit
+    run_child nice -n 5 .venv/bin/chute sweep "${SWEEP[@]}" --only theta_deg=$theta --jobs 1
 done
