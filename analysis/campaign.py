@@ -737,6 +737,45 @@ def start_dependence_caveat(rows: list[dict]) -> str:
             "others are in \"Does the final state depend on the start?\" below.")
 
 
+def lineage(run: RunData, by_name: dict[str, RunData]) -> list[RunData]:
+    """The loaded runs `run` descends from, nearest first: the run it started from, the
+    one that started from, and so on to one from the drop. The list ends early where a
+    source is not loaded (`by_name`: SWEEP/POINT to run, as for `chain_offset`)."""
+    out: list[RunData] = []
+    cur = run
+    while _start(cur) != "drop" and len(out) < 50:
+        src, _ = _source(cur, by_name)
+        if src is None:
+            break
+        out.append(src)
+        cur = src
+    return out
+
+
+def selected_start_caveat(best: dict[float, RunData], by_name: dict[str, RunData]) -> str:
+    """A line for the report's "How this sweep differs from the paper": the angles whose
+    selected run did not start from the drop (the paper's protocol), each with the chain
+    of states it came from and whether that chain came down from a steeper angle (a start
+    above the final energy, where the paper suspects hysteresis). '' when every selected
+    run is from the drop."""
+    parts = []
+    for th, run in sorted(best.items()):
+        if _start(run) == "drop":
+            continue
+        chain = lineage(run, by_name)
+        steps = " ← ".join(f"{_level(s)} {s.theta_deg:g}°" for s in chain)
+        end = "the drop" if chain and _start(chain[-1]) == "drop" else f"`{_start(chain[-1] if chain else run)}`"
+        angles = [s.theta_deg for s in chain]
+        way = ("from above" if any(a > th + 1e-6 for a in angles)
+               else "from below" if any(a < th - 1e-6 for a in angles) else "at its own angle")
+        parts.append(f"{th:g}° ({_level(run)} ← {steps + ' ← ' if steps else ''}{end}: {way})")
+    if not parts:
+        return ""
+    return ("- selected runs not started from the drop (the paper's protocol), each with the "
+            "states it came from: " + "; ".join(parts) + ". A chain from above starts above the "
+            "final energy, where the paper suspects hysteresis (selection.md says why each was chosen).")
+
+
 def history_section(rows: list[dict]) -> str:
     """Markdown: per angle and numerics level, the complete runs of the paper's channel
     and Table I that started from different states (the drop, a lower or a higher
@@ -864,8 +903,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .report import write_report
         best = write_best(args.dirs, args.best, loaded, history)
         if any(best.glob("theta_deg=*")):
-            caveat = start_dependence_caveat(rows)
-            write_report(best, appendix=history, caveats=[caveat] if caveat else [])
+            chosen, _ = best_runs(loaded)
+            by_name = {_run_of(r.path): r for _, r in loaded}
+            caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen, by_name)]
+            write_report(best, appendix=history, caveats=[c for c in caveats if c])
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

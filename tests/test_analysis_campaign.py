@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -504,6 +505,39 @@ def test_two_starts_differ_only_beyond_errors_and_the_drift_a_steady_state_may_h
     lo, hi = (float(x) for x in caveat.split("μ_w ")[1].split(",")[0].split("-"))
     assert lo == pytest.approx(0.31, abs=0.01) and hi == pytest.approx(0.35, abs=0.01)
     assert "Table II 0.35" in caveat
+
+
+def test_the_report_names_each_selected_run_not_from_the_drop_with_its_chain(tmp_path):
+    """The selected 18 deg run is the paper's settings from a cheap 18 that came down from
+    a cheap 19 dropped at 19: the caveat gives that chain back to the drop and calls it
+    'from above'; a run from the drop gets no line, and a chain from a lower angle reads
+    'from below'."""
+    from analysis.campaign import best_runs, lineage, selected_start_caveat, _run_of
+
+    def run(sweep, theta, level, src=None, seed=1):
+        d = _finished(write_run(tmp_path / sweep / f"theta_deg={theta:g}",
+                                SyntheticFlow.unidirectional(theta, noise=0.003, seed=seed),
+                                cost_core_hours=0.1), level)
+        if src:
+            (d / "start_source.json").write_text(json.dumps(
+                {"directory": str(tmp_path / src), "time": 500.0, "step": 1, "outcome": "steady"}))
+        return d
+
+    run("cheap", 19.0, "spc10-cal", seed=2)
+    run("down", 18.0, "spc10-cal", src="cheap/theta_deg=19", seed=3)
+    run("paper", 18.0, "paper", src="down/theta_deg=18", seed=4)
+    run("cheap", 16.0, "spc10-cal", seed=5)
+    run("up", 17.0, "spc10-cal", src="cheap/theta_deg=16", seed=6)
+    dirs = [tmp_path / n for n in ("cheap", "down", "paper", "up")]
+    loaded = load_campaign(dirs)
+    best, _ = best_runs(loaded)
+    by_name = {_run_of(r.path): r for _, r in loaded}
+    assert [_run_of(r.path) for r in lineage(best[18.0], by_name)] == ["down/theta_deg=18", "cheap/theta_deg=19"]
+    caveat = selected_start_caveat(best, by_name)
+    assert "18° (paper ← spc10-cal 18° ← spc10-cal 19° ← the drop: from above)" in caveat
+    assert "17° (spc10-cal ← spc10-cal 16° ← the drop: from below)" in caveat
+    assert re.findall(r"(\d+)° \(", caveat) == ["17", "18"]  # 16 and 19 are from the drop
+    assert selected_start_caveat({16.0: best[16.0]}, by_name) == ""
 
 
 def test_a_run_started_from_a_state_file_names_the_file(tmp_path):
