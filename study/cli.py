@@ -382,9 +382,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: subcommands that hand their arguments on to analysis' own parsers (so that `chute
+#: compare --help` lists compare's options, not just "rest")
+DELEGATED = {"figures": cmd_figures, "report": cmd_report, "compare": cmd_compare,
+             "campaign": cmd_campaign}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in DELEGATED:
+        args = argparse.Namespace(command=argv[0], rest=argv[1:], func=DELEGATED[argv[0]])
+    else:
+        args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         # `chute` alone: the demo
         args = parser.parse_args(["run"] + (argv or []))

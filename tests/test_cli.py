@@ -66,3 +66,13 @@ def test_steady_since_zero_counts_every_window(tmp_path):
     with xr.open_dataset(out / "fields.nc") as f:
         assert float(f.attrs["steady_since"]) == 0.0
         assert steady_windows(f) == list(range(f.sizes["window"])) and f.sizes["window"] == 4
+
+
+@pytest.mark.parametrize("command, option", [("compare", "--profiles"), ("campaign", "--best"),
+                                             ("report", "sweep_dir"), ("figures", "--out")])
+def test_delegated_subcommands_show_their_own_options_on_help(command, option):
+    """`chute compare --help` (and the other subcommands handed on to analysis' parsers)
+    lists that command's options, not a bare `rest`, and exits 0."""
+    r = chute(command, "--help")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"usage: chute {command}") and option in r.stdout, r.stdout
