@@ -2,6 +2,7 @@
 
     chute compare REFERENCE CANDIDATE [--out TABLE.md] [--nc TABLE.nc] [--plot KE.png]
                   [--profiles PROFILES.png] [--sigma K]
+                  [--reference-span T0:T1] [--candidate-span T0:T1]
 
 Made for issue 10's verification of the fast-forward protocol: (a) the paper's settings
 from the drop, (b) a cheap level from the drop and then the paper's settings from
@@ -14,6 +15,11 @@ for a single window, trend-aware errors for the kinetic energy):
 
     difference = candidate - reference,  sigma = sqrt(err_ref^2 + err_cand^2),
     agrees     = |difference| <= K sigma   (K = 2 by default).
+
+`--reference-span` / `--candidate-span` average a run over its windows within [T0, T1]
+of its own clock instead (T1 empty: to its last window): an oscillating flow whose KE
+wanders over hundreds of sqrt(D/g) is better measured over every window after its
+transient than over the 500 its steady test picked.
 
 A single window has no window-to-window scatter; its fit errors are what is left, and
 they are smaller than the run-to-run scatter, so a disagreement there is flagged but may
@@ -91,9 +97,27 @@ def _start_note(run: RunData) -> str:
     return "started from the drop"
 
 
+def _span(run: RunData, span: tuple[float, float | None] | None):
+    """(t0, t1) for measure_run (t1 None: the end of the run's last window), or None."""
+    if span is None:
+        return None
+    t0, t1 = span
+    if t1 is None:
+        t1 = float(np.max(run.fields["window_end"].values))
+    return float(t0), float(t1)
+
+
+def _span_note(span) -> str:
+    return "its steady windows" if span is None else f"its windows within t = {span[0]:g}-{span[1]:g}"
+
+
 def compare_runs(reference: str | Path, candidate: str | Path,
-                 sigma: float = DEFAULT_SIGMA) -> xr.Dataset:
-    """The comparison as a Dataset with dim `quantity` (see the module docstring)."""
+                 sigma: float = DEFAULT_SIGMA,
+                 reference_span: tuple[float, float | None] | None = None,
+                 candidate_span: tuple[float, float | None] | None = None) -> xr.Dataset:
+    """The comparison as a Dataset with dim `quantity` (see the module docstring); a span
+    (t0, t1) averages that run over its windows within it (own clock) instead of its
+    steady windows."""
     for d in (reference, candidate):
         if not Path(d).is_dir():
             raise FileNotFoundError(f"{d}: no such run directory")
@@ -102,7 +126,8 @@ def compare_runs(reference: str | Path, candidate: str | Path,
         if r.fields is None:
             raise ValueError(f"{r.path}: no completed averaging window (fields.nc): nothing "
                              f"steady to compare yet")
-    sa, sb = measure_run(ra), measure_run(rb)
+    span_a, span_b = _span(ra, reference_span), _span(rb, candidate_span)
+    sa, sb = measure_run(ra, span=span_a), measure_run(rb, span=span_b)
     keys = [k for k in QUANTITIES if k in sa.estimates and k in sb.estimates]
     va = np.array([sa.estimates[k].value for k in keys])
     ea = np.array([sa.estimates[k].error for k in keys])
@@ -147,6 +172,7 @@ def compare_runs(reference: str | Path, candidate: str | Path,
         "reference_outcome": str(ra.attrs.get("outcome", "")),
         "candidate_outcome": str(rb.attrs.get("outcome", "")),
         "reference_start": _start_note(ra), "candidate_start": _start_note(rb),
+        "reference_averaged_over": _span_note(span_a), "candidate_averaged_over": _span_note(span_b),
         "reference_cpu_hours": _total(ca), "candidate_cpu_hours": _total(cb),
         "reference_cost_chain": json.dumps(ca), "candidate_cost_chain": json.dumps(cb)})
     return ds
@@ -168,13 +194,16 @@ def _fmt(v: float, e: float | None = None) -> str:
 def markdown(ds: xr.Dataset) -> str:
     """The comparison as a Markdown table with its header lines."""
     a, b = ds.attrs["reference"], ds.attrs["candidate"]
+    over_a = ds.attrs.get("reference_averaged_over", "its steady windows")
+    over_b = ds.attrs.get("candidate_averaged_over", "its steady windows")
     lines = [f"Reference: `{a}` ({ds.attrs['reference_start']}; outcome "
              f"{ds.attrs['reference_outcome'] or '?'}, regime {ds.attrs['reference_regime'] or '?'}, "
-             f"{_fmt(ds.attrs['reference_cpu_hours'])} CPU-h)",
+             f"{_fmt(ds.attrs['reference_cpu_hours'])} CPU-h; averaged over {over_a})",
              "",
              f"Candidate: `{b}` ({ds.attrs['candidate_start']}; outcome "
              f"{ds.attrs['candidate_outcome'] or '?'}, regime {ds.attrs['candidate_regime'] or '?'}, "
-             f"{_fmt(ds.attrs['candidate_cpu_hours'])} CPU-h including the runs it started from)",
+             f"{_fmt(ds.attrs['candidate_cpu_hours'])} CPU-h including the runs it started from; "
+             f"averaged over {over_b})",
              "",
              f"Agreement: |candidate - reference| <= {ds.attrs['sigma']:g} standard errors of the "
              f"difference.",
@@ -329,6 +358,18 @@ def plot_profiles(reference, candidate, path) -> Path:
     return path
 
 
+def _parse_span(text: str) -> tuple[float, float | None]:
+    t0, sep, t1 = text.partition(":")
+    try:
+        span = float(t0), (float(t1) if t1.strip() else None)
+    except ValueError:
+        span = None
+    if not sep or span is None or (span[1] is not None and span[1] <= span[0]):
+        raise argparse.ArgumentTypeError(f"{text!r}: give the span as T0:T1 with T1 > T0, or T0: "
+                                         f"(to the last window), e.g. 1100:")
+    return span
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="chute compare", description=__doc__.split("\n\n")[0])
     p.add_argument("reference", help="reference run directory (e.g. the paper's settings)")
@@ -340,9 +381,15 @@ def main(argv=None) -> int:
                    help="also draw both runs' averaged profiles: ν(z), central v_x(z), T(z), v_x(y)")
     p.add_argument("--sigma", type=float, default=DEFAULT_SIGMA,
                    help=f"agreement within this many standard errors (default {DEFAULT_SIGMA:g})")
+    for who in ("reference", "candidate"):
+        p.add_argument(f"--{who}-span", type=_parse_span, metavar="T0:T1",
+                       help=f"average the {who} over its windows within t = T0-T1 of its own "
+                            f"clock [sqrt(D/g)] (T1 empty: to its last window) instead of its "
+                            f"steady windows")
     args = p.parse_args(argv)
     try:
-        ds = compare_runs(args.reference, args.candidate, sigma=args.sigma)
+        ds = compare_runs(args.reference, args.candidate, sigma=args.sigma,
+                          reference_span=args.reference_span, candidate_span=args.candidate_span)
     except (ValueError, FileNotFoundError) as exc:
         p.exit(2, f"chute compare: {exc}\n")
     text = markdown(ds)

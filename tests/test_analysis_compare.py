@@ -157,3 +157,27 @@ def test_profiles_of_two_states_show_where_they_differ(tmp_path):
     empty.mkdir()
     with pytest.raises(ValueError, match="no fields.nc with packing_fraction"):
         plot_profiles(dirs["slow"], empty, png)
+
+
+def test_a_span_averages_only_the_windows_within_it(tmp_path):
+    """A flow whose KE grows linearly, 1 + 0.001 t, over six windows of 100 from t = 2000
+    (its rise, time scale 300, long over): over all of them it averages 3.3, over the last
+    two (t = 2400-2600, `T0:` to the last window) 3.5;
+    the table says which span each run was averaged over. A span with T1 <= T0 is refused
+    with the form it wants."""
+    from analysis.compare import main
+
+    flow = replace(_flow(seed=6), n_windows=6, window=100.0, t_steady=2000.0, kinetic_energy=1.0,
+                   ke_growth=0.001)
+    run = write_run(tmp_path / "grow", flow, cost_core_hours=1.0)
+    ds = compare_runs(run, run, reference_span=(2000.0, 2600.0), candidate_span=(2400.0, None))
+    i = list(ds.quantity.values).index("kinetic_energy")
+    assert float(ds.reference[i]) == pytest.approx(3.3, rel=0.01)
+    assert float(ds.candidate[i]) == pytest.approx(3.5, rel=0.01)
+    assert float(ds.difference[i]) == pytest.approx(0.2, rel=0.05) and int(ds.agrees[i]) == 0
+    assert ds.attrs["candidate_averaged_over"] == "its windows within t = 2400-2600"
+    assert compare_runs(run, run).attrs["reference_averaged_over"] == "its steady windows"
+    assert "averaged over its windows within t = 2400-2600" in markdown(ds)
+    with pytest.raises(SystemExit) as exc:
+        main([str(run), str(run), "--candidate-span", "500:300"])
+    assert exc.value.code == 2

@@ -7,11 +7,15 @@
 # final energy. Each committed final state of SRCS (results/SWEEP/theta_deg=X) goes on at
 # its angle and level for DURATION (1000) as windows of 100, every one kept
 # (--steady-since 0), into $RUNS/SWEEP-creep/theta_deg=X; each window's KE shows whether
-# it moves on. WAIT=POINT_DIR first waits for that point's complete.json.
+# it moves on. LEVEL=paper runs at the paper's settings instead of spc10-cal (e.g.
+# SRCS=results/brodu2013/theta_deg=16: does (a) 16 move on to where (b) 16 sits?).
+# WAIT=POINT_DIR first waits for that point's complete.json.
 cd "$(dirname "$0")/../../.."
 source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
+NUM=("${CAL[@]}"); level=spc10-cal
+if [ "${LEVEL:-spc10-cal}" = paper ]; then NUM=(); level="the paper's settings"; fi
 SRCS=${SRCS:-results/brodu2013-spc10cal/theta_deg=19 results/brodu2013-spc10cal-down/theta_deg=19}
 wait_for "${WAIT:-}"
 for src in $SRCS; do
@@ -19,8 +23,8 @@ for src in $SRCS; do
     out=$RUNS/$(basename "$(dirname "$src")")-creep/$point
     mkdir -p "$(dirname "$out")"
     [ -f "$out/complete.json" ] && { echo "creep.sh: $out complete"; continue; }
-    echo "$(date -Is) spc10-cal $theta deg: continued from $src for ${DURATION:-1000}"
-    run_child nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${CAL[@]}" \
+    echo "$(date -Is) $level $theta deg: continued from $src for ${DURATION:-1000}"
+    run_child nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=$theta "${NUM[@]}" \
         --set run.until=time --set run.duration=${DURATION:-1000} --set sampling.window=100 --steady-since 0 \
         --start-from "$src/state.npz" --out "$out" --resume --quiet
 done
