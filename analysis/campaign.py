@@ -441,15 +441,16 @@ def paper_cost_section(cost: list[dict], total_spent: float) -> str:
 
 
 def write_best(dirs: Sequence[str | Path], out: str | Path,
-               loaded: list[tuple[Path, RunData]] | None = None, history: str = "") -> Path:
+               loaded: list[tuple[Path, RunData]] | None = None, history: str = "",
+               chosen: tuple[dict[float, RunData], dict[float, str]] | None = None) -> Path:
     """A sweep directory `out` of relative symlinks `theta_deg=X` to the best run per
     angle (`best_runs`), with `selection.md` saying which and why (and `history`, the
     markdown of `history_section`, after it: where the chosen run is one of two states);
     `chute report out` then compares the campaign's best reproduction with the paper
-    over every angle."""
+    over every angle. `chosen`: `best_runs`' result, when the caller has it already."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    best, why = best_runs(load_campaign(dirs) if loaded is None else loaded)
+    best, why = chosen if chosen is not None else best_runs(load_campaign(dirs) if loaded is None else loaded)
     for old in out.glob("theta_deg=*"):
         if old.is_symlink():
             old.unlink()
@@ -901,11 +902,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "--states: no complete steady run of the paper's channel")
     if args.best is not None:
         from .report import write_report
-        best = write_best(args.dirs, args.best, loaded, history)
+        chosen = best_runs(loaded)
+        best = write_best(args.dirs, args.best, loaded, history, chosen=chosen)
         if any(best.glob("theta_deg=*")):
-            chosen, _ = best_runs(loaded)
             by_name = {_run_of(r.path): r for _, r in loaded}
-            caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen, by_name)]
+            caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen[0], by_name)]
             write_report(best, appendix=history, caveats=[c for c in caveats if c])
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
