@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ._common import read_start_source, run_dir_of
-from .compare import _total, cost_chain
+from .compare import _total, ancestry, cost_chain, start_time
 from .report import load_targets
 from .rheology import mu_of_I
 from .summary import (RunData, _attr_float, find_runs, load_run, measure_run, run_cpu_hours,
@@ -497,46 +497,29 @@ def variants_note(loaded: list[tuple[Path, RunData]], out: Path) -> list[str]:
 
 
 def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, float | None]:
-    """The loaded run `run` started from and the time of the state it took, on the
-    source's clock: start_source.json's time; for an older `started_from.txt`, the time
-    of its restart file's step in the source's time series, or of its compact state
-    (state.json). (None, None) from the drop; (run or None, None) when unknown."""
+    """The loaded run `run` started from (looked up by SWEEP/POINT in `by_name`) and the
+    time of the state it took, on the source's clock (`compare.start_time`). (None, None)
+    from the drop or when the source is not loaded; (run, None) when its time is unknown."""
     rec = read_start_source(run.path)
     if rec is not None:
-        return by_name.get(_run_of(Path(rec["directory"]))), rec["time"]
-    txt = run.path / "started_from.txt"
-    if not txt.is_file():
+        name = _run_of(Path(rec["directory"]))
+    elif (run.path / "started_from.txt").is_file():
+        name = _run_of(Path((run.path / "started_from.txt").read_text().strip()))
+    else:
         return None, None
-    path = Path(txt.read_text().strip())
-    src = by_name.get(_run_of(path))
-    if src is None:
-        return None, None
-    m = re.fullmatch(r"restart\.(\d+)", path.name)
-    ts = src.timeseries
-    if m and ts is not None and "step" in ts.coords:
-        steps = np.asarray(ts["step"].values, dtype=float)
-        if steps.size and steps[0] <= int(m.group(1)) <= steps[-1]:
-            return src, float(np.interp(int(m.group(1)), steps, np.asarray(ts["t"].values, float)))
-    if path.suffix == ".npz":
-        try:
-            return src, float(json.loads((src.path / "state.json").read_text())["time"])
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    return src, None
+    src = by_name.get(name)
+    return (src, start_time(run, src)) if src is not None else (None, None)
 
 
-def chain_offset(run: RunData, by_name: dict[str, RunData], _depth: int = 0) -> float | None:
+def chain_offset(run: RunData, by_name: dict[str, RunData]) -> float | None:
     """Time since the drop [sqrt(D/g)] at which `run`'s own clock starts: 0 from the drop;
     for a run started from another's state, the source's time then plus the source's
     own offset. `by_name` maps SWEEP/POINT (`_run_of`) to the loaded runs; None when the
     chain cannot be followed (a source not loaded, or a start without its time)."""
-    if read_start_source(run.path) is None and not (run.path / "started_from.txt").is_file():
-        return 0.0
-    src, t = _source(run, by_name)
-    if src is None or t is None or _depth > 50:
+    chain = ancestry(run, lambda r: _source(r, by_name))
+    if _start(chain[-1][0]) != "drop" or any(t is None for _, t in chain[:-1]):
         return None
-    up = chain_offset(src, by_name, _depth + 1)
-    return None if up is None else t + up
+    return float(sum(t for _, t in chain[:-1]))
 
 
 #: line colour per numerics level in the campaign figure (others: the matplotlib cycle)
@@ -742,15 +725,7 @@ def lineage(run: RunData, by_name: dict[str, RunData]) -> list[RunData]:
     """The loaded runs `run` descends from, nearest first: the run it started from, the
     one that started from, and so on to one from the drop. The list ends early where a
     source is not loaded (`by_name`: SWEEP/POINT to run, as for `chain_offset`)."""
-    out: list[RunData] = []
-    cur = run
-    while _start(cur) != "drop" and len(out) < 50:
-        src, _ = _source(cur, by_name)
-        if src is None:
-            break
-        out.append(src)
-        cur = src
-    return out
+    return [r for r, _ in ancestry(run, lambda r: _source(r, by_name))[1:]]
 
 
 def selected_start_caveat(best: dict[float, RunData], by_name: dict[str, RunData]) -> str:

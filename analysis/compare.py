@@ -39,6 +39,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -73,17 +75,66 @@ def _source_dir(run: RunData) -> Path | None:
     return sibling if sibling.is_dir() and sibling.resolve() != run.path.resolve() else None
 
 
-def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
-    """[(directory, CPU hours)] of the run and the runs it started from, newest first."""
-    chain: list[tuple[str, float | None]] = []
+def start_time(run: RunData, src: RunData) -> float | None:
+    """The time, on `src`'s clock, of the state `run` started from: start_source.json's
+    time; for an older `started_from.txt`, the time of its restart file's step in the
+    source's time series, or of its compact state (state.json). None when unknown."""
+    rec = read_start_source(run.path)
+    if rec is not None:
+        return float(rec["time"])
+    txt = run.path / "started_from.txt"
+    if not txt.is_file():
+        return None
+    path = Path(txt.read_text().strip())
+    m = re.fullmatch(r"restart\.(\d+)", path.name)
+    ts = src.timeseries
+    if m and ts is not None and "step" in ts.coords:
+        steps = np.asarray(ts["step"].values, dtype=float)
+        if steps.size and steps[0] <= int(m.group(1)) <= steps[-1]:
+            return float(np.interp(int(m.group(1)), steps, np.asarray(ts["t"].values, float)))
+    if path.suffix == ".npz":
+        try:
+            return float(json.loads((src.path / "state.json").read_text())["time"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    return None
+
+
+def on_disk_source(run: RunData) -> tuple[RunData | None, float | None]:
+    """The run `run` started from, loaded from where its record points (`_source_dir`),
+    and the time of the state it took (`start_time`); (None, None) from the drop or
+    when the source is not found here."""
+    d = _source_dir(run)
+    if d is None:
+        return None, None
+    src = load_run(d)
+    return src, start_time(run, src)
+
+
+def ancestry(run: RunData, source_of: Callable = on_disk_source,
+             limit: int = 50) -> list[tuple[RunData, float | None]]:
+    """[(run, t)] of `run` and the runs it descends from, nearest first: the run itself,
+    the run it started from, the one that started from, and so on. `t` is the time, on
+    the next entry's clock, of the state the entry started from (None for the last
+    entry). `source_of(run)` gives (source run or None, time or None): `on_disk_source`
+    follows the records on disk; `analysis.campaign` looks sources up among the runs it
+    loaded. The walk stops where a source is not found (the drop, or a source
+    elsewhere: the caller tells them apart with the last entry's records), at a run
+    seen before, or after `limit` sources."""
+    chain: list[tuple[RunData, float | None]] = []
     seen = set()
     cur: RunData | None = run
-    while cur is not None and str(cur.path.resolve()) not in seen:
+    while cur is not None and str(cur.path.resolve()) not in seen and len(chain) <= limit:
         seen.add(str(cur.path.resolve()))
-        chain.append((str(cur.path), run_cpu_hours(cur)))
-        src = _source_dir(cur)
-        cur = load_run(src) if src is not None else None
+        src, t = source_of(cur)
+        chain.append((cur, t if src is not None else None))
+        cur = src
     return chain
+
+
+def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
+    """[(directory, CPU hours)] of the run and the runs it started from, newest first."""
+    return [(str(r.path), run_cpu_hours(r)) for r, _ in ancestry(run)]
 
 
 def _start_note(run: RunData) -> str:
@@ -239,19 +290,10 @@ _AGREES = {1: "yes", 0: "**no**", -1: "n/a"}
 def _chain(run: RunData) -> list[tuple[RunData, float]]:
     """[(run, offset)] of a run and the runs it started from, oldest first, with each
     run's time offset on the oldest one's clock (a run started from another at that
-    run's time t0 has offset t0 + the other's offset)."""
-    chain, seen = [], set()
-    cur: RunData | None = run
-    while cur is not None and str(cur.path.resolve()) not in seen:
-        seen.add(str(cur.path.resolve()))
-        chain.append(cur)
-        src = _source_dir(cur)
-        cur = load_run(src) if src is not None else None
-    chain.reverse()
+    run's time t0 has offset t0 + the other's offset; an unknown t0 counts 0)."""
     out, offset = [], 0.0
-    for k, r in enumerate(chain):
-        if k > 0:
-            offset += read_start_source(r.path)["time"]
+    for r, t in reversed(ancestry(run)):
+        offset += t or 0.0
         out.append((r, offset))
     return out
 

@@ -121,6 +121,12 @@ def test_ke_figure_puts_each_run_on_the_clock_of_its_drop(tmp_path):
     runs = [load_run(p) for p in (cheap, cheap2, ff, lost)]
     by_name = {f"{p.parent.name}/{p.name}": r for p, r in zip((cheap, cheap2, ff, lost), runs)}
     assert [chain_offset(r, by_name) for r in runs] == [0.0, pytest.approx(60.0), pytest.approx(90.0), None]
+    # chute compare --plot follows the same chain from the records on disk: one clock
+    # (it raised on the started_from.txt link before the walkers were one)
+    from analysis.compare import _chain, cost_chain
+    assert [(r.path.parent.name, t0) for r, t0 in _chain(runs[2])] == [
+        ("cheap", 0.0), ("cheap2", pytest.approx(60.0)), ("ff", pytest.approx(90.0))]
+    assert [d for d, _ in cost_chain(runs[2])] == [str(ff), str(cheap2), str(cheap)]
     fig = plot_ke_histories(runs, load_targets()["setup"])
     (ax,) = [a for a in fig.axes if a.get_visible()]  # one angle: one panel
     starts = sorted(line.get_xdata()[0] for line in ax.get_lines())
