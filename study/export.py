@@ -251,6 +251,7 @@ def _averaging(run_dir: Path, dt: float) -> tuple[float, float] | None:
 
 def status_table(rows: list[dict[str, Any]]) -> str:
     """The markdown table of status.md."""
+    from .sweep import finished_outcome
     lines = ["| point | state | t reached [sqrt(D/g)] | outcome | KE per grain, last 10 [m g D] "
              "| steady-state test | CPU-s | files |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -258,7 +259,9 @@ def status_table(rows: list[dict[str, Any]]) -> str:
         ke = r.get("kinetic_energy")
         ke = "" if ke is None else f"{ke[1]:.3g} (to t = {ke[0]:g})"
         cpu = "" if r.get("cpu_seconds") is None else f"{r['cpu_seconds']:,.0f}"
-        lines.append(f"| `{r['name']}` | {r['state']} | {t} | {r.get('outcome') or ''} | {ke} "
+        outcome = (finished_outcome(r.get("outcome")) if r["state"] == "complete"
+                   else r.get("outcome") or "")
+        lines.append(f"| `{r['name']}` | {r['state']} | {t} | {outcome} | {ke} "
                      f"| {r.get('drift') or ''} | {cpu} | {', '.join(r.get('files', []))} |")
     return "\n".join(lines) + "\n"
 

@@ -397,7 +397,8 @@ class _Point:
                            f"ETA {eta}")
         if self.state == "complete":
             rec = _read_json(self.dir / "complete.json") or {}
-            return head + f"complete: outcome {rec.get('outcome', '?')} at t = {rec.get('time', 0):g}"
+            return head + (f"complete: outcome {finished_outcome(rec.get('outcome'))} "
+                           f"at t = {rec.get('time', 0):g}")
         if self.state == "stopped":
             return head + f"stopped at t = {_checkpoint_time(self.dir):g}, checkpoint written (resumable)"
         if self.state == "failed":
@@ -579,6 +580,16 @@ def write_slurm(root: Path, names: list[str], **kw) -> int:
     return 0
 
 
+def finished_outcome(outcome: str | None) -> str:
+    """How a complete point's outcome reads in the progress line, --collect and
+    status.md: "running" (complete.json of a run that reached run.duration without a
+    verdict, e.g. `run.until = "time"`) is "no verdict at run.duration", not a run in
+    progress."""
+    if outcome == "running":
+        return "no verdict at run.duration"
+    return outcome or "?"
+
+
 # ------------------------------------------------------------------ --collect DIR
 
 def point_status(d: Path) -> dict:
@@ -635,7 +646,7 @@ def collect(root: Path, export: Path | None = None) -> int:
     say(f"chute sweep: {root}: {len(rows)} point(s)")
     for i, r in enumerate(rows):
         if r["state"] == "complete":
-            what = f"complete: outcome {r['outcome']} at t = {r['time']:g}"
+            what = f"complete: outcome {finished_outcome(r['outcome'])} at t = {r['time']:g}"
         elif r["state"] == "partial":
             what = f"unfinished: checkpoint at t = {r['time']:g} of {r['duration']:g}"
         else:

@@ -373,6 +373,18 @@ def test_status_says_when_a_partial_point_was_found_steady():
     assert steady_note(None) is None
 
 
+def test_status_of_a_point_that_ended_at_its_duration_without_a_verdict():
+    """complete.json of a `run.until = "time"` run with no verdict records "running";
+    status.md says it ended without one, while an unfinished point is still running."""
+    from study.export import status_table
+
+    table = status_table([{"name": "a", "state": "complete", "time": 300.0, "outcome": "running"},
+                          {"name": "b", "state": "partial", "time": 10.0, "outcome": "running"},
+                          {"name": "c", "state": "complete", "time": 900.0, "outcome": "steady"}])
+    rows = {line.split("|")[1].strip(" `"): line.split("|")[4].strip() for line in table.splitlines()[2:]}
+    assert rows == {"a": "no verdict at run.duration", "b": "running", "c": "steady"}
+
+
 def test_points_file_keeps_the_points_of_earlier_commands(tmp_path):
     prepare(tmp_path, plan(DEMO, ["channel.theta_deg=20,22"]))
     prepare(tmp_path, plan(DEMO, ["channel.theta_deg=22,24"]))  # e.g. --chain from 22
