@@ -7,20 +7,18 @@
 # 2. then the 22 deg spc10-cal point from the drop (the angle-continuation reference).
 # SIGTERM stops what runs (it checkpoints); running it again resumes.
 cd "$(dirname "$0")/../../.."
+source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
-while [ -n "${WAIT:-}" ] && [ ! -f "$RUNS/brodu2013-spc10cal/theta_deg=16/complete.json" ]; do sleep 60; done
+[ -n "${WAIT:-}" ] && wait_for "$RUNS/brodu2013-spc10cal/theta_deg=16"
 out=$RUNS/brodu2013-spc10cal-avg/theta_deg=21
 mkdir -p "$(dirname "$out")"
-trap 'kill -TERM $child 2>/dev/null; wait; exit 5' TERM INT
 if [ ! -f "$out/complete.json" ]; then
     echo "$(date -Is) spc10-cal 21 deg: second average from $RUNS/brodu2013-spc10cal/theta_deg=21"
-    nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=21 "${CAL[@]}" \
+    run_child nice -n 5 .venv/bin/chute run inputs/brodu2013/reference.toml --set channel.theta_deg=21 "${CAL[@]}" \
         --set run.until=time --set run.duration=500 --set sampling.window=100 --steady-since 0 \
-        --start-from results/brodu2013-spc10cal/theta_deg=21/state.npz --out "$out" --resume --quiet &
-    child=$!; wait $child || exit
+        --start-from results/brodu2013-spc10cal/theta_deg=21/state.npz --out "$out" --resume --quiet
 fi
 echo "$(date -Is) spc10-cal 22 deg from the drop"
-nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=22,23 "${CAL[@]}" \
-    --only theta_deg=22 --out "$RUNS/brodu2013-spc10cal-drop" --jobs 1 --quiet &
-child=$!; wait $child
+run_child nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.theta_deg=22,23 "${CAL[@]}" \
+    --only theta_deg=22 --out "$RUNS/brodu2013-spc10cal-drop" --jobs 1 --quiet
