@@ -232,6 +232,12 @@ def cmd_campaign(args) -> int:
     return main(args.rest)
 
 
+def cmd_history(args) -> int:
+    from analysis.history import main
+
+    return main(args.rest)
+
+
 def cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
@@ -323,6 +329,11 @@ def build_parser() -> argparse.ArgumentParser:
     cg.add_argument("rest", nargs=argparse.REMAINDER)
     cg.set_defaults(func=cmd_campaign)
 
+    ch = sub.add_parser("history", help="a run's kinetic energy by time and its averaging windows "
+                                        "(KE, wall friction, surface curvature): is it still moving?")
+    ch.add_argument("rest", nargs=argparse.REMAINDER)
+    ch.set_defaults(func=cmd_history)
+
     s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
     _add_scene_args(s, optional=True)
     s.set_defaults(scene=None)
@@ -385,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
 #: subcommands that hand their arguments on to analysis' own parsers (so that `chute
 #: compare --help` lists compare's options, not just "rest")
 DELEGATED = {"figures": cmd_figures, "report": cmd_report, "compare": cmd_compare,
-             "campaign": cmd_campaign}
+             "campaign": cmd_campaign, "history": cmd_history}
 
 
 def main(argv: list[str] | None = None) -> int:

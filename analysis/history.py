@@ -1,0 +1,185 @@
+"""How a run got where it is (`chute history`): its kinetic energy per bin of time and,
+per averaging window, the observables that tell one state from another.
+
+    chute history RUN [RUN ...] [--every DT] [--last N] [--chain]
+
+For a long run in progress (a campaign point, a continuation) the question is rarely
+"what is its average" and mostly "is it still moving, and towards what": the table of
+the kinetic energy per grain in bins of DT [sqrt(D/g)] (default: a round bin giving at
+most `--last` rows over the run) answers the first; the window table (each averaging
+window's KE, global wall friction mu_w and free-surface curvature, the three that tell
+the campaign's states apart; `*` marks the windows the steady average uses) answers the
+second. `--chain` first lists the runs this one started from (the drop first), each
+with its span on the drop's clock, so a continuation's numbers read against the run
+it continues. A RUN without timeseries.nc that holds point directories (a sweep) is
+expanded to them.
+
+Reads what the run has written so far: timeseries.nc and fields.nc are rewritten at
+every checkpoint, so a running point shows up to its newest checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ._common import steady_windows
+from .compare import _chain
+from .summary import TIMESERIES_FILE, RunData, load_run
+
+#: bin widths `--every` picks from by default [sqrt(D/g)]
+ROUND_BINS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0)
+
+
+def default_bin(duration: float, rows: int) -> float:
+    """The smallest of ROUND_BINS that covers `duration` in at most `rows` bins."""
+    for b in ROUND_BINS:
+        if duration / b <= rows:
+            return b
+    return ROUND_BINS[-1]
+
+
+def energy_bins(run: RunData, every: float | None = None, rows: int = 12) -> list[tuple[float, float, float, float]]:
+    """[(t0, t1, mean KE, std KE)] of the run's kinetic energy per grain in bins of
+    `every` (default `default_bin` over the whole series), the last `rows` of them
+    (0: all). The last bin ends at the series' end (it may be partial)."""
+    ts = run.timeseries
+    if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
+        return []
+    t = np.asarray(ts["t"].values, dtype=float)
+    ke = np.asarray(ts["kinetic_energy"].values, dtype=float)
+    every = every or default_bin(float(t[-1] - t[0]), rows or 12)
+    k = np.floor((t - 0.0) / every + 1e-9).astype(int)
+    out = []
+    for b in np.unique(k):
+        sel = (k == b) & np.isfinite(ke)
+        if not sel.any():
+            continue
+        out.append((b * every, min((b + 1) * every, float(t[-1])),
+                    float(ke[sel].mean()), float(ke[sel].std())))
+    return out[-rows:] if rows else out
+
+
+def tail_energy(run: RunData, span: float = 100.0) -> tuple[float, float] | None:
+    """(mean kinetic energy per grain over the last `span` of the series, the span
+    actually covered), or None without a series."""
+    ts = run.timeseries
+    if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
+        return None
+    t = np.asarray(ts["t"].values, dtype=float)
+    sel = t >= t[-1] - span
+    return float(np.nanmean(np.asarray(ts["kinetic_energy"].values, dtype=float)[sel])), float(t[-1] - t[sel][0])
+
+
+def window_rows(run: RunData, rows: int = 12) -> list[dict]:
+    """Per averaging window of fields.nc (the last `rows`; 0: all): start, end, whether
+    the steady average uses it, its kinetic energy per grain, global wall friction and
+    free-surface curvature (NaN when not measurable)."""
+    from . import profiles
+
+    f = run.fields
+    if f is None or "window" not in f.dims or f.sizes["window"] == 0:
+        return []
+    steady = set(steady_windows(f))
+    out = []
+    for i in range(f.sizes["window"]):
+        w = f.isel(window=slice(i, i + 1))
+        try:
+            curv = float(profiles.surface_shape(w)["surface_curvature"])
+        except (KeyError, ValueError, IndexError):
+            curv = math.nan
+
+        def val(name):
+            return float(f[name].values[i]) if name in f else math.nan
+        out.append({"start": float(f.window_start.values[i]), "end": float(f.window_end.values[i]),
+                    "steady": i in steady, "kinetic_energy": val("kinetic_energy"),
+                    "wall_friction": val("wall_friction"), "surface_curvature": curv})
+    return out[-rows:] if rows else out
+
+
+def _level(run: RunData) -> str:
+    """The numerics level run_info.json names (`paper`, `spc10-cal`, ...), or '?'."""
+    return str(run.info.get("fidelity_level", "?"))
+
+
+def _outcome(run: RunData) -> str:
+    for a in (run.fields.attrs if run.fields is not None else {}, run.timeseries.attrs
+              if run.timeseries is not None else {}):
+        if a.get("outcome"):
+            return str(a["outcome"])
+    return "?"
+
+
+def _t_end(run: RunData) -> float:
+    ts = run.timeseries
+    return float(ts["t"].values[-1]) if ts is not None and ts["t"].size else math.nan
+
+
+def history_text(run: RunData, every: float | None = None, rows: int = 12, chain: bool = False) -> str:
+    """The text `chute history` prints for one run."""
+    lines = [f"{run.path}: {_level(run)}, t = {_t_end(run):g} sqrt(D/g), outcome {_outcome(run)}"]
+    if chain:
+        links = _chain(run)
+        if len(links) > 1:
+            lines.append("  started from (the drop's clock):")
+            for r, t0 in links[:-1]:
+                last = tail_energy(r)
+                ke = f", KE {last[0]:.3g} over its last {last[1]:.0f}" if last else ""
+                lines.append(f"    {r.path.parent.name}/{r.path.name}: t = {t0:g}-{t0 + _t_end(r):g}"
+                             f" ({_level(r)}, {_outcome(r)}{ke})")
+            lines.append(f"  this run: t = {links[-1][1]:g}-{links[-1][1] + _t_end(run):g} on that clock")
+    bins = energy_bins(run, every, rows)
+    if bins:
+        lines += ["  kinetic energy per grain [m g D] by time [sqrt(D/g)]:",
+                  "    " + "  ".join(f"{t0:g}-{t1:g}: {m:.3g}±{s:.2g}" for t0, t1, m, s in bins[:4])]
+        for k in range(4, len(bins), 4):
+            lines.append("    " + "  ".join(f"{t0:g}-{t1:g}: {m:.3g}±{s:.2g}" for t0, t1, m, s in bins[k:k + 4]))
+    else:
+        lines.append("  no kinetic energy recorded yet")
+    wins = window_rows(run, rows)
+    if wins:
+        lines += ["  averaging windows (* in the steady average):",
+                  "    window [sqrt(D/g)]   KE [m g D]   mu_w     surface curvature [D]"]
+        for w in wins:
+            lines.append(f"    {'*' if w['steady'] else ' '}{w['start']:8g}-{w['end']:<8g}  "
+                         f"{w['kinetic_energy']:10.4g}   {w['wall_friction']:.4f}   {w['surface_curvature']:+.2f}")
+    return "\n".join(lines)
+
+
+def expand(paths) -> list[Path]:
+    """Run directories of `paths`: each one with timeseries.nc, or else its point
+    subdirectories that have one (a sweep)."""
+    out = []
+    for p in map(Path, paths):
+        if (p / TIMESERIES_FILE).is_file():
+            out.append(p)
+        else:
+            out += sorted(d for d in p.glob("*") if (d / TIMESERIES_FILE).is_file())
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="chute history", description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", help="run directories (or sweep directories: each point)")
+    p.add_argument("--every", type=float, metavar="DT",
+                   help="bin width of the kinetic energy table [sqrt(D/g)] (default: a round "
+                        "width giving at most --last bins over the run)")
+    p.add_argument("--last", type=int, default=12, metavar="N",
+                   help="show the last N bins and windows (0: all; default 12)")
+    p.add_argument("--chain", action="store_true",
+                   help="first list the runs each run started from, on the drop's clock")
+    args = p.parse_args(argv)
+    if args.every is not None and not args.every > 0:
+        p.exit(2, f"chute history: --every {args.every:g}: the bin width must be > 0\n")
+    if args.last < 0:
+        p.exit(2, f"chute history: --last {args.last}: give a number of rows >= 0 (0: all)\n")
+    runs = expand(args.runs)
+    if not runs:
+        p.exit(2, f"chute history: no {TIMESERIES_FILE} in {', '.join(args.runs)} (nor in "
+                  f"their subdirectories): give a run or sweep directory\n")
+    for k, d in enumerate(runs):
+        print(("\n" if k else "") + history_text(load_run(d), args.every, args.last, args.chain))
+    return 0

@@ -1,0 +1,79 @@
+"""chute history: a run's kinetic energy by bins of time and its averaging windows, on
+runs whose numbers are known, and on a continuation, read on the drop's clock."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from analysis.history import default_bin, energy_bins, history_text, window_rows
+from analysis.summary import load_run
+from analysis.synthetic import SyntheticFlow, write_run
+
+from conftest import VENV_BIN
+
+
+def _ramp(run_dir, t_end=100.0, dt=0.1):
+    """KE = 1 + t / 100 per grain: each bin's mean is the ramp at the bin's midpoint."""
+    t = np.arange(0.0, t_end + 1e-9, dt)
+    xr.Dataset({"kinetic_energy": ("t", 1.0 + t / 100.0)}, coords={"t": t}).to_netcdf(
+        run_dir / "timeseries.nc")
+
+
+def test_bins_of_a_ramp_hold_its_midpoint_values(tmp_path):
+    run = write_run(tmp_path / "r", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=1))
+    _ramp(run)
+    bins = energy_bins(load_run(run), every=25.0, rows=0)
+    assert [(t0, t1) for t0, t1, _, _ in bins] == [(0, 25), (25, 50), (50, 75), (75, 100), (100, 100)]
+    # the mean of a linear ramp over a bin is its value at the bin's middle (to one sample)
+    for (t0, t1, m, s), mid in zip(bins[:4], (12.45, 37.45, 62.45, 87.45)):
+        assert m == pytest.approx(1.0 + mid / 100.0, abs=1e-3)
+        assert s == pytest.approx(0.25 / np.sqrt(12), rel=0.02)  # std of a uniform spread of 0.25
+    assert default_bin(100.0, 12) == 10.0 and default_bin(2000.0, 12) == 250.0
+    assert len(energy_bins(load_run(run), rows=3)) == 3
+
+
+def test_windows_report_each_window_wall_friction_and_the_steady_ones(tmp_path):
+    flow = SyntheticFlow.unidirectional(16.0, noise=0.003, seed=2)
+    run = load_run(write_run(tmp_path / "r", flow))
+    rows = window_rows(run, rows=0)
+    f = run.fields
+    assert len(rows) == f.sizes["window"] == flow.n_windows
+    for i, w in enumerate(rows):
+        assert w["wall_friction"] == pytest.approx(float(f.wall_friction[i]))
+        assert w["start"] == pytest.approx(float(f.window_start[i]))
+    from analysis._common import steady_windows
+
+    assert [i for i, w in enumerate(rows) if w["steady"]] == steady_windows(f)
+    # the synthetic unidirectional flow is flat across the width away from the walls' shear
+    # layers; its surface curvature is finite and the global wall friction is the flow's
+    assert all(np.isfinite(w["surface_curvature"]) for w in rows)
+    assert np.mean([w["wall_friction"] for w in rows]) == pytest.approx(flow.wall_friction, rel=0.05)
+
+
+def test_chain_puts_a_continuation_on_the_drop_clock_and_the_cli_reads_a_sweep(tmp_path):
+    src = write_run(tmp_path / "s" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=3))
+    _ramp(src, t_end=300.0)
+    cont = write_run(tmp_path / "c" / "theta_deg=16", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=4))
+    _ramp(cont, t_end=50.0)
+    (cont / "start_source.json").write_text(json.dumps(
+        {"directory": str(src.resolve()), "time": 300.0, "step": 1, "outcome": "steady"}))
+    text = history_text(load_run(cont), chain=True)
+    assert "s/theta_deg=16: t = 0-300" in text
+    # the source's KE over its last 100: the ramp's mean over 200-300
+    assert "KE 3.5 over its last 100" in text
+    assert "this run: t = 300-350 on that clock" in text
+    r = subprocess.run([str(VENV_BIN / "chute"), "history", str(tmp_path / "c"), "--every", "10"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "0-10: 1.05" in r.stdout and "averaging windows" in r.stdout
+    bad = subprocess.run([str(VENV_BIN / "chute"), "history", str(tmp_path / "none")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "no timeseries.nc" in bad.stderr
+    bad = subprocess.run([str(VENV_BIN / "chute"), "history", str(cont), "--every", "0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "bin width must be > 0" in bad.stderr
