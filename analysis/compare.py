@@ -129,6 +129,8 @@ def ancestry(run: RunData, source_of: Callable = on_disk_source,
         src, t = source_of(cur)
         chain.append((cur, t if src is not None else None))
         cur = src
+    if chain and chain[-1][1] is not None:  # stopped at a run seen before, or at the limit
+        chain[-1] = (chain[-1][0], None)
     return chain
 
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ._common import steady_windows
+from .campaign import _level
 from .compare import _chain
 from .summary import TIMESERIES_FILE, RunData, load_run
 
@@ -98,11 +99,6 @@ def window_rows(run: RunData, rows: int = 12) -> list[dict]:
                     "steady": i in steady, "kinetic_energy": val("kinetic_energy"),
                     "wall_friction": val("wall_friction"), "surface_curvature": curv})
     return out[-rows:] if rows else out
-
-
-def _level(run: RunData) -> str:
-    """The numerics level run_info.json names (`paper`, `spc10-cal`, ...), or '?'."""
-    return str(run.info.get("fidelity_level", "?"))
 
 
 def _outcome(run: RunData) -> str:
