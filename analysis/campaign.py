@@ -40,8 +40,8 @@ from ._common import read_start_source, run_dir_of
 from .compare import _total, ancestry, cost_chain, start_time
 from .report import load_targets
 from .rheology import mu_of_I
-from .summary import (RunData, _attr_float, find_runs, load_run, measure_run, run_cpu_hours,
-                      steady_windows_span, time_to_arrest, time_to_steady)
+from .summary import (RunData, _attr_float, find_runs, kinetic_energy_series, load_run, measure_run,
+                      run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
 
 #: (estimate key, column header, digits) of the steady observables in the table
 COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction", 3),
@@ -139,11 +139,10 @@ def _drift(rate, averaged) -> str:
 
 
 def _last_ke(run: RunData) -> str:
-    ts = run.timeseries
-    if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
+    series = kinetic_energy_series(run)
+    if series is None:
         return ""
-    t = np.asarray(ts["t"].values, dtype=float)
-    ke = np.asarray(ts["kinetic_energy"].values, dtype=float)
+    t, ke = series
     return f"{ke[t >= t[-1] - 10.0].mean():.4g} (last 10, t = {t[-1]:.0f})"
 
 

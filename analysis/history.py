@@ -29,7 +29,7 @@ import numpy as np
 from ._common import steady_windows
 from .campaign import _level
 from .compare import _chain
-from .summary import TIMESERIES_FILE, RunData, load_run
+from .summary import TIMESERIES_FILE, RunData, kinetic_energy_series, load_run, tail_energy
 
 #: bin widths `--every` picks from by default [sqrt(D/g)]
 ROUND_BINS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0)
@@ -47,13 +47,12 @@ def energy_bins(run: RunData, every: float | None = None, rows: int = 12) -> lis
     """[(t0, t1, mean KE, std KE)] of the run's kinetic energy per grain in bins of
     `every` (default `default_bin` over the whole series), the last `rows` of them
     (0: all). The last bin ends at the series' end (it may be partial)."""
-    ts = run.timeseries
-    if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
+    series = kinetic_energy_series(run)
+    if series is None:
         return []
-    t = np.asarray(ts["t"].values, dtype=float)
-    ke = np.asarray(ts["kinetic_energy"].values, dtype=float)
+    t, ke = series
     every = every or default_bin(float(t[-1] - t[0]), rows or 12)
-    k = np.floor((t - 0.0) / every + 1e-9).astype(int)
+    k = np.floor(t / every + 1e-9).astype(int)
     out = []
     for b in np.unique(k):
         sel = (k == b) & np.isfinite(ke)
@@ -62,17 +61,6 @@ def energy_bins(run: RunData, every: float | None = None, rows: int = 12) -> lis
         out.append((b * every, min((b + 1) * every, float(t[-1])),
                     float(ke[sel].mean()), float(ke[sel].std())))
     return out[-rows:] if rows else out
-
-
-def tail_energy(run: RunData, span: float = 100.0) -> tuple[float, float] | None:
-    """(mean kinetic energy per grain over the last `span` of the series, the span
-    actually covered), or None without a series."""
-    ts = run.timeseries
-    if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
-        return None
-    t = np.asarray(ts["t"].values, dtype=float)
-    sel = t >= t[-1] - span
-    return float(np.nanmean(np.asarray(ts["kinetic_energy"].values, dtype=float)[sel])), float(t[-1] - t[sel][0])
 
 
 def window_rows(run: RunData, rows: int = 12) -> list[dict]:
@@ -102,11 +90,7 @@ def window_rows(run: RunData, rows: int = 12) -> list[dict]:
 
 
 def _outcome(run: RunData) -> str:
-    for a in (run.fields.attrs if run.fields is not None else {}, run.timeseries.attrs
-              if run.timeseries is not None else {}):
-        if a.get("outcome"):
-            return str(a["outcome"])
-    return "?"
+    return str(run.attr("outcome") or run.info.get("outcome") or "?")
 
 
 def _t_end(run: RunData) -> float:

@@ -115,6 +115,27 @@ def load_run(path: str | Path) -> RunData:
     return RunData(path=path, fields=f, timeseries=t, scene=scene, info=info)
 
 
+def kinetic_energy_series(run: RunData) -> tuple[np.ndarray, np.ndarray] | None:
+    """(t, kinetic energy per grain) of the run's timeseries.nc as float arrays, or None
+    when it has none (no file, no `kinetic_energy`, or no rows yet)."""
+    ts = run.timeseries
+    if ts is None or "kinetic_energy" not in ts or ts["kinetic_energy"].size == 0:
+        return None
+    return (np.asarray(ts["t"].values, dtype=float),
+            np.asarray(ts["kinetic_energy"].values, dtype=float))
+
+
+def tail_energy(run: RunData, span: float = 100.0) -> tuple[float, float] | None:
+    """(mean kinetic energy per grain over the last `span` [sqrt(D/g)] of the series,
+    the span actually covered), or None without a series."""
+    series = kinetic_energy_series(run)
+    if series is None:
+        return None
+    t, ke = series
+    sel = t >= t[-1] - span
+    return float(np.nanmean(ke[sel])), float(t[-1] - t[sel][0])
+
+
 def load_runs(path: str | Path) -> list[RunData]:
     """All runs under `path`, sorted by inclination."""
     runs = [load_run(p) for p in find_runs(path)]

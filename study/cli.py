@@ -192,10 +192,17 @@ def cmd_contact(args) -> int:
     return 0
 
 
-def cmd_figures(args) -> int:
-    from analysis.cli import figures_main
+def _delegate(module: str, name: str = "main"):
+    """A subcommand that hands its arguments on to `module.name(argv)`, one of analysis'
+    own parsers (imported when the subcommand runs: `chute run` never loads them)."""
+    def cmd(args) -> int:
+        import importlib
 
-    return figures_main(args.rest)
+        return getattr(importlib.import_module(module), name)(args.rest)
+    return cmd
+
+
+cmd_figures = _delegate("analysis.cli", "figures_main")
 
 
 def cmd_render(args) -> int:
@@ -214,28 +221,10 @@ def cmd_render(args) -> int:
     return 0
 
 
-def cmd_report(args) -> int:
-    from analysis.cli import report_main
-
-    return report_main(args.rest)
-
-
-def cmd_compare(args) -> int:
-    from analysis.compare import main
-
-    return main(args.rest)
-
-
-def cmd_campaign(args) -> int:
-    from analysis.campaign import main
-
-    return main(args.rest)
-
-
-def cmd_history(args) -> int:
-    from analysis.history import main
-
-    return main(args.rest)
+cmd_report = _delegate("analysis.cli", "report_main")
+cmd_compare = _delegate("analysis.compare")
+cmd_campaign = _delegate("analysis.campaign")
+cmd_history = _delegate("analysis.history")
 
 
 def cmd_sweep(args) -> int:
