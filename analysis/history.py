@@ -34,6 +34,9 @@ from .summary import TIMESERIES_FILE, RunData, kinetic_energy_series, load_run, 
 #: bin widths `--every` picks from by default [sqrt(D/g)]
 ROUND_BINS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0)
 
+#: a last bin with fewer samples joins the one before it
+MIN_BIN_SAMPLES = 3
+
 
 def default_bin(duration: float, rows: int) -> float:
     """The smallest of ROUND_BINS that covers `duration` in at most `rows` bins."""
@@ -46,20 +49,24 @@ def default_bin(duration: float, rows: int) -> float:
 def energy_bins(run: RunData, every: float | None = None, rows: int = 12) -> list[tuple[float, float, float, float]]:
     """[(t0, t1, mean KE, std KE)] of the run's kinetic energy per grain in bins of
     `every` (default `default_bin` over the whole series), the last `rows` of them
-    (0: all). The last bin ends at the series' end (it may be partial)."""
+    (0: all). The last bin ends at the series' end (it may be partial); a last bin of
+    fewer than MIN_BIN_SAMPLES samples joins the one before it (a lone sample's spread
+    of 0 would read as a quiet flow)."""
     series = kinetic_energy_series(run)
     if series is None:
         return []
     t, ke = series
     every = every or default_bin(float(t[-1] - t[0]), rows or 12)
     k = np.floor(t / every + 1e-9).astype(int)
+    groups = [(b, (k == b) & np.isfinite(ke)) for b in np.unique(k)]
+    groups = [(b, sel) for b, sel in groups if sel.any()]
+    if len(groups) > 1 and groups[-1][1].sum() < MIN_BIN_SAMPLES:
+        (b, sel), (_, last) = groups[-2], groups.pop()
+        groups[-1] = (b, sel | last)
     out = []
-    for b in np.unique(k):
-        sel = (k == b) & np.isfinite(ke)
-        if not sel.any():
-            continue
-        out.append((b * every, min((b + 1) * every, float(t[-1])),
-                    float(ke[sel].mean()), float(ke[sel].std())))
+    for i, (b, sel) in enumerate(groups):
+        t1 = float(t[-1]) if i == len(groups) - 1 else min((b + 1) * every, float(t[-1]))
+        out.append((b * every, t1, float(ke[sel].mean()), float(ke[sel].std())))
     return out[-rows:] if rows else out
 
 

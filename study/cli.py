@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -416,6 +417,19 @@ def main(argv: list[str] | None = None) -> int:
         print("chute: aborted; --resume continues from the last periodic checkpoint",
               file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `chute history RUN | head`: the reader has what it wanted
+        _silence_stdout()
+        return 141  # 128 + SIGPIPE, what the shell reports for a tool killed by the pipe
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's flush at exit does not raise
+    BrokenPipeError a second time (the recipe of Python's signal documentation)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor
+        pass
 
 
 if __name__ == "__main__":

@@ -28,13 +28,15 @@ def test_bins_of_a_ramp_hold_its_midpoint_values(tmp_path):
     run = write_run(tmp_path / "r", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=1))
     _ramp(run)
     bins = energy_bins(load_run(run), every=25.0, rows=0)
-    assert [(t0, t1) for t0, t1, _, _ in bins] == [(0, 25), (25, 50), (50, 75), (75, 100), (100, 100)]
+    # t = 100 alone in a fifth bin joins the fourth: no bin of one sample with a spread of 0
+    assert [(t0, t1) for t0, t1, _, _ in bins] == [(0, 25), (25, 50), (50, 75), (75, 100)]
     # the mean of a linear ramp over a bin is its value at the bin's middle (to one sample)
     for (t0, t1, m, s), mid in zip(bins[:4], (12.45, 37.45, 62.45, 87.45)):
         assert m == pytest.approx(1.0 + mid / 100.0, abs=1e-3)
         assert s == pytest.approx(0.25 / np.sqrt(12), rel=0.02)  # std of a uniform spread of 0.25
     assert default_bin(100.0, 12) == 10.0 and default_bin(2000.0, 12) == 250.0
-    assert len(energy_bins(load_run(run), rows=3)) == 3
+    # rows = 3 over 100: bins of 50 (default_bin), two of them once t = 100 joins the second
+    assert [(t0, t1) for t0, t1, _, _ in energy_bins(load_run(run), rows=3)] == [(0, 50), (50, 100)]
 
 
 def test_windows_report_each_window_wall_friction_and_the_steady_ones(tmp_path):

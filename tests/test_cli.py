@@ -28,6 +28,19 @@ def test_contact_json_keys_and_values():
     assert d["steps_per_contact"] == pytest.approx(49.7, rel=1e-2)
 
 
+def test_closed_pipe_is_quiet():
+    """`chute contact | head -0`: a reader that has gone before the output comes is
+    no error of ours: exit 141 (128 + SIGPIPE) without a traceback."""
+    exe = VENV_BIN / "chute"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "study.cli"]
+    p = subprocess.Popen(cmd + ["contact", str(REFERENCE)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    p.stdout.close()  # before the interpreter has started: every write finds no reader
+    err = p.stderr.read()
+    assert p.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
 @pytest.mark.lammps
 def test_contact_measure_json():
     r = chute("contact", str(REFERENCE), "--measure", "--json")
