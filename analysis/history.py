@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import steady_windows
+from ._common import steady_windows, steady_windows_note
 from .campaign import _level
 from .compare import _chain
 from .summary import TIMESERIES_FILE, RunData, kinetic_energy_series, load_run, tail_energy
@@ -128,7 +128,7 @@ def history_text(run: RunData, every: float | None = None, rows: int = 12, chain
         lines.append("  no kinetic energy recorded yet")
     wins = window_rows(run, rows)
     if wins:
-        lines += ["  averaging windows (* in the steady average):",
+        lines += [f"  averaging windows (*: {steady_windows_note(run.fields)}):",
                   "    window [sqrt(D/g)]   KE [m g D]   mu_w     surface curvature [D]"]
         for w in wins:
             lines.append(f"    {'*' if w['steady'] else ' '}{w['start']:8g}-{w['end']:<8g}  "

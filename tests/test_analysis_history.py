@@ -55,6 +55,14 @@ def test_windows_report_each_window_wall_friction_and_the_steady_ones(tmp_path):
     # layers; its surface curvature is finite and the global wall friction is the flow's
     assert all(np.isfinite(w["surface_curvature"]) for w in rows)
     assert np.mean([w["wall_friction"] for w in rows]) == pytest.approx(flow.wall_friction, rel=0.05)
+    # the legend says why the starred windows are the average: a detected steady state, or
+    # (no steady_since) the fallback second half of a run that has none
+    f.attrs["steady_since"] = float(f.window_start[2])
+    assert f"windows 2-{f.sizes['window'] - 1} of {f.sizes['window']}" in history_text(run)
+    assert f"steady since t = {float(f.window_start[2]):.3g}" in history_text(run)
+    f.attrs["steady_since"] = -1.0
+    f.attrs["outcome"] = "running"
+    assert "no steady state detected (outcome 'running'), fallback = second half" in history_text(run)
 
 
 def test_chain_puts_a_continuation_on_the_drop_clock_and_the_cli_reads_a_sweep(tmp_path):
