@@ -195,6 +195,7 @@ def compare_runs(reference: str | Path, candidate: str | Path,
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(va != 0, diff / np.abs(va), np.nan)
         zscore = np.where(err > 0, diff / err, np.where(diff == 0, 0.0, np.inf))
+        zscore = np.where(np.isnan(err) & (diff != 0), np.nan, zscore)  # not told: no z
     told = np.isfinite(err) | (diff == 0)
     agrees = np.where(told, (np.abs(diff) <= sigma * np.nan_to_num(err)).astype(np.int8), -1)
     steady = np.array([k not in NOT_STEADY for k in keys])
@@ -272,7 +273,7 @@ def markdown(ds: xr.Dataset) -> str:
             f"{_fmt(float(r.candidate), float(r.candidate_error))} | "
             f"{_fmt(float(r.difference), float(r.difference_error))} | "
             f"{'' if not math.isfinite(rel) else f'{100 * rel:+.1f} %'} | "
-            f"{float(r.z):+.1f}{'*' if int(r.get('error_one_sided', 0)) else ''} | "
+            f"{_fmt_z(float(r.z))}{'*' if int(r.get('error_one_sided', 0)) else ''} | "
             f"{_AGREES[int(r.agrees)]} |")
     st = ds.where(ds.steady_observable == 1, drop=True)
     n = st.sizes.get("quantity", 0)
@@ -287,6 +288,11 @@ def markdown(ds: xr.Dataset) -> str:
 
 
 _AGREES = {1: "yes", 0: "**no**", -1: "n/a"}
+
+
+def _fmt_z(z: float) -> str:
+    """A z-score, or "—" when neither run has an error (not told)."""
+    return "—" if math.isnan(z) else f"{z:+.1f}"
 
 
 def _chain(run: RunData) -> list[tuple[RunData, float]]:

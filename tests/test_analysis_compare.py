@@ -124,6 +124,10 @@ def test_a_single_window_run_borrows_the_other_runs_error(tmp_path):
     ds = compare_runs(a, d)
     i = list(ds.quantity.values).index("wall_friction")
     assert int(ds.agrees[i]) == -1 and "n/a" in markdown(ds)
+    # ... and it has no z-score (not an infinite one): "—" in the table
+    assert np.isnan(float(ds.z[i])) and float(ds.difference[i]) != 0
+    row = next(r for r in markdown(ds).splitlines() if r.startswith("| wall_friction |"))
+    assert row.split("|")[7].strip() == "—", row
 
 
 def test_profiles_of_two_states_show_where_they_differ(tmp_path):
