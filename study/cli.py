@@ -74,6 +74,12 @@ def cmd_state(args) -> int:
     from .state import compact_run, load_state, resize_state, save_state
 
     src = Path(args.run_dir)
+    if src.suffix != ".npz" and not (src / "checkpoints" / "latest.json").is_file():
+        hint = (f"; its {src / 'state.npz'} is a compact state already (an export point)"
+                if (src / "state.npz").is_file() else
+                ": give a run directory (a run writes one every run.checkpoint_every) or a .npz state")
+        print(f"chute state: {src} has no checkpoint (checkpoints/latest.json){hint}", file=sys.stderr)
+        return 2
     if args.length is None:
         if src.suffix == ".npz":
             print(f"chute state: {src} is a compact state already; give --length L to resize it",

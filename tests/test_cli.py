@@ -90,3 +90,14 @@ def test_delegated_subcommands_show_their_own_options_on_help(command, option):
     r = chute(command, "--help")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"usage: chute {command}") and option in r.stdout, r.stdout
+
+
+def test_state_of_a_directory_without_a_checkpoint_says_so(tmp_path):
+    """`chute state DIR` with no checkpoint: exit 2 naming the missing file and what to give
+    (not a traceback); an export point is told its state.npz is a compact state already."""
+    r = chute("state", str(tmp_path))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "has no checkpoint (checkpoints/latest.json)" in r.stderr and ".npz state" in r.stderr
+    (tmp_path / "state.npz").write_bytes(b"")
+    r = chute("state", str(tmp_path))
+    assert r.returncode == 2 and "is a compact state already" in r.stderr, r.stderr
