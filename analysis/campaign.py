@@ -586,6 +586,11 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
 DIRECTION_MARKERS = {"drop": "o", "from below": "^", "from above": "v", "same angle": "s"}
 
 
+#: arrested runs are drawn in the energy panel at this fraction of the lowest flowing
+#: state's kinetic energy (they have none to put on a log axis)
+ARRESTED_FLOOR = 0.3
+
+
 def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | None = None):
     """The figure of `--states`: every complete steady (or oscillating) run of the
     paper's channel and Table I against θ, its kinetic energy (log) and its global wall
@@ -595,7 +600,10 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
     paper's global μ(I) plane (Sec. VI), labelled with its angle, beside the paper's
     fitted curve of each branch (`rheology`: targets.toml [rheology], branch -> {mu_s,
     mu_2, I_0}): states of one angle on one increasing μ(I) curve would have their μ_eff
-    in the order of their <I>. Returns the figure, or None when no run qualifies."""
+    in the order of their <I>. Complete arrested runs are hollow markers at a floor of the
+    energy panel (ARRESTED_FLOOR below the lowest flowing state): where an angle flows
+    from one start and stops from another, the arrest threshold depends on the start.
+    Returns the figure, or None when no run qualifies."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -604,7 +612,9 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
     done = [r for r in rows if r["state"] == "complete" and r["outcome"] in ("steady", "oscillating")
             and r["_reference_scene"] and r.get("_kinetic_energy") is not None
             and np.isfinite(r["_kinetic_energy"].value)]
-    if not done:
+    arrested = [r for r in rows if r["state"] == "complete" and r["outcome"] == "arrested"
+                and r["_reference_scene"]]
+    if not done and not arrested:
         return None
     fig, (a_ke, a_mu, a_mi) = plt.subplots(1, 3, figsize=(15, 4.3), constrained_layout=True)
     others = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"][1:])
@@ -631,6 +641,22 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
                           yerr=[me.error if np.isfinite(me.error) else 0.0], **style)
             a_mi.annotate(f"{r['theta']:g}", (i.value, me.value), textcoords="offset points",
                           xytext=(4, 3), fontsize=6, color=style["color"])
+    if arrested:
+        # no energy to draw on a log axis: at a floor below every flowing state, hollow,
+        # so an angle that flows from one start and stops from another shows both
+        floor = ARRESTED_FLOOR * min([r["_kinetic_energy"].value for r in done] or [1.0])
+        a_ke.axhline(floor, color="0.6", lw=0.8, ls=":", label="arrested (drawn at this floor)")
+        at_theta: dict[float, int] = {}
+        for r in sorted(arrested, key=lambda r: (r["level"], r["_direction"], r["theta"])):
+            k = at_theta[r["theta"]] = at_theta.get(r["theta"], -1) + 1  # rings, not one on another
+            if r["level"] not in colors:
+                colors[r["level"]] = next(others, "tab:blue")
+            color = colors[r["level"]]
+            key = (r["level"], r["_direction"])
+            a_ke.plot([r["theta"]], [floor], color=color, marker=DIRECTION_MARKERS[r["_direction"]],
+                      ms=6 + 4 * k, ls="none", mfc="none",
+                      label=f"{r['level']}, {r['_direction']}" if key not in seen else None)
+            seen.add(key)
     if rheology:
         lo, hi = a_mi.get_xlim() if a_mi.has_data() else (0.01, 1.0)
         grid = np.linspace(max(lo, 1e-3), hi, 200)
@@ -653,7 +679,8 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
     a_ke.legend(fontsize=7, frameon=False)
     a_mu.legend(fontsize=7, frameon=False)
     fig.suptitle("steady states of the paper's channel per angle, by start "
-                 "(o drop, ^ from a lower angle, v from a higher, □ same angle)", fontsize=10)
+                 "(o drop, ^ from a lower angle, v from a higher, □ same angle; hollow at the dotted "
+                 "floor: arrested)", fontsize=10)
     return fig
 
 

@@ -474,6 +474,23 @@ def test_states_figure_places_each_start_at_its_angle_and_energy(tmp_path):
         np.testing.assert_allclose(y, p["mu_s"] + (p["mu_2"] - p["mu_s"]) * x / (x + p["I_0"]), rtol=1e-12)
         assert x.min() <= min(i for i, _ in pts) and x.max() >= max(i for i, _ in pts)
     assert plot_states([], {}) is None
+    # an arrested run (no energy for the log axis) is a hollow marker of its start at the
+    # floor ARRESTED_FLOOR x the lowest flowing state's energy, under the line of that floor
+    from analysis.campaign import ARRESTED_FLOOR
+
+    d = _finished(write_arrested_run(tmp_path / "stop" / "theta_deg=17", theta_deg=17.0),
+                  "spc10-cal", outcome="arrested")
+    dirs.append(d.parent)
+    rows = campaign_rows(dirs, load_campaign(dirs))
+    assert {r["run"]: r["outcome"] for r in rows}["stop/theta_deg=17"] == "arrested"
+    a_ke = plot_states(rows, {18.0: 0.35, 19.0: 0.36}, rheology).axes[0]
+    floor = ARRESTED_FLOOR * min(r["_kinetic_energy"].value for r in rows if r["outcome"] != "arrested")
+    hollow = [(float(line.get_xdata()[0]), float(line.get_ydata()[0])) for line in a_ke.get_lines()
+              if line.get_marker() == "o" and line.get_markerfacecolor() == "none"]
+    assert hollow == [(17.0, pytest.approx(floor))]
+    assert any(line.get_label().startswith("arrested") for line in a_ke.get_lines())
+    assert floor < min(float(line.get_ydata()[0]) for line in a_ke.get_lines()
+                       if line.get_marker() in "o^v" and line.get_markerfacecolor() != "none")
 
 
 def test_two_starts_differ_only_beyond_errors_and_the_drift_a_steady_state_may_have(tmp_path):
