@@ -343,7 +343,8 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["regimes.surface_unidirectional"] = lambda: _shape(ctx, "unidirectional")
     h["regimes.surface_convective"] = lambda: _shape(ctx, "convective")
     h["regimes.flow_height_convective"] = lambda: _regime_mean(ctx, "convective", "surface_height")
-    bumpy = [s for s in ctx.all if str(s.run.attr("base", "flat")) == "bumpy"]
+    # the paper's "bumpy base consisting of fixed grains": ours on a lattice or at random
+    bumpy = [s for s in ctx.all if str(s.run.attr("base", "flat")) in ("bumpy", "rough")]
     h["regimes.bumpy_base_flows_from"] = lambda: _threshold_angle(ctx, bumpy)
     h["regimes.bumpy_base_kinetic_energy"] = lambda: _ke_at(bumpy, 22, 23)
     h["regimes.flat_base_kinetic_energy"] = lambda: _ke_at(ctx.main, 22, 23)

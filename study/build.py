@@ -8,7 +8,7 @@ on them without running anything.
 Geometry: x along the flow (periodic, length L), y across (flat frictional walls at
 y = 0 and y = W, or periodic), z normal to the base (flat frictional plane at z = 0,
 open top). Gravity g (sin theta, 0, -cos theta). Grain type 1 flows; type 2 are the
-fixed grains of a bumpy base.
+fixed grains of a bumpy base (a triangular lattice) or a rough one (placed at random).
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from .contacts import contact_commands
 from .scene import GRAIN_DENSITY, Scene
 
 FLOWING, FIXED = 1, 2
+#: bases made of fixed grains: "bumpy" (a triangular lattice) and "rough" (at random)
+FIXED_BASES = ("bumpy", "rough")
 
 #: Fix IDs the samplers read per-contact wall forces from.
 BASE_WALL_FIX = "base_wall"
@@ -99,6 +101,70 @@ def bumpy_base(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.n
     return x, d
 
 
+#: areal coverage of the random base (`rough_base`): fixed grains' projected area over
+#: the base area. Random close packing of disks is ~0.84; at 0.75 the relaxation from
+#: random positions ends without overlaps (1-5 s for the paper's 68 x 20 D base; at
+#: 0.80 it failed for 2 of 6 seeds) and without order; its holes let flowing grains sink
+#: between the glued ones.
+ROUGH_COVERAGE = 0.75
+
+
+def rough_base(scene: Scene, rng: np.random.Generator, coverage: float = ROUGH_COVERAGE,
+               tol: float = 1e-3, max_iter: int = 5000) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed grains placed at random on the base plane, as glued grains are (the usual
+    bumpy base of experiments and of periodic-cell simulations), instead of
+    `bumpy_base`'s ordered triangular lattice.
+
+    Grains of the scene's size distribution, `coverage` of the base area, start at
+    uniform random (x, y) and are pushed apart pair by pair (half the overlap each, a
+    grain's centre kept >= r from a side wall) until no two projected disks overlap by
+    more than `tol` [D]. Each rests on z = 0 (z = r). Periodic in x, and in y without
+    side walls.
+    """
+    from scipy.spatial import cKDTree
+
+    c, g = scene.channel, scene.grains
+    mean_area = math.pi / 4 * (1.0 + g.polydispersity ** 2 / 3 if g.distribution == "uniform" else 1.0)
+    n = max(1, int(round(coverage * c.L * c.W / mean_area)))
+    d = _diameters(scene, rng, n)
+    r = d / 2
+    period_y = c.W if not c.side_walls else c.W + 4.0 * g.d_max  # walls: no pair across y
+    box = np.array([c.L, period_y])
+    xy = np.column_stack([rng.uniform(0.0, c.L, n), rng.uniform(0.0, c.W, n)])
+
+    def clamp(xy):
+        xy[:, 0] %= c.L
+        if c.side_walls:
+            xy[:, 1] = np.clip(xy[:, 1], r, c.W - r)
+        else:
+            xy[:, 1] %= c.W
+        return xy
+
+    xy = clamp(xy)
+    for _ in range(max_iter):
+        pairs = cKDTree(xy, boxsize=box).query_pairs(g.d_max, output_type="ndarray")
+        if pairs.size == 0:
+            break
+        i, j = pairs.T
+        sep = xy[j] - xy[i]
+        sep -= box * np.round(sep / box)  # minimum image
+        dist = np.hypot(sep[:, 0], sep[:, 1])
+        overlap = r[i] + r[j] - dist
+        hit = overlap > tol
+        if not hit.any():
+            break
+        i, j, sep, dist, overlap = i[hit], j[hit], sep[hit], np.maximum(dist[hit], 1e-9), overlap[hit]
+        push = (0.5 * 1.01 * overlap / dist)[:, None] * sep  # a little past contact: converges
+        move = np.zeros_like(xy)
+        np.add.at(move, i, -push)
+        np.add.at(move, j, push)
+        xy = clamp(xy + move)
+    else:
+        raise RuntimeError(f"rough_base: {n} grains at coverage {coverage:g} did not separate "
+                           f"in {max_iter} iterations (lower the coverage)")
+    return np.column_stack([xy, r]), d
+
+
 def make_grains(scene: Scene) -> Grains:
     """The paper's initial condition: a loose, agitated assembly dropped from low height.
 
@@ -117,7 +183,7 @@ def make_grains(scene: Scene) -> Grains:
     ys = _sites_1d(c.W, a, periodic=not c.side_walls)
     per_layer = len(xs) * len(ys)
     n_layers = int(math.ceil(n / per_layer))
-    z0 = ini.drop_height + (g.d_max if c.base == "bumpy" else 0.0)
+    z0 = ini.drop_height + (g.d_max if c.base in FIXED_BASES else 0.0)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
     layer = np.column_stack([X.ravel(), Y.ravel()])
     pos = []
@@ -134,8 +200,8 @@ def make_grains(scene: Scene) -> Grains:
     d = _diameters(scene, rng, n)
     v = rng.normal(0.0, ini.velocity, (n, 3))
     types = np.full(n, FLOWING)
-    if c.base == "bumpy":
-        xb, db = bumpy_base(scene, rng)
+    if c.base in FIXED_BASES:
+        xb, db = (bumpy_base if c.base == "bumpy" else rough_base)(scene, rng)
         x = np.concatenate([x, xb])
         d = np.concatenate([d, db])
         v = np.concatenate([v, np.zeros_like(xb)])
@@ -266,7 +332,7 @@ def model_commands(scene: Scene) -> list[str]:
         "fix integrate flowing nve/sphere",
         f"fix gravity flowing gravity 1.0 vector {gx:.17g} {gy:.17g} {gz:.17g}",
     ]
-    if scene.channel.base == "bumpy":
+    if scene.channel.base in FIXED_BASES:
         # Fixed grains never move; `fix freeze` also tells the granular pair styles to
         # treat them as infinitely massive in m_eff, as glued grains are.
         cmds += ["neigh_modify exclude type 2 2", "fix glue fixed freeze"]

@@ -8,7 +8,7 @@ g; times in sqrt(D/g).
     [material.grain_grain]  e_n, e_t, mu, k_n [m g/D]
     [material.grain_wall]   e_n, e_t, mu, k_n
     [grains]     polydispersity (diameters uniform in D(1 +- p)), distribution
-    [channel]    L, W [D], mass_holdup, theta_deg, base ("flat"|"bumpy"), side_walls
+    [channel]    L, W [D], mass_holdup, theta_deg, base ("flat"|"bumpy"|"rough"), side_walls
     [initial]    drop_height, spacing [D], velocity [sqrt(gD)], jitter [D]
     [numerics]   dt [sqrt(D/g)] or steps_per_contact, pair_model, skin [D], seed
     [run]        duration [sqrt(D/g)], until ("time"|"steady"), checkpoint_every, ...
@@ -111,7 +111,9 @@ class Channel:
     W (float): gap between the side walls (or periodic width) along y [D].
     mass_holdup (float): H~ = integral of the packing fraction over z / D.
     theta_deg (float): inclination [deg].
-    base (str): "flat" (frictional plane) or "bumpy" (fixed grains glued on it).
+    base (str): "flat" (frictional plane), "bumpy" (fixed grains glued on it on a
+        triangular lattice of spacing D_max) or "rough" (fixed grains glued on it at
+        random, 75 % of its area: the glued grains of experiments).
     side_walls (bool): flat frictional walls at y = 0 and y = W; false = periodic y.
     """
 
@@ -462,7 +464,7 @@ def validate(s: Scene) -> None:
     _require(c.W >= 2.0 * g.d_max, "channel.W", c.W, f"W >= 2 D_max = {2 * g.d_max:g} [D]")
     _require(c.L >= 2.0 * g.d_max, "channel.L", c.L, f"L >= 2 D_max = {2 * g.d_max:g} [D]")
     _require(c.mass_holdup > 0.0, "channel.mass_holdup", c.mass_holdup, "mass_holdup > 0")
-    _require(c.base in ("flat", "bumpy"), "channel.base", c.base, '"flat" or "bumpy"')
+    _require(c.base in ("flat", "bumpy", "rough"), "channel.base", c.base, '"flat", "bumpy" or "rough"')
     i = s.initial
     _require(i.drop_height >= g.d_max / 2, "initial.drop_height", i.drop_height,
              f">= D_max/2 = {g.d_max / 2:g} [D]")

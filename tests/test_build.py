@@ -157,10 +157,11 @@ def test_colliding_flow_same_on_two_ranks(tmp_path):
 
 
 @pytest.mark.lammps
-def test_bumpy_base_grains_stay_glued_and_carry_the_flow():
+@pytest.mark.parametrize("base", ["bumpy", "rough"])
+def test_bumpy_base_grains_stay_glued_and_carry_the_flow(base):
     from study import Simulation
 
-    s = load_scene(ROOT / "study" / "scenes" / "demo.toml", ["channel.base=\"bumpy\"", "channel.W=8"])
+    s = load_scene(ROOT / "study" / "scenes" / "demo.toml", [f"channel.base=\"{base}\"", "channel.W=8"])
     g = make_grains(s)
     fixed0 = g.x[g.type == FIXED]
     with Simulation(s, None, progress=False) as sim:
@@ -172,5 +173,51 @@ def test_bumpy_base_grains_stay_glued_and_carry_the_flow():
         order = np.argsort(ids[typ == FIXED])
         np.testing.assert_array_equal(x[typ == FIXED][order], fixed0)  # not moved at all
         ts = sim.samplers[0].to_dataset()
-    assert int(ts.n_base_contacts.values[-1]) == 0  # the glued layer keeps grains off the plane
+    if base == "bumpy":  # the lattice keeps grains off the plane; the random layer has holes
+        assert int(ts.n_base_contacts.values[-1]) == 0
     assert float(ts.kinetic_energy.values[-1]) > 0.1
+
+
+def _lattice_bond_fraction(xy, box, cutoff):
+    """Fraction of neighbour bonds within 5 deg of a multiple of 60 deg: 1 on the
+    triangular lattice, 1/6 for bonds of random orientation (a little more where a dense
+    random layer orders locally)."""
+    from scipy.spatial import cKDTree
+
+    p = cKDTree(xy, boxsize=box).query_pairs(cutoff, output_type="ndarray")
+    sep = xy[p[:, 1]] - xy[p[:, 0]]
+    sep -= box * np.round(sep / box)
+    a = np.degrees(np.arctan2(sep[:, 1], sep[:, 0])) % 60.0
+    return float((np.minimum(a, 60.0 - a) < 5.0).mean())
+
+
+def test_rough_base_is_a_random_dense_layer_of_glued_grains():
+    """base = "rough": fixed grains at random on the plane, ROUGH_COVERAGE of its area,
+    no two overlapping by more than 1e-3 D, inside the side walls, resting on z = 0; no
+    lattice order (under half its bonds along the lattice's directions, where the
+    "bumpy" lattice has all of them; 0.12-0.33 over seeds 0-5, 1/6 if isotropic)."""
+    from study.build import ROUGH_COVERAGE
+
+    s = load_scene(REFERENCE, ["channel.base=\"rough\"", "channel.W=16", "channel.L=10"])
+    g = make_grains(s)
+    fixed = g.type == FIXED
+    xy, r = g.x[fixed, :2], g.diameter[fixed] / 2
+    c = s.channel
+    assert (g.type == FLOWING).sum() == s.n_grains
+    assert np.pi * (r ** 2).sum() / (c.L * c.W) == pytest.approx(ROUGH_COVERAGE, rel=0.02)
+    assert np.allclose(g.x[fixed, 2], r) and (xy[:, 1] - r).min() >= -1e-9 and (xy[:, 1] + r).max() <= c.W + 1e-9
+    box = np.array([c.L, c.W + 10.0])  # periodic in x only
+    from scipy.spatial import cKDTree
+
+    p = cKDTree(xy, boxsize=box).query_pairs(2 * r.max(), output_type="ndarray")
+    sep = xy[p[:, 1]] - xy[p[:, 0]]
+    sep -= box * np.round(sep / box)
+    assert (r[p[:, 0]] + r[p[:, 1]] - np.hypot(sep[:, 0], sep[:, 1])).max() <= 1e-3
+    assert _lattice_bond_fraction(xy, box, 1.3) < 0.5
+    lattice = make_grains(load_scene(REFERENCE, ["channel.base=\"bumpy\"", "channel.W=16", "channel.L=10"]))
+    lf = lattice.type == FIXED
+    assert _lattice_bond_fraction(lattice.x[lf, :2], box, 1.3 * s.grains.d_max) > 0.9
+    # the same seed draws the same base; flowing grains start above it; the glue is on
+    assert np.array_equal(make_grains(s).x, g.x)
+    assert g.x[~fixed, 2].min() > g.diameter[fixed].max()
+    assert "fix glue fixed freeze" in setup_commands(s, "x.data")
