@@ -65,7 +65,7 @@ def test_resolved_scene_round_trips(reference_path):
     ("numerics.dt=2e-3", "numerics.dt"),                           # past the stability bound
     ("channel.mass_holdup=0", "channel.mass_holdup"),              # holdup <= 0
     ("channel.mass_holdup=-1", "channel.mass_holdup"),
-    ("channel.base=\"rough\"", "channel.base"),
+    ("channel.base=\"wavy\"", "channel.base"),
     ("numerics.steps_per_contact=10", "numerics"),                 # both dt and steps given
 ])
 def test_bad_input_is_refused_naming_the_key(reference_path, override, key):
