@@ -8,13 +8,17 @@
 # arrest, more for a flow.
 # LEVEL=spc10-cal runs the calibrated cheap level instead (cal.sh; ~6x cheaper, verified
 # within 5 % at 21-22 deg on the flat base), into $RUNS/brodu2013-spc10cal-bumpy.
+# BASE=rough puts the fixed grains at random (channel.base = "rough", 75 % of the base's
+# area: the glued grains of experiments) instead of on a triangular lattice ("bumpy"),
+# into $RUNS/brodu2013[-spc10cal]-rough (rough.sh).
 # WAIT=POINT_DIR first waits for that point's complete.json (the run on the core it takes).
 cd "$(dirname "$0")/../../.."
 source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
 source inputs/brodu2013/campaign/cal.sh  # CAL: the spc10-cal overrides
 wait_for "${WAIT:-}"
-NUM=(); DEF=$RUNS/brodu2013-bumpy
-if [ "${LEVEL:-paper}" = spc10-cal ]; then NUM=("${CAL[@]}"); DEF=$RUNS/brodu2013-spc10cal-bumpy; fi
-exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.base=bumpy \
+BASE=${BASE:-bumpy}
+NUM=(); DEF=$RUNS/brodu2013-$BASE
+if [ "${LEVEL:-paper}" = spc10-cal ]; then NUM=("${CAL[@]}"); DEF=$RUNS/brodu2013-spc10cal-$BASE; fi
+exec nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml --set channel.base=$BASE \
     --set channel.theta_deg=${ANGLES:-21,23} "${NUM[@]}" --out "${OUT:-$DEF}" --jobs 1 --quiet
