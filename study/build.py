@@ -30,6 +30,8 @@ FIXED_BASES = ("bumpy", "rough")
 BASE_WALL_FIX = "base_wall"
 SIDE_WALL_FIX = "side_walls"
 WALLS_FIX = "walls"  # fix chute/walls: base and side walls in one fix
+#: Fix ID of the per-atom force on the glued grains of a bumpy or rough base (store/force)
+GLUED_FORCE_FIX = "glued_force"
 
 
 @dataclass(frozen=True)
@@ -335,7 +337,11 @@ def model_commands(scene: Scene) -> list[str]:
     if scene.channel.base in FIXED_BASES:
         # Fixed grains never move; `fix freeze` also tells the granular pair styles to
         # treat them as infinitely massive in m_eff, as glued grains are.
-        cmds += ["neigh_modify exclude type 2 2", "fix glue fixed freeze"]
+        # `fix store/force` before the freeze keeps each glued grain's force from the flow
+        # (gravity acts on the flowing group only): the base's reaction, which the
+        # samplers add to the flat plane's contacts (Snapshot.glued_contact).
+        cmds += ["neigh_modify exclude type 2 2", f"fix {GLUED_FORCE_FIX} fixed store/force",
+                 "fix glue fixed freeze"]
     cmds += wall_commands(scene)
     # per-contact data for the stress sampler (study/contacts.py); idle until read
     cmds += contact_commands(scene)

@@ -585,6 +585,10 @@ class FieldSampler(_Sampler):
             acc["base"] += base.bins
             sc[3:6] += base.totals
             sc[9] += 1
+        if snap.glued_contact is not None:  # a bumpy or rough base carries the rest
+            glued = kernels.bin_base_contacts(g, snap.glued_contact)
+            acc["base"] += glued.bins
+            sc[3:6] += glued.totals
         if snap.wall_contact is not None:
             wall = kernels.bin_wall_contacts(g, snap.wall_contact, ctx.W)
             acc["wall"] += wall.bins

@@ -75,6 +75,11 @@ class Snapshot:
             grain radius. None when there is no flat base wall.
         wall_contact (ndarray (n, 8) or None): same for the side walls (both walls share
             one fix; the contact point's y tells which wall). None when y is periodic.
+        glued_contact (ndarray (k, 8) or None): this rank's glued grains of a bumpy or
+            rough base as base contacts, same columns: flag 1 if the flow pushes on it,
+            (Fx, Fy, Fz) the force it exerts ON THE FLOW (minus the flow's force on it), the
+            grain's centre, its radius. The base's reaction is the flat plane's contacts
+            plus these. None on a flat base.
         x_ghost (ndarray (m, 3)): positions of local AND ghost atoms (incl. periodic
             images, and fixed base grains), for neighbour-based measures like overlaps.
         radius_ghost (ndarray (m,)): their radii.
@@ -103,3 +108,4 @@ class Snapshot:
     n_local_ghost_owned: int
     pair_overlap: float | None = None
     pair_contact: Any = None
+    glued_contact: np.ndarray | None = None

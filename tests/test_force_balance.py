@@ -71,3 +71,29 @@ def test_the_summary_reports_the_same_balances_over_the_steady_windows(flow):
     s = math.sin(math.radians(THETA))
     direct = ((f.base_shear_force_x + f.wall_shear_force_x) / (f.weight * s)).values[1:]
     assert got["force_balance_x"] == pytest.approx(direct.mean(), abs=max(3 * direct.std(), 1e-3))
+
+
+@pytest.mark.parametrize("base", ["bumpy", "rough"])
+def test_a_glued_base_carries_the_weight_of_a_pile_at_rest(base):
+    """On a bumpy or rough base the flow rests on glued grains, whose forces no wall fix
+    sees: the samplers take them from `fix store/force` (Snapshot.glued_contact). A pile
+    at rest at 10 deg (below any flow) must then weigh on the base: (base normal + side
+    walls' upward friction) / weight cos(theta) = 1 within 2 %, and base + wall shear /
+    weight sin(theta) = 1 within 3 % (static: nothing accelerates); without the glued
+    grains' forces the base would read a small fraction of it."""
+    th = 10.0
+    s = load_scene(None, [f"channel.base=\"{base}\"", f"channel.theta_deg={th}", "channel.W=8",
+                          "sampling.window=5.0", "sampling.every=100"])
+    with Simulation(s, None, progress=False) as sim:
+        sim.run(30.0)
+        ts, fs = sim.samplers
+        f = fs.to_dataset().isel(window=-1)
+    assert float(ts.to_dataset().kinetic_energy.values[-1]) < 1e-3  # at rest
+    c, sn = math.cos(math.radians(th)), math.sin(math.radians(th))
+    z = float((f.base_normal_force - f.wall_shear_force_z) / (f.weight * c))
+    x = float((f.base_shear_force_x + f.wall_shear_force_x) / (f.weight * sn))
+    assert abs(z - 1) < 0.02 and abs(x - 1) < 0.03, (z, x)
+    # the base pressure profile integrates to the base normal force over the width
+    pb = f.base_normal_stress.values
+    y = f.y.values
+    assert float(np.trapezoid(pb, y)) * s.channel.L == pytest.approx(float(f.base_normal_force), rel=0.05)
