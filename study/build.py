@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .contacts import contact_commands
+from .errors import SceneError
 from .scene import GRAIN_DENSITY, Scene
 
 FLOWING, FIXED = 1, 2
@@ -162,8 +163,9 @@ def rough_base(scene: Scene, rng: np.random.Generator, coverage: float = ROUGH_C
         np.add.at(move, j, push)
         xy = clamp(xy + move)
     else:
-        raise RuntimeError(f"rough_base: {n} grains at coverage {coverage:g} did not separate "
-                           f"in {max_iter} iterations (lower the coverage)")
+        raise SceneError(f"channel.base = \"rough\": {n} glued grains at {coverage:.0%} of the "
+                         f"{c.L:g} x {c.W:g} D base did not separate in {max_iter} iterations; "
+                         f"try another numerics.seed, or base = \"bumpy\" (a lattice)")
     return np.column_stack([xy, r]), d
 
 
