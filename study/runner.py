@@ -127,12 +127,14 @@ def _run_until_steady(sim: Simulation) -> None:
     check = s.run.checkpoint_every
     last = s.steps(s.run.duration)
     if sim.steady_at is not None and sim.steady_end_step is not None:
+        _mark_average(sim)  # resumed while averaging: the files say so again
         if _record_average(sim):
             return
         if not _drifted_while_averaging(sim) or sim.time >= s.run.duration - 0.5 * s.dt:
             sim.steady_detected_at = sim.steady_at
             return
         sim.steady_at = sim.steady_end_step = None
+        _mark_average(sim)
         advance = False  # test the span just recorded before running on
     else:
         advance = True
@@ -160,6 +162,7 @@ def _run_until_steady(sim: Simulation) -> None:
             steady_at = base * s.dt
             sim.steady_at = steady_at
             sim.steady_end_step = min(base + s.run.windows_after_steady * nw, last)
+            _mark_average(sim)
             if sim.rank == 0:
                 found = ("steady" if verdict == "steady" else "oscillating about a level "
                          "with no significant drift over 2 run.steady_span")
@@ -170,6 +173,7 @@ def _run_until_steady(sim: Simulation) -> None:
                 return
             if _drifted_while_averaging(sim) and sim.time < s.run.duration - 0.5 * s.dt:
                 steady_at = sim.steady_at = sim.steady_end_step = None
+                _mark_average(sim)
                 advance = False
                 continue
             break
@@ -178,6 +182,15 @@ def _run_until_steady(sim: Simulation) -> None:
             break
     sim.steady_at = steady_at
     sim.steady_detected_at = steady_at
+
+
+def _mark_average(sim: Simulation) -> None:
+    """The average in progress in the files' `steady_since` (-1 when none), from the next
+    checkpoint on: a running point being averaged then reads as such (`chute history`,
+    `--collect`, analysis of a partial run) instead of as one with no steady state."""
+    for smp in sim.samplers:
+        if hasattr(smp, "set_attrs"):
+            smp.set_attrs({"steady_since": _time_or_missing(sim, "steady_at")})
 
 
 def _record_average(sim: Simulation) -> bool:

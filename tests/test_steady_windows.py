@@ -201,3 +201,38 @@ def test_resume_refuses_a_new_sampling_interval(tmp_path):
     with pytest.raises(SceneError, match="sampling.every"):
         runner.run_scene(_scene("run.duration=2.0", "sampling.every=100"), out, resume=True,
                          progress=False)
+
+
+def test_a_point_being_averaged_says_so_in_its_files(tmp_path, monkeypatch):
+    """While the windows after the detection are recorded, fields.nc's steady_since is
+    the detection's time (the outcome still 'running'), so a running point reads as
+    averaging (chute history, --collect) rather than as having no steady state; a kill
+    in the middle of it leaves the same on disk."""
+    monkeypatch.setattr(steady, "is_steady", lambda t, ke, **kw: float(t[-1]) >= 1.4)
+    _keep_forced_detection(monkeypatch)
+
+    class Killed(Exception):
+        pass
+
+    def killed_while_averaging(sim):
+        sim.run(steps=sim.scene.steps(0.5))
+        sim.checkpoint()
+        raise Killed
+
+    monkeypatch.setattr(runner, "_record_average", killed_while_averaging)
+    s = _scene('run.until="steady"', "run.duration=10.0", "run.checkpoint_every=0.5",
+               "run.windows_after_steady=2")
+    with pytest.raises(Killed):
+        runner.run_scene(s, tmp_path / "run", progress=False)
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "run" / "fields.nc") as f:
+        assert f.attrs.get("outcome") == "running"
+        since = float(f.attrs["steady_since"])
+        assert 1.5 - s.sampling.every * s.dt - 1e-9 <= since <= 1.5 + 1e-9
+        # the window in progress at the detection was closed there (rebase)
+        assert float(f.window_end.values[-1]) == pytest.approx(since, abs=1e-9)
+    from analysis._common import steady_windows_note
+    from analysis.summary import load_run
+
+    assert "steady since" in steady_windows_note(load_run(tmp_path / "run").fields)
