@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from study import Simulation, load_scene
+from study.build import FLOWING
 from study.errors import SceneError
 from study.state import compact_run, load_state
 
@@ -89,11 +90,12 @@ def test_committed_campaign_states_start_the_paper_scene(path):
     keys = ("theta_deg", "W", "L", "mass_holdup", "side_walls", "base")
     scene = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml",
                        {f"channel.{k}": channel[k] for k in keys if k in channel})
-    ke_state = 0.5 * float(np.mean(st["diameter"] ** 3
-                                   * (st["v"].astype(float) ** 2).sum(axis=1)))
+    flowing = st["type"] == FLOWING  # a bumpy or rough base's glued grains are in it too
+    ke_state = 0.5 * float(np.mean(st["diameter"][flowing] ** 3
+                                   * (st["v"][flowing].astype(float) ** 2).sum(axis=1)))
     sim = Simulation(scene, out_dir=None, start_from=path)
     try:
-        assert sim.n_flowing == st["ids"].size == scene.n_grains
+        assert sim.n_flowing == int(flowing.sum()) == scene.n_grains
         got = sim.state()
         assert 0.5 * float(np.mean(got["mass"] * (got["v"] ** 2).sum(axis=1))) == pytest.approx(
             ke_state, rel=1e-5)
