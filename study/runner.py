@@ -188,9 +188,14 @@ def _mark_average(sim: Simulation) -> None:
     """The average in progress in the files' `steady_since` (-1 when none), from the next
     checkpoint on: a running point being averaged then reads as such (`chute history`,
     `--collect`, analysis of a partial run) instead of as one with no steady state."""
+    _set_attrs(sim, {"steady_since": _time_or_missing(sim, "steady_at")})
+
+
+def _set_attrs(sim: Simulation, attrs: dict) -> None:
+    """Global netCDF attributes for every sampler's next writes."""
     for smp in sim.samplers:
         if hasattr(smp, "set_attrs"):
-            smp.set_attrs({"steady_since": _time_or_missing(sim, "steady_at")})
+            smp.set_attrs(attrs)
 
 
 def _record_average(sim: Simulation) -> bool:
@@ -325,15 +330,13 @@ def _time_or_missing(sim: Simulation, name: str) -> float:
 
 
 def _set_outcome(sim: Simulation) -> None:
-    for smp in sim.samplers:
-        if hasattr(smp, "set_attrs"):
-            smp.set_attrs({"outcome": sim.outcome,
-                           "steady_since": _time_or_missing(sim, "steady_at"),
-                           # the drift test's own verdict (until = "steady" only): the
-                           # time-to-steady observable of analysis.summary
-                           "steady_detected_at": _time_or_missing(sim, "steady_detected_at"),
-                           # when the until = "steady" loop stopped an arrested flow
-                           "arrest_detected_at": _time_or_missing(sim, "arrest_detected_at")})
+    _set_attrs(sim, {"outcome": sim.outcome,
+                     "steady_since": _time_or_missing(sim, "steady_at"),
+                     # the drift test's own verdict (until = "steady" only): the
+                     # time-to-steady observable of analysis.summary
+                     "steady_detected_at": _time_or_missing(sim, "steady_detected_at"),
+                     # when the until = "steady" loop stopped an arrested flow
+                     "arrest_detected_at": _time_or_missing(sim, "arrest_detected_at")})
     if sim.rank == 0:
         why = OUTCOME_NOTES.get(sim.outcome, "")
         print(f"chute: outcome {sim.outcome} at t = {sim.time:g} sqrt(D/g){why}", flush=True)

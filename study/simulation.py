@@ -423,22 +423,20 @@ class Simulation:
             x_ghost=xg[order], radius_ghost=rg[order],
             n_local_ghost_owned=int(np.count_nonzero(sel)), pair_overlap=self._pair_overlap(),
             pair_contact=contacts.pair_contacts(lmp, self.scene.dt) if pair_contacts else None,
-            glued_contact=self._glued_contacts(typ, nlocal))
+            glued_contact=self._glued_contacts(typ == FIXED, xg[:nlocal], rg[:nlocal]))
 
-    def _glued_contacts(self, typ: np.ndarray, nlocal: int) -> np.ndarray | None:
-        """Snapshot.glued_contact: this rank's glued base grains, their stored force (fix
-        store/force, before the freeze zeroes it) turned into the base's force on the
-        flow; None on a flat base."""
+    def _glued_contacts(self, glued: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+        """Snapshot.glued_contact: this rank's glued base grains (`glued` of its `x`, `r`
+        local atoms), their stored force (fix store/force, before the freeze zeroes it)
+        turned into the base's force on the flow; None on a flat base."""
         if self.scene.channel.base not in FIXED_BASES:
             return None
-        glued = typ == FIXED
+        nlocal = glued.size
         f = self.lmp.numpy.extract_fix(GLUED_FORCE_FIX, _lammps.LMP_STYLE_ATOM, _lammps.LMP_TYPE_ARRAY,
                                        nrow=nlocal, ncol=3)
         f = -np.array(f[:nlocal][glued], copy=True) if f is not None else np.zeros((int(glued.sum()), 3))
-        x = np.array(self.lmp.numpy.extract_atom("x")[:nlocal][glued], copy=True)
-        r = np.array(self.lmp.numpy.extract_atom("radius")[:nlocal][glued], copy=True)
         flag = np.any(f != 0.0, axis=1).astype(float)
-        return np.column_stack([flag, f, x, r])
+        return np.column_stack([flag, f, x[glued], r[glued]])
 
     def _pair_overlap(self) -> float | None:
         """This rank's largest grain/grain overlap at the last step, as pair chute/granular
