@@ -734,10 +734,21 @@ def start_dependence_caveat(rows: list[dict]) -> str:
     for (th, level), rs in sorted(start_groups(rows).items()):
         if not _verdict(rs)[0]:
             continue
-        mus = [r["_wall_friction"] for r in rs if r.get("_wall_friction") is not None
+        # an arrested pile's wall friction is the static friction it mobilises, not a
+        # flow's: the spread is over the runs that flow, the arrested ones are counted
+        flowing = [r for r in rs if r["outcome"] != "arrested"]
+        mus = [r["_wall_friction"] for r in flowing if r.get("_wall_friction") is not None
                and np.isfinite(r["_wall_friction"].value)]
-        spread = (f"μ_w {min(m.value for m in mus):.3f}-{max(m.value for m in mus):.3f}"
-                  if mus else "μ_w not measured")
+        if len(mus) > 1:
+            spread = f"μ_w {min(m.value for m in mus):.3f}-{max(m.value for m in mus):.3f}"
+        elif mus:
+            spread = f"μ_w {mus[0].value:.3f}"
+        else:
+            spread = "μ_w not measured"
+        n_stop = len(rs) - len(flowing)
+        if n_stop:
+            spread = (f"{len(flowing)} flowing, {spread}, {n_stop} arrested" if flowing
+                      else f"{n_stop} arrested")
         paper = f", Table II {rs[0]['table_II']}" if rs[0]["table_II"] else ""
         parts.append(f"{th:g}° ({level}: {len(rs)} states, {spread}{paper})")
     if not parts:

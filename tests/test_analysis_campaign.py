@@ -528,6 +528,17 @@ def test_two_starts_differ_only_beyond_errors_and_the_drift_a_steady_state_may_h
     lo, hi = (float(x) for x in caveat.split("μ_w ")[1].split(",")[0].split("-"))
     assert lo == pytest.approx(0.31, abs=0.01) and hi == pytest.approx(0.35, abs=0.01)
     assert "Table II 0.35" in caveat
+    # a pile arrested from the drop beside a flow from above: the wall friction quoted is
+    # the flow's alone (the pile's is the static friction it mobilises) and the pile is
+    # counted as arrested
+    d = _finished(write_arrested_run(tmp_path / "stop" / "theta_deg=18", theta_deg=18.0),
+                  "spc10-cal", outcome="arrested")
+    mixed = [tmp_path / "down", d.parent]
+    caveat = start_dependence_caveat(campaign_rows(mixed, load_campaign(mixed)))
+    assert caveat.startswith("- the steady state depends on the start at 18° (spc10-cal: 2 states, "
+                             "1 flowing, μ_w "), caveat
+    mu = float(caveat.split("μ_w ")[1].split(",")[0])
+    assert mu == pytest.approx(0.35, abs=0.01) and ", 1 arrested, Table II 0.35)" in caveat
 
 
 def test_the_report_names_each_selected_run_not_from_the_drop_with_its_chain(tmp_path):
