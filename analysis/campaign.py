@@ -38,7 +38,7 @@ import numpy as np
 
 from ._common import read_start_source, run_dir_of
 from .compare import _total, ancestry, cost_chain, start_time
-from .report import load_targets
+from .report import load_targets, scene_differences, variant_differences
 from .rheology import mu_of_I
 from .summary import (RunData, _attr_float, find_runs, kinetic_energy_series, load_run, measure_run,
                       run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
@@ -146,22 +146,6 @@ def _last_ke(run: RunData) -> str:
     return f"{ke[t >= t[-1] - 10.0].mean():.4g} (last 10, t = {t[-1]:.0f})"
 
 
-def scene_differences(run, setup: dict) -> list[str]:
-    """How a run's channel differs from the paper's (targets [setup]: W, L, holdup, side
-    walls, flat base): Table II's wall friction is of that channel only."""
-    ch = run.scene.get("channel", {}) if isinstance(run.scene, dict) else {}
-    out = []
-    for key, name in (("W", "W"), ("L", "L"), ("mass_holdup", "holdup")):
-        v = ch.get(key)
-        if v is not None and abs(float(v) - float(setup[key])) > 1e-9:
-            out.append(f"{name} {float(v):g}")
-    if ch.get("side_walls", True) is False:
-        out.append("periodic y")
-    if ch.get("base", "flat") != "flat":
-        out.append(f"{ch.get('base')} base")
-    return out
-
-
 def load_campaign(dirs: Sequence[str | Path]) -> list[tuple[Path, RunData]]:
     """(sweep directory, loaded run) of every run directory found under `dirs`."""
     return [(Path(d), load_run(path)) for d in dirs for path in find_runs(d)]
@@ -240,27 +224,6 @@ UNSTEADY_NOTE = ("Parentheses in \"regime\" and \"averaged\": the run has no ste
 
 #: outcomes of a finished run that describe a state the paper reports
 FINAL_OUTCOMES = ("steady", "oscillating", "arrested")
-
-
-def _table_i_differences(run: RunData, table_i: dict) -> list[str]:
-    """The contact parameters of Table I (friction, restitution) a run changed: a
-    physical variant (e.g. mu_gg = 0.4), not a numerical level of the reference."""
-    mat = run.scene.get("material", {}) if isinstance(run.scene, dict) else {}
-    out = []
-    for pair, tag in (("grain_grain", "grain"), ("grain_wall", "wall")):
-        for key in ("mu", "e_n", "e_t"):
-            v = mat.get(pair, {}).get(key)
-            paper = table_i.get(f"{key}_grain_{tag}")
-            if v is not None and paper is not None and abs(float(v) - float(paper)) > 1e-9:
-                out.append(f"{pair}.{key} {float(v):g}")
-    return out
-
-
-def variant_differences(run: RunData, targets: dict) -> list[str]:
-    """How a run's channel (`scene_differences`) and contact parameters
-    (`_table_i_differences`) differ from the paper's reference scene; [] for the
-    reference scene itself (at any numerics level)."""
-    return scene_differences(run, targets["setup"]) + _table_i_differences(run, targets["table_I"])
 
 
 #: the reference scene's seed (inputs/brodu2013/reference.toml numerics.seed): `best_runs`
@@ -477,7 +440,7 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
 def variants_note(loaded: list[tuple[Path, RunData]], out: Path) -> list[str]:
     """Markdown lines naming the sweep directories of variants (another channel or
     Table I), which `best_runs` never selects: their own `report.md` compares them with
-    the paper (so the variant rows of this selection's report read "not measured")."""
+    the paper (the variant rows of this selection's report take their complete runs)."""
     targets = load_targets()
     found: dict[Path, set[str]] = {}
     for d, run in loaded:
@@ -486,9 +449,10 @@ def variants_note(loaded: list[tuple[Path, RunData]], out: Path) -> list[str]:
             found.setdefault(d, set()).update(diff)
     if not found:
         return []
-    lines = ["", "Variants of the channel or of Table I are not selected here; each sweep "
-             "directory's own report compares them with the paper (their rows in this "
-             "selection's report read \"not measured\"):", ""]
+    lines = ["", "Variants of the channel or of Table I are not selected here: the rows of "
+             "this selection's report on variants (bumpy base, periodic y, holdup, μ_gg) take "
+             "their complete runs, and each sweep directory's own report compares them with "
+             "the paper:", ""]
     for d, diff in sorted(found.items(), key=lambda kv: str(kv[0])):
         rel = Path(os.path.relpath(d.resolve(), out.resolve()))
         lines.append(f"- [`{d.name}`]({rel.as_posix()}/report.md): {', '.join(sorted(diff))}")
@@ -919,7 +883,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if any(best.glob("theta_deg=*")):
             by_name = {_run_of(r.path): r for _, r in loaded}
             caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen[0], by_name)]
-            write_report(best, appendix=history, caveats=[c for c in caveats if c])
+            targets = load_targets()
+            variants = [r for _, r in loaded if variant_differences(r, targets)
+                        and (r.path / "complete.json").is_file()]
+            write_report(best, appendix=history, caveats=[c for c in caveats if c], variants=variants)
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

@@ -20,7 +20,7 @@ from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
-from .summary import (FRICTION_ENERGY_MIN_SPAN, FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunSummary,
+from .summary import (FRICTION_ENERGY_MIN_SPAN, FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunData, RunSummary,
                       load_runs, measure_run, on_branch, rollless_friction_energy, run_cost_core_hours,
                       run_cpu_hours, summary_dataset, wall_friction_against_energy)
 
@@ -61,12 +61,16 @@ class Ours:
 
     value: a number, or a string for categorical results; error: standard error (NaN
     unknown, 0 for exact inputs); kind: "measured", "input" (from the scene) or
-    "definition" (a choice of the analysis); note: how it was obtained."""
+    "definition" (a choice of the analysis); note: how it was obtained; verdict: see
+    below."""
 
     value: object
     error: float = float("nan")
     kind: str = "measured"
     note: str = ""
+    #: the comparison column's word when it is not a difference in σ (a categorical or
+    #: bracketed result: "same", "consistent", "differs"); "" to compute it
+    verdict: str = ""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,11 +80,53 @@ class Row:
     ours: Ours | None
 
 
+def scene_differences(run, setup: dict) -> list[str]:
+    """How a run's channel differs from the paper's (targets [setup]: W, L, holdup, side
+    walls, flat base): Table II's wall friction is of that channel only."""
+    ch = run.scene.get("channel", {}) if isinstance(run.scene, dict) else {}
+    out = []
+    for key, name in (("W", "W"), ("L", "L"), ("mass_holdup", "holdup")):
+        v = ch.get(key)
+        if v is not None and abs(float(v) - float(setup[key])) > 1e-9:
+            out.append(f"{name} {float(v):g}")
+    if ch.get("side_walls", True) is False:
+        out.append("periodic y")
+    if ch.get("base", "flat") != "flat":
+        out.append(f"{ch.get('base')} base")
+    return out
+
+
+def _table_i_differences(run: RunData, table_i: dict) -> list[str]:
+    """The contact parameters of Table I (friction, restitution) a run changed: a
+    physical variant (e.g. mu_gg = 0.4), not a numerical level of the reference."""
+    mat = run.scene.get("material", {}) if isinstance(run.scene, dict) else {}
+    out = []
+    for pair, tag in (("grain_grain", "grain"), ("grain_wall", "wall")):
+        for key in ("mu", "e_n", "e_t"):
+            v = mat.get(pair, {}).get(key)
+            paper = table_i.get(f"{key}_grain_{tag}")
+            if v is not None and paper is not None and abs(float(v) - float(paper)) > 1e-9:
+                out.append(f"{pair}.{key} {float(v):g}")
+    return out
+
+
+def variant_differences(run: RunData, targets: dict) -> list[str]:
+    """How a run's channel (`scene_differences`) and contact parameters
+    (`_table_i_differences`) differ from the paper's reference scene; [] for the
+    reference scene itself (at any numerics level)."""
+    return scene_differences(run, targets["setup"]) + _table_i_differences(run, targets["table_I"])
+
+
+
 # ---------------------------------------------------------------------------- context
 
 class _Context:
-    def __init__(self, summaries: list[RunSummary]):
+    def __init__(self, summaries: list[RunSummary], variants: Sequence[RunSummary] = ()):
         self.all = summaries
+        #: runs of variants of the scene (another base, holdup, mu_gg, ...) passed beside
+        #: the reference runs (chute campaign --best): they feed the rows on variants only
+        self.variants = list(variants)
+        self.everything = self.all + self.variants
         # the paper's main configuration: flat base with side walls
         self.main = [s for s in summaries if str(s.run.attr("base", "flat")) == "flat"
                      and int(s.run.attr("side_walls", 1)) == 1]
@@ -317,6 +363,197 @@ def _with_note(o: Ours | None, note: str) -> Ours | None:
     return Ours(value=o.value, error=o.error, kind=o.kind, note=f"{o.note}; {note}" if o.note else note)
 
 
+#: Bulk packing fraction below which a flow counts as dilute (`sensitivity.holdup_1`, the
+#: paper's "dilute phase"): the dense flows of the reference scene hold 0.46-0.62 in the
+#: bulk (convective at 22 deg to unidirectional at 14); a holdup-1 layer at 21 deg, 0.20.
+DILUTE_PACKING_FRACTION = 0.3
+#: Bases of the paper's "bumpy base consisting of fixed grains", in the order the report
+#: takes them: glued grains at random first (no order, as a packing of grains), then on a
+#: lattice (study/build.py)
+BUMPY_BASES = ("rough", "bumpy")
+
+
+def _runs_named(ss: list[RunSummary]) -> str:
+    """`sweep/point` of each run, for a note."""
+    return ", ".join(f"`{s.run.path.parent.name}/{s.run.path.name}`" for s in ss)
+
+
+def _per_base(ctx: _Context, measure: Callable[[list[RunSummary]], Ours | None]) -> Ours | None:
+    """`measure` over the runs of each bumpy base (BUMPY_BASES): the first base that gives
+    a result is the value, the others' results go in the note."""
+    got = []
+    for base in BUMPY_BASES:
+        group = [s for s in ctx.everything if str(s.run.attr("base", "flat")) == base]
+        o = measure(group) if group else None
+        if o is not None:
+            got.append((base, o, group))
+    if not got:
+        return None
+    (base, o, group), others = got[0], got[1:]
+    note = f"{base} base ({_runs_named(group)})"
+    for b, other, _ in others:
+        note += f"; {b} base: {_fmt_ours(other)}" + (f" ({other.note})" if other.note else "")
+    return _with_note(o, note)
+
+
+def _paper_channel_runs(ctx: _Context, only: str) -> list[RunSummary]:
+    """The runs (reference and variants) that differ from the paper's scene in nothing but
+    `only` ("holdup" or "grain_grain.mu"; `variant_differences`), the reference scene's
+    runs included."""
+    targets = load_targets()
+    out = []
+    for s in ctx.everything:
+        diff = variant_differences(s.run, targets)
+        if all(d.startswith(only + " ") for d in diff):
+            out.append(s)
+    return out
+
+
+def _scene_number(s: RunSummary, path: str, attr: str | None = None) -> float:
+    d: object = s.run.scene
+    for part in path.split("."):
+        d = d.get(part) if isinstance(d, dict) else None
+    if d is None and attr is not None:
+        d = s.run.attr(attr)
+    try:
+        return float(d)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _classified(ss: list[RunSummary]) -> list[RunSummary]:
+    """The runs with a final state: a regime, not accelerating (whose regime is unknown)."""
+    return [s for s in ss if s.regime is not None and s.regime not in UNSTEADY_REGIMES]
+
+
+def _holdup_1(ctx: _Context) -> Ours | None:
+    """The paper's holdup 1: "early transition to a dilute phase without secondary flows".
+    Ours: the runs of the paper's channel at holdup 1 with a final state; the paper's words
+    when none has rolls and every bulk packing fraction is below DILUTE_PACKING_FRACTION."""
+    ss = [s for s in _classified(_paper_channel_runs(ctx, "holdup"))
+          if abs(_scene_number(s, "channel.mass_holdup", "mass_holdup") - 1.0) < 1e-6]
+    if not ss:
+        return None
+    parts, rolls, dense = [], False, False
+    for s in sorted(ss, key=lambda s: s.run.theta_deg):
+        nu = s.estimates.get("nu_bar")
+        rolls |= s.regime == "convective"
+        dense |= nu is None or not nu.value < DILUTE_PACKING_FRACTION
+        parts.append(f"{s.run.theta_deg:g}°: {s.regime}"
+                     + ("" if nu is None else f", bulk ν {nu.value:.3f}"))
+    note = (f"{'; '.join(parts)} ({_runs_named(ss)}); dilute: bulk ν < {DILUTE_PACKING_FRACTION:g} "
+            "(the reference scene's flows: 0.46-0.62)")
+    if not rolls and not dense:
+        return Ours(value=str(load_targets()["sensitivity"]["holdup_1"]), note=note, verdict="same")
+    what = ("with secondary flows" if rolls else "without secondary flows") + (", dense" if dense else ", dilute")
+    return Ours(value=what, note=note, verdict="differs")
+
+
+def _rolls_appear_holdup(ctx: _Context) -> Ours | None:
+    """The holdups between which the rolls appear, at an angle where runs of the paper's
+    channel at several holdups reached a final state: [the largest holdup without rolls
+    below the smallest with them, that smallest]. The verdict: "same" for the paper's
+    bracket, "consistent" for one that overlaps it, "differs" otherwise."""
+    ss = [s for s in _classified(_paper_channel_runs(ctx, "holdup")) if s.regime != "arrested"]
+    paper = [float(x) for x in load_targets()["sensitivity"]["rolls_appear_holdup"]]
+    best = None
+    for th in sorted({s.run.theta_deg for s in ss}):
+        at = [s for s in ss if s.run.theta_deg == th]
+        h_rolls = sorted(_scene_number(s, "channel.mass_holdup", "mass_holdup") for s in at if s.regime == "convective")
+        h_none = sorted(_scene_number(s, "channel.mass_holdup", "mass_holdup") for s in at if s.regime != "convective")
+        if len({*h_rolls, *h_none}) < 2:
+            continue  # one holdup at this angle: no bracket
+        if h_rolls:
+            below = [h for h in h_none if h < h_rolls[0]]
+            bracket = [below[-1] if below else None, h_rolls[0]]
+        else:
+            bracket = [h_none[-1], None]
+        named = ", ".join(f"holdup {_scene_number(s, 'channel.mass_holdup', 'mass_holdup'):g} "
+                          f"{s.regime}" for s in sorted(at, key=lambda s: _scene_number(
+                              s, "channel.mass_holdup", "mass_holdup")))
+        cand = (th, bracket, f"at {th:g}°: {named} ({_runs_named(at)})")
+        if best is None or (None not in bracket and None in best[1]):
+            best = cand
+    if best is None:
+        return None
+    th, (lo, hi), note = best
+    if hi is None:
+        return Ours(value=f"> {lo:g}", note=f"no rolls at any holdup {note}",
+                    verdict="differs" if lo >= paper[1] else "")
+    if lo is None:
+        return Ours(value=f"<= {hi:g}", note=f"rolls at every holdup {note}",
+                    verdict="differs" if hi <= paper[0] else "")
+    verdict = ("same" if [lo, hi] == paper else
+               "consistent" if lo < paper[1] and hi > paper[0] else "differs")
+    return Ours(value=[lo, hi], note=note, verdict=verdict)
+
+
+def _range_start(ss: list[RunSummary], inside: Callable[[RunSummary], bool]) -> tuple[float | None, float | None]:
+    """(lo, hi) bracketing the angle where a state starts: hi the smallest angle of a run
+    `inside` it, lo the largest angle below hi of a run with a final state outside it
+    (None where the runs give no such bound)."""
+    th_in = sorted(s.run.theta_deg for s in ss if inside(s))
+    th_out = sorted(s.run.theta_deg for s in ss if not inside(s))
+    if not th_in:
+        return (th_out[-1] if th_out else None), None
+    below = [t for t in th_out if t < th_in[0]]
+    return (below[-1] if below else None), th_in[0]
+
+
+def _flows(s: RunSummary) -> bool:
+    return s.regime != "arrested"
+
+
+def _has_rolls(s: RunSummary) -> bool:
+    return s.regime == "convective"
+
+
+def _shift(var: tuple, ref: tuple) -> tuple[float | None, float | None]:
+    """The bracket of (variant's threshold) - (reference's) from the two brackets."""
+    (lo_v, hi_v), (lo_r, hi_r) = var, ref
+    return (None if lo_v is None or hi_r is None else lo_v - hi_r,
+            None if hi_v is None or lo_r is None else hi_v - lo_r)
+
+
+def _fmt_bracket(b: tuple[float | None, float | None]) -> str:
+    lo, hi = b
+    if lo is None and hi is None:
+        return "not bounded"
+    if lo is None:
+        return f"<= {hi:+g}"
+    if hi is None:
+        return f">= {lo:+g}"
+    return f"{0.5 * (lo + hi):+g} ± {0.5 * (hi - lo):g}"
+
+
+def _mu_gg_shift(ctx: _Context) -> Ours | None:
+    """How far mu_gg = 0.4 moves the unidirectional range (paper: up by ~1 deg, its start
+    and its end): the start is the smallest flowing angle (θ_min), the end the smallest
+    angle with rolls, each bracketed by the runs either side (`_range_start`) at mu_gg
+    = 0.4 and at Table I's, and their difference bracketed in turn. The value is the
+    start's shift (the end's when the start has no two-sided bracket), ± half its
+    bracket; the note gives both."""
+    ss = _classified(_paper_channel_runs(ctx, "grain_grain.mu"))
+    paper_mu = float(load_targets()["table_I"]["mu_grain_grain"])
+    mu = {id(s): _scene_number(s, "material.grain_grain.mu") for s in ss}
+    var = [s for s in ss if abs(mu[id(s)] - 0.4) < 1e-9]
+    ref = [s for s in ss if abs(mu[id(s)] - paper_mu) < 1e-9]
+    if not var or not ref:
+        return None
+    starts = [(name, _range_start(var, f), _range_start(ref, f)) for name, f in
+              (("start (smallest flowing θ)", _flows), ("end (smallest θ with rolls)", _has_rolls))]
+    shifts = [(name, _shift(v, r), v, r) for name, v, r in starts]
+    note = "; ".join(f"{name}: μ_gg 0.4 {_fmt_bracket(v).replace('+', '')} against "
+                     f"{_fmt_bracket(r).replace('+', '')}, shift {_fmt_bracket(b)}"
+                     for name, b, v, r in shifts)
+    th = ", ".join(f"{s.run.theta_deg:g}" for s in sorted(var, key=lambda s: s.run.theta_deg))
+    note += f" (μ_gg 0.4 at θ = {th}: {_runs_named(var)})"
+    for _, (lo, hi), _, _ in shifts:
+        if lo is not None and hi is not None:
+            return Ours(value=0.5 * (lo + hi), error=0.5 * (hi - lo), note=note)
+    return Ours(value=" / ".join(_fmt_bracket(b) for _, b, _, _ in shifts), note=note)
+
+
 def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h: dict[str, Callable[[], Ours | None]] = {}
     for t, path in {"e_n_grain_grain": "material.grain_grain.e_n", "e_t_grain_grain": "material.grain_grain.e_t",
@@ -335,7 +572,7 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     # "in steady state": an arrested run's windows (recorded before it stopped) are not
     h["setup.averaging_time"] = lambda: _mean_est(ctx.flowing, "averaging_time")
     h["regimes.theta_min_side_walls"] = lambda: _threshold_angle(ctx, ctx.main)
-    periodic = [s for s in ctx.all if int(s.run.attr("side_walls", 1)) == 0]
+    periodic = [s for s in ctx.everything if int(s.run.attr("side_walls", 1)) == 0]
     h["regimes.theta_min_periodic_y"] = lambda: _threshold_angle(ctx, periodic)
     h["regimes.unidirectional_layered"] = lambda: _angles_of(ctx, "unidirectional")
     h["regimes.oscillating"] = lambda: _angles_of(ctx, "oscillating")
@@ -343,11 +580,13 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["regimes.surface_unidirectional"] = lambda: _shape(ctx, "unidirectional")
     h["regimes.surface_convective"] = lambda: _shape(ctx, "convective")
     h["regimes.flow_height_convective"] = lambda: _regime_mean(ctx, "convective", "surface_height")
-    # the paper's "bumpy base consisting of fixed grains": ours on a lattice or at random
-    bumpy = [s for s in ctx.all if str(s.run.attr("base", "flat")) in ("bumpy", "rough")]
-    h["regimes.bumpy_base_flows_from"] = lambda: _threshold_angle(ctx, bumpy)
-    h["regimes.bumpy_base_kinetic_energy"] = lambda: _ke_at(bumpy, 22, 23)
+    # the paper's "bumpy base consisting of fixed grains": ours at random or on a lattice
+    h["regimes.bumpy_base_flows_from"] = lambda: _per_base(ctx, lambda g: _threshold_angle(ctx, g))
+    h["regimes.bumpy_base_kinetic_energy"] = lambda: _per_base(ctx, lambda g: _ke_at(g, 22, 23))
     h["regimes.flat_base_kinetic_energy"] = lambda: _ke_at(ctx.main, 22, 23)
+    h["sensitivity.mu_gg_0p4_shift_deg"] = lambda: _mu_gg_shift(ctx)
+    h["sensitivity.holdup_1"] = lambda: _holdup_1(ctx)
+    h["sensitivity.rolls_appear_holdup"] = lambda: _rolls_appear_holdup(ctx)
     h["packing.bulk_packing_fraction_unidirectional"] = lambda: _regime_mean(ctx, "unidirectional", "nu_bar")
     h["walls.theta_deg"] = lambda: (Ours(value=", ".join(f"{t:g}" for t in ctx.thetas), kind="input", error=0.0,
                                          note="our angles (abscissa of global_wall_friction)") if ctx.thetas else None)
@@ -369,11 +608,14 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     return h
 
 
-def comparison_rows(summaries: list[RunSummary], targets: dict | None = None) -> list[Row]:
-    """One row per targets.toml entry (per-angle lists expanded to one row per angle)."""
+def comparison_rows(summaries: list[RunSummary], targets: dict | None = None,
+                    variants: Sequence[RunSummary] = ()) -> list[Row]:
+    """One row per targets.toml entry (per-angle lists expanded to one row per angle).
+    `variants`: runs of variants of the scene beside `summaries`, for the rows on
+    variants only (a bumpy base, periodic y, another holdup or mu_gg)."""
     targets = targets if targets is not None else load_targets()
     flat = flatten_targets(targets)
-    ctx = _Context(summaries)
+    ctx = _Context(summaries, variants)
     handlers = _handlers(ctx)
     rows: list[Row] = []
     for key, paper in flat.items():
@@ -446,6 +688,8 @@ def paper_rounding_error(value: float) -> float:
 
 
 def _fmt_diff(paper, o: Ours | None) -> str:
+    if o is not None and o.verdict:
+        return o.verdict
     if o is None or isinstance(paper, (list, str, bool)) or not isinstance(o.value, (int, float)):
         if o is not None and isinstance(paper, str) and isinstance(o.value, str):
             return "same" if paper == o.value else "differs"
@@ -697,21 +941,24 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
     return out + [""]
 
 
-def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = ()) -> Path:
+def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
+                 variants: Sequence[RunData] = ()) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
     treated as a sweep of one. `appendix`: markdown placed after the comparison with the
     paper (chute campaign --best: the runs of other directories that reached another
     state at the same angle, `analysis.campaign.history_section`); `caveats`: markdown
     list items added to "How this sweep differs from the paper" (chute campaign --best:
-    `analysis.campaign.start_dependence_caveat`)."""
+    `analysis.campaign.start_dependence_caveat`); `variants`: runs of variants of the
+    scene from other directories, measured for the comparison's rows on variants only
+    (`comparison_rows`; chute campaign --best: the complete runs of every variant)."""
     sweep_dir = Path(sweep_dir)
     runs = load_runs(sweep_dir)
     if not runs:
         raise FileNotFoundError(f"{sweep_dir}: no run directories (fields.nc / timeseries.nc) found")
     summaries = [measure_run(r) for r in runs]
     targets = load_targets()
-    rows = comparison_rows(summaries, targets)
+    rows = comparison_rows(summaries, targets, [measure_run(r) for r in variants])
     figs = draw_run_figures(runs, sweep_dir / "figures", summaries)
     try:
         summary_dataset(summaries).to_netcdf(sweep_dir / "summary.nc")

@@ -1,0 +1,129 @@
+"""The report's rows on the paper's variants (Sec. IV C; targets [sensitivity] and the
+bumpy base of [regimes]) from synthetic runs of a reference scene and its variants: the
+mu_gg = 0.4 shift of the unidirectional range, the holdups between which the rolls
+appear, the dilute holdup-1 flow, and the bumpy base's threshold per kind of base."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+from analysis.report import comparison_rows
+from analysis.summary import load_run, measure_run
+from analysis.synthetic import SyntheticFlow, write_run
+from conftest import write_arrested_run
+
+
+def _variant(d: Path, holdup: float | None = None, mu_gg: float | None = None,
+             base: str | None = None) -> Path:
+    """Make the synthetic run in `d` a variant: its scene.toml (what `variant_differences`
+    reads) and, for the base, the attribute of its netCDF files (what the base rows read)."""
+    scene = (d / "scene.toml").read_text()
+    if holdup is not None:
+        scene = scene.replace("mass_holdup = 4.0", f"mass_holdup = {holdup}")
+    if mu_gg is not None:
+        scene = scene.replace("mu = 0.33", f"mu = {mu_gg}", 1)
+    if base is not None:
+        scene = scene.replace('base = "flat"', f'base = "{base}"')
+        for name in ("fields.nc", "timeseries.nc"):
+            with xr.open_dataset(d / name) as ds:
+                ds = ds.load()
+            ds.attrs["base"] = base
+            ds.to_netcdf(d / name)
+    (d / "scene.toml").write_text(scene)
+    return d
+
+
+def _run(d: Path, regime: str, theta: float, seed: int, **kw) -> Path:
+    if regime == "arrested":
+        return write_arrested_run(d, theta_deg=theta)
+    make = {"unidirectional": SyntheticFlow.unidirectional, "convective": SyntheticFlow.convective}[regime]
+    return write_run(d, make(theta, noise=0.003, seed=seed, **kw), cost_core_hours=0.1)
+
+
+_MEASURED: dict[Path, object] = {}
+
+
+def _summaries(dirs):
+    """measure_run of each run, once per run directory (the reference's are reused)."""
+    for d in dirs:
+        if d not in _MEASURED:
+            _MEASURED[d] = measure_run(load_run(d))
+    return [_MEASURED[d] for d in dirs]
+
+
+def _rows(ref, var):
+    return {r.key: r.ours for r in comparison_rows(_summaries(ref), variants=_summaries(var))}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The reference scene: arrested at 14, flowing from 15, rolls from 20."""
+    root = tmp_path_factory.mktemp("ref")
+    return [_run(root / f"theta_deg={th:g}", regime, th, 10 + k) for k, (th, regime) in enumerate(
+        ((14.0, "arrested"), (15.0, "unidirectional"), (19.0, "unidirectional"), (20.0, "convective"),
+         (21.0, "convective")))]
+
+
+def test_mu_gg_shift_brackets_the_start_and_the_end_of_the_unidirectional_range(tmp_path, reference):
+    """At mu_gg = 0.4 the runs arrest at 15, flow from 16, roll from 21 (no rolls at 20):
+    the start moves from (14, 15] to (15, 16], a shift in [0, 2], so 1 +- 1, the paper's
+    1 deg at 0 sigma; the end moves from (19, 20] to (20, 21], also 1 +- 1. With no
+    mu_gg = 0.4 run the row is not measured; with only the runs at 16 and 20 (both
+    flowing, no rolls) the start has no lower bound and the end no upper one."""
+    var = [_variant(_run(tmp_path / f"theta_deg={th:g}", regime, th, 30 + k), mu_gg=0.4)
+           for k, (th, regime) in enumerate(((15.0, "arrested"), (16.0, "unidirectional"),
+                                             (20.0, "unidirectional"), (21.0, "convective")))]
+    assert _rows(reference, [])["sensitivity.mu_gg_0p4_shift_deg"] is None
+    got = _rows(reference, var)["sensitivity.mu_gg_0p4_shift_deg"]
+    assert got.value == pytest.approx(1.0) and got.error == pytest.approx(1.0)
+    assert "start (smallest flowing θ): μ_gg 0.4 15.5 ± 0.5 against 14.5 ± 0.5, shift +1 ± 1" in got.note
+    assert "end (smallest θ with rolls): μ_gg 0.4 20.5 ± 0.5 against 19.5 ± 0.5, shift +1 ± 1" in got.note
+    partial = _rows(reference, [var[1], var[2]])["sensitivity.mu_gg_0p4_shift_deg"]
+    assert partial.value == "<= +2 / >= +0", partial.note
+    # the variant runs do not enter the reference's own rows
+    assert _rows(reference, var)["regimes.theta_min_side_walls"].value == pytest.approx(14.5)
+
+
+def test_rolls_appear_between_the_holdups_without_and_with_them_and_holdup_1_is_dilute(tmp_path, reference):
+    """At 21 deg: holdup 4 (reference) has rolls, holdup 3 is layered without them, and
+    holdup 1 is a dilute layer (bulk nu 0.2) without either: the bracket is the paper's
+    [3, 4] ("same") and holdup 1 reads the paper's words. A holdup-1 flow with rolls, or a
+    dense one, reads "differs"."""
+    h3 = _variant(_run(tmp_path / "mass_holdup=3", "unidirectional", 21.0, 50), holdup=3.0)
+    h1 = _variant(_run(tmp_path / "mass_holdup=1", "unidirectional", 21.0, 51, nu_bar=0.2,
+                       layering_amplitude=0.0), holdup=1.0)
+    rows = _rows(reference, [h1, h3])
+    assert rows["sensitivity.rolls_appear_holdup"].value == [3.0, 4.0]
+    assert rows["sensitivity.rolls_appear_holdup"].verdict == "same"
+    assert "holdup 1 unclassified, holdup 3 unidirectional, holdup 4 convective" in rows[
+        "sensitivity.rolls_appear_holdup"].note
+    h1_row = rows["sensitivity.holdup_1"]
+    assert h1_row.value == "early transition to a dilute phase without secondary flows"
+    assert h1_row.verdict == "same" and "bulk ν 0.20" in h1_row.note
+    # without the holdup-3 run the bracket is (1, 4]: it holds the paper's, "consistent"
+    wide = _rows(reference, [h1])["sensitivity.rolls_appear_holdup"]
+    assert wide.value == [1.0, 4.0] and wide.verdict == "consistent"
+    dense = _variant(_run(tmp_path / "dense/mass_holdup=1", "convective", 21.0, 52), holdup=1.0)
+    assert _rows(reference, [dense])["sensitivity.holdup_1"].verdict == "differs"
+    assert _rows(reference, [dense])["sensitivity.holdup_1"].value == "with secondary flows, dense"
+    # the reference alone has one holdup: neither row is measured
+    rows = _rows(reference, [])
+    assert rows["sensitivity.rolls_appear_holdup"] is None and rows["sensitivity.holdup_1"] is None
+
+
+def test_bumpy_base_threshold_is_the_random_bases_with_the_lattices_in_the_note(tmp_path, reference):
+    """Random ("rough") base: arrested at 21, flowing at 23, so it flows from 22 +- 1; the
+    lattice ("bumpy") flows at 21 with no arrested run below: an upper bound, in the note."""
+    rough = [_variant(_run(tmp_path / f"rough/theta_deg={th:g}", regime, th, 60 + k), base="rough")
+             for k, (th, regime) in enumerate(((21.0, "arrested"), (23.0, "unidirectional")))]
+    lattice = _variant(_run(tmp_path / "bumpy/theta_deg=21", "unidirectional", 21.0, 70), base="bumpy")
+    got = _rows(reference, rough + [lattice])["regimes.bumpy_base_flows_from"]
+    assert got.value == pytest.approx(22.0) and got.error == pytest.approx(1.0)
+    assert "rough base (`rough/theta_deg=21`, `rough/theta_deg=23`)" in got.note
+    assert "bumpy base: <= 21" in got.note
+    ke = _rows(reference, rough + [lattice])["regimes.bumpy_base_kinetic_energy"]
+    assert ke.value == pytest.approx(_summaries([rough[1]])[0].estimates["kinetic_energy"].value)
+    assert _rows(reference, [lattice])["regimes.bumpy_base_flows_from"].value == "<= 21"
