@@ -215,13 +215,41 @@ def _holdup(ctx: _Context) -> Ours | None:
     return inp
 
 
+def _from_drop(s: RunSummary) -> bool:
+    """Whether the run started from the dropped assembly (no state of another run)."""
+    return read_start_source(s.run.path) is None and not (s.run.path / "started_from.txt").is_file()
+
+
+def _stationary_unclassified(s: RunSummary) -> bool:
+    """A run the classifier could not place (no averaging window: its run was shorter
+    than the sampling window) whose own drift test called it a stationary flow."""
+    return s.regime is None and str(s.run.attr("outcome", "")) in ("steady", "oscillating")
+
+
+def _threshold_by_start(ctx: _Context, group: list[RunSummary]) -> Ours | None:
+    """`_threshold_angle` of the runs from the drop (the paper's protocol), with the one of
+    the runs started from another state in the note (a flow started above its stopping
+    angle may keep flowing where a drop stops: the threshold depends on the start)."""
+    drop = [s for s in group if _from_drop(s)]
+    other = [s for s in group if not _from_drop(s)]
+    got, alt = _threshold_angle(ctx, drop), _threshold_angle(ctx, other)
+    if got is None:
+        return _with_note(alt, "from other runs' states (no run from the drop)") if alt is not None else None
+    if alt is not None:
+        got = _with_note(got, f"from the drop; from other runs' states: {_fmt_ours(alt)} ({alt.note})")
+    return got
+
+
 def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
-    """Smallest angle that flows; +- half the spacing when an arrested angle is below."""
+    """Smallest angle that flows; +- half the spacing when an arrested angle is below.
+    A run without a regime counts as flowing when its own drift test found it stationary
+    (`_stationary_unclassified`), as pending otherwise."""
     if not group:
         return None
-    flowing = sorted(s.run.theta_deg for s in group if s.regime not in (None, "arrested"))
+    flowing = sorted(s.run.theta_deg for s in group if s.regime not in (None, "arrested")
+                     or _stationary_unclassified(s))
     stopped = sorted(s.run.theta_deg for s in group if s.regime == "arrested")
-    pending = sorted(s.run.theta_deg for s in group if s.regime is None)
+    pending = sorted(s.run.theta_deg for s in group if s.regime is None and not _stationary_unclassified(s))
     if not flowing and not stopped:
         return None  # no run has a regime yet (e.g. every run still in its transient)
     if not flowing:
@@ -571,9 +599,9 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
                                           error=0.0, note="angles of this sweep") if ctx.thetas else None)
     # "in steady state": an arrested run's windows (recorded before it stopped) are not
     h["setup.averaging_time"] = lambda: _mean_est(ctx.flowing, "averaging_time")
-    h["regimes.theta_min_side_walls"] = lambda: _threshold_angle(ctx, ctx.main)
+    h["regimes.theta_min_side_walls"] = lambda: _threshold_by_start(ctx, ctx.main)
     periodic = [s for s in ctx.everything if int(s.run.attr("side_walls", 1)) == 0]
-    h["regimes.theta_min_periodic_y"] = lambda: _threshold_angle(ctx, periodic)
+    h["regimes.theta_min_periodic_y"] = lambda: _threshold_by_start(ctx, periodic)
     h["regimes.unidirectional_layered"] = lambda: _angles_of(ctx, "unidirectional")
     h["regimes.oscillating"] = lambda: _angles_of(ctx, "oscillating")
     h["regimes.convective_rolls_from"] = lambda: _onset(ctx, "convective")
@@ -581,7 +609,7 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
     h["regimes.surface_convective"] = lambda: _shape(ctx, "convective")
     h["regimes.flow_height_convective"] = lambda: _regime_mean(ctx, "convective", "surface_height")
     # the paper's "bumpy base consisting of fixed grains": ours at random or on a lattice
-    h["regimes.bumpy_base_flows_from"] = lambda: _per_base(ctx, lambda g: _threshold_angle(ctx, g))
+    h["regimes.bumpy_base_flows_from"] = lambda: _per_base(ctx, lambda g: _threshold_by_start(ctx, g))
     h["regimes.bumpy_base_kinetic_energy"] = lambda: _per_base(ctx, lambda g: _ke_at(g, 22, 23))
     h["regimes.flat_base_kinetic_energy"] = lambda: _ke_at(ctx.main, 22, 23)
     h["sensitivity.mu_gg_0p4_shift_deg"] = lambda: _mu_gg_shift(ctx)

@@ -161,7 +161,8 @@ def test_theta_min_bracket_names_the_angles_still_in_their_transient():
     from analysis.report import _threshold_angle
 
     def s(theta, regime):
-        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta), regime=regime)
+        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta, attr=lambda key, default=None: default),
+                               regime=regime)
 
     got = _threshold_angle(None, [s(11.0, "arrested"), s(12.0, "arrested"), s(13.0, None)])
     assert got.value == "> 12" and "θ = 13 still in the transient" in got.note

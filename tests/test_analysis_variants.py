@@ -17,23 +17,32 @@ from conftest import write_arrested_run
 
 
 def _variant(d: Path, holdup: float | None = None, mu_gg: float | None = None,
-             base: str | None = None) -> Path:
+             base: str | None = None, periodic: bool = False) -> Path:
     """Make the synthetic run in `d` a variant: its scene.toml (what `variant_differences`
-    reads) and, for the base, the attribute of its netCDF files (what the base rows read)."""
+    reads) and, for the base and the side walls, the attributes of its netCDF files (what
+    their rows read)."""
     scene = (d / "scene.toml").read_text()
+    if periodic:
+        scene = scene.replace("side_walls = true", "side_walls = false")
+        _set_attrs(d, side_walls=0)
     if holdup is not None:
         scene = scene.replace("mass_holdup = 4.0", f"mass_holdup = {holdup}")
     if mu_gg is not None:
         scene = scene.replace("mu = 0.33", f"mu = {mu_gg}", 1)
     if base is not None:
         scene = scene.replace('base = "flat"', f'base = "{base}"')
-        for name in ("fields.nc", "timeseries.nc"):
-            with xr.open_dataset(d / name) as ds:
-                ds = ds.load()
-            ds.attrs["base"] = base
-            ds.to_netcdf(d / name)
+        _set_attrs(d, base=base)
     (d / "scene.toml").write_text(scene)
     return d
+
+
+def _set_attrs(d: Path, **attrs) -> None:
+    for name in ("fields.nc", "timeseries.nc"):
+        if (d / name).exists():
+            with xr.open_dataset(d / name) as ds:
+                ds = ds.load()
+            ds.attrs.update(attrs)
+            ds.to_netcdf(d / name)
 
 
 def _run(d: Path, regime: str, theta: float, seed: int, **kw) -> Path:
@@ -127,3 +136,29 @@ def test_bumpy_base_threshold_is_the_random_bases_with_the_lattices_in_the_note(
     ke = _rows(reference, rough + [lattice])["regimes.bumpy_base_kinetic_energy"]
     assert ke.value == pytest.approx(_summaries([rough[1]])[0].estimates["kinetic_energy"].value)
     assert _rows(reference, [lattice])["regimes.bumpy_base_flows_from"].value == "<= 21"
+
+
+def test_thresholds_are_the_drops_with_the_other_starts_in_the_note(tmp_path, reference):
+    """Periodic y: from the drop 10 and 11 arrest and 13 flows (12 is never run), so
+    theta_min is 12 +- 1; from a steeper state 8 arrests and 9 keeps flowing, a run too
+    short for an averaging window whose own drift test called it oscillating (no regime):
+    it counts as flowing, 8.5 +- 0.5, and goes in the note. Without it the row is the
+    drop's alone; with the 9 alone (no run from the drop) it is the value, so marked."""
+    drop = [_variant(_run(tmp_path / f"drop/theta_deg={th:g}", regime, th, 80 + k), periodic=True)
+            for k, (th, regime) in enumerate(((10.0, "arrested"), (11.0, "arrested"), (13.0, "unidirectional")))]
+    above = []
+    for k, (th, regime) in enumerate(((8.0, "arrested"), (9.0, "unidirectional"))):
+        d = _variant(_run(tmp_path / f"above/theta_deg={th:g}", regime, th, 90 + k), periodic=True)
+        (d / "started_from.txt").write_text("/runs/periodic/theta_deg=13/checkpoints/restart.1000\n")
+        above.append(d)
+    (above[1] / "fields.nc").unlink()  # stopped before its first averaging window closed
+    _set_attrs(above[1], outcome="oscillating")
+    assert _summaries([above[1]])[0].regime is None
+    got = _rows(reference, drop + above)["regimes.theta_min_periodic_y"]
+    assert got.value == pytest.approx(12.0) and got.error == pytest.approx(1.0)
+    assert "from the drop; from other runs' states: 8.5 ± 0.5 (between arrested 8 and flowing 9)" in got.note
+    assert _rows(reference, drop)["regimes.theta_min_periodic_y"].note == "between arrested 11 and flowing 13"
+    alone = _rows(reference, above)["regimes.theta_min_periodic_y"]
+    assert alone.value == pytest.approx(8.5) and "no run from the drop" in alone.note
+    # with side walls the reference's own threshold is untouched by the periodic runs
+    assert _rows(reference, drop + above)["regimes.theta_min_side_walls"].value == pytest.approx(14.5)
