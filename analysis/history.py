@@ -34,6 +34,9 @@ from .summary import TIMESERIES_FILE, RunData, kinetic_energy_series, load_run, 
 #: bin widths `--every` picks from by default [sqrt(D/g)]
 ROUND_BINS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0)
 
+#: rows of the tables by default (--last), and the fewest bins the default width gives
+DEFAULT_ROWS = 12
+
 #: a last bin with fewer samples joins the one before it
 MIN_BIN_SAMPLES = 3
 
@@ -46,17 +49,19 @@ def default_bin(duration: float, rows: int) -> float:
     return ROUND_BINS[-1]
 
 
-def energy_bins(run: RunData, every: float | None = None, rows: int = 12) -> list[tuple[float, float, float, float]]:
+def energy_bins(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS) -> list[tuple[float, float, float, float]]:
     """[(t0, t1, mean KE, std KE)] of the run's kinetic energy per grain in bins of
-    `every` (default `default_bin` over the whole series), the last `rows` of them
-    (0: all). The last bin ends at the series' end (it may be partial); a last bin of
+    `every` (default `default_bin` over the whole series for max(`rows`, DEFAULT_ROWS)
+    bins), the last `rows` of them (0: all). The last bin ends at the series' end (it may be partial); a last bin of
     fewer than MIN_BIN_SAMPLES samples joins the one before it (a lone sample's spread
     of 0 would read as a quiet flow)."""
     series = kinetic_energy_series(run)
     if series is None:
         return []
     t, ke = series
-    every = every or default_bin(float(t[-1] - t[0]), rows or 12)
+    # the width is that of the default table (at least DEFAULT_ROWS bins over the run):
+    # --last 1 shows the newest bin of it, not one bin over the whole run
+    every = every or default_bin(float(t[-1] - t[0]), max(rows, DEFAULT_ROWS))
     k = np.floor(t / every + 1e-9).astype(int)
     groups = [(b, (k == b) & np.isfinite(ke)) for b in np.unique(k)]
     groups = [(b, sel) for b, sel in groups if sel.any()]
@@ -70,7 +75,7 @@ def energy_bins(run: RunData, every: float | None = None, rows: int = 12) -> lis
     return out[-rows:] if rows else out
 
 
-def window_rows(run: RunData, rows: int = 12) -> list[dict]:
+def window_rows(run: RunData, rows: int = DEFAULT_ROWS) -> list[dict]:
     """Per averaging window of fields.nc (the last `rows`; 0: all): start, end, whether
     the steady average uses it, its kinetic energy per grain, global wall friction and
     free-surface curvature (NaN when not measurable)."""
@@ -105,7 +110,7 @@ def _t_end(run: RunData) -> float:
     return float(ts["t"].values[-1]) if ts is not None and ts["t"].size else math.nan
 
 
-def history_text(run: RunData, every: float | None = None, rows: int = 12, chain: bool = False) -> str:
+def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS, chain: bool = False) -> str:
     """The text `chute history` prints for one run."""
     lines = [f"{run.path}: {_level(run)}, t = {_t_end(run):g} sqrt(D/g), outcome {_outcome(run)}"]
     if chain:
@@ -153,8 +158,8 @@ def main(argv=None) -> int:
     p.add_argument("runs", nargs="+", help="run directories (or sweep directories: each point)")
     p.add_argument("--every", type=float, metavar="DT",
                    help="bin width of the kinetic energy table [sqrt(D/g)] (default: a round "
-                        "width giving at most --last bins over the run)")
-    p.add_argument("--last", type=int, default=12, metavar="N",
+                        "width giving at most max(--last, 12) bins over the run)")
+    p.add_argument("--last", type=int, default=DEFAULT_ROWS, metavar="N",
                    help="show the last N bins and windows (0: all; default 12)")
     p.add_argument("--chain", action="store_true",
                    help="first list the runs each run started from, on the drop's clock")

@@ -35,8 +35,14 @@ def test_bins_of_a_ramp_hold_its_midpoint_values(tmp_path):
         assert m == pytest.approx(1.0 + mid / 100.0, abs=1e-3)
         assert s == pytest.approx(0.25 / np.sqrt(12), rel=0.02)  # std of a uniform spread of 0.25
     assert default_bin(100.0, 12) == 10.0 and default_bin(2000.0, 12) == 250.0
-    # rows = 3 over 100: bins of 50 (default_bin), two of them once t = 100 joins the second
-    assert [(t0, t1) for t0, t1, _, _ in energy_bins(load_run(run), rows=3)] == [(0, 50), (50, 100)]
+    # rows = 3 over 100: the default table's bins of 10 (at least 12 bins over the run),
+    # the last 3 of them, t = 100 joining the last; --last 1 is the newest bin of 10, not
+    # one bin over the whole run
+    assert [(t0, t1) for t0, t1, _, _ in energy_bins(load_run(run), rows=3)] == [(70, 80), (80, 90), (90, 100)]
+    ((t0, t1, m, _),) = energy_bins(load_run(run), rows=1)
+    assert (t0, t1) == (90, 100) and m == pytest.approx(1.95, abs=1e-3)
+    # more rows than 12 asked: the width gives at most that many bins (25 over 100: 20 bins of 5)
+    assert len(energy_bins(load_run(run), rows=25)) == 20
 
 
 def test_windows_report_each_window_wall_friction_and_the_steady_ones(tmp_path):
