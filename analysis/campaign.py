@@ -584,14 +584,25 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
     others = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"][1:])
     colors = dict(LEVEL_COLORS)
     seen = set()
-    for r in sorted(done, key=lambda r: (r["level"], r["_direction"], r["theta"])):
-        if r["level"] not in colors:
-            colors[r["level"]] = next(others, "tab:blue")
+
+    def color_of(level: str) -> str:
+        """The level's colour: LEVEL_COLORS', else the next of the colour cycle."""
+        if level not in colors:
+            colors[level] = next(others, "tab:blue")
+        return colors[level]
+
+    def label_of(r: dict) -> str | None:
+        """The legend's label of r's (level, start direction), the first time only."""
         key = (r["level"], r["_direction"])
-        label = f"{r['level']}, {r['_direction']}" if key not in seen else None
+        label = None if key in seen else f"{r['level']}, {r['_direction']}"
         seen.add(key)
-        style = dict(color=colors[r["level"]], marker=DIRECTION_MARKERS[r["_direction"]], ms=6,
-                     ls="none", mfc="none" if r["_direction"] == "same angle" else colors[r["level"]])
+        return label
+
+    for r in sorted(done, key=lambda r: (r["level"], r["_direction"], r["theta"])):
+        color = color_of(r["level"])
+        label = label_of(r)
+        style = dict(color=color, marker=DIRECTION_MARKERS[r["_direction"]], ms=6,
+                     ls="none", mfc="none" if r["_direction"] == "same angle" else color)
         ke = r["_kinetic_energy"]
         a_ke.errorbar([r["theta"]], [ke.value], yerr=[ke.error if np.isfinite(ke.error) else 0.0],
                       label=label, **style)
@@ -613,14 +624,8 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
         at_theta: dict[float, int] = {}
         for r in sorted(arrested, key=lambda r: (r["level"], r["_direction"], r["theta"])):
             k = at_theta[r["theta"]] = at_theta.get(r["theta"], -1) + 1  # rings, not one on another
-            if r["level"] not in colors:
-                colors[r["level"]] = next(others, "tab:blue")
-            color = colors[r["level"]]
-            key = (r["level"], r["_direction"])
-            a_ke.plot([r["theta"]], [floor], color=color, marker=DIRECTION_MARKERS[r["_direction"]],
-                      ms=6 + 4 * k, ls="none", mfc="none",
-                      label=f"{r['level']}, {r['_direction']}" if key not in seen else None)
-            seen.add(key)
+            a_ke.plot([r["theta"]], [floor], color=color_of(r["level"]), marker=DIRECTION_MARKERS[r["_direction"]],
+                      ms=6 + 4 * k, ls="none", mfc="none", label=label_of(r))
     if rheology:
         lo, hi = a_mi.get_xlim() if a_mi.has_data() else (0.01, 1.0)
         grid = np.linspace(max(lo, 1e-3), hi, 200)
