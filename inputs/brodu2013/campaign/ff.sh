@@ -12,7 +12,8 @@
 cd "$(dirname "$0")/../../.."
 source inputs/brodu2013/campaign/lib.sh  # wait_for, run_child
 RUNS=${RUNS:-/root/chute-runs}
-# SRC: the sweep whose states (b) starts from; OUT: where (b) goes (ffdown.sh: the fast branch)
+# SRC: the sweep whose states (b) starts from; OUT: where (b) goes (ffdown.sh: the fast branch);
+# BASE: channel.base of both (ffrough.sh: the random bumpy base)
 SRC=${SRC:-$RUNS/brodu2013-spc10cal}
 OUT=${OUT:-$RUNS/brodu2013-ff}
 ANGLES=${ANGLES:-22,23,20}
@@ -21,7 +22,7 @@ wait_for "${WAIT:-}"
 for theta in ${ANGLES//,/ }; do
     [ -f "$SRC/theta_deg=$theta/complete.json" ] || [ -n "${PARTIAL:-}" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
     echo "$(date -Is) theta_deg=$theta: (b) the paper's settings from $SRC/theta_deg=$theta"
-    run_child nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml \
+    run_child nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml ${BASE:+--set channel.base=$BASE} \
         --set channel.theta_deg=16,21,22,23,20,17,19,18 --start-from "$SRC" --out "$OUT" \
         --only theta_deg=$theta --jobs 1 --quiet
 done
