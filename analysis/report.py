@@ -402,8 +402,8 @@ BUMPY_BASES = ("rough", "bumpy")
 
 
 def _runs_named(ss: list[RunSummary]) -> str:
-    """`sweep/point` of each run, for a note."""
-    return ", ".join(f"`{s.run.path.parent.name}/{s.run.path.name}`" for s in ss)
+    """`sweep/point` of each run, for a note (where a selection's link points)."""
+    return ", ".join(f"`{p.parent.name}/{p.name}`" for p in (s.run.path.resolve() for s in ss))
 
 
 def _per_base(ctx: _Context, measure: Callable[[list[RunSummary]], Ours | None]) -> Ours | None:
