@@ -727,6 +727,46 @@ def start_dependence_caveat(rows: list[dict]) -> str:
             "others are in \"Does the final state depend on the start?\" below.")
 
 
+#: Another state within this many σ of Table II "reaches" it (`friction_explainer`)
+REACHES_SIGMA = 2.0
+
+
+def friction_explainer(rows: list[dict], selected: dict[float, RunData]):
+    """For the report's "Differences beyond the errors" (`report.differences_section`):
+    a function of a comparison row that, for Table II's wall friction at an angle, gives
+    the μ_w of every other complete flowing state of the paper's scene at that angle
+    (campaign rows: other starts, levels, seeds) with its distance from Table II, saying
+    whether one of them reaches it (within REACHES_SIGMA); None for other rows."""
+    from .report import Ours, row_sigma
+
+    names = {th: _run_of(r.path) for th, r in selected.items()}
+
+    def explain(row) -> str | None:
+        m = re.fullmatch(r"walls\.global_wall_friction\[θ=(.+)\]", row.key)
+        if not m:
+            return None
+        th = float(m.group(1))
+        others = []
+        for r in rows:
+            mu = r.get("_wall_friction")
+            if (abs(r["theta"] - th) < 1e-9 and r["state"] == "complete" and r["_reference_scene"]
+                    and r["outcome"] in ("steady", "oscillating") and r["run"] != names.get(th)
+                    and mu is not None and np.isfinite(mu.value)):
+                z = row_sigma(row.paper, Ours(value=mu.value, error=mu.error))
+                others.append((abs(z) if z is not None else np.inf, z, r, mu))
+        if not others:
+            return "no other complete flowing state of the campaign at this angle"
+        others.sort(key=lambda o: o[0])
+        parts = [f"`{r['run']}` ({r['level']}, from {r['start']}, {r['regime'] or r['outcome']}, KE "
+                 f"{r['kinetic_energy']}): μ_w {mu.value:.3f} ± {mu.error:.3f}"
+                 + ("" if z is None else f" ({z:+.1f} σ)") for _, z, r, mu in others]
+        reach = others[0][0] <= REACHES_SIGMA
+        return ((f"the state another start reached gives Table II's (within {REACHES_SIGMA:g} σ): "
+                 if reach else "no other state of the campaign at this angle reaches Table II's: ")
+                + "; ".join(parts))
+    return explain
+
+
 def lineage(run: RunData, by_name: dict[str, RunData]) -> list[RunData]:
     """The loaded runs `run` descends from, nearest first: the run it started from, the
     one that started from, and so on to one from the drop. The list ends early where a
@@ -891,7 +931,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             targets = load_targets()
             variants = [r for _, r in loaded if variant_differences(r, targets)
                         and (r.path / "complete.json").is_file()]
-            write_report(best, appendix=history, caveats=[c for c in caveats if c], variants=variants)
+            write_report(best, appendix=history, caveats=[c for c in caveats if c], variants=variants,
+                         explain=friction_explainer(rows, chosen[0]))
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

@@ -715,6 +715,46 @@ def paper_rounding_error(value: float) -> float:
     return 0.5 * 10.0 ** exponent / math.sqrt(3.0)
 
 
+def row_sigma(paper, o: Ours | None) -> float | None:
+    """(ours − paper)/σ of a numeric measured row (σ: our standard error and the paper's
+    rounding, `paper_rounding_error`); None where the row has no such distance."""
+    if (o is None or o.verdict or o.kind != "measured" or isinstance(paper, (list, str, bool))
+            or not isinstance(o.value, (int, float)) or not math.isfinite(o.error) or o.error == 0):
+        return None
+    return (float(o.value) - float(paper)) / math.hypot(o.error, paper_rounding_error(float(paper)))
+
+
+#: Rows further than this from the paper (in σ, `row_sigma`) are listed in "Differences
+#: beyond the errors", with what the campaign measured about each
+BEYOND_SIGMA = 3.0
+
+
+def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | None = None) -> list[str]:
+    """Markdown: every comparison row further than BEYOND_SIGMA from the paper, or on the
+    wrong side of an upper bound, or a categorical result that differs, with what was
+    measured about it (`explain(row)`: chute campaign --best gives the states other starts
+    reached at that angle) besides the row's own note; [] when none."""
+    lines = []
+    for r in rows:
+        o, z = r.ours, row_sigma(r.paper, r.ours)
+        above = (r.key in UPPER_BOUNDS and o is not None and isinstance(o.value, float)
+                 and o.value > float(r.paper))
+        differs = o is not None and (o.verdict == "differs" or _fmt_diff(r.paper, o) == "differs")
+        if not ((z is not None and abs(z) > BEYOND_SIGMA) or above or differs):
+            continue
+        why = explain(r) if explain is not None else None
+        lines.append(f"| `{r.key}` | {_fmt_paper(r.paper)} | {_fmt_ours(o)} | {_fmt_diff(r.paper, o)} | "
+                     f"{why or 'no measurement here explains it (see the row above)'} |")
+    if not lines:
+        return []
+    return (["## Differences beyond the errors", "",
+             f"The rows above further than {BEYOND_SIGMA:g} σ from the paper, above one of its bounds, "
+             "or categorically different, with what this campaign measured about each (the "
+             "numerics of each angle and its averaging are in \"How this sweep differs from the paper\").", "",
+             "| entry | paper | ours | (ours − paper)/σ | measured about it |", "|---|---|---|---|---|"]
+            + lines + [""])
+
+
 def _fmt_diff(paper, o: Ours | None) -> str:
     if o is not None and o.verdict:
         return o.verdict
@@ -727,8 +767,7 @@ def _fmt_diff(paper, o: Ours | None) -> str:
         return "exact" if abs(d) <= 1e-12 * max(1.0, abs(float(paper))) else f"differs by {_fmt_num(d)}"
     if not math.isfinite(o.error):
         return "— (no error)"
-    sigma = math.hypot(o.error, paper_rounding_error(float(paper)))
-    return f"{d / sigma:+.1f} σ"
+    return f"{row_sigma(paper, o):+.1f} σ"
 
 
 def _table(rows: list[Row]) -> list[str]:
@@ -970,7 +1009,8 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
 
 
 def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
-                 variants: Sequence[RunData] = ()) -> Path:
+                 variants: Sequence[RunData] = (),
+                 explain: Callable[[Row], str | None] | None = None) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
     treated as a sweep of one. `appendix`: markdown placed after the comparison with the
@@ -979,7 +1019,8 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
     list items added to "How this sweep differs from the paper" (chute campaign --best:
     `analysis.campaign.start_dependence_caveat`); `variants`: runs of variants of the
     scene from other directories, measured for the comparison's rows on variants only
-    (`comparison_rows`; chute campaign --best: the complete runs of every variant)."""
+    (`comparison_rows`; chute campaign --best: the complete runs of every variant);
+    `explain`: what was measured about a row beyond the errors (`differences_section`)."""
     sweep_dir = Path(sweep_dir)
     runs = load_runs(sweep_dir)
     if not runs:
@@ -1038,6 +1079,8 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
         sections.setdefault(row.key.split(".")[0], []).append(row)
     for sec, rs in sections.items():
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
+
+    L += differences_section(rows, explain)
 
     if appendix.strip():
         L += appendix.rstrip("\n").splitlines() + [""]

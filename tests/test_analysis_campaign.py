@@ -588,3 +588,40 @@ def test_a_run_started_from_a_state_file_names_the_file(tmp_path):
     (d / "started_from.txt").write_text("/runs/brodu2013-spc10cal/theta_deg=20/state.npz\n")
     run = load_campaign([tmp_path / "L10"])[0][1]
     assert _start(run) == "brodu2013-spc10cal/theta_deg=20" and _direction(run) == "from below"
+
+
+def test_the_report_lists_differences_beyond_the_errors_with_the_other_starts_state(tmp_path):
+    """At 18 deg the drop reaches μ_w 0.31 and a start from 19 reaches 0.35 (Table II's):
+    the selected run is the drop's, its μ_w is many σ below Table II's, and "Differences
+    beyond the errors" lists it with the other start's state, which reaches Table II's;
+    a row within its errors is not listed, and without another state the row says so."""
+    from analysis.report import Ours, Row, differences_section
+
+    def run(sweep, mu, src):
+        flow = SyntheticFlow.unidirectional(18.0, noise=0.001, seed=len(sweep), wall_friction=mu,
+                                            kinetic_energy=10.0 if src else 14.0)
+        d = _finished(write_run(tmp_path / sweep / "theta_deg=18", flow, cost_core_hours=0.1), "spc10-cal")
+        if src:
+            (d / "started_from.txt").write_text(f"/runs/{src}/checkpoints/restart.1000\n")
+
+    run("drop", 0.31, "")
+    run("down", 0.35, "cal/theta_deg=19")
+    dirs = [tmp_path / n for n in ("drop", "down")]
+    done = subprocess.run([str(VENV_BIN / "chute"), "campaign", *map(str, dirs), "--best",
+                           str(tmp_path / "best")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    rep = (tmp_path / "best" / "report.md").read_text()
+    section = rep[rep.index("## Differences beyond the errors"):]
+    section = section[:section.index("\n## ", 4)]
+    (line,) = [x for x in section.splitlines() if x.startswith("| `walls.global_wall_friction[θ=18]`")]
+    assert "the state another start reached gives Table II's (within 2 σ): `down/theta_deg=18`" in line
+    mu = float(line.split("μ_w ")[1].split(" ± ")[0])
+    assert mu == pytest.approx(0.35, abs=0.005)
+    assert rep.index("## Comparison with the paper") < rep.index("## Differences beyond the errors")
+    # the bare section: a row at 1 σ is not listed, one at 10 σ is, unexplained
+    near = Row(key="walls.global_wall_friction[θ=18]", paper=0.35, ours=Ours(value=0.353, error=0.003))
+    far = Row(key="walls.global_wall_friction[θ=19]", paper=0.36, ours=Ours(value=0.26, error=0.01))
+    assert differences_section([near]) == []
+    lines = differences_section([near, far])
+    assert len([x for x in lines if x.startswith("| `walls")]) == 1
+    assert "θ=19" in lines[-2] and "no measurement here explains it" in lines[-2]
