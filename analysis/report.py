@@ -729,11 +729,49 @@ def row_sigma(paper, o: Ours | None) -> float | None:
 BEYOND_SIGMA = 3.0
 
 
-def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | None = None) -> list[str]:
+#: the quantity of each upper-bound row, per run (`_explain_row`)
+_BOUND_QUANTITY = {"velocity.bagnold_fit_worst_error": "bagnold_max_relative_error",
+                   "rheology.deviator_norm_difference_max": "deviator_norm_difference",
+                   "walls.wall_weight_ratio_max": "wall_weight_ratio"}
+
+
+def _explain_row(summaries: list[RunSummary], r: Row) -> str | None:
+    """What the runs themselves say about a row beyond the errors: which runs exceed an
+    upper bound (and their regimes), a fit that misses its own points, the outermost
+    grains' envelope beside the dense surface; None when nothing."""
+    o = r.ours
+    if o is None:
+        return None
+    key = _BOUND_QUANTITY.get(r.key)
+    if key is not None:
+        # the rows' statements are on flowing runs (`_Context.flowing`): not an arrested pile
+        runs = sorted((s for s in summaries if key in s.estimates and s.regime is not None
+                       and s.regime != "arrested" and s.regime not in UNSTEADY_REGIMES),
+                      key=lambda s: s.run.theta_deg)
+        over = [s for s in runs if s.estimates[key].value > float(r.paper)]
+        if over:
+            return (f"above {_fmt_num(float(r.paper))} at " + ", ".join(
+                f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}, {_fmt_num(s.estimates[key].value)})"
+                for s in over) + f"; within it at {len(runs) - len(over)} of {len(runs)} angles")
+    if "chi²/dof = " in o.note:
+        chi2 = float(o.note.split("chi²/dof = ")[1].split(" ")[0])
+        if chi2 > 4:
+            return (f"the 3-parameter fit misses its own points (chi²/dof = {chi2:.3g}): these runs do "
+                    "not determine its parameters; each run against the paper's curve is in \"Our runs "
+                    "on the paper's μ(I) curves\"")
+    if "envelope of the outermost grains" in o.note:
+        return ("the dense surface (ν = 0.5 ν_bulk) is the value; the outermost grains' envelope: "
+                + o.note.split("outermost grains (nu = ")[1].split("): ", 1)[1])
+    return None
+
+
+def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | None = None,
+                        summaries: Sequence[RunSummary] = ()) -> list[str]:
     """Markdown: every comparison row further than BEYOND_SIGMA from the paper, or on the
     wrong side of an upper bound, or a categorical result that differs, with what was
-    measured about it (`explain(row)`: chute campaign --best gives the states other starts
-    reached at that angle) besides the row's own note; [] when none."""
+    measured about it: `explain(row)` (chute campaign --best: the states other starts
+    reached at that angle), else what the runs `summaries` show (`_explain_row`); [] when
+    none."""
     lines = []
     for r in rows:
         o, z = r.ours, row_sigma(r.paper, r.ours)
@@ -742,7 +780,7 @@ def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | 
         differs = o is not None and (o.verdict == "differs" or _fmt_diff(r.paper, o) == "differs")
         if not ((z is not None and abs(z) > BEYOND_SIGMA) or above or differs):
             continue
-        why = explain(r) if explain is not None else None
+        why = (explain(r) if explain is not None else None) or _explain_row(list(summaries), r)
         lines.append(f"| `{r.key}` | {_fmt_paper(r.paper)} | {_fmt_ours(o)} | {_fmt_diff(r.paper, o)} | "
                      f"{why or 'no measurement here explains it (see the row above)'} |")
     if not lines:
@@ -1080,7 +1118,7 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
     for sec, rs in sections.items():
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
 
-    L += differences_section(rows, explain)
+    L += differences_section(rows, explain, summaries)
 
     if appendix.strip():
         L += appendix.rstrip("\n").splitlines() + [""]

@@ -625,3 +625,31 @@ def test_the_report_lists_differences_beyond_the_errors_with_the_other_starts_st
     lines = differences_section([near, far])
     assert len([x for x in lines if x.startswith("| `walls")]) == 1
     assert "θ=19" in lines[-2] and "no measurement here explains it" in lines[-2]
+
+
+def test_differences_beyond_the_errors_say_what_the_runs_show():
+    """Without a campaign's explanation: an upper bound names the flowing runs above it
+    (an arrested pile's creep is not a flow the bound is about), a fit that misses its own
+    points says so, and the convective surface gives the outermost grains' envelope."""
+    from types import SimpleNamespace
+
+    from analysis.report import Ours, Row, differences_section
+
+    def s(theta, regime, err):
+        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta), regime=regime,
+                               estimates={"bagnold_max_relative_error": SimpleNamespace(value=err)})
+
+    runs = [s(13.0, "arrested", 0.14), s(16.0, "oscillating", 0.058), s(21.0, "convective", 0.016)]
+    rows = [Row(key="velocity.bagnold_fit_worst_error", paper=0.05, ours=Ours(value=0.058, error=0.004)),
+            Row(key="rheology.convective.mu_s", paper=0.0046,
+                ours=Ours(value=0.23, error=0.006, note="curve_fit over 4 runs; 1 degree(s) of freedom, "
+                                                         "chi²/dof = 102 (the curve misses the points)")),
+            Row(key="regimes.surface_convective", paper="concave",
+                ours=Ours(value="convex", note="the dense surface (nu = 0.5 nu_bulk): 4/4 convective-branch "
+                                               "runs; the envelope of the outermost grains (nu = 0.01): 20° "
+                                               "convex, 22° concave"))]
+    text = "\n".join(differences_section(rows, None, runs))
+    assert "above 0.05 at 16° (oscillating, 0.058); within it at 1 of 2 angles" in text
+    assert "13°" not in text
+    assert "misses its own points (chi²/dof = 102)" in text
+    assert "the outermost grains' envelope: 20° convex, 22° concave |" in text
