@@ -7,6 +7,7 @@ scene's value for model inputs, and "not measured" otherwise -- never a guess.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
 import math
 import tomllib
@@ -80,7 +81,7 @@ class Row:
     ours: Ours | None
 
 
-def scene_differences(run, setup: dict) -> list[str]:
+def scene_differences(run: RunData, setup: dict) -> list[str]:
     """How a run's channel differs from the paper's (targets [setup]: W, L, holdup, side
     walls, flat base): Table II's wall friction is of that channel only."""
     ch = run.scene.get("channel", {}) if isinstance(run.scene, dict) else {}
@@ -115,7 +116,6 @@ def variant_differences(run: RunData, targets: dict) -> list[str]:
     (`_table_i_differences`) differ from the paper's reference scene; [] for the
     reference scene itself (at any numerics level)."""
     return scene_differences(run, targets["setup"]) + _table_i_differences(run, targets["table_I"])
-
 
 
 # ---------------------------------------------------------------------------- context
@@ -388,7 +388,7 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
 def _with_note(o: Ours | None, note: str) -> Ours | None:
     if o is None or not note:
         return o
-    return Ours(value=o.value, error=o.error, kind=o.kind, note=f"{o.note}; {note}" if o.note else note)
+    return dataclasses.replace(o, note=f"{o.note}; {note}" if o.note else note)
 
 
 #: Bulk packing fraction below which a flow counts as dilute (`sensitivity.holdup_1`, the
