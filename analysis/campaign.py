@@ -176,6 +176,7 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
                if s.classification is not None else None)
         row["layering"] = "" if lay is None or not np.isfinite(lay) else f"{lay:.3f}"
         row["_wall_friction"] = est.get("wall_friction")
+        row["_estimates"] = est
         # the global mu(I) point of the state (Sec. VI): mu_eff = tan(theta) - mu_w (H_p - z0)/W
         row["mu_eff"] = _fmt(est.get("mu_eff"), 3)
         row["_mu_eff"], row["_inertial"] = est.get("mu_eff"), est.get("mean_inertial_number")
@@ -731,29 +732,69 @@ def start_dependence_caveat(rows: list[dict]) -> str:
 REACHES_SIGMA = 2.0
 
 
+#: Rows of the report that are a mean over a branch's selected runs, and the quantity
+#: (`summary.QUANTITIES`) each averages (`friction_explainer`: the other states' mean)
+#: and the branch (the other states taken: that regime's, or oscillating)
+BRANCH_MEAN_ROWS = {"packing.bulk_packing_fraction_unidirectional": ("nu_bar", "unidirectional"),
+                    "velocity.wall_shear_layer_fraction": ("wall_shear_layer_fraction", "unidirectional")}
+
+
+def _other_states(rows: list[dict], th: float, selected_name: str | None, key: str) -> list[dict]:
+    """The campaign rows of the other complete flowing states of the paper's scene at
+    angle `th` (other starts, levels, seeds than the selected run) that measure `key`."""
+    out = []
+    for r in rows:
+        e = r.get("_estimates", {}).get(key)
+        if (abs(r["theta"] - th) < 1e-9 and r["state"] == "complete" and r["_reference_scene"]
+                and r["outcome"] in ("steady", "oscillating") and r["run"] != selected_name
+                and e is not None and np.isfinite(e.value)):
+            out.append(r)
+    return out
+
+
 def friction_explainer(rows: list[dict], selected: dict[float, RunData]):
     """For the report's "Differences beyond the errors" (`report.differences_section`):
     a function of a comparison row that, for Table II's wall friction at an angle, gives
     the μ_w of every other complete flowing state of the paper's scene at that angle
     (campaign rows: other starts, levels, seeds) with its distance from Table II, saying
-    whether one of them reaches it (within REACHES_SIGMA); None for other rows."""
+    whether one of them reaches it (within REACHES_SIGMA); for a branch mean
+    (BRANCH_MEAN_ROWS), the same mean over the other states at its angles; None for
+    other rows."""
     from .report import Ours, row_sigma
 
     names = {th: _run_of(r.path) for th, r in selected.items()}
 
+    def branch_mean(row, key: str, branch: str) -> str | None:
+        if row.ours is None or "mean over θ = " not in row.ours.note:
+            return None
+        angles = [float(t) for t in row.ours.note.split("mean over θ = ")[1].split(";")[0].split(", ")]
+        parts, vals = [], []
+        for th in angles:
+            for r in _other_states(rows, th, names.get(th), key):
+                if r["regime"].strip("()") not in (branch, "oscillating"):
+                    continue
+                e = r["_estimates"][key]
+                vals.append(e.value)
+                parts.append(f"{th:g}° {e.value:.3f} (`{r['run']}`, from {r['start']})")
+        if not vals:
+            return None
+        z = row_sigma(row.paper, Ours(value=float(np.mean(vals)), error=float(
+            np.std(vals, ddof=1) / np.sqrt(len(vals))) if len(vals) > 1 else float("nan")))
+        return (f"the other states at these angles: {'; '.join(parts)}; their mean {np.mean(vals):.3f}"
+                + ("" if z is None else f" ({z:+.1f} σ)"))
+
     def explain(row) -> str | None:
+        if row.key in BRANCH_MEAN_ROWS:
+            return branch_mean(row, *BRANCH_MEAN_ROWS[row.key])
         m = re.fullmatch(r"walls\.global_wall_friction\[θ=(.+)\]", row.key)
         if not m:
             return None
         th = float(m.group(1))
         others = []
-        for r in rows:
-            mu = r.get("_wall_friction")
-            if (abs(r["theta"] - th) < 1e-9 and r["state"] == "complete" and r["_reference_scene"]
-                    and r["outcome"] in ("steady", "oscillating") and r["run"] != names.get(th)
-                    and mu is not None and np.isfinite(mu.value)):
-                z = row_sigma(row.paper, Ours(value=mu.value, error=mu.error))
-                others.append((abs(z) if z is not None else np.inf, z, r, mu))
+        for r in _other_states(rows, th, names.get(th), "wall_friction"):
+            mu = r["_wall_friction"]
+            z = row_sigma(row.paper, Ours(value=mu.value, error=mu.error))
+            others.append((abs(z) if z is not None else np.inf, z, r, mu))
         if not others:
             return "no other complete flowing state of the campaign at this angle"
         others.sort(key=lambda o: o[0])

@@ -653,3 +653,34 @@ def test_differences_beyond_the_errors_say_what_the_runs_show():
     assert "13°" not in text
     assert "misses its own points (chi²/dof = 102)" in text
     assert "the outermost grains' envelope: 20° convex, 22° concave |" in text
+
+
+def test_a_branch_mean_beyond_the_errors_gets_the_other_states_mean():
+    """The unidirectional branch's wall shear layer, averaged over the selected runs at 15
+    and 16, is explained by the same quantity of the other states at those angles (on the
+    same branch: a convective state at 16 is left out), with their mean's distance."""
+    from types import SimpleNamespace
+
+    from analysis.campaign import friction_explainer
+    from pathlib import Path
+
+    from analysis.report import Ours, Row
+    from analysis.stats import Estimate
+
+    def row(run, th, value, regime="unidirectional"):
+        return {"theta": th, "run": run, "state": "complete", "_reference_scene": True,
+                "outcome": "steady", "regime": regime, "start": "x/theta_deg=17",
+                "_estimates": {"wall_shear_layer_fraction": Estimate(value=value, error=0.003, method="")}}
+
+    rows = [row("drop/theta_deg=15", 15.0, 0.26), row("drop/theta_deg=16", 16.0, 0.26),
+            row("down/theta_deg=15", 15.0, 0.32), row("down/theta_deg=16", 16.0, 0.34),
+            row("conv/theta_deg=16", 16.0, 0.5, regime="convective")]
+    selected = {15.0: SimpleNamespace(path=Path("/r/drop/theta_deg=15")),
+                16.0: SimpleNamespace(path=Path("/r/drop/theta_deg=16"))}
+    explain = friction_explainer(rows, selected)
+    got = explain(Row(key="velocity.wall_shear_layer_fraction", paper=0.333,
+                      ours=Ours(value=0.26, error=0.003, note="mean over θ = 15, 16; incl. oscillating θ = 16")))
+    assert got.startswith("the other states at these angles: 15° 0.320 (`down/theta_deg=15`, from x/theta_deg=17); "
+                          "16° 0.340 (`down/theta_deg=16`"), got
+    assert "their mean 0.330" in got and "conv/" not in got
+    assert explain(Row(key="setup.L", paper=20, ours=Ours(value=20))) is None
