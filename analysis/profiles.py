@@ -292,14 +292,17 @@ def force_balance(fields: xr.Dataset) -> dict[str, float]:
     steady state, of the contact binning and of the sign conventions. Measured on the
     committed steady states of the paper's scene: within 1.5 % of 1 (13-23 deg).
     The forces are the grains' on the base and the walls (docs/output-format.md): down
-    the slope along x, and the walls' upward friction on the grains is -wall_shear_force_z."""
+    the slope along x, and the walls' upward friction on the grains is -wall_shear_force_z.
+    With periodic y (attribute side_walls = 0) there are no walls: their forces (NaN in
+    fields.nc) count 0, and the base alone carries the flow."""
     f = _w(fields)
     th = math.radians(theta_deg(f))
     w = float(f["weight"])
-    return {"force_balance_x": (float(f["base_shear_force_x"]) + float(f["wall_shear_force_x"]))
-            / (w * math.sin(th)),
-            "force_balance_z": (float(f["base_normal_force"]) - float(f["wall_shear_force_z"]))
-            / (w * math.cos(th))}
+    walls = int(fields.attrs.get("side_walls", 1)) != 0
+    wx = float(f["wall_shear_force_x"]) if walls else 0.0
+    wz = float(f["wall_shear_force_z"]) if walls else 0.0
+    return {"force_balance_x": (float(f["base_shear_force_x"]) + wx) / (w * math.sin(th)),
+            "force_balance_z": (float(f["base_normal_force"]) - wz) / (w * math.cos(th))}
 
 
 # ---------------------------------------------------------------------------- base

@@ -56,7 +56,6 @@ def test_shear_force_balance_in_steady_flow(flow):
     assert abs(ratio.mean() - 1) < 0.03, ratio  # the issue's tolerance: 3 %
 
 
-
 def test_the_summary_reports_the_same_balances_over_the_steady_windows(flow):
     """analysis.profiles.force_balance (the summary's force_balance_x, _z and the
     campaign column) on the steady mean of the windows after the landing: 1 within the
@@ -97,3 +96,29 @@ def test_a_glued_base_carries_the_weight_of_a_pile_at_rest(base):
     pb = f.base_normal_stress.values
     y = f.y.values
     assert float(np.trapezoid(pb, y)) * s.channel.L == pytest.approx(float(f.base_normal_force), rel=0.05)
+
+
+def test_with_periodic_y_the_base_alone_carries_the_pile():
+    """Periodic y (no side walls): a pile at rest at 5 deg weighs on the base alone, base
+    normal force / weight cos(theta) = 1 within 2 % and base shear / weight sin(theta) = 1
+    within 3 % (static); the summary's force balance reads the same with the walls' NaN
+    forces counted as 0 (before, it was not measured without walls)."""
+    from analysis import profiles
+
+    th = 5.0
+    s = load_scene(None, ["channel.side_walls=false", f"channel.theta_deg={th}",
+                          "sampling.window=5.0", "sampling.every=100"])
+    with Simulation(s, None, progress=False) as sim:
+        sim.run(30.0)
+        ts, fs = sim.samplers
+        f = fs.to_dataset()
+    assert float(ts.to_dataset().kinetic_energy.values[-1]) < 1e-3  # at rest
+    last = f.isel(window=-1)
+    assert np.isnan(float(last.wall_shear_force_x))  # no walls: nothing measured there
+    c, sn = math.cos(math.radians(th)), math.sin(math.radians(th))
+    z = float(last.base_normal_force / (last.weight * c))
+    x = float(last.base_shear_force_x / (last.weight * sn))
+    assert abs(z - 1) < 0.02 and abs(x - 1) < 0.03, (z, x)
+    got = profiles.force_balance(f.isel(window=slice(-1, None)))
+    assert got["force_balance_x"] == pytest.approx(x, rel=1e-9)
+    assert got["force_balance_z"] == pytest.approx(z, rel=1e-9)
