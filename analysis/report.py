@@ -715,12 +715,30 @@ def paper_rounding_error(value: float) -> float:
     return 0.5 * 10.0 ** exponent / math.sqrt(3.0)
 
 
+def _paper_range(paper) -> tuple[float, float] | None:
+    """(lo, hi) of a paper's value given as a range [lo, hi] of two numbers, else None."""
+    if (isinstance(paper, list) and len(paper) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in paper)):
+        return float(min(paper)), float(max(paper))
+    return None
+
+
 def row_sigma(paper, o: Ours | None) -> float | None:
     """(ours − paper)/σ of a numeric measured row (σ: our standard error and the paper's
-    rounding, `paper_rounding_error`); None where the row has no such distance."""
-    if (o is None or o.verdict or o.kind != "measured" or isinstance(paper, (list, str, bool))
+    rounding, `paper_rounding_error`); for a paper's range [lo, hi], the distance to its
+    nearer end (0 inside it); None where the row has no such distance."""
+    if (o is None or o.verdict or o.kind != "measured" or isinstance(paper, (str, bool))
             or not isinstance(o.value, (int, float)) or not math.isfinite(o.error) or o.error == 0):
         return None
+    if isinstance(paper, list):
+        rng = _paper_range(paper)
+        if rng is None:
+            return None
+        v = float(o.value)
+        if rng[0] <= v <= rng[1]:
+            return 0.0
+        edge = rng[0] if v < rng[0] else rng[1]
+        return (v - edge) / math.hypot(o.error, paper_rounding_error(edge))
     return (float(o.value) - float(paper)) / math.hypot(o.error, paper_rounding_error(float(paper)))
 
 
@@ -796,6 +814,9 @@ def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | 
 def _fmt_diff(paper, o: Ours | None) -> str:
     if o is not None and o.verdict:
         return o.verdict
+    if _paper_range(paper) is not None and row_sigma(paper, o) is not None:
+        z = row_sigma(paper, o)
+        return "within the paper's range" if z == 0 else f"{z:+.1f} σ outside the paper's range"
     if o is None or isinstance(paper, (list, str, bool)) or not isinstance(o.value, (int, float)):
         if o is not None and isinstance(paper, str) and isinstance(o.value, str):
             return "same" if paper == o.value else "differs"

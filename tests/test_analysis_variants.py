@@ -162,3 +162,19 @@ def test_thresholds_are_the_drops_with_the_other_starts_in_the_note(tmp_path, re
     assert alone.value == pytest.approx(8.5) and "no run from the drop" in alone.note
     # with side walls the reference's own threshold is untouched by the periodic runs
     assert _rows(reference, drop + above)["regimes.theta_min_side_walls"].value == pytest.approx(14.5)
+
+
+def test_a_value_against_the_papers_range_is_its_distance_to_the_nearer_end():
+    """The paper gives theta_min with periodic y as a range, 6-7 deg: 6.5 +- 0.5 lies
+    within it; 12.5 +- 0.5 is (12.5 - 7) / sqrt(0.5^2 + 0.29^2) = 9.5 sigma above it (0.29:
+    the rounding of a printed 7), and so among the differences beyond the errors."""
+    from analysis.report import Ours, Row, _fmt_diff, differences_section, row_sigma
+
+    assert _fmt_diff([6.0, 7.0], Ours(value=6.5, error=0.5)) == "within the paper's range"
+    assert row_sigma([6.0, 7.0], Ours(value=12.5, error=0.5)) == pytest.approx(5.5 / (0.25 + 1 / 12) ** 0.5)
+    assert _fmt_diff([6.0, 7.0], Ours(value=12.5, error=0.5)) == "+9.5 σ outside the paper's range"
+    assert _fmt_diff([6.0, 7.0], Ours(value=5.0, error=0.5)) == "-1.7 σ outside the paper's range"
+    rows = [Row(key="regimes.theta_min_periodic_y", paper=[6.0, 7.0], ours=Ours(value=v, error=0.5))
+            for v in (6.5, 12.5)]
+    listed = [x for x in differences_section(rows) if x.startswith("| `regimes")]
+    assert len(listed) == 1 and "12.5" in listed[0]
