@@ -23,6 +23,6 @@ for theta in ${ANGLES//,/ }; do
     [ -f "$SRC/theta_deg=$theta/complete.json" ] || [ -n "${PARTIAL:-}" ] || { echo "ff.sh: $SRC/theta_deg=$theta not complete: skipped"; continue; }
     echo "$(date -Is) theta_deg=$theta: (b) the paper's settings from $SRC/theta_deg=$theta"
     run_child nice -n 5 .venv/bin/chute sweep inputs/brodu2013/reference.toml ${BASE:+--set channel.base=$BASE} \
-        --set channel.theta_deg=16,21,22,23,20,17,19,18 --start-from "$SRC" --out "$OUT" \
+        --set channel.theta_deg=16,21,22,23,20,17,19,18,15 --start-from "$SRC" --out "$OUT" \
         --only theta_deg=$theta --jobs 1 --quiet
 done
