@@ -777,6 +777,9 @@ def _explain_row(summaries: list[RunSummary], r: Row) -> str | None:
             return (f"the 3-parameter fit misses its own points (chi²/dof = {chi2:.3g}): these runs do "
                     "not determine its parameters; each run against the paper's curve is in \"Our runs "
                     "on the paper's μ(I) curves\"")
+    if "; from other runs' states: " in o.note:
+        return ("the threshold depends on the start: from the drop the value, from other runs' "
+                "states " + o.note.split("; from other runs' states: ")[1])
     if "envelope of the outermost grains" in o.note:
         return ("the dense surface (ν = 0.5 ν_bulk) is the value; the outermost grains' envelope: "
                 + o.note.split("outermost grains (nu = ")[1].split("): ", 1)[1])

@@ -178,3 +178,10 @@ def test_a_value_against_the_papers_range_is_its_distance_to_the_nearer_end():
             for v in (6.5, 12.5)]
     listed = [x for x in differences_section(rows) if x.startswith("| `regimes")]
     assert len(listed) == 1 and "12.5" in listed[0]
+    # a threshold whose other starts' value is in its note: that is what was measured about it
+    noted = Row(key="regimes.theta_min_periodic_y", paper=[6.0, 7.0], ours=Ours(
+        value=12.5, error=0.5, note="between arrested 12 and flowing 13; from the drop; from other runs' "
+                                    "states: 8.5 ± 0.5 (between arrested 8 and flowing 9)"))
+    (line,) = [x for x in differences_section([noted]) if x.startswith("| `regimes")]
+    assert line.endswith("| the threshold depends on the start: from the drop the value, from other runs' "
+                         "states 8.5 ± 0.5 (between arrested 8 and flowing 9) |")
