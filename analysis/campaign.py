@@ -758,8 +758,8 @@ def friction_explainer(rows: list[dict], selected: dict[float, RunData]):
     the μ_w of every other complete flowing state of the paper's scene at that angle
     (campaign rows: other starts, levels, seeds) with its distance from Table II, saying
     whether one of them reaches it (within REACHES_SIGMA); for a branch mean
-    (BRANCH_MEAN_ROWS), the same mean over the other states at its angles; None for
-    other rows."""
+    (BRANCH_MEAN_ROWS), each other state at its angles and their mean per start
+    (drop, from below, from above); None for other rows."""
     from .report import Ours, row_sigma
 
     names = {th: _run_of(r.path) for th, r in selected.items()}
@@ -768,20 +768,22 @@ def friction_explainer(rows: list[dict], selected: dict[float, RunData]):
         if row.ours is None or "mean over θ = " not in row.ours.note:
             return None
         angles = [float(t) for t in row.ours.note.split("mean over θ = ")[1].split(";")[0].split(", ")]
-        parts, vals = [], []
+        parts, by_start = [], {}
         for th in angles:
             for r in _other_states(rows, th, names.get(th), key):
                 if r["regime"].strip("()") not in (branch, "oscillating"):
                     continue
                 e = r["_estimates"][key]
-                vals.append(e.value)
-                parts.append(f"{th:g}° {e.value:.3f} (`{r['run']}`, from {r['start']})")
-        if not vals:
+                by_start.setdefault(r["_direction"], []).append(e.value)
+                parts.append(f"{th:g}° {e.value:.3f} (`{r['run']}`, {r['_direction']})")
+        if not parts:
             return None
-        z = row_sigma(row.paper, Ours(value=float(np.mean(vals)), error=float(
-            np.std(vals, ddof=1) / np.sqrt(len(vals))) if len(vals) > 1 else float("nan")))
-        return (f"the other states at these angles: {'; '.join(parts)}; their mean {np.mean(vals):.3f}"
-                + ("" if z is None else f" ({z:+.1f} σ)"))
+        means = []
+        for start, vals in sorted(by_start.items()):
+            err = float(np.std(vals, ddof=1) / np.sqrt(len(vals))) if len(vals) > 1 else float("nan")
+            z = row_sigma(row.paper, Ours(value=float(np.mean(vals)), error=err))
+            means.append(f"{start} {np.mean(vals):.3f} over {len(vals)}" + ("" if z is None else f" ({z:+.1f} σ)"))
+        return f"the other states at these angles: {'; '.join(parts)}; their mean by start: {', '.join(means)}"
 
     def explain(row) -> str | None:
         if row.key in BRANCH_MEAN_ROWS:

@@ -669,7 +669,7 @@ def test_a_branch_mean_beyond_the_errors_gets_the_other_states_mean():
 
     def row(run, th, value, regime="unidirectional"):
         return {"theta": th, "run": run, "state": "complete", "_reference_scene": True,
-                "outcome": "steady", "regime": regime, "start": "x/theta_deg=17",
+                "outcome": "steady", "regime": regime, "start": "x/theta_deg=17", "_direction": "from above",
                 "_estimates": {"wall_shear_layer_fraction": Estimate(value=value, error=0.003, method="")}}
 
     rows = [row("drop/theta_deg=15", 15.0, 0.26), row("drop/theta_deg=16", 16.0, 0.26),
@@ -680,7 +680,7 @@ def test_a_branch_mean_beyond_the_errors_gets_the_other_states_mean():
     explain = friction_explainer(rows, selected)
     got = explain(Row(key="velocity.wall_shear_layer_fraction", paper=0.333,
                       ours=Ours(value=0.26, error=0.003, note="mean over θ = 15, 16; incl. oscillating θ = 16")))
-    assert got.startswith("the other states at these angles: 15° 0.320 (`down/theta_deg=15`, from x/theta_deg=17); "
-                          "16° 0.340 (`down/theta_deg=16`"), got
-    assert "their mean 0.330" in got and "conv/" not in got
+    assert got.startswith("the other states at these angles: 15° 0.320 (`down/theta_deg=15`, from above); "
+                          "16° 0.340 (`down/theta_deg=16`, from above)"), got
+    assert "their mean by start: from above 0.330 over 2 (" in got and "conv/" not in got
     assert explain(Row(key="setup.L", paper=20, ours=Ours(value=20))) is None
