@@ -449,6 +449,10 @@ def _scene_number(s: RunSummary, path: str, attr: str | None = None) -> float:
         return float("nan")
 
 
+def _holdup_of(s: RunSummary) -> float:
+    return _scene_number(s, "channel.mass_holdup", "mass_holdup")
+
+
 def _classified(ss: list[RunSummary]) -> list[RunSummary]:
     """The runs with a final state: a regime, not accelerating (whose regime is unknown)."""
     return [s for s in ss if s.regime is not None and s.regime not in UNSTEADY_REGIMES]
@@ -459,7 +463,7 @@ def _holdup_1(ctx: _Context) -> Ours | None:
     Ours: the runs of the paper's channel at holdup 1 with a final state; the paper's words
     when none has rolls and every bulk packing fraction is below DILUTE_PACKING_FRACTION."""
     ss = [s for s in _classified(_paper_channel_runs(ctx, "holdup"))
-          if abs(_scene_number(s, "channel.mass_holdup", "mass_holdup") - 1.0) < 1e-6]
+          if abs(_holdup_of(s) - 1.0) < 1e-6]
     if not ss:
         return None
     parts, rolls, dense = [], False, False
@@ -487,8 +491,8 @@ def _rolls_appear_holdup(ctx: _Context) -> Ours | None:
     best = None
     for th in sorted({s.run.theta_deg for s in ss}):
         at = [s for s in ss if s.run.theta_deg == th]
-        h_rolls = sorted(_scene_number(s, "channel.mass_holdup", "mass_holdup") for s in at if s.regime == "convective")
-        h_none = sorted(_scene_number(s, "channel.mass_holdup", "mass_holdup") for s in at if s.regime != "convective")
+        h_rolls = sorted(_holdup_of(s) for s in at if s.regime == "convective")
+        h_none = sorted(_holdup_of(s) for s in at if s.regime != "convective")
         if len({*h_rolls, *h_none}) < 2:
             continue  # one holdup at this angle: no bracket
         if h_rolls:
@@ -496,9 +500,7 @@ def _rolls_appear_holdup(ctx: _Context) -> Ours | None:
             bracket = [below[-1] if below else None, h_rolls[0]]
         else:
             bracket = [h_none[-1], None]
-        named = ", ".join(f"holdup {_scene_number(s, 'channel.mass_holdup', 'mass_holdup'):g} "
-                          f"{s.regime}" for s in sorted(at, key=lambda s: _scene_number(
-                              s, "channel.mass_holdup", "mass_holdup")))
+        named = ", ".join(f"holdup {_holdup_of(s):g} {s.regime}" for s in sorted(at, key=_holdup_of))
         cand = (th, bracket, f"at {th:g}°: {named} ({_runs_named(at)})")
         if best is None or (None not in bracket and None in best[1]):
             best = cand
@@ -763,8 +765,7 @@ def _explain_row(summaries: list[RunSummary], r: Row) -> str | None:
     key = _BOUND_QUANTITY.get(r.key)
     if key is not None:
         # the rows' statements are on flowing runs (`_Context.flowing`): not an arrested pile
-        runs = sorted((s for s in summaries if key in s.estimates and s.regime is not None
-                       and s.regime != "arrested" and s.regime not in UNSTEADY_REGIMES),
+        runs = sorted((s for s in _Context(summaries).flowing if key in s.estimates),
                       key=lambda s: s.run.theta_deg)
         over = [s for s in runs if s.estimates[key].value > float(r.paper)]
         if over:
@@ -817,8 +818,8 @@ def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | 
 def _fmt_diff(paper, o: Ours | None) -> str:
     if o is not None and o.verdict:
         return o.verdict
-    if _paper_range(paper) is not None and row_sigma(paper, o) is not None:
-        z = row_sigma(paper, o)
+    z = row_sigma(paper, o) if _paper_range(paper) is not None else None
+    if z is not None:
         return "within the paper's range" if z == 0 else f"{z:+.1f} σ outside the paper's range"
     if o is None or isinstance(paper, (list, str, bool)) or not isinstance(o.value, (int, float)):
         if o is not None and isinstance(paper, str) and isinstance(o.value, str):

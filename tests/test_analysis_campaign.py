@@ -636,7 +636,8 @@ def test_differences_beyond_the_errors_say_what_the_runs_show():
     from analysis.report import Ours, Row, differences_section
 
     def s(theta, regime, err):
-        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta), regime=regime,
+        return SimpleNamespace(run=SimpleNamespace(theta_deg=theta, attr=lambda key, default=None: default),
+                               regime=regime,
                                estimates={"bagnold_max_relative_error": SimpleNamespace(value=err)})
 
     runs = [s(13.0, "arrested", 0.14), s(16.0, "oscillating", 0.058), s(21.0, "convective", 0.016)]
