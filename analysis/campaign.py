@@ -168,6 +168,7 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
         # tells an arrest (analysis.regimes.classify_arrest)
         s = measure_run(run)
         est, regime = s.estimates, s.regime or ""
+        row["_summary"] = s
         row["regime"] = regime
         for key, _, digits in COLUMNS:
             row[key] = _fmt(est.get(key), digits)
@@ -972,10 +973,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             by_name = {_run_of(r.path): r for _, r in loaded}
             caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen[0], by_name)]
             targets = load_targets()
-            variants = [r for _, r in loaded if variant_differences(r, targets)
-                        and (r.path / "complete.json").is_file()]
+            # the rows' runs measured once (campaign_rows), passed on as measured
+            complete = [r["_summary"] for r in rows if r["state"] == "complete"]
+            variants = [s for s in complete if variant_differences(s.run, targets)]
+            selected = {_run_of(r.path) for r in chosen[0].values()}
+            others = [s for s in complete if not variant_differences(s.run, targets)
+                      and _run_of(s.run.path) not in selected]
             write_report(best, appendix=history, caveats=[c for c in caveats if c], variants=variants,
-                         explain=friction_explainer(rows, chosen[0]))
+                         explain=friction_explainer(rows, chosen[0]), other_starts=others)
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

@@ -121,11 +121,15 @@ def variant_differences(run: RunData, targets: dict) -> list[str]:
 # ---------------------------------------------------------------------------- context
 
 class _Context:
-    def __init__(self, summaries: list[RunSummary], variants: Sequence[RunSummary] = ()):
+    def __init__(self, summaries: list[RunSummary], variants: Sequence[RunSummary] = (),
+                 other_starts: Sequence[RunSummary] = ()):
         self.all = summaries
         #: runs of variants of the scene (another base, holdup, mu_gg, ...) passed beside
         #: the reference runs (chute campaign --best): they feed the rows on variants only
         self.variants = list(variants)
+        #: complete runs of the reference scene not selected, started from another run's
+        #: state (chute campaign --best): the threshold with side walls from other starts
+        self.other_starts = [s for s in other_starts if not _from_drop(s)]
         self.everything = self.all + self.variants
         # the paper's main configuration: flat base with side walls
         self.main = [s for s in summaries if str(s.run.attr("base", "flat")) == "flat"
@@ -226,18 +230,38 @@ def _stationary_unclassified(s: RunSummary) -> bool:
     return s.regime is None and str(s.run.attr("outcome", "")) in ("steady", "oscillating")
 
 
-def _threshold_by_start(ctx: _Context, group: list[RunSummary]) -> Ours | None:
+def _threshold_by_start(ctx: _Context, group: list[RunSummary],
+                        extra: Sequence[RunSummary] = ()) -> Ours | None:
     """`_threshold_angle` of the runs from the drop (the paper's protocol), with the one of
     the runs started from another state in the note (a flow started above its stopping
-    angle may keep flowing where a drop stops: the threshold depends on the start)."""
+    angle may keep flowing where a drop stops: the threshold depends on the start).
+    `extra`: more runs from other states (not selected for the report: `ctx.other_starts`);
+    the note names the runs at the lowest flowing angle of the other starts."""
     drop = [s for s in group if _from_drop(s)]
-    other = [s for s in group if not _from_drop(s)]
+    other = [s for s in group if not _from_drop(s)] + list(extra)
     got, alt = _threshold_angle(ctx, drop), _threshold_angle(ctx, other)
+    if alt is not None:
+        low = [s for s in other if _counts_flowing(s)]
+        if low:
+            t = min(s.run.theta_deg for s in low)
+            runs = sorted({_run_name(s) for s in low if s.run.theta_deg == t})
+            alt = _with_note(alt, f"{t:g} flows in {', '.join(f'`{r}`' for r in runs)}")
     if got is None:
         return _with_note(alt, "from other runs' states (no run from the drop)") if alt is not None else None
     if alt is not None:
         got = _with_note(got, f"from the drop; from other runs' states: {_fmt_ours(alt)} ({alt.note})")
     return got
+
+
+def _counts_flowing(s: RunSummary) -> bool:
+    """A flow for the thresholds: a regime other than arrested, or stationary by its own
+    drift test without a regime (`_stationary_unclassified`)."""
+    return s.regime not in (None, "arrested") or _stationary_unclassified(s)
+
+
+def _run_name(s: RunSummary) -> str:
+    """sweep directory/point of a run, as the campaign's tables name it."""
+    return f"{s.run.path.parent.name}/{s.run.path.name}"
 
 
 def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
@@ -246,8 +270,7 @@ def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:
     (`_stationary_unclassified`), as pending otherwise."""
     if not group:
         return None
-    flowing = sorted(s.run.theta_deg for s in group if s.regime not in (None, "arrested")
-                     or _stationary_unclassified(s))
+    flowing = sorted(s.run.theta_deg for s in group if _counts_flowing(s))
     stopped = sorted(s.run.theta_deg for s in group if s.regime == "arrested")
     pending = sorted(s.run.theta_deg for s in group if s.regime is None and not _stationary_unclassified(s))
     if not flowing and not stopped:
@@ -601,7 +624,7 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
                                           error=0.0, note="angles of this sweep") if ctx.thetas else None)
     # "in steady state": an arrested run's windows (recorded before it stopped) are not
     h["setup.averaging_time"] = lambda: _mean_est(ctx.flowing, "averaging_time")
-    h["regimes.theta_min_side_walls"] = lambda: _threshold_by_start(ctx, ctx.main)
+    h["regimes.theta_min_side_walls"] = lambda: _threshold_by_start(ctx, ctx.main, ctx.other_starts)
     periodic = [s for s in ctx.everything if int(s.run.attr("side_walls", 1)) == 0]
     h["regimes.theta_min_periodic_y"] = lambda: _threshold_by_start(ctx, periodic)
     h["regimes.unidirectional_layered"] = lambda: _angles_of(ctx, "unidirectional")
@@ -639,13 +662,16 @@ def _handlers(ctx: _Context) -> dict[str, Callable[[], Ours | None]]:
 
 
 def comparison_rows(summaries: list[RunSummary], targets: dict | None = None,
-                    variants: Sequence[RunSummary] = ()) -> list[Row]:
+                    variants: Sequence[RunSummary] = (),
+                    other_starts: Sequence[RunSummary] = ()) -> list[Row]:
     """One row per targets.toml entry (per-angle lists expanded to one row per angle).
     `variants`: runs of variants of the scene beside `summaries`, for the rows on
-    variants only (a bumpy base, periodic y, another holdup or mu_gg)."""
+    variants only (a bumpy base, periodic y, another holdup or mu_gg); `other_starts`:
+    complete runs of the reference scene from other runs' states that `summaries` does
+    not hold (the threshold with side walls from other starts)."""
     targets = targets if targets is not None else load_targets()
     flat = flatten_targets(targets)
-    ctx = _Context(summaries, variants)
+    ctx = _Context(summaries, variants, other_starts)
     handlers = _handlers(ctx)
     rows: list[Row] = []
     for key, paper in flat.items():
@@ -1071,9 +1097,14 @@ def friction_energy_section(summaries: list[RunSummary]) -> list[str]:
     return out + [""]
 
 
+def _measured(runs: Sequence[RunData | RunSummary]) -> list[RunSummary]:
+    return [r if isinstance(r, RunSummary) else measure_run(r) for r in runs]
+
+
 def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
-                 variants: Sequence[RunData] = (),
-                 explain: Callable[[Row], str | None] | None = None) -> Path:
+                 variants: Sequence[RunData | RunSummary] = (),
+                 explain: Callable[[Row], str | None] | None = None,
+                 other_starts: Sequence[RunData | RunSummary] = ()) -> Path:
     """Write `sweep_dir/report.md` (+ figures in `sweep_dir/figures`, the scalars in
     `sweep_dir/summary.nc`) and return the report's path. A single run directory is
     treated as a sweep of one. `appendix`: markdown placed after the comparison with the
@@ -1083,14 +1114,17 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
     `analysis.campaign.start_dependence_caveat`); `variants`: runs of variants of the
     scene from other directories, measured for the comparison's rows on variants only
     (`comparison_rows`; chute campaign --best: the complete runs of every variant);
-    `explain`: what was measured about a row beyond the errors (`differences_section`)."""
+    `explain`: what was measured about a row beyond the errors (`differences_section`);
+    `other_starts`: complete runs of the reference scene from other runs' states, not
+    selected (`comparison_rows`). Runs of `variants` and `other_starts` already measured
+    (RunSummary) are not measured again."""
     sweep_dir = Path(sweep_dir)
     runs = load_runs(sweep_dir)
     if not runs:
         raise FileNotFoundError(f"{sweep_dir}: no run directories (fields.nc / timeseries.nc) found")
     summaries = [measure_run(r) for r in runs]
     targets = load_targets()
-    rows = comparison_rows(summaries, targets, [measure_run(r) for r in variants])
+    rows = comparison_rows(summaries, targets, _measured(variants), _measured(other_starts))
     figs = draw_run_figures(runs, sweep_dir / "figures", summaries)
     try:
         summary_dataset(summaries).to_netcdf(sweep_dir / "summary.nc")

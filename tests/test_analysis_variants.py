@@ -156,12 +156,30 @@ def test_thresholds_are_the_drops_with_the_other_starts_in_the_note(tmp_path, re
     assert _summaries([above[1]])[0].regime is None
     got = _rows(reference, drop + above)["regimes.theta_min_periodic_y"]
     assert got.value == pytest.approx(12.0) and got.error == pytest.approx(1.0)
-    assert "from the drop; from other runs' states: 8.5 ± 0.5 (between arrested 8 and flowing 9)" in got.note
+    assert ("from the drop; from other runs' states: 8.5 ± 0.5 (between arrested 8 and flowing 9; "
+            "9 flows in `above/theta_deg=9`)") in got.note
     assert _rows(reference, drop)["regimes.theta_min_periodic_y"].note == "between arrested 11 and flowing 13"
     alone = _rows(reference, above)["regimes.theta_min_periodic_y"]
     assert alone.value == pytest.approx(8.5) and "no run from the drop" in alone.note
     # with side walls the reference's own threshold is untouched by the periodic runs
     assert _rows(reference, drop + above)["regimes.theta_min_side_walls"].value == pytest.approx(14.5)
+
+
+def test_side_wall_threshold_from_other_starts_takes_the_runs_not_selected(tmp_path, reference):
+    """The selected runs (the reference: 14 arrested and 15 flowing from the drop) give
+    14.5 +- 0.5; a run not selected that flows at 13 from a steeper state (chute campaign
+    --best's other_starts) is the other starts' bound, <= 13, named in the note. A run
+    not selected from the drop does not count as another start."""
+    above = _run(tmp_path / "down/theta_deg=13", "unidirectional", 13.0, 95)
+    (above / "started_from.txt").write_text("/runs/down/theta_deg=14/checkpoints/restart.1000\n")
+    drop = _run(tmp_path / "drop/theta_deg=12", "unidirectional", 12.0, 96)
+    rows = comparison_rows(_summaries(reference), other_starts=_summaries([above, drop]))
+    got = {r.key: r.ours for r in rows}["regimes.theta_min_side_walls"]
+    assert got.value == pytest.approx(14.5) and got.error == pytest.approx(0.5)
+    assert "from other runs' states: <= 13 (no arrested run below: only an upper bound; " \
+           "13 flows in `down/theta_deg=13`)" in got.note, got.note
+    alone = {r.key: r.ours for r in comparison_rows(_summaries(reference))}["regimes.theta_min_side_walls"]
+    assert "other runs" not in alone.note
 
 
 def test_a_value_against_the_papers_range_is_its_distance_to_the_nearer_end():
