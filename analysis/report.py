@@ -781,13 +781,16 @@ _BOUND_QUANTITY = {"velocity.bagnold_fit_worst_error": "bagnold_max_relative_err
                    "walls.wall_weight_ratio_max": "wall_weight_ratio"}
 
 
-def _explain_row(summaries: list[RunSummary], r: Row) -> str | None:
+def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSummary] = ()) -> str | None:
     """What the runs themselves say about a row beyond the errors: which runs exceed an
     upper bound (and their regimes), a fit that misses its own points, the outermost
-    grains' envelope beside the dense surface; None when nothing."""
+    grains' envelope beside the dense surface, the energy of each base at the same angle
+    for the bumpy-base rows (`variants`: the bumpy-base runs); None when nothing."""
     o = r.ours
     if o is None:
         return None
+    if r.key.startswith("regimes.bumpy_base_"):
+        return _bases_compared(summaries, variants)
     key = _BOUND_QUANTITY.get(r.key)
     if key is not None:
         # the rows' statements are on flowing runs (`_Context.flowing`): not an arrested pile
@@ -813,8 +816,37 @@ def _explain_row(summaries: list[RunSummary], r: Row) -> str | None:
     return None
 
 
+def _bases_compared(summaries: Sequence[RunSummary], variants: Sequence[RunSummary]) -> str | None:
+    """Per angle with runs on a bumpy base (BUMPY_BASES) and on the flat one, each base's
+    kinetic energy (or its arrest), and the numerics of the bumpy-base runs: how much the
+    base's geometry alone moves the flow (the paper does not describe its fixed grains)."""
+    flat = {s.run.theta_deg: s for s in _Context(list(summaries)).main}
+    by_angle: dict[float, list[tuple[str, RunSummary]]] = {}
+    for base in BUMPY_BASES:
+        for s in variants:
+            if str(s.run.attr("base", "flat")) == base and s.run.theta_deg in flat:
+                by_angle.setdefault(s.run.theta_deg, []).append((base, s))
+    if not by_angle:
+        return None
+
+    def ke(s: RunSummary) -> str:
+        if s.regime == "arrested":
+            return "arrested"
+        e = s.estimates.get("kinetic_energy")
+        return "no KE" if e is None else f"KE {_fmt_num(e.value)}"
+
+    parts = [f"{th:g}° flat {ke(flat[th])}, " + ", ".join(f"{b} {ke(s)}" for b, s in got)
+             for th, got in sorted(by_angle.items())]
+    levels = sorted({str(s.run.info.get("fidelity_level", "?")) for got in by_angle.values() for _, s in got})
+    return ("at the same angle the base's geometry alone changes the flow (the paper does not "
+            "describe its fixed grains; ours: rough = random, bumpy = a lattice): " + "; ".join(parts)
+            + f"; the bumpy-base runs at level {', '.join(levels)}"
+            + ("" if levels == ["paper"] else " (the paper's settings on a bumpy base: not run)"))
+
+
 def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | None = None,
-                        summaries: Sequence[RunSummary] = ()) -> list[str]:
+                        summaries: Sequence[RunSummary] = (),
+                        variants: Sequence[RunSummary] = ()) -> list[str]:
     """Markdown: every comparison row further than BEYOND_SIGMA from the paper, or on the
     wrong side of an upper bound, or a categorical result that differs, with what was
     measured about it: `explain(row)` (chute campaign --best: the states other starts
@@ -828,7 +860,7 @@ def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | 
         differs = o is not None and (o.verdict == "differs" or _fmt_diff(r.paper, o) == "differs")
         if not ((z is not None and abs(z) > BEYOND_SIGMA) or above or differs):
             continue
-        why = (explain(r) if explain is not None else None) or _explain_row(list(summaries), r)
+        why = (explain(r) if explain is not None else None) or _explain_row(list(summaries), r, variants)
         lines.append(f"| `{r.key}` | {_fmt_paper(r.paper)} | {_fmt_ours(o)} | {_fmt_diff(r.paper, o)} | "
                      f"{why or 'no measurement here explains it (see the row above)'} |")
     if not lines:
@@ -1124,7 +1156,8 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
         raise FileNotFoundError(f"{sweep_dir}: no run directories (fields.nc / timeseries.nc) found")
     summaries = [measure_run(r) for r in runs]
     targets = load_targets()
-    rows = comparison_rows(summaries, targets, _measured(variants), _measured(other_starts))
+    variants = _measured(variants)
+    rows = comparison_rows(summaries, targets, variants, _measured(other_starts))
     figs = draw_run_figures(runs, sweep_dir / "figures", summaries)
     try:
         summary_dataset(summaries).to_netcdf(sweep_dir / "summary.nc")
@@ -1177,7 +1210,7 @@ def write_report(sweep_dir, appendix: str = "", caveats: Sequence[str] = (),
     for sec, rs in sections.items():
         L += [f"### [{sec}]", ""] + _table(rs) + [""]
 
-    L += differences_section(rows, explain, summaries)
+    L += differences_section(rows, explain, summaries, variants)
 
     if appendix.strip():
         L += appendix.rstrip("\n").splitlines() + [""]

@@ -136,6 +136,17 @@ def test_bumpy_base_threshold_is_the_random_bases_with_the_lattices_in_the_note(
     ke = _rows(reference, rough + [lattice])["regimes.bumpy_base_kinetic_energy"]
     assert ke.value == pytest.approx(_summaries([rough[1]])[0].estimates["kinetic_energy"].value)
     assert _rows(reference, [lattice])["regimes.bumpy_base_flows_from"].value == "<= 21"
+    # beyond the errors, what was measured about it: each base's energy at the angles with a
+    # flat run (21 here: the reference has no 23), the rough base's arrest named as such
+    from analysis.report import Ours, Row, _fmt_num, differences_section
+
+    far = Row(key="regimes.bumpy_base_flows_from", paper=22.0, ours=Ours(value=19.5, error=0.5))
+    (line,) = [x for x in differences_section([far], None, _summaries(reference), _summaries(rough + [lattice]))
+               if x.startswith("| `regimes")]
+    flat21 = _summaries([reference[-1]])[0].estimates["kinetic_energy"].value
+    bumpy21 = _summaries([lattice])[0].estimates["kinetic_energy"].value
+    assert f"21° flat KE {_fmt_num(flat21)}, rough arrested, bumpy KE {_fmt_num(bumpy21)}" in line, line
+    assert "23°" not in line and "the paper's settings on a bumpy base: not run" in line
 
 
 def test_thresholds_are_the_drops_with_the_other_starts_in_the_note(tmp_path, reference):
