@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .console import say
 from . import signals
-from .errors import LammpsError, RunError, RunInterrupted, SceneError
+from .errors import LammpsError, RunDirectoryBusy, RunError, RunInterrupted, SceneError
 
 
 _print = say
@@ -407,6 +407,9 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(["run"] + (argv or []))
     try:
         return int(args.func(args) or 0)
+    except RunDirectoryBusy as exc:
+        print(f"chute: {exc}", file=sys.stderr)
+        return 2
     except SceneError as exc:
         print(f"chute: bad scene: {exc}", file=sys.stderr)
         return 2

@@ -13,6 +13,10 @@ class SceneError(ValueError):
     """A scene (TOML file or override) that cannot be run."""
 
 
+class RunDirectoryBusy(SceneError):
+    """The run directory is being run by another process (`study.runner.run_lock`)."""
+
+
 class LammpsError(RuntimeError):
     """LAMMPS refused a command.
 

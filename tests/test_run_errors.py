@@ -37,3 +37,38 @@ def test_run_needs_duration_or_steps():
     with Simulation(small(), samplers=[], progress=False) as sim:
         with pytest.raises(ValueError):
             sim.run()
+
+
+def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path):
+    """Two processes on one run directory would overwrite each other's checkpoints: while
+    one holds the directory (`run_lock`, as run_scene does), a second run_scene of it
+    raises RunDirectoryBusy (a SceneError) naming the holder and the fix, and writes
+    nothing there; the lock of a process killed with SIGKILL is gone with it (no stale
+    lock to clear by hand)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from study.errors import RunDirectoryBusy
+    from study._lammps import comm_world
+    from study.runner import RUN_LOCK, run_lock, run_scene
+
+    d = tmp_path / "run"
+    with run_lock(d, comm_world()):
+        with pytest.raises(RunDirectoryBusy, match=rf"is being run by pid {os.getpid()} .*kill -TERM"):
+            run_scene(small("run.until=time", "run.duration=0.1"), d, progress=False)
+    assert sorted(p.name for p in d.iterdir()) == [RUN_LOCK]
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import fcntl, sys, time; f = open(sys.argv[1], 'a+'); fcntl.flock(f, fcntl.LOCK_EX); "
+        "print('held', flush=True); time.sleep(60)"), str(d / RUN_LOCK)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(RunDirectoryBusy, match="is being run by"):
+            with run_lock(d, comm_world()):
+                pass
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    with run_lock(d, comm_world()):  # released by the kernel with the killed process
+        pass
