@@ -112,7 +112,11 @@ def _t_end(run: RunData) -> float:
 
 def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS, chain: bool = False) -> str:
     """The text `chute history` prints for one run."""
-    lines = [f"{run.path}: {_level(run)}, t = {_t_end(run):g} sqrt(D/g), outcome {_outcome(run)}"]
+    from study.lock import run_holder
+
+    holder = run_holder(run.path)
+    lines = [f"{run.path}: {_level(run)}, t = {_t_end(run):g} sqrt(D/g), outcome {_outcome(run)}"
+             + (f", being run now ({holder})" if holder else "")]
     if chain:
         links = _chain(run)
         if len(links) > 1:

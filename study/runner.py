@@ -10,23 +10,16 @@ kinetic-energy time series at the end, written to run_info.json and fields.nc.
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import json
-import os
-import socket
-import time
 from pathlib import Path
 
 from . import _lammps
-from .errors import RunDirectoryBusy, SceneError
+from .errors import SceneError
+from .lock import run_lock
 from .scene import Scene
 from .simulation import Simulation, latest_checkpoint
 
 COMPLETE = "complete.json"
-#: held (flock) by the process running a run directory, released when it ends or dies:
-#: a second run of the same directory stops before it touches the first one's files
-RUN_LOCK = "run.lock"
 
 OUTCOME_NOTES = {
     "running": (" (no verdict yet: the kinetic energy over the last run.steady_span is neither "
@@ -62,44 +55,6 @@ def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool
     with run_lock(out, comm):
         return _run_scene(scene, out, resume=resume, echo=echo, progress=progress, comm=comm,
                           start_from=start_from, steady_since=steady_since, status_file=status_file)
-
-
-@contextlib.contextmanager
-def run_lock(out: Path, comm):
-    """Hold `out/RUN_LOCK` exclusively (rank 0; every rank raises if it is taken) while a
-    run writes `out`: two processes on one run directory (a sweep started twice, two
-    campaign jobs given the same angle) would overwrite each other's checkpoints and
-    netCDF files. An advisory flock, so a killed run leaves no stale lock behind."""
-    fh, err = None, None
-    if comm.Get_rank() == 0:
-        out.mkdir(parents=True, exist_ok=True)
-        fh = open(out / RUN_LOCK, "a+")
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            holder = fh.read().strip() or "another process"
-            fh.close()
-            fh = None
-            err = (f"{out} is being run by {holder}: two runs of one directory would overwrite "
-                   f"each other's checkpoints. Wait for that run to end, or stop it (kill -TERM "
-                   f"its pid: it checkpoints first) and run this again")
-        else:
-            fh.seek(0)
-            fh.truncate()
-            fh.write(f"pid {os.getpid()} on {socket.gethostname()} since "
-                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
-            fh.flush()
-    if comm.Get_size() > 1:
-        err = comm.bcast(err, root=0)
-    if err:
-        raise RunDirectoryBusy(err)
-    try:
-        yield
-    finally:
-        if fh is not None:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-            fh.close()
 
 
 def _run_scene(scene: Scene, out: Path, *, resume: bool, echo: bool, progress: bool | None, comm,

@@ -648,7 +648,11 @@ def collect(root: Path, export: Path | None = None) -> int:
         if r["state"] == "complete":
             what = f"complete: outcome {finished_outcome(r['outcome'])} at t = {r['time']:g}"
         elif r["state"] == "partial":
-            what = f"unfinished: checkpoint at t = {r['time']:g} of {r['duration']:g}"
+            from .lock import run_holder
+
+            holder = run_holder(root / r["name"])
+            what = (f"unfinished: checkpoint at t = {r['time']:g} of {r['duration']:g}"
+                    + (f", being run now ({holder})" if holder else ""))
         else:
             what = "unfinished: not started"
         say(f"  {r['name']:<{width}}  {what}")

@@ -52,12 +52,15 @@ def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path
 
     from study.errors import RunDirectoryBusy
     from study._lammps import comm_world
-    from study.runner import RUN_LOCK, run_lock, run_scene
+    from study.lock import RUN_LOCK, run_holder, run_lock
+    from study.runner import run_scene
 
     d = tmp_path / "run"
     with run_lock(d, comm_world()):
+        assert run_holder(d).startswith(f"pid {os.getpid()} on ")
         with pytest.raises(RunDirectoryBusy, match=rf"is being run by pid {os.getpid()} .*kill -TERM"):
             run_scene(small("run.until=time", "run.duration=0.1"), d, progress=False)
+    assert run_holder(d) is None
     assert sorted(p.name for p in d.iterdir()) == [RUN_LOCK]
     holder = subprocess.Popen([sys.executable, "-c", (
         "import fcntl, sys, time; f = open(sys.argv[1], 'a+'); fcntl.flock(f, fcntl.LOCK_EX); "
@@ -70,5 +73,6 @@ def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path
     finally:
         holder.send_signal(signal.SIGKILL)
         holder.wait()
-    with run_lock(d, comm_world()):  # released by the kernel with the killed process
+    assert run_holder(d) is None  # released by the kernel with the killed process
+    with run_lock(d, comm_world()):
         pass

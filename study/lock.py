@@ -1,0 +1,74 @@
+"""The lock a run holds on its directory while it writes it.
+
+Two processes on one run directory (a sweep started twice, two campaign jobs given the
+same angle) would overwrite each other's checkpoints and netCDF files. `run_lock` holds
+an advisory flock on `DIR/run.lock` for the length of a run (rank 0; every rank raises
+if it is taken), so a killed run leaves no stale lock behind; `run_holder` tells, without
+taking it, who runs a directory now (`chute history`, `chute sweep --collect`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import socket
+import time
+from pathlib import Path
+
+from .errors import RunDirectoryBusy
+
+#: held (flock) by the process running a run directory, released when it ends or dies
+RUN_LOCK = "run.lock"
+
+
+@contextlib.contextmanager
+def run_lock(out: str | Path, comm):
+    """Hold `out/RUN_LOCK` exclusively while the block runs (rank 0 takes it; on every
+    rank RunDirectoryBusy, naming the holder, if another process has it)."""
+    out = Path(out)
+    fh, err = None, None
+    if comm.Get_rank() == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        fh = open(out / RUN_LOCK, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            fh.close()
+            fh = None
+            err = (f"{out} is being run by {holder}: two runs of one directory would overwrite "
+                   f"each other's checkpoints. Wait for that run to end, or stop it (kill -TERM "
+                   f"its pid: it checkpoints first) and run this again")
+        else:
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"pid {os.getpid()} on {socket.gethostname()} since "
+                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+            fh.flush()
+    if comm.Get_size() > 1:
+        err = comm.bcast(err, root=0)
+    if err:
+        raise RunDirectoryBusy(err)
+    try:
+        yield
+    finally:
+        if fh is not None:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+
+
+def run_holder(out: str | Path) -> str | None:
+    """Who runs `out` now ("pid N on HOST since TIME"), or None when no process holds its
+    lock (finished, stopped, killed, or never run since locks exist)."""
+    path = Path(out) / RUN_LOCK
+    if not path.is_file():
+        return None
+    with open(path) as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return fh.read().strip() or "another process"
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    return None
