@@ -152,7 +152,7 @@ def describe(scene: Scene) -> str:
     if calibrated:
         parts.append("dashpots calibrated for " + " and ".join(k.replace("_", "/") for k in calibrated)
                      + " (material.*.dashpot_*; paper: derived from e_n, e_t)")
-    note = expected_error(scene)
+    note = expected_error(scene, brief=True)
     head = "fidelity: paper settings" if _is_paper(scene) else "fidelity: " + ", ".join(parts)
     return f"chute: {head}; {note}"
 
@@ -215,11 +215,12 @@ def scene_class(scene: Scene, rules: dict | None = None) -> str | None:
     return None
 
 
-def expected_error(scene: Scene) -> str:
+def expected_error(scene: Scene, brief: bool = False) -> str:
     """The scene's class in inputs/fidelity/rules.toml, its measured default fidelity, and
     the measured error of the ladder level matching this scene's numerics (a level
     matches when its k_n and pair model are the scene's and its steps per contact within
-    10 %), or an honest 'not measured'."""
+    10 %), or an honest 'not measured'. `brief` (the line `chute run` prints): what the
+    level was measured on in its first clause, the rest left to rules.toml."""
     if not RULES.is_file():
         return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
     rules = load_rules()
@@ -234,7 +235,7 @@ def expected_error(scene: Scene) -> str:
         return f"{head}; these are the paper's settings, the reference level"
     match = _matching_level(scene, cls)
     if match is not None:
-        return f"{head}; {_level_note(*match)}"
+        return f"{head}; {_level_note(*match, brief=brief)}"
     return f"{head}; expected error of these numerics: not measured (no ladder level matches)"
 
 
@@ -280,7 +281,7 @@ def level_name(scene: Scene) -> str:
             f"tau_c/{scene.mean_contact_time / scene.dt:.0f}")
 
 
-def _level_note(name: str, lv: dict, table: dict) -> str:
+def _level_note(name: str, lv: dict, table: dict, brief: bool = False) -> str:
     state = "within" if lv.get("passes") else "NOT within"
     text = (f"these numerics are level {name!r}: {lv['speedup']:.1f}x cheaper, "
             f"largest error {lv['max_relative_error']:.0%} ({lv.get('worst', '')}), "
@@ -290,5 +291,9 @@ def _level_note(name: str, lv: dict, table: dict) -> str:
         text += (" over a developing flow (not a steady state; the error of the "
                  "steady state this level reaches is not measured, and may be larger)")
     elif measured == "steady":
-        text += f" in the steady state ({table.get('measured_on', 'steady states')})"
+        on = table.get("measured_on", "steady states")
+        if brief:
+            first = on.split(":")[0].split(" (")[0].strip()
+            on = first + ("; the whole comparison in inputs/fidelity/rules.toml" if first != on else "")
+        text += f" in the steady state ({on})"
     return text

@@ -97,6 +97,17 @@ def test_describe_names_the_class_and_the_matching_level():
     assert scene_class(s) == "narrow_channel"
     for other in (["channel.base=\"bumpy\""], ["channel.mass_holdup=1"]):
         assert scene_class(load_scene(mini, other)) is None, other
+    # the paper's scene at the calibrated level: the line keeps the first clause of what the
+    # steady-state comparison was measured on; run_info's note (expected_error) keeps it all
+    from study.fidelity import expected_error
+
+    ref = load_scene(ROOT / "inputs" / "brodu2013" / "reference.toml", [
+        "channel.theta_deg=15", "numerics.dt=none", "numerics.steps_per_contact=10",
+        "material.grain_grain.dashpot_e_n=0.96"])
+    line, full = describe(ref), expected_error(ref)
+    assert "level 'spc10-cal'" in line and "in the steady state (the paper's scene at 16 deg in steady " \
+        "state; the whole comparison in inputs/fidelity/rules.toml)" in line, line
+    assert len(line) < 700 and "results/brodu2013/theta_deg=16" in full and len(full) > 1000
 
 
 def test_markdown_table_quotes_every_level_with_its_noise():
@@ -162,6 +173,9 @@ worst = "kinetic_energy +2.0% ± 0.5%"
     text = fid.expected_error(cal)
     assert "level 'spc10-cal'" in text and "within the class tolerance of 3%" in text
     assert "in the steady state (21 deg, 5 windows of 100)" in text and "developing" not in text
+    # the line chute run prints keeps what it was measured on to its first clause (this
+    # one has a single clause: all of it)
+    assert "in the steady state (21 deg, 5 windows of 100)" in fid.describe(cal)
     plain = load_scene(mini, ["numerics.dt=none", "numerics.steps_per_contact=10"])
     text = fid.expected_error(plain)
     assert "level 'spc10'" in text and "not a steady state" in text
