@@ -13,6 +13,7 @@ import contextlib
 import fcntl
 import os
 import socket
+import sys
 import time
 from pathlib import Path
 
@@ -33,7 +34,7 @@ def run_lock(out: str | Path, comm):
         fh = open(out / RUN_LOCK, "a+")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except BlockingIOError:  # another process holds it
             fh.seek(0)
             holder = fh.read().strip() or "another process"
             fh.close()
@@ -41,6 +42,12 @@ def run_lock(out: str | Path, comm):
             err = (f"{out} is being run by {holder}: two runs of one directory would overwrite "
                    f"each other's checkpoints. Wait for that run to end, or stop it (kill -TERM "
                    f"its pid: it checkpoints first) and run this again")
+        except OSError as exc:  # a filesystem without file locks (some network mounts)
+            fh.close()
+            fh = None
+            print(f"chute: warning: {out}: this filesystem gives no file lock ({exc.strerror}), so "
+                  f"nothing stops a second run of this directory: start each point once",
+                  file=sys.stderr, flush=True)
         else:
             fh.seek(0)
             fh.truncate()
@@ -68,7 +75,9 @@ def run_holder(out: str | Path) -> str | None:
     with open(path) as fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except OSError:
+        except BlockingIOError:
             return fh.read().strip() or "another process"
+        except OSError:  # no file locks on this filesystem: nothing to tell
+            return None
         fcntl.flock(fh, fcntl.LOCK_UN)
     return None

@@ -39,7 +39,7 @@ def test_run_needs_duration_or_steps():
             sim.run()
 
 
-def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path):
+def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path, monkeypatch, capsys):
     """Two processes on one run directory would overwrite each other's checkpoints: while
     one holds the directory (`run_lock`, as run_scene does), a second run_scene of it
     raises RunDirectoryBusy (a SceneError) naming the holder and the fix, and writes
@@ -76,3 +76,14 @@ def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path
     assert run_holder(d) is None  # released by the kernel with the killed process
     with run_lock(d, comm_world()):
         pass
+    # a filesystem without file locks (ENOLCK): the run goes on, warned, unlocked
+    import errno
+    import fcntl
+
+    def no_locks(*_):
+        raise OSError(errno.ENOLCK, os.strerror(errno.ENOLCK))
+
+    monkeypatch.setattr(fcntl, "flock", no_locks)
+    with run_lock(d, comm_world()):
+        assert run_holder(d) is None
+    assert "gives no file lock" in capsys.readouterr().err
