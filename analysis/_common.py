@@ -41,6 +41,30 @@ LEGACY_TIME = "time"
 START_SOURCE = "start_source.json"
 
 
+#: The lock a run holds on its directory while it writes it (study.lock.RUN_LOCK).
+RUN_LOCK = "run.lock"
+
+
+def run_holder(run_dir: str | Path) -> str | None:
+    """Who runs `run_dir` now ("pid N on HOST since TIME", what the holder wrote in its
+    lock), or None when no process holds the lock (finished, stopped, killed, never run
+    since locks exist, or a filesystem without file locks)."""
+    import fcntl
+
+    path = Path(run_dir) / RUN_LOCK
+    if not path.is_file():
+        return None
+    with open(path) as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return fh.read().strip() or "another process"
+        except OSError:
+            return None
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    return None
+
+
 def read_start_source(run_dir: str | Path) -> dict | None:
     """The `start_source.json` record of a point started from another sweep
     (`chute sweep --start-from`): directory, time (float, of the source's clock), step,

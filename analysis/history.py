@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import steady_windows, steady_windows_note
+from ._common import run_holder, steady_windows, steady_windows_note
 from .campaign import _level
 from .compare import _chain
 from .summary import TIMESERIES_FILE, RunData, kinetic_energy_series, load_run, tail_energy
@@ -112,8 +112,6 @@ def _t_end(run: RunData) -> float:
 
 def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS, chain: bool = False) -> str:
     """The text `chute history` prints for one run."""
-    from study.lock import run_holder
-
     holder = run_holder(run.path)
     lines = [f"{run.path}: {_level(run)}, t = {_t_end(run):g} sqrt(D/g), outcome {_outcome(run)}"
              + (f", being run now ({holder})" if holder else "")]

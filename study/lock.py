@@ -3,8 +3,8 @@
 Two processes on one run directory (a sweep started twice, two campaign jobs given the
 same angle) would overwrite each other's checkpoints and netCDF files. `run_lock` holds
 an advisory flock on `DIR/run.lock` for the length of a run (rank 0; every rank raises
-if it is taken), so a killed run leaves no stale lock behind; `run_holder` tells, without
-taking it, who runs a directory now (`chute history`, `chute sweep --collect`).
+if it is taken), so a killed run leaves no stale lock behind; `analysis._common.run_holder`
+tells, without taking it, who runs a directory now (`chute history`, `chute sweep --collect`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from pathlib import Path
 
 from .errors import RunDirectoryBusy
 
-#: held (flock) by the process running a run directory, released when it ends or dies
+#: held (flock) by the process running a run directory, released when it ends or dies;
+#: read by analysis._common.run_holder
 RUN_LOCK = "run.lock"
 
 
@@ -65,19 +66,3 @@ def run_lock(out: str | Path, comm):
             fcntl.flock(fh, fcntl.LOCK_UN)
             fh.close()
 
-
-def run_holder(out: str | Path) -> str | None:
-    """Who runs `out` now ("pid N on HOST since TIME"), or None when no process holds its
-    lock (finished, stopped, killed, or never run since locks exist)."""
-    path = Path(out) / RUN_LOCK
-    if not path.is_file():
-        return None
-    with open(path) as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return fh.read().strip() or "another process"
-        except OSError:  # no file locks on this filesystem: nothing to tell
-            return None
-        fcntl.flock(fh, fcntl.LOCK_UN)
-    return None

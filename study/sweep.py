@@ -648,7 +648,7 @@ def collect(root: Path, export: Path | None = None) -> int:
         if r["state"] == "complete":
             what = f"complete: outcome {finished_outcome(r['outcome'])} at t = {r['time']:g}"
         elif r["state"] == "partial":
-            from .lock import run_holder
+            from analysis._common import run_holder
 
             holder = run_holder(root / r["name"])
             what = (f"unfinished: checkpoint at t = {r['time']:g} of {r['duration']:g}"
