@@ -29,7 +29,7 @@ import numpy as np
 from ._common import run_holder, steady_windows, steady_windows_note
 from .campaign import _level
 from .compare import _chain
-from .summary import TIMESERIES_FILE, RunData, kinetic_energy_series, load_run, tail_energy
+from .summary import TIMESERIES_FILE, RunData, _attr_float, kinetic_energy_series, load_run, tail_energy
 
 #: bin widths `--every` picks from by default [sqrt(D/g)]
 ROUND_BINS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0)
@@ -110,6 +110,33 @@ def _t_end(run: RunData) -> float:
     return float(ts["t"].values[-1]) if ts is not None and ts["t"].size else math.nan
 
 
+def remaining(run: RunData) -> str | None:
+    """For a run not finished (outcome "running"): where its record ends (the average's
+    last window once steady, else run.duration) and how long that takes at the run's own
+    pace so far (wall seconds per sqrt(D/g), from run_info.json); None for a finished run
+    or one without its scene.toml."""
+    r, sampling = run.scene.get("run"), run.scene.get("sampling", {})
+    if _outcome(run) != "running" or not r or "duration" not in r:
+        return None
+    now, duration = _t_end(run), float(r["duration"])
+    since = _attr_float(run, "steady_since")
+    if r.get("until") == "steady" and since is not None and since >= 0:
+        n = int(r.get("windows_after_steady", 1))
+        w = float(r.get("steady_window") or sampling.get("window", 500.0))
+        end = min(since + n * w, duration)
+        why = f"{n} window{'s' if n != 1 else ''} of {w:g} from steady at t = {since:g}"
+    else:
+        end = duration
+        why = "run.duration" + (", unless the drift test passes before" if r.get("until") == "steady" else "")
+    togo = max(end - now, 0.0)
+    wall, t = run.info.get("wall_seconds"), run.info.get("time")
+    pace = ""
+    if wall and t:
+        rate = float(wall) / float(t)
+        pace = f", ~{togo * rate / 3600:.2g} h at its pace so far ({rate:.3g} s per sqrt(D/g))"
+    return f"  ends at t = {end:.5g} ({why}): {togo:.4g} to go{pace}"
+
+
 def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS, chain: bool = False) -> str:
     """The text `chute history` prints for one run."""
     holder = run_holder(run.path)
@@ -133,6 +160,9 @@ def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_R
             lines.append("    " + "  ".join(f"{t0:g}-{t1:g}: {m:.3g}±{s:.2g}" for t0, t1, m, s in bins[k:k + 4]))
     else:
         lines.append("  no kinetic energy recorded yet")
+    left = remaining(run)
+    if left:
+        lines.append(left)
     wins = window_rows(run, rows)
     if wins:
         lines += [f"  averaging windows (*: {steady_windows_note(run.fields)}):",

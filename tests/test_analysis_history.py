@@ -93,3 +93,26 @@ def test_chain_puts_a_continuation_on_the_drop_clock_and_the_cli_reads_a_sweep(t
     bad = subprocess.run([str(VENV_BIN / "chute"), "history", str(cont), "--every", "0"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "bin width must be > 0" in bad.stderr
+
+
+def test_a_running_run_says_where_its_record_ends_and_how_long_that_takes(tmp_path):
+    """Once steady at t = 300 with 5 windows of 100 to record, the record ends at 800; at
+    100 (the ramp's end) that is 700 to go, and at the run's pace so far (400 s of wall
+    time for t = 100: 4 s per sqrt(D/g)) 700 x 4 s = 0.78 h. Not steady yet, it ends at
+    run.duration at the latest; a finished run says nothing of the kind."""
+    from dataclasses import replace
+
+    run = write_run(tmp_path / "r", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=4))
+    _ramp(run)
+    data = load_run(run)
+    scene = {"run": {"until": "steady", "duration": 3000.0, "windows_after_steady": 5, "steady_window": 100.0},
+             "sampling": {"window": 500.0}}
+    running = replace(data, scene=scene, info={"wall_seconds": 400.0, "time": 100.0})
+    running.fields.attrs.update(outcome="running", steady_since=300.0)
+    text = history_text(running)
+    assert "ends at t = 800 (5 windows of 100 from steady at t = 300): 700 to go, ~0.78 h at its pace " \
+           "so far (4 s per sqrt(D/g))" in text, text
+    running.fields.attrs["steady_since"] = -1.0
+    assert "ends at t = 3000 (run.duration, unless the drift test passes before): 2900 to go" in history_text(running)
+    running.fields.attrs["outcome"] = "steady"
+    assert "ends at" not in history_text(running)
