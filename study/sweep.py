@@ -290,12 +290,20 @@ def _run_serial(root: Path, points, *, chain: bool, quiet: bool, chain_from: Pat
     from .runner import is_complete, run_scene
     from .simulation import latest_checkpoint
 
+    from analysis._common import run_holder
+
     previous = chain_from
+    busy = []
     for name, scene in points:
         d = root / name
         if is_complete(d):
             say(f"chute sweep: {name}: complete, skipped")
             previous = d
+            continue
+        holder = run_holder(d)
+        if holder and not chain:  # a chain cannot skip a link: run_scene refuses it below
+            say(f"chute sweep: {name}: being run by {holder} (another command), skipped")
+            busy.append(name)
             continue
         resume = latest_checkpoint(d) is not None
         start = d / START_STATE if (d / START_STATE).is_file() else None
@@ -314,7 +322,16 @@ def _run_serial(root: Path, points, *, chain: bool, quiet: bool, chain_from: Pat
             say(_stopped_note(exc.signal_name))
             return signals.EXIT_CODE
         previous = d
-    return 0
+    return _busy_note(busy)
+
+
+def _busy_note(busy: list[str]) -> int:
+    """1 (with what to do) when points were skipped because another process runs them."""
+    if not busy:
+        return 0
+    say(f"chute sweep: {', '.join(busy)}: run by other processes, not by this one; run the same "
+        f"command again once they have ended to pick up what they left unfinished")
+    return 1
 
 
 def _stopped_note(signal_name: str) -> str:
@@ -432,9 +449,14 @@ def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
 
     points = [_Point(root, n) for n in names]
     width = max(len(n) for n in names)
+    from analysis._common import run_holder
+
     for p in points:
         if is_complete(p.dir):
             p.state, p.rc = "complete", 0
+        elif run_holder(p.dir):
+            p.state, p.rc = f"being run by {run_holder(p.dir)} (another command), skipped", 0
+    busy = [p.name for p in points if p.state.startswith("being run by")]
     todo = [p for p in points if p.rc is None]
     tty = sys.stdout.isatty() and not quiet
     drawn = 0
@@ -443,7 +465,7 @@ def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
     if not tty:
         for p in points:
             if p.rc == 0:
-                say(f"chute sweep: {p.line(width)}, skipped")
+                say(f"chute sweep: {p.line(width)}" + (", skipped" if p.state == "complete" else ""))
     forwarded = False
     while True:
         stop = signals.received()
@@ -482,7 +504,7 @@ def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
         return signals.EXIT_CODE
     if failed:
         return failed[0].rc if failed[0].rc > 0 else 1
-    return 0
+    return _busy_note(busy)
 
 
 # ------------------------------------------------------------------ --slurm (a cluster)

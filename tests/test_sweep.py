@@ -390,3 +390,33 @@ def test_points_file_keeps_the_points_of_earlier_commands(tmp_path):
     prepare(tmp_path, plan(DEMO, ["channel.theta_deg=22,24"]))  # e.g. --chain from 22
     assert (tmp_path / "points.txt").read_text().split() == ["theta_deg=20", "theta_deg=22",
                                                             "theta_deg=24"]
+
+
+@pytest.mark.lammps
+def test_a_point_another_process_runs_is_skipped_not_run_twice(tmp_path):
+    """Two commands on one sweep directory (e.g. a second sweep started by mistake): a
+    point whose lock another process holds is skipped, serially and with --jobs, with who
+    holds it; the others run; the exit code is 1 until it is run too, by the same command
+    once the holder has gone."""
+    from analysis._common import run_holder
+    from study._lammps import comm_world
+    from study.lock import run_lock
+
+    root = tmp_path / "sw"
+    sets = ["channel.W=6", "channel.mass_holdup=2", "run.duration=1", "run.checkpoint_every=1",
+            "sampling.window=1", "sampling.every=50"]
+    base = [str(VENV_BIN / "chute"), "sweep", str(DEMO), *[a for s in sets for a in ("--set", s)],
+            "--out", str(root)]
+    busy = root / "theta_deg=22"
+    for angles, jobs in (("20,22", []), ("21,22", ["--jobs", "2"])):
+        with run_lock(busy, comm_world()):
+            r = subprocess.run(base + ["--set", f"channel.theta_deg={angles}", *jobs],
+                               capture_output=True, text=True, timeout=600)
+            assert r.returncode == 1, r.stdout + r.stderr
+            assert f"being run by pid {os.getpid()} " in r.stdout and "skipped" in r.stdout, r.stdout
+            assert (root / f"theta_deg={angles[:2]}" / "complete.json").is_file()
+            assert not (busy / "complete.json").is_file() and run_holder(busy) is not None
+    r = subprocess.run(base + ["--set", "channel.theta_deg=20,21,22"], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (busy / "complete.json").is_file()
