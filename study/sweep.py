@@ -451,12 +451,13 @@ def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
     width = max(len(n) for n in names)
     from analysis._common import run_holder
 
+    busy = []
     for p in points:
         if is_complete(p.dir):
             p.state, p.rc = "complete", 0
-        elif run_holder(p.dir):
-            p.state, p.rc = f"being run by {run_holder(p.dir)} (another command), skipped", 0
-    busy = [p.name for p in points if p.state.startswith("being run by")]
+        elif holder := run_holder(p.dir):  # another command runs it: not this one
+            p.state, p.rc = f"being run by {holder} (another command), skipped", 0
+            busy.append(p.name)
     todo = [p for p in points if p.rc is None]
     tty = sys.stdout.isatty() and not quiet
     drawn = 0
