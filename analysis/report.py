@@ -244,8 +244,8 @@ def _threshold_by_start(ctx: _Context, group: list[RunSummary],
         low = [s for s in other if _counts_flowing(s)]
         if low:
             t = min(s.run.theta_deg for s in low)
-            runs = sorted({_run_name(s) for s in low if s.run.theta_deg == t})
-            alt = _with_note(alt, f"{t:g} flows in {', '.join(f'`{r}`' for r in runs)}")
+            at_t = sorted((s for s in low if s.run.theta_deg == t), key=lambda s: str(s.run.path.resolve()))
+            alt = _with_note(alt, f"{t:g} flows in {_runs_named(at_t)}")
     if got is None:
         return _with_note(alt, "from other runs' states (no run from the drop)") if alt is not None else None
     if alt is not None:
@@ -257,11 +257,6 @@ def _counts_flowing(s: RunSummary) -> bool:
     """A flow for the thresholds: a regime other than arrested, or stationary by its own
     drift test without a regime (`_stationary_unclassified`)."""
     return s.regime not in (None, "arrested") or _stationary_unclassified(s)
-
-
-def _run_name(s: RunSummary) -> str:
-    """sweep directory/point of a run, as the campaign's tables name it."""
-    return f"{s.run.path.parent.name}/{s.run.path.name}"
 
 
 def _threshold_angle(ctx: _Context, group: list[RunSummary]) -> Ours | None:

@@ -14,7 +14,7 @@ class SceneError(ValueError):
 
 
 class RunDirectoryBusy(SceneError):
-    """The run directory is being run by another process (`study.runner.run_lock`)."""
+    """The run directory is being run by another process (`study.lock.run_lock`)."""
 
 
 class LammpsError(RuntimeError):

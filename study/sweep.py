@@ -445,12 +445,12 @@ def run_parallel(root: Path, names: list[str], jobs: int, quiet: bool = False,
     checkpoint and exit (code 5); returns 5 then, 0 when every point is complete, else
     the exit code of the first point that failed.
     """
+    from analysis._common import run_holder
+
     from .runner import is_complete
 
     points = [_Point(root, n) for n in names]
     width = max(len(n) for n in names)
-    from analysis._common import run_holder
-
     busy = []
     for p in points:
         if is_complete(p.dir):
