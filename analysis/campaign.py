@@ -39,9 +39,9 @@ import numpy as np
 from ._common import read_start_source, run_dir_of
 from .compare import _total, ancestry, cost_chain, start_time
 from .report import load_targets, scene_differences, variant_differences
-from .rheology import mu_of_I
+from .rheology import fit_mu_of_I, mu_of_I
 from .summary import (RunData, _attr_float, find_runs, kinetic_energy_series, load_run, measure_run,
-                      run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
+                      on_branch, run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
 
 #: (estimate key, column header, digits) of the steady observables in the table
 COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction", 3),
@@ -818,6 +818,186 @@ def lineage(run: RunData, by_name: dict[str, RunData]) -> list[RunData]:
     return [r for r, _ in ancestry(run, lambda r: _source(r, by_name))[1:]]
 
 
+def _chain_way(theta: float, chain: Sequence[RunData]) -> str:
+    """How a chain of states (`lineage`) reached angle `theta`: 'from above' when a
+    steeper angle's state is on the way, 'from below' when a lower one is, else 'at its
+    own angle'."""
+    angles = [s.theta_deg for s in chain]
+    return ("from above" if any(a > theta + 1e-6 for a in angles)
+            else "from below" if any(a < theta - 1e-6 for a in angles) else "at its own angle")
+
+
+def start_origin(run: RunData, by_name: dict[str, RunData]) -> str:
+    """Where the states a run descends from began, against its angle: 'drop' (the dropped
+    assembly, directly or through other numerics at its own angle: a fast-forward),
+    'from above' or 'from below' (`_chain_way`: another angle's state on the way), or
+    'unknown' (a chain at its own angle whose first state is not loaded)."""
+    if _start(run) == "drop":
+        return "drop"
+    chain = lineage(run, by_name)
+    # the angles on the way: the loaded runs', and the one each names as its start (the
+    # first state's source is known by name even where it is not loaded)
+    angles = [a for a in [_start_angle(r) for r in [run] + chain] if a is not None]
+    way = _chain_way(run.theta_deg, chain)
+    if way == "at its own angle" and angles:
+        way = ("from above" if any(a > run.theta_deg + 1e-6 for a in angles)
+               else "from below" if any(a < run.theta_deg - 1e-6 for a in angles) else way)
+    if way != "at its own angle":
+        return way
+    return "drop" if chain and _start(chain[-1]) == "drop" else "unknown"
+
+
+#: The report's rows of the mu(I) fit parameters: key -> (branch, parameter)
+#: (`mu_fit_explainer`)
+MU_FIT_ROWS = {f"rheology.{b}.{p}": (b, p) for b in ("convective", "unidirectional")
+               for p in ("mu_s", "mu_2", "I_0")}
+#: Origins of a family of states (`start_origin`), in the order the section lists them
+ORIGINS = ("drop", "from below", "from above")
+
+
+def mu_fits_by_start(rows: list[dict], by_name: dict[str, RunData]) -> list[dict]:
+    """Per branch (convective, unidirectional) and start origin (`start_origin`): the
+    complete stationary states of the paper's scene on that branch (`summary.on_branch`)
+    with <I> and mu_eff, one per angle (the paper's settings before a cheaper level, a
+    run from the drop itself before a fast-forward, the reference seed before another,
+    then by name), and the mu(I) fit over them
+    (`rheology.fit_mu_of_I` with the errors of mu_eff and <I>) when they are at least 4
+    angles, else None. One dict per family with any state: branch, origin, rows (by
+    angle), fit. The paper fits each branch over its runs from the drop; a selection that
+    mixes starts mixes states that need not lie on one curve."""
+    out = []
+    for branch in ("convective", "unidirectional"):
+        fams: dict[str, dict[float, list[dict]]] = {}
+        for r in rows:
+            s = r.get("_summary")
+            if (s is None or r["state"] != "complete" or not r["_reference_scene"]
+                    or r["outcome"] not in ("steady", "oscillating") or not on_branch(s, branch)):
+                continue
+            i, mu = r.get("_inertial"), r.get("_mu_eff")
+            if i is None or mu is None or not (np.isfinite(i.value) and np.isfinite(mu.value)):
+                continue
+            fams.setdefault(start_origin(s.run, by_name), {}).setdefault(r["theta"], []).append(r)
+        for origin in [o for o in ORIGINS if o in fams] + sorted(set(fams) - set(ORIGINS)):
+            chosen = []
+            for th, rs in sorted(fams[origin].items()):
+                rs.sort(key=lambda r: (r["level"] != "paper", r["start"] != "drop",
+                                       _seed(r["_summary"].run) != REFERENCE_SEED, r["run"]))
+                chosen.append(rs[0])
+            fit = None
+            if len(chosen) >= 4:
+                x = [r["_inertial"].value for r in chosen]
+                y = [r["_mu_eff"].value for r in chosen]
+                e = [r["_mu_eff"].error for r in chosen]
+                ex = [r["_inertial"].error for r in chosen]
+                ok = all(np.isfinite(e)) and all(v > 0 for v in e)
+                try:
+                    fit = fit_mu_of_I(x, y, e if ok else None,
+                                      inertial_error=ex if ok and all(np.isfinite(ex)) else None)
+                except (RuntimeError, ValueError):
+                    fit = None
+            out.append({"branch": branch, "origin": origin, "rows": chosen, "fit": fit})
+    return out
+
+
+def _fit_text(fit, paper: dict | None = None) -> str:
+    """'mu_s = a ± b (z σ), ...; chi²/dof = c' of a `fit_mu_of_I` result; σ against
+    `paper`'s values where given."""
+    from .report import Ours, row_sigma
+
+    parts = []
+    for p in ("mu_s", "mu_2", "I_0"):
+        v, e = float(fit[p]), float(fit[f"{p}_error"])
+        z = row_sigma(paper[p], Ours(value=v, error=e)) if paper and p in paper else None
+        parts.append(f"{p} = {v:.3g} ± {e:.2g}" + ("" if z is None else f" ({z:+.1f} σ)"))
+    chi2 = float(fit["chi2_per_dof"])
+    return ", ".join(parts) + ("" if not np.isfinite(chi2) else f"; chi²/dof = {chi2:.3g}")
+
+
+def _paper_offset(chosen: list[dict], paper: dict | None) -> str:
+    """Mean and range of mu_eff minus the paper's mu(<I>) of that branch over the states."""
+    if not paper or not all(k in paper for k in ("mu_s", "mu_2", "I_0")):
+        return "—"
+    d = [r["_mu_eff"].value - float(mu_of_I(r["_inertial"].value, paper["mu_s"], paper["mu_2"], paper["I_0"]))
+         for r in chosen]
+    return f"{np.mean(d):+.4f} ({min(d):+.4f} to {max(d):+.4f})"
+
+
+def mu_fits_section(fits: list[dict], rheology: dict | None) -> str:
+    """Markdown: `mu_fits_by_start` as a table, beside the paper's fit of each branch
+    (targets.toml [rheology]); '' without any family."""
+    if not fits:
+        return ""
+    lines = []
+    for f in fits:
+        paper = (rheology or {}).get(f["branch"])
+        th = ", ".join(f"{r['theta']:g}" + ("" if r["level"] == "paper" else f" ({r['level']})")
+                       for r in f["rows"])
+        got = (_fit_text(f["fit"], paper) if f["fit"] is not None
+               else "not fitted" + (" (3 parameters need 4 angles)" if len(f["rows"]) < 4 else ""))
+        lines.append(f"| {f['branch']} | {f['origin']} | {th} | {len(f['rows'])} | {got} | "
+                     f"{_paper_offset(f['rows'], paper)} |")
+    papers = "; ".join(f"{b}: μ_s {v['mu_s']:g}, μ_2 {v['mu_2']:g}, I_0 {v['I_0']:g}"
+                       for b, v in sorted((rheology or {}).items()) if isinstance(v, dict) and "mu_s" in v)
+    return ("## μ(I) fits by start (beyond the paper)\n\n"
+            "The paper fits μ(I) = μ_s + (μ_2 − μ_s)/(1 + I_0/I) per branch over its runs from "
+            "the drop. Here each branch's complete stationary states of the paper's channel and "
+            "Table I are grouped by where the states they descend from began (the drop, "
+            "directly or by a fast-forward at the same angle; a lower angle's state; a steeper "
+            "one's), one state per angle (the paper's settings before a cheaper level, named "
+            "in brackets; the drop itself before a fast-forward), and fitted with the errors of both μ_eff and <I> (effective "
+            "variance: μ_eff is set by θ to ~1e-4, <I> only to ~1 %). σ: against the paper's "
+            f"fit ({papers}), which has no stated error. The last column: μ_eff minus the "
+            "paper's μ(<I>) at the family's states (mean, range), which does not depend on "
+            "how well 3 parameters are determined by a few points.\n\n"
+            "| branch | start | θ [deg] | states | fit | μ_eff − paper's μ(<I>) |\n"
+            "|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+
+
+def mu_fit_explainer(fits: list[dict], rheology: dict | None):
+    """For the report's "Differences beyond the errors": a function of a comparison row
+    that, for a mu(I) fit parameter (MU_FIT_ROWS), gives that parameter fitted per start
+    (`mu_fits_by_start`) against the paper's, and each start's states' distance from the
+    paper's curve; None for other rows."""
+    from .report import Ours, row_sigma
+
+    def explain(row) -> str | None:
+        if row.key not in MU_FIT_ROWS:
+            return None
+        branch, param = MU_FIT_ROWS[row.key]
+        paper = (rheology or {}).get(branch)
+        parts = []
+        for f in fits:
+            if f["branch"] != branch:
+                continue
+            th = ", ".join(f"{r['theta']:g}" for r in f["rows"])
+            offset = f"μ_eff − paper's μ(<I>) {_paper_offset(f['rows'], paper)}"
+            if f["fit"] is None:
+                parts.append(f"{f['origin']} (θ = {th}; not fitted: {offset})")
+                continue
+            v, e = float(f["fit"][param]), float(f["fit"][f"{param}_error"])
+            z = row_sigma(paper[param], Ours(value=v, error=e)) if paper else None
+            parts.append(f"{f['origin']} (θ = {th}): {param} = {v:.3g} ± {e:.2g}"
+                         + ("" if z is None else f" ({z:+.1f} σ)")
+                         + f", chi²/dof = {float(f['fit']['chi2_per_dof']):.3g}; {offset}")
+        if not parts:
+            return None
+        return ("per start, one state per angle (\"μ(I) fits by start\"; offset: mean and range "
+                "over its states): " + "; ".join(parts))
+    return explain
+
+
+def first_explanation(*explainers):
+    """One explainer of `explainers` (functions of a comparison row): the first answer
+    that is not None."""
+    def explain(row) -> str | None:
+        for ex in explainers:
+            got = ex(row)
+            if got is not None:
+                return got
+        return None
+    return explain
+
+
 def selected_start_caveat(best: dict[float, RunData], by_name: dict[str, RunData]) -> str:
     """A line for the report's "How this sweep differs from the paper": the angles whose
     selected run did not start from the drop (the paper's protocol), each with the chain
@@ -831,9 +1011,7 @@ def selected_start_caveat(best: dict[float, RunData], by_name: dict[str, RunData
         chain = lineage(run, by_name)
         steps = " ← ".join(f"{_level(s)} {s.theta_deg:g}°" for s in chain)
         end = "the drop" if chain and _start(chain[-1]) == "drop" else f"`{_start(chain[-1] if chain else run)}`"
-        angles = [s.theta_deg for s in chain]
-        way = ("from above" if any(a > th + 1e-6 for a in angles)
-               else "from below" if any(a < th - 1e-6 for a in angles) else "at its own angle")
+        way = _chain_way(th, chain)
         parts.append(f"{th:g}° ({_level(run)} ← {steps + ' ← ' if steps else ''}{end}: {way})")
     if not parts:
         return ""
@@ -950,6 +1128,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     history = history_section(rows)
     if history:
         text += "\n" + history
+    by_name = {_run_of(r.path): r for _, r in loaded}
+    rheo = load_targets().get("rheology")
+    fits = mu_fits_by_start(rows, by_name)
+    mu_section = mu_fits_section(fits, rheo)
+    if mu_section:
+        text += "\n" + mu_section
     cost = paper_cost_rows(loaded, rows)
     if cost:
         text += "\n" + paper_cost_section(cost, sum(own))
@@ -970,7 +1154,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         chosen = best_runs(loaded)
         best = write_best(args.dirs, args.best, loaded, history, chosen=chosen)
         if any(best.glob("theta_deg=*")):
-            by_name = {_run_of(r.path): r for _, r in loaded}
             caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen[0], by_name)]
             targets = load_targets()
             # the rows' runs measured once (campaign_rows), passed on as measured
@@ -979,8 +1162,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             selected = {_run_of(r.path) for r in chosen[0].values()}
             others = [s for s in complete if not variant_differences(s.run, targets)
                       and _run_of(s.run.path) not in selected]
-            write_report(best, appendix=history, caveats=[c for c in caveats if c], variants=variants,
-                         explain=friction_explainer(rows, chosen[0]), other_starts=others)
+            write_report(best, appendix="\n".join(x for x in (history, mu_section) if x),
+                         caveats=[c for c in caveats if c], variants=variants,
+                         explain=first_explanation(friction_explainer(rows, chosen[0]),
+                                                   mu_fit_explainer(fits, rheo)),
+                         other_starts=others)
             where = best if args.out is None else Path(os.path.relpath(best.resolve(), args.out.resolve().parent))
             text += (f"\nThe best complete run per angle, compared with the paper: "
                      f"[{where.as_posix()}/report.md]({where.as_posix()}/report.md) "

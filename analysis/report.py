@@ -387,15 +387,20 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
     x = [s.estimates["mean_inertial_number"].value for s in ss]
     y = [s.estimates["mu_eff"].value for s in ss]
     e = [s.estimates["mu_eff"].error for s in ss]
+    ex = [s.estimates["mean_inertial_number"].error for s in ss]
     sig = e if all(np.isfinite(e)) and all(v > 0 for v in e) else None
+    # the errors of <I> count too (effective variance): mu_eff is set by theta to ~1e-4,
+    # <I> only to ~1 %, so mu's errors alone would read the curve as missing its points
+    sig_x = ex if sig is not None and all(np.isfinite(ex)) else None
     try:
-        fit = rheology.fit_mu_of_I(x, y, sig)
+        fit = rheology.fit_mu_of_I(x, y, sig, inertial_error=sig_x)
     except (RuntimeError, ValueError):
         return None
     osc = _oscillating_thetas(ss)
     with_osc = f", incl. oscillating θ = {osc}" if osc else ""
     chi2 = float(fit["chi2_per_dof"])
-    quality = (f"; {len(ss) - 3} degree(s) of freedom, chi²/dof = {chi2:.3g}"
+    quality = (f"; {len(ss) - 3} degree(s) of freedom, chi²/dof = {chi2:.3g} (errors of "
+               f"{fit['chi2_per_dof'].attrs['point_errors']})"
                + (" (the curve misses the points by more than their errors: the parameter "
                   "errors understate the uncertainty)" if chi2 > 4 else "")
                if np.isfinite(chi2) else f"; {len(ss) - 3} degree(s) of freedom")

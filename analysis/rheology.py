@@ -125,7 +125,19 @@ def inertial_number_of_mu(mu, mu_s: float, mu_2: float, I_0: float):
         return np.where(inside, I_0 * (mu - mu_s) / (mu_2 - mu), np.nan)
 
 
-def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
+def dmu_dI(inertial, mu_s: float, mu_2: float, I_0: float):
+    """The slope of `mu_of_I`: (mu_2 - mu_s) I_0 / (I + I_0)^2."""
+    x = np.asarray(inertial, dtype=float)
+    return (mu_2 - mu_s) * I_0 / (x + I_0) ** 2
+
+
+#: Refits of the effective variance (`fit_mu_of_I` with `inertial_error`): each refit
+#: takes the slope of the previous fit; the parameters settle within 1e-4 of their error
+#: in 2-3 refits on the campaign's points, so 5 is ample
+EFFECTIVE_VARIANCE_REFITS = 5
+
+
+def fit_mu_of_I(inertial, mu, mu_error=None, p0=None, inertial_error=None) -> xr.Dataset:
     """Least-squares fit of mu(I) (scipy curve_fit), bounded to mu_s, mu_2 >= 0, I_0 > 0.
 
     Args:
@@ -133,6 +145,13 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
         mu: effective friction of each run.
         mu_error: standard errors of mu (absolute_sigma); None: errors from the scatter.
         p0: initial (mu_s, mu_2, I_0); default from the data range.
+        inertial_error: standard errors of <I>, with `mu_error`: each point then weighs
+            by its effective variance mu_error^2 + (dmu/dI inertial_error)^2 (the error
+            of I moved onto mu along the fitted curve; refitted EFFECTIVE_VARIANCE_REFITS
+            times). Without it the errors of I count as none: a steady flow's mu_eff is
+            set by theta to ~1e-4, its <I> only to ~1 %, so with a curve of slope 0.1-0.3
+            the error of I is the larger one and chi^2 would read the curve as missing
+            points it passes through.
 
     Returns:
         Dataset with `mu_s`, `mu_2`, `I_0`, their `*_error` (sqrt of the covariance
@@ -141,20 +160,33 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
     x = np.asarray(inertial, dtype=float)
     y = np.asarray(mu, dtype=float)
     good = np.isfinite(x) & np.isfinite(y) & (x > 0)
-    sig = None
+    sig = sig_x = None
     if mu_error is not None:
         sig = np.asarray(mu_error, dtype=float)
         good &= np.isfinite(sig) & (sig > 0)
+        if inertial_error is not None:
+            sig_x = np.asarray(inertial_error, dtype=float)
+            good &= np.isfinite(sig_x) & (sig_x >= 0)
+            sig_x = sig_x[good]
         sig = sig[good]
     x, y = x[good], y[good]
     if x.size < 4:
         raise ValueError(f"mu(I) fit needs >= 4 points (3 parameters + 1), got {x.size}")
     if p0 is None:
         p0 = (max(float(y.min()) * 0.9, 0.0), max(float(y.max()) * 1.1, 1e-3), float(np.median(x)))
-    # the physical branch: mu_s, mu_2 >= 0 and I_0 > 0 (unbounded, a narrow range of I
-    # can also be fitted by I_0 < 0 with mu_s > mu_2, a curve with a pole at I = -I_0)
-    popt, pcov = curve_fit(mu_of_I, x, y, p0=p0, sigma=sig, absolute_sigma=sig is not None,
-                           bounds=([0.0, 0.0, 1e-9], [np.inf, np.inf, np.inf]), max_nfev=20_000)
+
+    def fit(sigma, start):
+        # the physical branch: mu_s, mu_2 >= 0 and I_0 > 0 (unbounded, a narrow range of I
+        # can also be fitted by I_0 < 0 with mu_s > mu_2, a curve with a pole at I = -I_0)
+        return curve_fit(mu_of_I, x, y, p0=start, sigma=sigma, absolute_sigma=sigma is not None,
+                         bounds=([0.0, 0.0, 1e-9], [np.inf, np.inf, np.inf]), max_nfev=20_000)
+
+    popt, pcov = fit(sig, p0)
+    if sig_x is not None:
+        mu_only = sig
+        for _ in range(EFFECTIVE_VARIANCE_REFITS):
+            sig = np.hypot(mu_only, dmu_dI(x, *popt) * sig_x)
+            popt, pcov = fit(sig, popt)
     err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
     names = ["mu_s", "mu_2", "I_0"]
     out = {
@@ -174,4 +206,6 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None) -> xr.Dataset:
     chi2 = float(np.dot(res, res)) / (x.size - 3)
     out["chi2_per_dof"] = scalar(chi2 if sig is not None else float("nan"),
                                  "chi^2 per degree of freedom (nan without point errors)", "1")
+    out["chi2_per_dof"].attrs["point_errors"] = ("mu and I (effective variance)" if sig_x is not None
+                                                 else "mu only" if sig is not None else "none")
     return xr.Dataset(out)

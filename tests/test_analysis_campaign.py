@@ -685,3 +685,87 @@ def test_a_branch_mean_beyond_the_errors_gets_the_other_states_mean():
                           "16° 0.340 (`down/theta_deg=16`, from above)"), got
     assert "their mean by start: from above 0.330 over 2 (" in got and "conv/" not in got
     assert explain(Row(key="setup.L", paper=20, ours=Ours(value=20))) is None
+
+
+def test_mu_of_I_is_fitted_per_start_one_state_per_angle(tmp_path):
+    """Each branch's stationary states are grouped by where their chain of states began
+    (the drop, directly or by a fast-forward at the same angle; from above; from below)
+    and fitted when a group has 4 angles: states on one mu(I) give back its parameters,
+    states that are not (a non-monotonic mu_eff against <I>) read a chi² far above 1; at an
+    angle with two states of a group the paper's settings and then the drop itself are
+    taken; an off-branch state, a partial run and a variant are left out."""
+    from types import SimpleNamespace
+
+    from analysis.campaign import (MU_FIT_ROWS, mu_fit_explainer, mu_fits_by_start, mu_fits_section,
+                                   start_origin)
+    from analysis.report import Ours, Row
+    from analysis.rheology import mu_of_I
+    from analysis.stats import Estimate
+
+    true = dict(mu_s=0.15, mu_2=0.37, I_0=0.16)
+    runs, rows = {}, []
+
+    def state(sweep, th, inertial, mu, src=None, level="spc10-cal", branch="unidirectional",
+              complete=True, reference=True):
+        d = tmp_path / sweep / f"theta_deg={th:g}"
+        d.mkdir(parents=True)
+        if src:
+            (d / "started_from.txt").write_text(f"/runs/{src}\n")
+        run = SimpleNamespace(path=d, theta_deg=th, scene={}, info={}, timeseries=None,
+                              attr=lambda key, default=None: {"outcome": "steady", "seed": 2013}.get(key, default))
+        runs[f"{sweep}/theta_deg={th:g}"] = run
+        summary = SimpleNamespace(run=run, regime=branch, classification=SimpleNamespace(branch=branch))
+        rows.append({"theta": th, "run": f"{sweep}/theta_deg={th:g}", "level": level,
+                     "start": src or "drop",
+                     "state": "complete" if complete else "partial", "outcome": "steady",
+                     "_reference_scene": reference, "_summary": summary,
+                     "_inertial": Estimate(value=inertial, error=0.01 * inertial, method=""),
+                     "_mu_eff": Estimate(value=mu, error=1e-4, method="")})
+
+    for th, i in zip((15.0, 16.0, 17.0, 18.0, 19.0), (0.14, 0.2, 0.28, 0.38, 0.47)):
+        state("drop", th, i, float(mu_of_I(i, **true)))
+    # a second state of the drop's family at 16: the paper's settings by a fast-forward (taken)
+    state("ff", 16.0, 0.2, float(mu_of_I(0.2, **true)), src="drop/theta_deg=16", level="paper")
+    # and one off the curve at a cheaper level (passed over), a partial run, a variant
+    state("drop2", 17.0, 0.1, 0.5)
+    state("part", 17.5, 0.1, 0.5, complete=False)
+    state("mugg", 17.5, 0.1, 0.5, reference=False)
+    # from above: a chain 19 -> 18 -> ... -> 14 whose mu_eff falls where <I> rises
+    for th, i, mu in ((18.0, 0.23, 0.29), (17.0, 0.25, 0.27), (16.0, 0.28, 0.26), (15.0, 0.24, 0.24),
+                      (14.0, 0.13, 0.23)):
+        state("down", th, i, mu, src=f"{'down' if th < 18 else 'cheap'}/theta_deg={th + 1:g}")
+    state("up", 20.0, 0.30, 0.33, src="drop/theta_deg=19", branch="convective")
+    state("conv", 21.0, 0.36, 0.345, branch="convective")
+    by_name = {k: r for k, r in runs.items()}
+    assert start_origin(runs["ff/theta_deg=16"], by_name) == "drop"
+    assert start_origin(runs["down/theta_deg=14"], by_name) == "from above"
+    assert start_origin(runs["down/theta_deg=18"], by_name) == "from above"  # source not loaded
+    assert start_origin(runs["up/theta_deg=20"], by_name) == "from below"
+
+    fits = {(f["branch"], f["origin"]): f for f in mu_fits_by_start(rows, by_name)}
+    assert set(fits) == {("unidirectional", "drop"), ("unidirectional", "from above"),
+                         ("convective", "drop"), ("convective", "from below")}
+    drop = fits["unidirectional", "drop"]
+    assert [r["run"] for r in drop["rows"]] == ["drop/theta_deg=15", "ff/theta_deg=16", "drop/theta_deg=17",
+                                               "drop/theta_deg=18", "drop/theta_deg=19"]
+    for k, v in true.items():  # exact points: the curve itself
+        assert float(drop["fit"][k]) == pytest.approx(v, rel=1e-3)
+    assert float(drop["fit"]["chi2_per_dof"]) < 1e-3
+    assert float(fits["unidirectional", "from above"]["fit"]["chi2_per_dof"]) > 100
+    assert fits["convective", "drop"]["fit"] is None
+
+    paper = {"unidirectional": {"mu_s": 0.16, "mu_2": 1.02, "I_0": 2.06},
+             "convective": {"mu_s": 0.0046, "mu_2": 0.479, "I_0": 0.13}}
+    text = mu_fits_section(list(fits.values()), paper)
+    assert "| unidirectional | drop | 15 (spc10-cal), 16, 17 (spc10-cal), 18 (spc10-cal), 19 (spc10-cal) | 5 |" in text
+    assert "| convective | from below | 20 (spc10-cal) | 1 | not fitted (3 parameters need 4 angles) |" in text
+    explain = mu_fit_explainer(list(fits.values()), paper)
+    got = explain(Row(key="rheology.unidirectional.mu_2", paper=1.02, ours=Ours(value=0.35, error=0.001)))
+    assert "drop (θ = 15, 16, 17, 18, 19): mu_2 = 0.37 ± " in got and "from above (θ = 14, 15, 16, 17, 18)" in got
+    # the offset from the paper's curve at the drop's states, by hand
+    d = [float(mu_of_I(i, **true) - mu_of_I(i, 0.16, 1.02, 2.06)) for i in (0.14, 0.2, 0.28, 0.38, 0.47)]
+    assert f"μ_eff − paper's μ(<I>) {np.mean(d):+.4f} ({min(d):+.4f} to {max(d):+.4f})" in got
+    assert "not fitted: μ_eff − paper's μ(<I>)" in explain(
+        Row(key="rheology.convective.I_0", paper=0.13, ours=Ours(value=0.3, error=0.03)))
+    assert explain(Row(key="setup.L", paper=20, ours=Ours(value=20))) is None
+    assert len(MU_FIT_ROWS) == 6

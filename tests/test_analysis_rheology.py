@@ -88,6 +88,40 @@ def test_mu_of_I_fit_recovers_parameters_within_three_reported_sigma():
     assert float(tight["chi2_per_dof"]) == pytest.approx(100 * float(fit["chi2_per_dof"]), rel=0.05)
 
 
+def test_mu_of_I_fit_with_errors_in_I_reads_chi2_one_where_mu_errors_alone_read_it_as_missed():
+    # the campaign's case: mu_eff known to ~1e-4 (set by theta), <I> only to ~2 %, on a
+    # curve of slope 0.1-0.3: points scattered along I by their stated error
+    rng = np.random.default_rng(11)
+    true = dict(mu_s=0.15, mu_2=0.37, I_0=0.16)
+    i_true = np.linspace(0.1, 0.5, 60)
+    sig_mu, sig_i = np.full(i_true.size, 1e-4), 0.02 * i_true
+    mu = rheology.mu_of_I(i_true, **true) + sig_mu * rng.standard_normal(i_true.size)
+    inertial = i_true + sig_i * rng.standard_normal(i_true.size)
+    mu_only = rheology.fit_mu_of_I(inertial, mu, sig_mu)
+    both = rheology.fit_mu_of_I(inertial, mu, sig_mu, inertial_error=sig_i)
+    # slope ~0.2 x 2 % of I ~ 1e-3 against 1e-4: chi^2 with mu's errors alone ~ 10^2
+    assert float(mu_only["chi2_per_dof"]) > 20
+    # 57 dof: chi^2/dof within 0.6-1.5 at the 99.7 % level
+    assert 0.6 < float(both["chi2_per_dof"]) < 1.5
+    assert both["chi2_per_dof"].attrs["point_errors"] == "mu and I (effective variance)"
+    assert mu_only["chi2_per_dof"].attrs["point_errors"] == "mu only"
+    for k, v in true.items():
+        assert abs(float(both[k]) - v) < 3 * float(both[f"{k}_error"]), (k, float(both[k]))
+    # the slope the variance uses: a finite difference of mu_of_I
+    h = 1e-6
+    fd = (rheology.mu_of_I(0.3 + h, **true) - rheology.mu_of_I(0.3 - h, **true)) / (2 * h)
+    assert rheology.dmu_dI(0.3, **true) == pytest.approx(fd, rel=1e-6)
+
+
+def test_mu_of_I_fit_drops_points_without_an_I_error():
+    inertial = [0.1, 0.2, 0.3, 0.4, 0.5]
+    mu = rheology.mu_of_I(inertial, 0.15, 0.37, 0.16)
+    fit = rheology.fit_mu_of_I(inertial, mu, [1e-3] * 5, inertial_error=[0.002, np.nan, 0.004, 0.006, 0.008])
+    assert int(fit["n_points"]) == 4
+    with pytest.raises(ValueError, match="needs >= 4 points"):
+        rheology.fit_mu_of_I(inertial, mu, [1e-3] * 5, inertial_error=[0.002, np.nan, np.nan, 0.006, 0.008])
+
+
 def test_mu_of_I_fit_refuses_too_few_points():
     with pytest.raises(ValueError):
         rheology.fit_mu_of_I([0.1, 0.2, 0.3], [0.3, 0.35, 0.4])
