@@ -958,7 +958,7 @@ def mu_fit_explainer(fits: list[dict], rheology: dict | None):
     that, for a mu(I) fit parameter (MU_FIT_ROWS), gives that parameter fitted per start
     (`mu_fits_by_start`) against the paper's, and each start's states' distance from the
     paper's curve; None for other rows."""
-    from .report import Ours, row_sigma
+    from .report import Ours, mu_fit_note, row_sigma
 
     def explain(row) -> str | None:
         if row.key not in MU_FIT_ROWS:
@@ -981,7 +981,8 @@ def mu_fit_explainer(fits: list[dict], rheology: dict | None):
                          + f", chi²/dof = {float(f['fit']['chi2_per_dof']):.3g}; {offset}")
         if not parts:
             return None
-        return ("per start, one state per angle (\"μ(I) fits by start\"; offset: mean and range "
+        own = mu_fit_note(row.ours.note) if row.ours is not None else ""
+        return ((f"{own}; " if own else "") + "per start, one state per angle (\"μ(I) fits by start\"; offset: mean and range "
                 "over its states): " + "; ".join(parts))
     return explain
 

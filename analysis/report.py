@@ -404,8 +404,26 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
                + (" (the curve misses the points by more than their errors: the parameter "
                   "errors understate the uncertainty)" if chi2 > 4 else "")
                if np.isfinite(chi2) else f"; {len(ss) - 3} degree(s) of freedom")
-    return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]),
-                note=f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}{quality}")
+    note = f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}{quality}"
+    paper = load_targets().get("rheology", {}).get(regime)
+    if isinstance(paper, dict) and {"mu_s", "mu_2", "I_0"} <= set(paper):
+        note += f"; {_curve_gap(fit, paper, min(x), max(x))}"
+    return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]), note=note)
+
+
+#: Phrase of `_curve_gap` that `_explain_row` looks for in a fit's note
+CURVE_GAP = "the fitted curve lies within "
+
+
+def _curve_gap(fit, paper: dict, lo: float, hi: float) -> str:
+    """How far the fitted mu(I) is from the paper's over the fit's own range of <I>: the
+    largest |difference| on 200 points of [lo, hi]. Three parameters fitted over a
+    narrow range of I trade off along the curve: two curves that agree there can have
+    parameters many errors apart."""
+    grid = np.linspace(lo, hi, 200)
+    ours = rheology.mu_of_I(grid, float(fit["mu_s"]), float(fit["mu_2"]), float(fit["I_0"]))
+    gap = float(np.max(np.abs(ours - rheology.mu_of_I(grid, paper["mu_s"], paper["mu_2"], paper["I_0"]))))
+    return f"over <I> = {lo:.3g}-{hi:.3g} {CURVE_GAP}{gap:.2g} of the paper's"
 
 
 def _with_note(o: Ours | None, note: str) -> Ours | None:
@@ -801,12 +819,9 @@ def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSumm
             return (f"above {_fmt_num(float(r.paper))} at " + ", ".join(
                 f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}, {_fmt_num(s.estimates[key].value)})"
                 for s in over) + f"; within it at {len(runs) - len(over)} of {len(runs)} angles")
-    if "chi²/dof = " in o.note:
-        chi2 = float(o.note.split("chi²/dof = ")[1].split(" ")[0])
-        if chi2 > 4:
-            return (f"the 3-parameter fit misses its own points (chi²/dof = {chi2:.3g}): these runs do "
-                    "not determine its parameters; each run against the paper's curve is in \"Our runs "
-                    "on the paper's μ(I) curves\"")
+    got = mu_fit_note(o.note)
+    if got:
+        return got
     if "; from other runs' states: " in o.note:
         return ("the threshold depends on the start: from the drop the value, from other runs' "
                 "states " + o.note.split("; from other runs' states: ")[1])
@@ -814,6 +829,25 @@ def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSumm
         return ("the dense surface (ν = 0.5 ν_bulk) is the value; the outermost grains' envelope: "
                 + o.note.split("outermost grains (nu = ")[1].split("): ", 1)[1])
     return None
+
+
+def mu_fit_note(note: str) -> str:
+    """What a mu(I) fit row's note (`_mu_fit`) says about why its parameters are far from
+    the paper's: a fit that misses its own points (chi²/dof > 4) does not determine them;
+    one that passes through them gives the fitted curve's largest distance from the
+    paper's over its range of <I> (`_curve_gap`), where 3 parameters trade off along the
+    curve. '' for a note of neither."""
+    chi2 = float(note.split("chi²/dof = ")[1].split(" ")[0]) if "chi²/dof = " in note else float("nan")
+    gap = note[note.index("over <I> = "):].split(";")[0] if CURVE_GAP in note else ""
+    if chi2 > 4:
+        return (f"the 3-parameter fit misses its own points (chi²/dof = {chi2:.3g}): these runs do "
+                "not determine its parameters" + (f" ({gap})" if gap else "") + "; each run against "
+                "the paper's curve is in \"Our runs on the paper's μ(I) curves\"")
+    if gap:
+        return (f"{gap}: over that range the 3 parameters trade off along the curve (the fit's "
+                "points do not pin them apart), so parameters many errors from the paper's can "
+                "describe nearly its curve")
+    return ""
 
 
 def _bases_compared(summaries: Sequence[RunSummary], variants: Sequence[RunSummary]) -> str | None:

@@ -769,3 +769,27 @@ def test_mu_of_I_is_fitted_per_start_one_state_per_angle(tmp_path):
         Row(key="rheology.convective.I_0", paper=0.13, ours=Ours(value=0.3, error=0.03)))
     assert explain(Row(key="setup.L", paper=20, ours=Ours(value=20))) is None
     assert len(MU_FIT_ROWS) == 6
+
+
+def test_a_mu_fit_row_says_how_far_its_curve_is_from_the_papers_over_its_own_range():
+    """The convective case: 4 states over <I> = 0.30-0.52 fitted with chi²/dof 0.2 give
+    parameters many errors from the paper's, while the two curves stay close over that
+    range: the row's note gives the largest distance (by hand on a fine grid), and the
+    explanation says the parameters trade off; a fit that misses its points says so first."""
+    from analysis.report import _curve_gap, mu_fit_note
+    from analysis.rheology import mu_of_I
+
+    paper = {"mu_s": 0.0046, "mu_2": 0.479, "I_0": 0.13}
+    ours = {"mu_s": 0.1696, "mu_2": 0.5198, "I_0": 0.3607}
+    grid = np.linspace(0.30, 0.52, 5001)
+    by_hand = np.max(np.abs(mu_of_I(grid, **ours) - mu_of_I(grid, **paper)))
+    text = _curve_gap(ours, paper, 0.30, 0.52)
+    assert text == f"over <I> = 0.3-0.52 the fitted curve lies within {by_hand:.2g} of the paper's"
+    assert by_hand < 0.02  # the two curves agree to ~0.01 where our states are
+    passes = f"curve_fit over 4 convective-branch runs; 1 degree(s) of freedom, chi²/dof = 0.219 (errors of mu and I); {text}"
+    got = mu_fit_note(passes)
+    assert got.startswith(text + ": over that range the 3 parameters trade off along the curve")
+    misses = passes.replace("0.219", "1.66e+03")
+    got = mu_fit_note(misses)
+    assert got.startswith("the 3-parameter fit misses its own points (chi²/dof = 1.66e+03)") and f"({text})" in got
+    assert mu_fit_note("mean over θ = 16") == ""
