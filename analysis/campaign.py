@@ -39,9 +39,9 @@ import numpy as np
 from ._common import read_start_source, run_dir_of
 from .compare import _total, ancestry, cost_chain, start_time
 from .report import load_targets, scene_differences, variant_differences
-from .rheology import fit_mu_of_I, mu_of_I
-from .summary import (RunData, _attr_float, find_runs, kinetic_energy_series, load_run, measure_run,
-                      on_branch, run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
+from .rheology import mu_of_I
+from .summary import (RunData, _attr_float, branch_mu_fit, find_runs, kinetic_energy_series, load_run,
+                      measure_run, on_branch, run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
 
 #: (estimate key, column header, digits) of the steady observables in the table
 COLUMNS = (("kinetic_energy", "KE [m g D]", 4), ("wall_friction", "wall friction", 3),
@@ -860,9 +860,8 @@ def mu_fits_by_start(rows: list[dict], by_name: dict[str, RunData]) -> list[dict
     complete stationary states of the paper's scene on that branch (`summary.on_branch`)
     with <I> and mu_eff, one per angle (the paper's settings before a cheaper level, a
     run from the drop itself before a fast-forward, the reference seed before another,
-    then by name), and the mu(I) fit over them
-    (`rheology.fit_mu_of_I` with the errors of mu_eff and <I>) when they are at least 4
-    angles, else None. One dict per family with any state: branch, origin, rows (by
+    then by name), and the mu(I) fit over them (`summary.branch_mu_fit`: with the errors
+    of mu_eff and <I>) when they are at least 4 angles, else None. One dict per family with any state: branch, origin, rows (by
     angle), fit. The paper fits each branch over its runs from the drop; a selection that
     mixes starts mixes states that need not lie on one curve."""
     out = []
@@ -883,18 +882,7 @@ def mu_fits_by_start(rows: list[dict], by_name: dict[str, RunData]) -> list[dict
                 rs.sort(key=lambda r: (r["level"] != "paper", r["start"] != "drop",
                                        _seed(r["_summary"].run) != REFERENCE_SEED, r["run"]))
                 chosen.append(rs[0])
-            fit = None
-            if len(chosen) >= 4:
-                x = [r["_inertial"].value for r in chosen]
-                y = [r["_mu_eff"].value for r in chosen]
-                e = [r["_mu_eff"].error for r in chosen]
-                ex = [r["_inertial"].error for r in chosen]
-                ok = all(np.isfinite(e)) and all(v > 0 for v in e)
-                try:
-                    fit = fit_mu_of_I(x, y, e if ok else None,
-                                      inertial_error=ex if ok and all(np.isfinite(ex)) else None)
-                except (RuntimeError, ValueError):
-                    fit = None
+            fit = branch_mu_fit([r["_summary"] for r in chosen])
             out.append({"branch": branch, "origin": origin, "rows": chosen, "fit": fit})
     return out
 

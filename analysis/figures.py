@@ -25,7 +25,7 @@ import xarray as xr  # noqa: E402
 from . import bagnold, local_rheology, profiles, regimes, rheology  # noqa: E402
 from ._common import (DILUTE_PACKING_FRACTION, TIME, axis_label, cell_mean, one_window,  # noqa: E402
                       steady_windows, steady_windows_note)
-from .summary import (FRICTION_ENERGY_MIN_SPAN, RunData, RunSummary, load_runs,  # noqa: E402, F401
+from .summary import (FRICTION_ENERGY_MIN_SPAN, RunData, RunSummary, branch_mu_fit, load_runs,  # noqa: E402, F401
                       measure_run, on_branch, rollless_friction_energy, wall_friction_against_energy)
 
 FIGURE_NUMBERS = (5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20)
@@ -602,12 +602,9 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
             a.plot(span, rheology.mu_of_I(span, fit["mu_s"], fit["mu_2"], fit["I_0"]), "--", lw=0.9,
                    color=c, label=f"paper's fit, {branch}")
         ss = [s for s in pts if on_branch(s, branch)]
-        if len(ss) >= 4:
-            x, y = col(ss, "mean_inertial_number")[0], col(ss, "mu_eff")[0]
-            try:
-                own = rheology.fit_mu_of_I(x, y)
-            except (RuntimeError, ValueError):
-                continue
+        own = branch_mu_fit(ss)  # the report's fit of the branch rows
+        if own is not None:
+            x = col(ss, "mean_inertial_number")[0]
             xs = np.linspace(0.8 * x.min(), 1.2 * x.max(), 100)
             a.plot(xs, rheology.mu_of_I(xs, float(own.mu_s), float(own.mu_2), float(own.I_0)), "-",
                    lw=0.9, color=c, label=f"our fit, {branch} branch ({len(ss)} runs)")

@@ -22,7 +22,7 @@ from ._common import Z0, read_start_source, steady_windows_note
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
 from .summary import (FRICTION_ENERGY_MIN_SPAN, FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunData, RunSummary,
-                      load_runs, measure_run, on_branch, rollless_friction_energy, run_cost_core_hours,
+                      branch_mu_fit, load_runs, measure_run, on_branch, rollless_friction_energy, run_cost_core_hours,
                       run_cpu_hours, summary_dataset, wall_friction_against_energy)
 
 NOT_MEASURED = "not measured"
@@ -384,18 +384,10 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
         th = ", ".join(f"{s.run.theta_deg:g}" for s in ss)
         return Ours(value=NOT_MEASURED, note=f"{len(ss)} {regime}-branch run(s) (θ = {th}): "
                                              "a 3-parameter fit needs 4")
-    x = [s.estimates["mean_inertial_number"].value for s in ss]
-    y = [s.estimates["mu_eff"].value for s in ss]
-    e = [s.estimates["mu_eff"].error for s in ss]
-    ex = [s.estimates["mean_inertial_number"].error for s in ss]
-    sig = e if all(np.isfinite(e)) and all(v > 0 for v in e) else None
-    # the errors of <I> count too (effective variance): mu_eff is set by theta to ~1e-4,
-    # <I> only to ~1 %, so mu's errors alone would read the curve as missing its points
-    sig_x = ex if sig is not None and all(np.isfinite(ex)) else None
-    try:
-        fit = rheology.fit_mu_of_I(x, y, sig, inertial_error=sig_x)
-    except (RuntimeError, ValueError):
+    fit = branch_mu_fit(ss)
+    if fit is None:
         return None
+    x = [s.estimates["mean_inertial_number"].value for s in ss]
     osc = _oscillating_thetas(ss)
     with_osc = f", incl. oscillating θ = {osc}" if osc else ""
     chi2 = float(fit["chi2_per_dof"])

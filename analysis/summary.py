@@ -291,6 +291,27 @@ def on_branch(s: RunSummary, name: str) -> bool:
             and (s.regime == name or str(s.run.attr("outcome", "")) in ("steady", "oscillating")))
 
 
+def branch_mu_fit(ss: list[RunSummary]) -> xr.Dataset | None:
+    """The mu(I) fit (`rheology.fit_mu_of_I`) over runs' (<I>, mu_eff) with the errors of
+    both (effective variance: mu_eff is set by theta to ~1e-4, <I> only to ~1 %, so
+    mu's errors alone would read the curve as missing its points); unweighted when a run
+    has no finite positive mu_eff error. None with fewer than 4 runs or no convergence.
+    The report's branch rows and Fig. 20 draw the same fit."""
+    ss = [s for s in ss if {"mean_inertial_number", "mu_eff"} <= set(s.estimates)]
+    if len(ss) < 4:
+        return None
+    x = [s.estimates["mean_inertial_number"].value for s in ss]
+    y = [s.estimates["mu_eff"].value for s in ss]
+    e = [s.estimates["mu_eff"].error for s in ss]
+    ex = [s.estimates["mean_inertial_number"].error for s in ss]
+    sig = e if all(np.isfinite(e)) and all(v > 0 for v in e) else None
+    sig_x = ex if sig is not None and all(np.isfinite(ex)) else None
+    try:
+        return rheology.fit_mu_of_I(x, y, sig, inertial_error=sig_x)
+    except (RuntimeError, ValueError):
+        return None
+
+
 def windows_in_span(fields: xr.Dataset, t0: float, t1: float) -> list[int]:
     """Positions of the averaging windows lying within [t0, t1]."""
     start = np.asarray(fields["window_start"].values, dtype=float)

@@ -714,13 +714,15 @@ def test_mu_of_I_is_fitted_per_start_one_state_per_angle(tmp_path):
         run = SimpleNamespace(path=d, theta_deg=th, scene={}, info={}, timeseries=None,
                               attr=lambda key, default=None: {"outcome": "steady", "seed": 2013}.get(key, default))
         runs[f"{sweep}/theta_deg={th:g}"] = run
-        summary = SimpleNamespace(run=run, regime=branch, classification=SimpleNamespace(branch=branch))
+        est = {"mean_inertial_number": Estimate(value=inertial, error=0.01 * inertial, method=""),
+               "mu_eff": Estimate(value=mu, error=1e-4, method="")}
+        summary = SimpleNamespace(run=run, regime=branch, classification=SimpleNamespace(branch=branch),
+                                  estimates=est)
         rows.append({"theta": th, "run": f"{sweep}/theta_deg={th:g}", "level": level,
                      "start": src or "drop",
                      "state": "complete" if complete else "partial", "outcome": "steady",
                      "_reference_scene": reference, "_summary": summary,
-                     "_inertial": Estimate(value=inertial, error=0.01 * inertial, method=""),
-                     "_mu_eff": Estimate(value=mu, error=1e-4, method="")})
+                     "_inertial": est["mean_inertial_number"], "_mu_eff": est["mu_eff"]})
 
     for th, i in zip((15.0, 16.0, 17.0, 18.0, 19.0), (0.14, 0.2, 0.28, 0.38, 0.47)):
         state("drop", th, i, float(mu_of_I(i, **true)))
