@@ -818,11 +818,10 @@ def lineage(run: RunData, by_name: dict[str, RunData]) -> list[RunData]:
     return [r for r, _ in ancestry(run, lambda r: _source(r, by_name))[1:]]
 
 
-def _chain_way(theta: float, chain: Sequence[RunData]) -> str:
-    """How a chain of states (`lineage`) reached angle `theta`: 'from above' when a
-    steeper angle's state is on the way, 'from below' when a lower one is, else 'at its
-    own angle'."""
-    angles = [s.theta_deg for s in chain]
+def _chain_way(theta: float, angles: Sequence[float]) -> str:
+    """How a chain of states reached angle `theta`, from the angles on its way: 'from
+    above' when a steeper one is among them, 'from below' when a lower one is, else 'at
+    its own angle'."""
     return ("from above" if any(a > theta + 1e-6 for a in angles)
             else "from below" if any(a < theta - 1e-6 for a in angles) else "at its own angle")
 
@@ -837,11 +836,8 @@ def start_origin(run: RunData, by_name: dict[str, RunData]) -> str:
     chain = lineage(run, by_name)
     # the angles on the way: the loaded runs', and the one each names as its start (the
     # first state's source is known by name even where it is not loaded)
-    angles = [a for a in [_start_angle(r) for r in [run] + chain] if a is not None]
-    way = _chain_way(run.theta_deg, chain)
-    if way == "at its own angle" and angles:
-        way = ("from above" if any(a > run.theta_deg + 1e-6 for a in angles)
-               else "from below" if any(a < run.theta_deg - 1e-6 for a in angles) else way)
+    angles = [s.theta_deg for s in chain] + [a for a in map(_start_angle, [run] + chain) if a is not None]
+    way = _chain_way(run.theta_deg, angles)
     if way != "at its own angle":
         return way
     return "drop" if chain and _start(chain[-1]) == "drop" else "unknown"
@@ -861,9 +857,10 @@ def mu_fits_by_start(rows: list[dict], by_name: dict[str, RunData]) -> list[dict
     with <I> and mu_eff, one per angle (the paper's settings before a cheaper level, a
     run from the drop itself before a fast-forward, the reference seed before another,
     then by name), and the mu(I) fit over them (`summary.branch_mu_fit`: with the errors
-    of mu_eff and <I>) when they are at least 4 angles, else None. One dict per family with any state: branch, origin, rows (by
-    angle), fit. The paper fits each branch over its runs from the drop; a selection that
-    mixes starts mixes states that need not lie on one curve."""
+    of mu_eff and <I>) when they are at least 4 angles, else None. One dict per family
+    with any state: branch, origin, rows (by angle), fit. The paper fits each branch over
+    its runs from the drop; a selection that mixes starts mixes states that need not lie
+    on one curve."""
     out = []
     for branch in ("convective", "unidirectional"):
         fams: dict[str, dict[float, list[dict]]] = {}
@@ -932,8 +929,9 @@ def mu_fits_section(fits: list[dict], rheology: dict | None) -> str:
             "Table I are grouped by where the states they descend from began (the drop, "
             "directly or by a fast-forward at the same angle; a lower angle's state; a steeper "
             "one's), one state per angle (the paper's settings before a cheaper level, named "
-            "in brackets; the drop itself before a fast-forward), and fitted with the errors of both μ_eff and <I> (effective "
-            "variance: μ_eff is set by θ to ~1e-4, <I> only to ~1 %). σ: against the paper's "
+            "in brackets; the drop itself before a fast-forward), and fitted with the errors "
+            "of both μ_eff and <I> (effective variance: μ_eff is set by θ to ~1e-4, <I> only "
+            "to ~1 %). σ: against the paper's "
             f"fit ({papers}), which has no stated error. The last column: μ_eff minus the "
             "paper's μ(<I>) at the family's states (mean, range), which does not depend on "
             "how well 3 parameters are determined by a few points.\n\n"
@@ -1000,7 +998,7 @@ def selected_start_caveat(best: dict[float, RunData], by_name: dict[str, RunData
         chain = lineage(run, by_name)
         steps = " ← ".join(f"{_level(s)} {s.theta_deg:g}°" for s in chain)
         end = "the drop" if chain and _start(chain[-1]) == "drop" else f"`{_start(chain[-1] if chain else run)}`"
-        way = _chain_way(th, chain)
+        way = _chain_way(th, [s.theta_deg for s in chain])
         parts.append(f"{th:g}° ({_level(run)} ← {steps + ' ← ' if steps else ''}{end}: {way})")
     if not parts:
         return ""
