@@ -349,7 +349,8 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict | None, meas
     relaxed = []
     for t in (0.05, 0.10):
         r = recommend(ds, t, observables, match)
-        relaxed.append(f"within {t:.0%}: {r['default']} ({r['speedup']:.1f}x)")
+        relaxed.append(f"within {t:.0%}: " + (f"{r['default']} ({r['speedup']:.1f}x)" if r["default"] != FAITHFUL
+                                              else "no cheaper level"))
     lines.append(f"relaxed = {_q('; '.join(relaxed))}")
     for name, lv in rec["levels"].items():
         if name == FAITHFUL or name.startswith(TWIN):

@@ -195,3 +195,19 @@ def test_level_name_is_paper_a_ladder_level_or_the_numerics():
     assert level_name(load_scene(ref, cal + ["channel.theta_deg=16"])) == "spc10-cal"
     assert level_name(load_scene(ref, ["numerics.dt=none", "numerics.steps_per_contact=37"])) == \
         "k_n=200000, tau_c/37"
+
+
+def test_a_steady_ladders_relaxed_line_says_when_no_cheaper_level_qualifies():
+    """The committed 20-deg steady ladder (bench/results/steady-ladder-20deg): spc10-cal's
+    worst error is KE +6.2 %, so within 5 % no cheaper level qualifies (the line must not
+    name the paper's settings as if they were a cheaper choice) and within 10 % spc10-cal
+    does, at its measured 2.4x."""
+    from analysis.fidelity import rules_entry
+
+    root = ROOT / "bench" / "results" / "steady-ladder-20deg"
+    entry = rules_entry(root, "convective", applies=None, measured_on="x", measured_state="steady",
+                        observables=["kinetic_energy", "packing_fraction", "wall_friction", "H_p", "V_s",
+                                     "inertial_number"], table="classes.convective.steady")
+    (line,) = [x for x in entry.splitlines() if x.startswith("relaxed = ")]
+    assert line == 'relaxed = "within 5%: no cheaper level; within 10%: spc10-cal (2.4x)"'
+    assert 'worst = "kinetic_energy +6.2% ± 0.4%"' in entry
