@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import chi2 as chi2_distribution
 
 from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
@@ -390,18 +391,24 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
     x = [s.estimates["mean_inertial_number"].value for s in ss]
     osc = _oscillating_thetas(ss)
     with_osc = f", incl. oscillating θ = {osc}" if osc else ""
-    chi2 = float(fit["chi2_per_dof"])
-    quality = (f"; {len(ss) - 3} degree(s) of freedom, chi²/dof = {chi2:.3g} (errors of "
+    chi2, dof = float(fit["chi2_per_dof"]), len(ss) - 3
+    p = float(chi2_distribution.sf(chi2 * dof, dof)) if np.isfinite(chi2) else float("nan")
+    quality = (f"; {dof} degree(s) of freedom, chi²/dof = {chi2:.3g} (p = {p:.2g}; errors of "
                f"{fit['chi2_per_dof'].attrs['point_errors']})"
                + (" (the curve misses the points by more than their errors: the parameter "
-                  "errors understate the uncertainty)" if chi2 > 4 else "")
-               if np.isfinite(chi2) else f"; {len(ss) - 3} degree(s) of freedom")
+                  "errors understate the uncertainty)" if p < FIT_MISS_P else "")
+               if np.isfinite(chi2) else f"; {dof} degree(s) of freedom")
     note = f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}{quality}"
     paper = load_targets().get("rheology", {}).get(regime)
     if isinstance(paper, dict) and {"mu_s", "mu_2", "I_0"} <= set(paper):
         note += f"; {_curve_gap(fit, paper, min(x), max(x))}"
     return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]), note=note)
 
+
+#: A fit "misses its points" when a chi² as large has less than this probability with the
+#: points' errors (scipy.stats.chi2.sf over its degrees of freedom): chi²/dof > 6.6 on 1
+#: degree of freedom, > 4.6 on 2, > 3.8 on 3
+FIT_MISS_P = 0.01
 
 #: Phrase of `_curve_gap` that `_explain_row` looks for in a fit's note
 CURVE_GAP = "the fitted curve lies within "
@@ -825,13 +832,16 @@ def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSumm
 
 def mu_fit_note(note: str) -> str:
     """What a mu(I) fit row's note (`_mu_fit`) says about why its parameters are far from
-    the paper's: a fit that misses its own points (chi²/dof > 4) does not determine them;
+    the paper's: a fit that misses its own points (p < FIT_MISS_P; chi²/dof > 4 in a
+    note without p) does not determine them;
     one that passes through them gives the fitted curve's largest distance from the
     paper's over its range of <I> (`_curve_gap`), where 3 parameters trade off along the
     curve. '' for a note of neither."""
     chi2 = float(note.split("chi²/dof = ")[1].split(" ")[0]) if "chi²/dof = " in note else float("nan")
     gap = note[note.index("over <I> = "):].split(";")[0] if CURVE_GAP in note else ""
-    if chi2 > 4:
+    # the fit's p-value where the note gives it (`_mu_fit`), else chi²/dof > 4
+    misses = (float(note.split("(p = ")[1].split(";")[0]) < FIT_MISS_P if "(p = " in note else chi2 > 4)
+    if misses:
         return (f"the 3-parameter fit misses its own points (chi²/dof = {chi2:.3g}): these runs do "
                 "not determine its parameters" + (f" ({gap})" if gap else "") + "; each run against "
                 "the paper's curve is in \"Our runs on the paper's μ(I) curves\"")

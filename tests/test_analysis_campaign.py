@@ -795,3 +795,18 @@ def test_a_mu_fit_row_says_how_far_its_curve_is_from_the_papers_over_its_own_ran
     got = mu_fit_note(misses)
     assert got.startswith("the 3-parameter fit misses its own points (chi²/dof = 1.66e+03)") and f"({text})" in got
     assert mu_fit_note("mean over θ = 16") == ""
+
+
+def test_a_mu_fit_misses_its_points_by_its_p_value():
+    """chi²/dof 5.7 on 1 degree of freedom (the convective fit over 20-23: p = 0.017) is not
+    a miss at FIT_MISS_P = 0.01; 131 on 2 is; the p-values are the chi² distribution's."""
+    from scipy.stats import chi2
+
+    from analysis.report import FIT_MISS_P, mu_fit_note
+
+    assert chi2.sf(5.68, 1) == pytest.approx(0.0172, abs=2e-4) and chi2.sf(5.68, 1) > FIT_MISS_P
+    gap = "over <I> = 0.307-0.522 the fitted curve lies within 0.01 of the paper's"
+    one = f"curve_fit over 4 runs; 1 degree(s) of freedom, chi²/dof = 5.68 (p = 0.017; errors of mu and I); {gap}"
+    assert mu_fit_note(one).startswith(gap + ": over that range the 3 parameters trade off")
+    two = f"curve_fit over 5 runs; 2 degree(s) of freedom, chi²/dof = 131 (p = 1.1e-57; errors of mu and I); {gap}"
+    assert mu_fit_note(two).startswith("the 3-parameter fit misses its own points (chi²/dof = 131)")
