@@ -131,10 +131,13 @@ def dmu_dI(inertial, mu_s: float, mu_2: float, I_0: float):
     return (mu_2 - mu_s) * I_0 / (x + I_0) ** 2
 
 
-#: Refits of the effective variance (`fit_mu_of_I` with `inertial_error`): each refit
-#: takes the slope of the previous fit; the parameters settle within 1e-4 of their error
-#: in 2-3 refits on the campaign's points, so 5 is ample
-EFFECTIVE_VARIANCE_REFITS = 5
+#: Refits of the effective variance (`fit_mu_of_I` with `inertial_error`), each with the
+#: slope of the previous fit, until no parameter moves by more than
+#: EFFECTIVE_VARIANCE_TOL of its error, at most this many. On the campaign's points
+#: (session 22) the convective branch (20-23, chi²/dof 2.5) settles to 6e-5 of its errors
+#: in 3 refits; the unidirectional states from the drop (15-19, chi²/dof 37) to 8e-4 in 6
+EFFECTIVE_VARIANCE_REFITS = 20
+EFFECTIVE_VARIANCE_TOL = 1e-3
 
 
 def fit_mu_of_I(inertial, mu, mu_error=None, p0=None, inertial_error=None) -> xr.Dataset:
@@ -147,8 +150,8 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None, inertial_error=None) -> xr
         p0: initial (mu_s, mu_2, I_0); default from the data range.
         inertial_error: standard errors of <I>, with `mu_error`: each point then weighs
             by its effective variance mu_error^2 + (dmu/dI inertial_error)^2 (the error
-            of I moved onto mu along the fitted curve; refitted EFFECTIVE_VARIANCE_REFITS
-            times). Without it the errors of I count as none: a steady flow's mu_eff is
+            of I moved onto mu along the fitted curve; refitted until the parameters
+            settle, `EFFECTIVE_VARIANCE_TOL`). Without it the errors of I count as none: a steady flow's mu_eff is
             set by theta to ~1e-4, its <I> only to ~1 %, so with a curve of slope 0.1-0.3
             the error of I is the larger one and chi^2 would read the curve as missing
             points it passes through.
@@ -186,7 +189,11 @@ def fit_mu_of_I(inertial, mu, mu_error=None, p0=None, inertial_error=None) -> xr
         mu_only = sig
         for _ in range(EFFECTIVE_VARIANCE_REFITS):
             sig = np.hypot(mu_only, dmu_dI(x, *popt) * sig_x)
+            last = popt
             popt, pcov = fit(sig, popt)
+            scale = np.sqrt(np.clip(np.diag(pcov), 1e-300, None))
+            if np.all(np.abs(popt - last) <= EFFECTIVE_VARIANCE_TOL * scale):
+                break
     err = np.sqrt(np.clip(np.diag(pcov), 0.0, None))
     names = ["mu_s", "mu_2", "I_0"]
     out = {
