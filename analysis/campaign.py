@@ -887,15 +887,18 @@ def mu_fits_by_start(rows: list[dict], by_name: dict[str, RunData]) -> list[dict
 def _fit_text(fit, paper: dict | None = None) -> str:
     """'mu_s = a ± b (z σ), ...; chi²/dof = c' of a `fit_mu_of_I` result; σ against
     `paper`'s values where given."""
+    chi2 = float(fit["chi2_per_dof"])
+    return (", ".join(_param_text(fit, p, paper) for p in ("mu_s", "mu_2", "I_0"))
+            + ("" if not np.isfinite(chi2) else f"; chi²/dof = {chi2:.3g}"))
+
+
+def _param_text(fit, param: str, paper: dict | None) -> str:
+    """'mu_s = a ± b (z σ)': one parameter of a `fit_mu_of_I` result, σ against `paper`'s."""
     from .report import Ours, row_sigma
 
-    parts = []
-    for p in ("mu_s", "mu_2", "I_0"):
-        v, e = float(fit[p]), float(fit[f"{p}_error"])
-        z = row_sigma(paper[p], Ours(value=v, error=e)) if paper and p in paper else None
-        parts.append(f"{p} = {v:.3g} ± {e:.2g}" + ("" if z is None else f" ({z:+.1f} σ)"))
-    chi2 = float(fit["chi2_per_dof"])
-    return ", ".join(parts) + ("" if not np.isfinite(chi2) else f"; chi²/dof = {chi2:.3g}")
+    v, e = float(fit[param]), float(fit[f"{param}_error"])
+    z = row_sigma(paper[param], Ours(value=v, error=e)) if paper and param in paper else None
+    return f"{param} = {v:.3g} ± {e:.2g}" + ("" if z is None else f" ({z:+.1f} σ)")
 
 
 def _paper_offset(chosen: list[dict], paper: dict | None) -> str:
@@ -944,7 +947,7 @@ def mu_fit_explainer(fits: list[dict], rheology: dict | None):
     that, for a mu(I) fit parameter (MU_FIT_ROWS), gives that parameter fitted per start
     (`mu_fits_by_start`) against the paper's, and each start's states' distance from the
     paper's curve; None for other rows."""
-    from .report import Ours, mu_fit_note, row_sigma
+    from .report import mu_fit_note
 
     def explain(row) -> str | None:
         if row.key not in MU_FIT_ROWS:
@@ -960,11 +963,8 @@ def mu_fit_explainer(fits: list[dict], rheology: dict | None):
             if f["fit"] is None:
                 parts.append(f"{f['origin']} (θ = {th}; not fitted: {offset})")
                 continue
-            v, e = float(f["fit"][param]), float(f["fit"][f"{param}_error"])
-            z = row_sigma(paper[param], Ours(value=v, error=e)) if paper else None
-            parts.append(f"{f['origin']} (θ = {th}): {param} = {v:.3g} ± {e:.2g}"
-                         + ("" if z is None else f" ({z:+.1f} σ)")
-                         + f", chi²/dof = {float(f['fit']['chi2_per_dof']):.3g}; {offset}")
+            parts.append(f"{f['origin']} (θ = {th}): {_param_text(f['fit'], param, paper)}"
+                         f", chi²/dof = {float(f['fit']['chi2_per_dof']):.3g}; {offset}")
         if not parts:
             return None
         own = mu_fit_note(row.ours.note) if row.ours is not None else ""
@@ -1116,7 +1116,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if history:
         text += "\n" + history
     by_name = {_run_of(r.path): r for _, r in loaded}
-    rheo = load_targets().get("rheology")
+    targets = load_targets()
+    rheo = targets.get("rheology")
     fits = mu_fits_by_start(rows, by_name)
     mu_section = mu_fits_section(fits, rheo)
     if mu_section:
@@ -1125,11 +1126,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cost:
         text += "\n" + paper_cost_section(cost, sum(own))
     if args.figure is not None:
-        text += _save_figure(plot_ke_histories([run for _, run in loaded], load_targets()["setup"]),
+        text += _save_figure(plot_ke_histories([run for _, run in loaded], targets["setup"]),
                              args.figure, args.out, "kinetic energy per run",
                              "--figure: no run of the paper's channel with a time series")
     if args.states is not None:
-        targets = load_targets()
         walls = targets["walls"]
         text += _save_figure(plot_states(rows, dict(zip(map(float, walls["theta_deg"]),
                                                         walls["global_wall_friction"])),
@@ -1142,7 +1142,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         best = write_best(args.dirs, args.best, loaded, history, chosen=chosen)
         if any(best.glob("theta_deg=*")):
             caveats = [start_dependence_caveat(rows), selected_start_caveat(chosen[0], by_name)]
-            targets = load_targets()
             # the rows' runs measured once (campaign_rows), passed on as measured
             complete = [r["_summary"] for r in rows if r["state"] == "complete"]
             variants = [s for s in complete if variant_differences(s.run, targets)]
