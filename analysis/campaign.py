@@ -967,7 +967,7 @@ def mu_fit_explainer(fits: list[dict], rheology: dict | None):
                          f", chi²/dof = {float(f['fit']['chi2_per_dof']):.3g}; {offset}")
         if not parts:
             return None
-        own = mu_fit_note(row.ours.note) if row.ours is not None else ""
+        own = mu_fit_note(row.ours) if row.ours is not None else ""
         return ((f"{own}; " if own else "") + "per start, one state per angle (\"μ(I) fits by start\"; offset: mean and range "
                 "over its states): " + "; ".join(parts))
     return explain

@@ -7,7 +7,9 @@ scene's value for model inputs, and "not measured" otherwise -- never a guess.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import importlib.resources
 import math
 import tomllib
@@ -37,7 +39,13 @@ UPPER_BOUNDS = {"walls.wall_weight_ratio_max", "velocity.bagnold_fit_worst_error
 
 
 def load_targets() -> dict:
-    """The paper's numbers (analysis/data/targets.toml) as a dict."""
+    """The paper's numbers (analysis/data/targets.toml) as a dict (a fresh copy: the
+    caller may change it)."""
+    return copy.deepcopy(_parsed_targets())
+
+
+@functools.cache
+def _parsed_targets() -> dict:
     text = importlib.resources.files("analysis").joinpath("data/targets.toml").read_text()
     return tomllib.loads(text)
 
@@ -73,6 +81,26 @@ class Ours:
     #: the comparison column's word when it is not a difference in σ (a categorical or
     #: bracketed result: "same", "consistent", "differs"); "" to compute it
     verdict: str = ""
+    #: a fitted parameter's row: how well its fit describes its points (`_mu_fit`)
+    fit: FitQuality | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class FitQuality:
+    """How well a fit describes its own points: chi² per degree of freedom with the
+    points' errors, the degrees of freedom, the probability p of a chi² as large, and
+    `_curve_gap`'s sentence on the fitted curve against the paper's ("" without it)."""
+
+    chi2_per_dof: float
+    dof: int
+    p: float
+    curve_gap: str = ""
+
+    @property
+    def misses(self) -> bool:
+        """The curve misses its points by more than their errors (p < FIT_MISS_P): its
+        parameter errors understate the uncertainty."""
+        return bool(np.isfinite(self.p) and self.p < FIT_MISS_P)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -123,8 +151,10 @@ def variant_differences(run: RunData, targets: dict) -> list[str]:
 
 class _Context:
     def __init__(self, summaries: list[RunSummary], variants: Sequence[RunSummary] = (),
-                 other_starts: Sequence[RunSummary] = ()):
+                 other_starts: Sequence[RunSummary] = (), targets: dict | None = None):
         self.all = summaries
+        #: the paper's numbers (`load_targets`) the rows compare with
+        self.targets = targets if targets is not None else load_targets()
         #: runs of variants of the scene (another base, holdup, mu_gg, ...) passed beside
         #: the reference runs (chute campaign --best): they feed the rows on variants only
         self.variants = list(variants)
@@ -393,16 +423,17 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
     with_osc = f", incl. oscillating θ = {osc}" if osc else ""
     chi2, dof = float(fit["chi2_per_dof"]), len(ss) - 3
     p = float(chi2_distribution.sf(chi2 * dof, dof)) if np.isfinite(chi2) else float("nan")
-    quality = (f"; {dof} degree(s) of freedom, chi²/dof = {chi2:.3g} (p = {p:.2g}; errors of "
-               f"{fit['chi2_per_dof'].attrs['point_errors']})"
-               + (" (the curve misses the points by more than their errors: the parameter "
-                  "errors understate the uncertainty)" if p < FIT_MISS_P else "")
-               if np.isfinite(chi2) else f"; {dof} degree(s) of freedom")
-    note = f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}{quality}"
-    paper = load_targets().get("rheology", {}).get(regime)
-    if isinstance(paper, dict) and {"mu_s", "mu_2", "I_0"} <= set(paper):
-        note += f"; {_curve_gap(fit, paper, min(x), max(x))}"
-    return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]), note=note)
+    paper = ctx.targets.get("rheology", {}).get(regime)
+    gap = (_curve_gap(fit, paper, min(x), max(x))
+           if isinstance(paper, dict) and {"mu_s", "mu_2", "I_0"} <= set(paper) else "")
+    quality = FitQuality(chi2_per_dof=chi2, dof=dof, p=p, curve_gap=gap)
+    note = (f"curve_fit over {len(ss)} {regime}-branch runs{with_osc}; {dof} degree(s) of freedom"
+            + (f", chi²/dof = {chi2:.3g} (p = {p:.2g}; errors of "
+               f"{fit['chi2_per_dof'].attrs['point_errors']})" if np.isfinite(chi2) else "")
+            + (" (the curve misses the points by more than their errors: the parameter "
+               "errors understate the uncertainty)" if quality.misses else "")
+            + (f"; {gap}" if gap else ""))
+    return Ours(value=float(fit[param]), error=float(fit[f"{param}_error"]), note=note, fit=quality)
 
 
 #: A fit "misses its points" when a chi² as large has less than this probability with the
@@ -410,8 +441,6 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
 #: degree of freedom, > 4.6 on 2, > 3.8 on 3
 FIT_MISS_P = 0.01
 
-#: Phrase of `_curve_gap` that `_explain_row` looks for in a fit's note
-CURVE_GAP = "the fitted curve lies within "
 
 
 def _curve_gap(fit, paper: dict, lo: float, hi: float) -> str:
@@ -422,7 +451,7 @@ def _curve_gap(fit, paper: dict, lo: float, hi: float) -> str:
     grid = np.linspace(lo, hi, 200)
     ours = rheology.mu_of_I(grid, float(fit["mu_s"]), float(fit["mu_2"]), float(fit["I_0"]))
     gap = float(np.max(np.abs(ours - rheology.mu_of_I(grid, paper["mu_s"], paper["mu_2"], paper["I_0"]))))
-    return f"over <I> = {lo:.3g}-{hi:.3g} {CURVE_GAP}{gap:.2g} of the paper's"
+    return f"over <I> = {lo:.3g}-{hi:.3g} the fitted curve lies within {gap:.2g} of the paper's"
 
 
 def _with_note(o: Ours | None, note: str) -> Ours | None:
@@ -468,7 +497,7 @@ def _paper_channel_runs(ctx: _Context, only: str) -> list[RunSummary]:
     """The runs (reference and variants) that differ from the paper's scene in nothing but
     `only` ("holdup" or "grain_grain.mu"; `variant_differences`), the reference scene's
     runs included."""
-    targets = load_targets()
+    targets = ctx.targets
     out = []
     for s in ctx.everything:
         diff = variant_differences(s.run, targets)
@@ -516,7 +545,7 @@ def _holdup_1(ctx: _Context) -> Ours | None:
     note = (f"{'; '.join(parts)} ({_runs_named(ss)}); dilute: bulk ν < {DILUTE_PACKING_FRACTION:g} "
             "(the reference scene's flows: 0.46-0.62)")
     if not rolls and not dense:
-        return Ours(value=str(load_targets()["sensitivity"]["holdup_1"]), note=note, verdict="same")
+        return Ours(value=str(ctx.targets["sensitivity"]["holdup_1"]), note=note, verdict="same")
     what = ("with secondary flows" if rolls else "without secondary flows") + (", dense" if dense else ", dilute")
     return Ours(value=what, note=note, verdict="differs")
 
@@ -527,7 +556,7 @@ def _rolls_appear_holdup(ctx: _Context) -> Ours | None:
     below the smallest with them, that smallest]. The verdict: "same" for the paper's
     bracket, "consistent" for one that overlaps it, "differs" otherwise."""
     ss = [s for s in _classified(_paper_channel_runs(ctx, "holdup")) if s.regime != "arrested"]
-    paper = [float(x) for x in load_targets()["sensitivity"]["rolls_appear_holdup"]]
+    paper = [float(x) for x in ctx.targets["sensitivity"]["rolls_appear_holdup"]]
     best = None
     for th in sorted({s.run.theta_deg for s in ss}):
         at = [s for s in ss if s.run.theta_deg == th]
@@ -604,7 +633,7 @@ def _mu_gg_shift(ctx: _Context) -> Ours | None:
     start's shift (the end's when the start has no two-sided bracket), ± half its
     bracket; the note gives both."""
     ss = _classified(_paper_channel_runs(ctx, "grain_grain.mu"))
-    paper_mu = float(load_targets()["table_I"]["mu_grain_grain"])
+    paper_mu = float(ctx.targets["table_I"]["mu_grain_grain"])
     mu = {id(s): _scene_number(s, "material.grain_grain.mu") for s in ss}
     var = [s for s in ss if abs(mu[id(s)] - 0.4) < 1e-9]
     ref = [s for s in ss if abs(mu[id(s)] - paper_mu) < 1e-9]
@@ -688,7 +717,7 @@ def comparison_rows(summaries: list[RunSummary], targets: dict | None = None,
     not hold (the threshold with side walls from other starts)."""
     targets = targets if targets is not None else load_targets()
     flat = flatten_targets(targets)
-    ctx = _Context(summaries, variants, other_starts)
+    ctx = _Context(summaries, variants, other_starts, targets)
     handlers = _handlers(ctx)
     rows: list[Row] = []
     for key, paper in flat.items():
@@ -818,7 +847,7 @@ def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSumm
             return (f"above {_fmt_num(float(r.paper))} at " + ", ".join(
                 f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}, {_fmt_num(s.estimates[key].value)})"
                 for s in over) + f"; within it at {len(runs) - len(over)} of {len(runs)} angles")
-    got = mu_fit_note(o.note)
+    got = mu_fit_note(o)
     if got:
         return got
     if "; from other runs' states: " in o.note:
@@ -830,24 +859,22 @@ def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSumm
     return None
 
 
-def mu_fit_note(note: str) -> str:
-    """What a mu(I) fit row's note (`_mu_fit`) says about why its parameters are far from
-    the paper's: a fit that misses its own points (p < FIT_MISS_P; chi²/dof > 4 in a
-    note without p) does not determine them;
-    one that passes through them gives the fitted curve's largest distance from the
-    paper's over its range of <I> (`_curve_gap`), where 3 parameters trade off along the
-    curve. '' for a note of neither."""
-    chi2 = float(note.split("chi²/dof = ")[1].split(" ")[0]) if "chi²/dof = " in note else float("nan")
-    gap = note[note.index("over <I> = "):].split(";")[0] if CURVE_GAP in note else ""
-    # the fit's p-value where the note gives it (`_mu_fit`), else chi²/dof > 4
-    misses = (float(note.split("(p = ")[1].split(";")[0]) < FIT_MISS_P if "(p = " in note else chi2 > 4)
-    if misses:
-        return (f"the 3-parameter fit misses its own points (chi²/dof = {chi2:.3g}): these runs do "
-                "not determine its parameters" + (f" ({gap})" if gap else "") + "; each run against "
-                "the paper's curve is in \"Our runs on the paper's μ(I) curves\"")
-    if gap:
-        return (f"{gap}: over that range the 3 parameters trade off along the curve (the fit's "
-                "points do not pin them apart), so parameters many errors from the paper's can "
+def mu_fit_note(ours: Ours) -> str:
+    """What a mu(I) fit row (`_mu_fit`: `ours.fit`) says about why its parameters are far
+    from the paper's: a fit that misses its own points (`FitQuality.misses`) does not
+    determine them; one that passes through them gives the fitted curve's largest distance
+    from the paper's over its range of <I> (`_curve_gap`), where 3 parameters trade off
+    along the curve. '' for a row without a fit."""
+    q = ours.fit
+    if q is None:
+        return ""
+    if q.misses:
+        return (f"the 3-parameter fit misses its own points (chi²/dof = {q.chi2_per_dof:.3g}): these "
+                "runs do not determine its parameters" + (f" ({q.curve_gap})" if q.curve_gap else "")
+                + "; each run against the paper's curve is in \"Our runs on the paper's μ(I) curves\"")
+    if q.curve_gap:
+        return (f"{q.curve_gap}: over that range the 3 parameters trade off along the curve (the "
+                "fit's points do not pin them apart), so parameters many errors from the paper's can "
                 "describe nearly its curve")
     return ""
 

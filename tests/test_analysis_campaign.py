@@ -633,7 +633,7 @@ def test_differences_beyond_the_errors_say_what_the_runs_show():
     points says so, and the convective surface gives the outermost grains' envelope."""
     from types import SimpleNamespace
 
-    from analysis.report import Ours, Row, differences_section
+    from analysis.report import FitQuality, Ours, Row, differences_section
 
     def s(theta, regime, err):
         return SimpleNamespace(run=SimpleNamespace(theta_deg=theta, attr=lambda key, default=None: default),
@@ -644,7 +644,8 @@ def test_differences_beyond_the_errors_say_what_the_runs_show():
     rows = [Row(key="velocity.bagnold_fit_worst_error", paper=0.05, ours=Ours(value=0.058, error=0.004)),
             Row(key="rheology.convective.mu_s", paper=0.0046,
                 ours=Ours(value=0.23, error=0.006, note="curve_fit over 4 runs; 1 degree(s) of freedom, "
-                                                         "chi²/dof = 102 (the curve misses the points)")),
+                                                         "chi²/dof = 102 (the curve misses the points)",
+                          fit=FitQuality(chi2_per_dof=102.0, dof=1, p=1.3e-23))),
             Row(key="regimes.surface_convective", paper="concave",
                 ours=Ours(value="convex", note="the dense surface (nu = 0.5 nu_bulk): 4/4 convective-branch "
                                                "runs; the envelope of the outermost grains (nu = 0.01): 20° "
@@ -778,7 +779,7 @@ def test_a_mu_fit_row_says_how_far_its_curve_is_from_the_papers_over_its_own_ran
     parameters many errors from the paper's, while the two curves stay close over that
     range: the row's note gives the largest distance (by hand on a fine grid), and the
     explanation says the parameters trade off; a fit that misses its points says so first."""
-    from analysis.report import _curve_gap, mu_fit_note
+    from analysis.report import FitQuality, Ours, _curve_gap, mu_fit_note
     from analysis.rheology import mu_of_I
 
     paper = {"mu_s": 0.0046, "mu_2": 0.479, "I_0": 0.13}
@@ -788,13 +789,13 @@ def test_a_mu_fit_row_says_how_far_its_curve_is_from_the_papers_over_its_own_ran
     text = _curve_gap(ours, paper, 0.30, 0.52)
     assert text == f"over <I> = 0.3-0.52 the fitted curve lies within {by_hand:.2g} of the paper's"
     assert by_hand < 0.02  # the two curves agree to ~0.01 where our states are
-    passes = f"curve_fit over 4 convective-branch runs; 1 degree(s) of freedom, chi²/dof = 0.219 (errors of mu and I); {text}"
+    passes = Ours(value=0.17, fit=FitQuality(chi2_per_dof=0.219, dof=1, p=0.64, curve_gap=text))
     got = mu_fit_note(passes)
     assert got.startswith(text + ": over that range the 3 parameters trade off along the curve")
-    misses = passes.replace("0.219", "1.66e+03")
+    misses = Ours(value=0.17, fit=FitQuality(chi2_per_dof=1660.0, dof=1, p=0.0, curve_gap=text))
     got = mu_fit_note(misses)
     assert got.startswith("the 3-parameter fit misses its own points (chi²/dof = 1.66e+03)") and f"({text})" in got
-    assert mu_fit_note("mean over θ = 16") == ""
+    assert mu_fit_note(Ours(value=0.3, note="mean over θ = 16")) == ""
 
 
 def test_a_mu_fit_misses_its_points_by_its_p_value():
@@ -802,11 +803,14 @@ def test_a_mu_fit_misses_its_points_by_its_p_value():
     a miss at FIT_MISS_P = 0.01; 131 on 2 is; the p-values are the chi² distribution's."""
     from scipy.stats import chi2
 
-    from analysis.report import FIT_MISS_P, mu_fit_note
+    from analysis.report import FIT_MISS_P, FitQuality, Ours, mu_fit_note
 
-    assert chi2.sf(5.68, 1) == pytest.approx(0.0172, abs=2e-4) and chi2.sf(5.68, 1) > FIT_MISS_P
+    p1, p2 = chi2.sf(5.68 * 1, 1), chi2.sf(131 * 2, 2)
+    assert p1 == pytest.approx(0.0172, abs=2e-4) and p1 > FIT_MISS_P and p2 < 1e-50
     gap = "over <I> = 0.307-0.522 the fitted curve lies within 0.01 of the paper's"
-    one = f"curve_fit over 4 runs; 1 degree(s) of freedom, chi²/dof = 5.68 (p = 0.017; errors of mu and I); {gap}"
-    assert mu_fit_note(one).startswith(gap + ": over that range the 3 parameters trade off")
-    two = f"curve_fit over 5 runs; 2 degree(s) of freedom, chi²/dof = 131 (p = 1.1e-57; errors of mu and I); {gap}"
-    assert mu_fit_note(two).startswith("the 3-parameter fit misses its own points (chi²/dof = 131)")
+    one = FitQuality(chi2_per_dof=5.68, dof=1, p=p1, curve_gap=gap)
+    assert not one.misses and mu_fit_note(Ours(value=0.0, fit=one)).startswith(
+        gap + ": over that range the 3 parameters trade off")
+    two = FitQuality(chi2_per_dof=131.0, dof=2, p=p2, curve_gap=gap)
+    assert two.misses and mu_fit_note(Ours(value=0.0, fit=two)).startswith(
+        "the 3-parameter fit misses its own points (chi²/dof = 131)")
