@@ -113,28 +113,41 @@ def _t_end(run: RunData) -> float:
 def remaining(run: RunData) -> str | None:
     """For a run not finished (outcome "running"): where its record ends (the average's
     last window once steady, else run.duration) and how long that takes at the run's own
-    pace so far (wall seconds per sqrt(D/g), from run_info.json); None for a finished run
-    or one without its scene.toml."""
+    pace so far (wall seconds per sqrt(D/g), from run_info.json); an until = "steady" run
+    not steady yet also gets its earliest end: steady at its next drift test (not before
+    t = run.steady_span), then its averaging windows. None for a finished run or one
+    without its scene.toml."""
     r, sampling = run.scene.get("run"), run.scene.get("sampling", {})
     if _outcome(run) != "running" or not r or "duration" not in r:
         return None
     now, duration = _t_end(run), float(r["duration"])
     since = _attr_float(run, "steady_since")
+    n = int(r.get("windows_after_steady", 1))
+    w = float(r.get("steady_window") or sampling.get("window", 500.0))
+    windows = f"{n} window{'s' if n != 1 else ''} of {w:g}"
+    earliest = None
     if r.get("until") == "steady" and since is not None and since >= 0:
-        n = int(r.get("windows_after_steady", 1))
-        w = float(r.get("steady_window") or sampling.get("window", 500.0))
         end = min(since + n * w, duration)
-        why = f"{n} window{'s' if n != 1 else ''} of {w:g} from steady at t = {since:g}"
+        why = f"{windows} from steady at t = {since:g}"
     else:
         end = duration
         why = "run.duration" + (", unless the drift test passes before" if r.get("until") == "steady" else "")
-    togo = max(end - now, 0.0)
+        if r.get("until") == "steady":
+            first = max(now, float(r.get("steady_span", 200.0)))
+            earliest = (min(first + n * w, duration), f"steady at t = {first:g}, then {windows}")
     wall, t = run.info.get("wall_seconds"), run.info.get("time")
-    pace = ""
-    if wall and t:
-        rate = float(wall) / float(t)
-        pace = f", ~{togo * rate / 3600:.2g} h at its pace so far ({rate:.3g} s per sqrt(D/g))"
-    return f"  ends at t = {end:.5g} ({why}): {togo:.4g} to go{pace}"
+    rate = float(wall) / float(t) if wall and t else None
+
+    def to_go(until: float) -> str:
+        togo = max(until - now, 0.0)
+        return f"{togo:.4g} to go" + ("" if rate is None else f", ~{togo * rate / 3600:.2g} h")
+
+    text = f"  ends at t = {end:.5g} ({why}): {to_go(end)}"
+    if rate is not None:
+        text += f" at its pace so far ({rate:.3g} s per sqrt(D/g))"
+    if earliest is not None and earliest[0] < end:
+        text += f"; at the earliest t = {earliest[0]:.5g} ({earliest[1]}): {to_go(earliest[0])}"
+    return text
 
 
 def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS, chain: bool = False) -> str:

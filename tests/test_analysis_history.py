@@ -99,7 +99,8 @@ def test_a_running_run_says_where_its_record_ends_and_how_long_that_takes(tmp_pa
     """Once steady at t = 300 with 5 windows of 100 to record, the record ends at 800; at
     100 (the ramp's end) that is 700 to go, and at the run's pace so far (400 s of wall
     time for t = 100: 4 s per sqrt(D/g)) 700 x 4 s = 0.78 h. Not steady yet, it ends at
-    run.duration at the latest; a finished run says nothing of the kind."""
+    run.duration at the latest and at t = 200 + 500 at the earliest (the drift test needs
+    run.steady_span = 200); a finished run says nothing of the kind."""
     from dataclasses import replace
 
     run = write_run(tmp_path / "r", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=4))
@@ -113,6 +114,9 @@ def test_a_running_run_says_where_its_record_ends_and_how_long_that_takes(tmp_pa
     assert "ends at t = 800 (5 windows of 100 from steady at t = 300): 700 to go, ~0.78 h at its pace " \
            "so far (4 s per sqrt(D/g))" in text, text
     running.fields.attrs["steady_since"] = -1.0
-    assert "ends at t = 3000 (run.duration, unless the drift test passes before): 2900 to go" in history_text(running)
+    text = history_text(running)
+    assert "ends at t = 3000 (run.duration, unless the drift test passes before): 2900 to go" in text
+    # the drift test's first chance is t = run.steady_span (200 by default), not t = 100
+    assert "at the earliest t = 700 (steady at t = 200, then 5 windows of 100): 600 to go, ~0.67 h" in text, text
     running.fields.attrs["outcome"] = "steady"
     assert "ends at" not in history_text(running)
