@@ -83,6 +83,10 @@ class Ours:
     verdict: str = ""
     #: a fitted parameter's row: how well its fit describes its points (`_mu_fit`)
     fit: FitQuality | None = None
+    #: what the runs measured about the row beyond its errors, set by the row's handler
+    #: where it knows it (the threshold from other starts, the outermost grains' envelope):
+    #: the "Differences beyond the errors" column; "" to let `_explain_row` work it out
+    beyond: str = ""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -280,7 +284,10 @@ def _threshold_by_start(ctx: _Context, group: list[RunSummary],
     if got is None:
         return _with_note(alt, "from other runs' states (no run from the drop)") if alt is not None else None
     if alt is not None:
-        got = _with_note(got, f"from the drop; from other runs' states: {_fmt_ours(alt)} ({alt.note})")
+        others = f"{_fmt_ours(alt)} ({alt.note})"
+        got = dataclasses.replace(
+            _with_note(got, f"from the drop; from other runs' states: {others}"),
+            beyond=f"the threshold depends on the start: from the drop the value, from other runs' states {others}")
     return got
 
 
@@ -368,12 +375,15 @@ def _shape(ctx: _Context, regime: str) -> Ours | None:
     note = (f"the dense surface (nu = 0.5 nu_bulk): {shapes.count(common)}/{len(shapes)} "
             f"{regime}-branch runs" + (f" (incl. oscillating θ = {osc})" if osc else ""))
     env = [(s.run.theta_deg, s.envelope_shape) for s in ss if s.envelope_shape]
+    beyond = ""
     if env:
         # the outermost grains' envelope can differ: the rolls lift the dilute top near
         # the walls while the dense surface stays convex (profiles.ENVELOPE_PACKING_FRACTION)
-        note += ("; the envelope of the outermost grains (nu = "
-                 f"{ENVELOPE_PACKING_FRACTION:g}): " + ", ".join(f"{t:g}° {e}" for t, e in sorted(env)))
-    return Ours(value=common, note=note)
+        shapes_by_angle = ", ".join(f"{t:g}° {e}" for t, e in sorted(env))
+        note += f"; the envelope of the outermost grains (nu = {ENVELOPE_PACKING_FRACTION:g}): {shapes_by_angle}"
+        beyond = ("the dense surface (ν = 0.5 ν_bulk) is the value; the outermost grains' envelope: "
+                  + shapes_by_angle)
+    return Ours(value=common, note=note, beyond=beyond)
 
 
 def _oscillating_thetas(ss: list[RunSummary]) -> str:
@@ -847,16 +857,7 @@ def _explain_row(summaries: list[RunSummary], r: Row, variants: Sequence[RunSumm
             return (f"above {_fmt_num(float(r.paper))} at " + ", ".join(
                 f"{s.run.theta_deg:g}° ({s.regime or 'unclassified'}, {_fmt_num(s.estimates[key].value)})"
                 for s in over) + f"; within it at {len(runs) - len(over)} of {len(runs)} angles")
-    got = mu_fit_note(o)
-    if got:
-        return got
-    if "; from other runs' states: " in o.note:
-        return ("the threshold depends on the start: from the drop the value, from other runs' "
-                "states " + o.note.split("; from other runs' states: ")[1])
-    if "envelope of the outermost grains" in o.note:
-        return ("the dense surface (ν = 0.5 ν_bulk) is the value; the outermost grains' envelope: "
-                + o.note.split("outermost grains (nu = ")[1].split("): ", 1)[1])
-    return None
+    return mu_fit_note(o) or o.beyond or None
 
 
 def mu_fit_note(ours: Ours) -> str:

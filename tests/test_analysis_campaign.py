@@ -633,7 +633,7 @@ def test_differences_beyond_the_errors_say_what_the_runs_show():
     points says so, and the convective surface gives the outermost grains' envelope."""
     from types import SimpleNamespace
 
-    from analysis.report import FitQuality, Ours, Row, differences_section
+    from analysis.report import FitQuality, Ours, Row, _shape, differences_section
 
     def s(theta, regime, err):
         return SimpleNamespace(run=SimpleNamespace(theta_deg=theta, attr=lambda key, default=None: default),
@@ -641,15 +641,17 @@ def test_differences_beyond_the_errors_say_what_the_runs_show():
                                estimates={"bagnold_max_relative_error": SimpleNamespace(value=err)})
 
     runs = [s(13.0, "arrested", 0.14), s(16.0, "oscillating", 0.058), s(21.0, "convective", 0.016)]
+    # the surface row's own handler, over two convective runs whose dense surface is convex
+    # and whose outermost grains' envelope is convex at 20 and concave at 22
+    convective = SimpleNamespace(branch=lambda regime: [
+        SimpleNamespace(run=SimpleNamespace(theta_deg=th), regime="convective", surface_shape="convex",
+                        envelope_shape=env) for th, env in ((22.0, "concave"), (20.0, "convex"))])
     rows = [Row(key="velocity.bagnold_fit_worst_error", paper=0.05, ours=Ours(value=0.058, error=0.004)),
             Row(key="rheology.convective.mu_s", paper=0.0046,
                 ours=Ours(value=0.23, error=0.006, note="curve_fit over 4 runs; 1 degree(s) of freedom, "
                                                          "chi²/dof = 102 (the curve misses the points)",
                           fit=FitQuality(chi2_per_dof=102.0, dof=1, p=1.3e-23))),
-            Row(key="regimes.surface_convective", paper="concave",
-                ours=Ours(value="convex", note="the dense surface (nu = 0.5 nu_bulk): 4/4 convective-branch "
-                                               "runs; the envelope of the outermost grains (nu = 0.01): 20° "
-                                               "convex, 22° concave"))]
+            Row(key="regimes.surface_convective", paper="concave", ours=_shape(convective, "convective"))]
     text = "\n".join(differences_section(rows, None, runs))
     assert "above 0.05 at 16° (oscillating, 0.058); within it at 1 of 2 angles" in text
     assert "13°" not in text

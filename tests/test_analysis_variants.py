@@ -169,6 +169,9 @@ def test_thresholds_are_the_drops_with_the_other_starts_in_the_note(tmp_path, re
     assert got.value == pytest.approx(12.0) and got.error == pytest.approx(1.0)
     assert ("from the drop; from other runs' states: 8.5 ± 0.5 (between arrested 8 and flowing 9; "
             "9 flows in `above/theta_deg=9`)") in got.note
+    # and the differences beyond the errors say the threshold depends on the start
+    assert got.beyond == ("the threshold depends on the start: from the drop the value, from other runs' "
+                          "states 8.5 ± 0.5 (between arrested 8 and flowing 9; 9 flows in `above/theta_deg=9`)")
     assert _rows(reference, drop)["regimes.theta_min_periodic_y"].note == "between arrested 11 and flowing 13"
     alone = _rows(reference, above)["regimes.theta_min_periodic_y"]
     assert alone.value == pytest.approx(8.5) and "no run from the drop" in alone.note
@@ -207,10 +210,12 @@ def test_a_value_against_the_papers_range_is_its_distance_to_the_nearer_end():
             for v in (6.5, 12.5)]
     listed = [x for x in differences_section(rows) if x.startswith("| `regimes")]
     assert len(listed) == 1 and "12.5" in listed[0]
-    # a threshold whose other starts' value is in its note: that is what was measured about it
+    # a threshold whose handler measured the other starts' value: that is what is said about it
+    beyond = ("the threshold depends on the start: from the drop the value, from other runs' states 8.5 ± 0.5 "
+              "(between arrested 8 and flowing 9)")
     noted = Row(key="regimes.theta_min_periodic_y", paper=[6.0, 7.0], ours=Ours(
         value=12.5, error=0.5, note="between arrested 12 and flowing 13; from the drop; from other runs' "
-                                    "states: 8.5 ± 0.5 (between arrested 8 and flowing 9)"))
+                                    "states: 8.5 ± 0.5 (between arrested 8 and flowing 9)", beyond=beyond))
     (line,) = [x for x in differences_section([noted]) if x.startswith("| `regimes")]
     assert line.endswith("| the threshold depends on the start: from the drop the value, from other runs' "
                          "states 8.5 ± 0.5 (between arrested 8 and flowing 9) |")
