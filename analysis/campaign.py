@@ -240,16 +240,23 @@ def _seed(run: RunData) -> int | None:
         return None
 
 
+#: `best_runs`' order of the origins of a run's states (`start_origin`): the drop, then
+#: from below (or a chain at its own angle whose first state is not loaded), then from above
+ORIGIN_RANK = {"drop": 0, "from below": 1, "unknown": 1, "from above": 2}
+
+
 def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData], dict[float, str]]:
     """Per angle, the run that best stands for the paper's reference scene: among the
     complete runs of the paper's channel and Table I (no variant), with a final outcome
-    (steady, oscillating, arrested), the paper's settings before a cheaper level, from
-    the drop before a fast-forward, a continuation from a lower angle before one from a
-    higher angle (the paper's robust direction: a start with less energy than the final
-    state), the reference realisation (REFERENCE_SEED) before another seed, then the
-    longest average. Returns ({theta: run},
-    {theta: why}); the reasons name the runs passed over."""
+    (steady, oscillating, arrested), the paper's settings before a cheaper level; then
+    by where the states it descends from began (`start_origin`): the drop (directly or
+    by a fast-forward at its own angle), then a continuation from a lower angle (the
+    paper's robust direction: a start with less energy than the final state), then one
+    from a higher angle; the drop itself before a fast-forward of it, the reference
+    realisation (REFERENCE_SEED) before another seed, then the longest average. Returns
+    ({theta: run}, {theta: why}); the reasons name the runs passed over."""
     targets = load_targets()
+    by_name = {_run_of(r.path): r for _, r in loaded}
     by_theta: dict[float, list[RunData]] = {}
     for _, run in loaded:
         if variant_differences(run, targets):
@@ -265,7 +272,7 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
             continue
 
         def rank(r: RunData):
-            return (_level(r) != "paper", _start(r) != "drop", _from_above(r, th),
+            return (_level(r) != "paper", ORIGIN_RANK.get(start_origin(r, by_name), 1), _start(r) != "drop",
                     _seed(r) != REFERENCE_SEED,
                     -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0))
 

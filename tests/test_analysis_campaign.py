@@ -312,6 +312,36 @@ def test_best_run_takes_a_continuation_from_below_before_one_from_above(tmp_path
     assert not _from_above(load_campaign([tmp_path / "up"])[0][1], 20.0)
 
 
+def test_best_run_ranks_a_fast_forward_by_where_its_source_began(tmp_path):
+    """Two fast-forwards at the paper's settings at 20 deg, each from a cheap level's state
+    at 20: one whose source came from the drop, one whose source came down from 21. Both
+    start "at the same angle"; the one descending from the drop is chosen although the
+    other has the longer average (`start_origin`), and the reason names the other."""
+    from analysis.campaign import best_runs, load_campaign, start_origin
+
+    def run(sweep, level, started_from, n_windows, seed):
+        d = _finished(write_run(tmp_path / sweep / "theta_deg=20", SyntheticFlow.unidirectional(
+            20.0, noise=0.003, seed=seed, n_windows=n_windows), cost_core_hours=0.1), level)
+        if started_from:
+            (d / "started_from.txt").write_text(f"/runs/{started_from}/checkpoints/restart.1000\n")
+        return d
+
+    run("drop", "spc10-cal", None, 3, 1)
+    run("down", "spc10-cal", "cal/theta_deg=21", 3, 2)
+    from_drop = run("ffa", "paper", "drop/theta_deg=20", 3, 3)
+    from_above = run("ffb", "paper", "down/theta_deg=20", 5, 4)
+    dirs = [tmp_path / n for n in ("drop", "down", "ffa", "ffb")]
+    loaded = load_campaign(dirs)
+    by_name = {f"{r.path.parent.name}/{r.path.name}": r for _, r in loaded}
+    assert start_origin(by_name["ffa/theta_deg=20"], by_name) == "drop"
+    assert start_origin(by_name["ffb/theta_deg=20"], by_name) == "from above"
+    best, why = best_runs(loaded)
+    assert best[20.0].path == from_drop and "`ffb/theta_deg=20`" in why[20.0]
+    # without the drop's fast-forward the one from above is the paper's settings' only run
+    best, _ = best_runs(load_campaign([tmp_path / n for n in ("drop", "down", "ffb")]))
+    assert best[20.0].path == from_above
+
+
 def test_history_section_names_an_angle_whose_state_depends_on_its_start(tmp_path):
     """19 deg reached upwards from 18 (unidirectional) and downwards from 20 (convective):
     'differs'; a second average continued from the same run is not another start; one
