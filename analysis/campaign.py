@@ -428,9 +428,11 @@ def write_best(dirs: Sequence[str | Path], out: str | Path,
     lines = ["# The campaign's best run per angle", "",
              "Written by `chute campaign ... --best` (analysis.campaign.best_runs): per angle, "
              "among the complete runs of the paper's channel and Table I with a final outcome, "
-             "the paper's settings before a cheaper level, from the drop before a fast-forward, "
-             "a continuation from a lower angle before one from a higher angle (the paper's "
-             "robust direction), the reference seed before another, then the longest average. "
+             "the paper's settings before a cheaper level; then by where the states it descends "
+             "from began: the drop (directly or by a fast-forward at its own angle), then a "
+             "continuation from a lower angle (the paper's robust direction), then one from a "
+             "higher angle; the drop itself before a fast-forward of it, the reference seed "
+             "before another, then the longest average. "
              "`report.md` here is "
              "`chute report` over them: the numerics of each angle are named there.", "",
              "| θ [deg] | chosen |", "|---|---|"]
