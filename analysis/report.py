@@ -452,7 +452,6 @@ def _mu_fit(ctx: _Context, regime: str, param: str) -> Ours | None:
 FIT_MISS_P = 0.01
 
 
-
 def _curve_gap(fit, paper: dict, lo: float, hi: float) -> str:
     """How far the fitted mu(I) is from the paper's over the fit's own range of <I>: the
     largest |difference| on 200 points of [lo, hi]. Three parameters fitted over a
