@@ -125,16 +125,16 @@ def remaining(run: RunData) -> str | None:
     n = int(r.get("windows_after_steady", 1))
     w = float(r.get("steady_window") or sampling.get("window", 500.0))
     windows = f"{n} window{'s' if n != 1 else ''} of {w:g}"
-    earliest = None
-    if r.get("until") == "steady" and since is not None and since >= 0:
+    until_steady, earliest = r.get("until") == "steady", None
+    if until_steady and since is not None and since >= 0:
         end = min(since + n * w, duration)
         why = f"{windows} from steady at t = {since:g}"
+    elif until_steady:
+        end, why = duration, "run.duration, unless the drift test passes before"
+        first = max(now, float(r.get("steady_span", 200.0)))
+        earliest = (min(first + n * w, duration), f"steady at t = {first:g}, then {windows}")
     else:
-        end = duration
-        why = "run.duration" + (", unless the drift test passes before" if r.get("until") == "steady" else "")
-        if r.get("until") == "steady":
-            first = max(now, float(r.get("steady_span", 200.0)))
-            earliest = (min(first + n * w, duration), f"steady at t = {first:g}, then {windows}")
+        end, why = duration, "run.duration"
     wall, t = run.info.get("wall_seconds"), run.info.get("time")
     rate = float(wall) / float(t) if wall and t else None
 

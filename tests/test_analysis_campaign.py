@@ -317,7 +317,7 @@ def test_best_run_ranks_a_fast_forward_by_where_its_source_began(tmp_path):
     at 20: one whose source came from the drop, one whose source came down from 21. Both
     start "at the same angle"; the one descending from the drop is chosen although the
     other has the longer average (`start_origin`), and the reason names the other."""
-    from analysis.campaign import best_runs, load_campaign, start_origin
+    from analysis.campaign import _run_of, best_runs, load_campaign, start_origin
 
     def run(sweep, level, started_from, n_windows, seed):
         d = _finished(write_run(tmp_path / sweep / "theta_deg=20", SyntheticFlow.unidirectional(
@@ -332,7 +332,7 @@ def test_best_run_ranks_a_fast_forward_by_where_its_source_began(tmp_path):
     from_above = run("ffb", "paper", "down/theta_deg=20", 5, 4)
     dirs = [tmp_path / n for n in ("drop", "down", "ffa", "ffb")]
     loaded = load_campaign(dirs)
-    by_name = {f"{r.path.parent.name}/{r.path.name}": r for _, r in loaded}
+    by_name = {_run_of(r.path): r for _, r in loaded}
     assert start_origin(by_name["ffa/theta_deg=20"], by_name) == "drop"
     assert start_origin(by_name["ffb/theta_deg=20"], by_name) == "from above"
     best, why = best_runs(loaded)
