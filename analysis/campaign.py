@@ -39,7 +39,7 @@ import numpy as np
 from ._common import read_start_source, run_dir_of
 from .compare import _total, ancestry, cost_chain, start_time
 from .report import load_targets, scene_differences, variant_differences
-from .rheology import mu_of_I
+from .rheology import mu_of_I, offset_from_curve
 from .summary import (RunData, _attr_float, branch_mu_fit, find_runs, kinetic_energy_series, load_run,
                       measure_run, on_branch, run_cpu_hours, steady_windows_span, time_to_arrest, time_to_steady)
 
@@ -914,8 +914,7 @@ def _paper_offset(chosen: list[dict], paper: dict | None) -> str:
     """Mean and range of mu_eff minus the paper's mu(<I>) of that branch over the states."""
     if not paper or not all(k in paper for k in ("mu_s", "mu_2", "I_0")):
         return "—"
-    d = [r["_mu_eff"].value - float(mu_of_I(r["_inertial"].value, paper["mu_s"], paper["mu_2"], paper["I_0"]))
-         for r in chosen]
+    d = [offset_from_curve(r["_inertial"].value, r["_mu_eff"].value, paper) for r in chosen]
     return f"{np.mean(d):+.4f} ({min(d):+.4f} to {max(d):+.4f})"
 
 

@@ -1131,19 +1131,17 @@ def paper_curve_section(summaries: list[RunSummary], targets: dict | None = None
         ss = [s for s in ctx.branch(branch) if {"mean_inertial_number", "mu_eff"} <= set(s.estimates)]
         for s in sorted(ss, key=lambda s: s.run.theta_deg):
             i, m = s.estimates["mean_inertial_number"], s.estimates["mu_eff"]
-            mu_p = float(rheology.mu_of_I(i.value, p["mu_s"], p["mu_2"], p["I_0"]))
+            off = rheology.offset_from_curve(i.value, m.value, p)
             i_p = float(rheology.inertial_number_of_mu(m.value, p["mu_s"], p["mu_2"], p["I_0"]))
             rel = f"{i.value / i_p - 1:+.1%}" if np.isfinite(i_p) else "— (μ_eff outside (μ_s, μ_2))"
             osc = " (oscillating)" if s.regime == "oscillating" else ""
             out.append(f"| {s.run.theta_deg:g} | {branch}{osc} | {i.value:.4g} ± {i.error:.2g} | "
-                       f"{m.value:.4g} ± {m.error:.2g} | {mu_p:.4g} | {m.value - mu_p:+.4f} | "
+                       f"{m.value:.4g} ± {m.error:.2g} | {m.value - off:.4g} | {off:+.4f} | "
                        f"{'—' if not np.isfinite(i_p) else f'{i_p:.4g}'} | {rel} |")
             rows += 1
     if not rows:
         return out[:2] + ["not measured: no run on a branch with <I> and μ_eff.", ""]
     return out + [""]
-
-
 
 
 def friction_energy_section(summaries: list[RunSummary]) -> list[str]:

@@ -116,6 +116,13 @@ def mu_of_I(inertial, mu_s: float, mu_2: float, I_0: float):
     return mu_s + (mu_2 - mu_s) / (1.0 + I_0 / np.asarray(inertial, dtype=float))
 
 
+def offset_from_curve(inertial, mu, curve) -> float | np.ndarray:
+    """mu - mu(I) of a fitted curve (a mapping with mu_s, mu_2, I_0, e.g. targets.toml
+    [rheology.BRANCH]): how far points (I, mu) lie above the curve."""
+    out = np.asarray(mu, dtype=float) - mu_of_I(inertial, curve["mu_s"], curve["mu_2"], curve["I_0"])
+    return float(out) if out.ndim == 0 else out
+
+
 def inertial_number_of_mu(mu, mu_s: float, mu_2: float, I_0: float):
     """The inverse of `mu_of_I`: I = I_0 (mu - mu_s) / (mu_2 - mu); NaN where no I > 0
     gives `mu` (mu <= mu_s or mu >= mu_2)."""

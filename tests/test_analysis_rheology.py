@@ -135,3 +135,13 @@ def test_inertial_number_of_mu_inverts_mu_of_I(branch):
     mu_s, mu_2, _ = branch
     # no I > 0 gives mu_s or less (static) or mu_2 or more (the limiting friction)
     assert np.all(np.isnan(rheology.inertial_number_of_mu([mu_s - 0.01, mu_s, mu_2, mu_2 + 0.1], *branch)))
+
+
+def test_offset_from_curve_is_zero_on_it_and_half_the_span_at_I_0():
+    """mu(I_0) = (mu_s + mu_2) / 2, so mu_2 lies (mu_2 - mu_s) / 2 above the curve there;
+    points on the curve lie 0 from it (the paper's convective fit)."""
+    curve = {"mu_s": 0.0046, "mu_2": 0.479, "I_0": 0.13}
+    assert rheology.offset_from_curve(0.13, 0.479, curve) == pytest.approx((0.479 - 0.0046) / 2, rel=1e-12)
+    inertial = np.array([0.05, 0.2, 0.6])
+    on = rheology.mu_of_I(inertial, 0.0046, 0.479, 0.13)
+    assert rheology.offset_from_curve(inertial, on - 0.01, curve) == pytest.approx(-0.01, abs=1e-12)
