@@ -6,7 +6,8 @@ per averaging window, the observables that tell one state from another.
 For a long run in progress (a campaign point, a continuation) the question is rarely
 "what is its average" and mostly "is it still moving, and towards what": the table of
 the kinetic energy per grain in bins of DT [sqrt(D/g)] (default: a round bin giving at
-most `--last` rows over the run) answers the first; the window table (each averaging
+most `--last` rows over the run) and its drift over the last run.steady_span (`trend`:
+the drift test's measure) answer the first; the window table (each averaging
 window's KE, global wall friction mu_w and free-surface curvature, the three that tell
 the campaign's states apart; `*` marks the windows the steady average uses) answers the
 second. `--chain` first lists the runs this one started from (the drop first), each
@@ -28,6 +29,7 @@ import numpy as np
 
 from ._common import run_holder, steady_windows, steady_windows_note
 from .campaign import _level
+from .stats import block_trend
 from .compare import _chain
 from .summary import TIMESERIES_FILE, RunData, _attr_float, kinetic_energy_series, load_run, tail_energy
 
@@ -39,6 +41,9 @@ DEFAULT_ROWS = 12
 
 #: a last bin with fewer samples joins the one before it
 MIN_BIN_SAMPLES = 3
+
+#: block means behind the trend line (as the drift test's study.steady.N_BLOCKS)
+TREND_BLOCKS = 10
 
 
 def default_bin(duration: float, rows: int) -> float:
@@ -150,6 +155,38 @@ def remaining(run: RunData) -> str | None:
     return text
 
 
+def trend(run: RunData, span: float | None = None, n_blocks: int = TREND_BLOCKS) -> tuple[float, float, float] | None:
+    """(d ln KE/dt, its standard error [sqrt(g/D)], the span fitted) over the last `span`
+    of the run's kinetic energy (default its run.steady_span, the drift test's, else
+    200): the least-squares slope of `n_blocks` block means over their mean
+    (`stats.block_trend`). None without 2 * n_blocks samples or a positive mean."""
+    series = kinetic_energy_series(run)
+    if series is None:
+        return None
+    t, ke = series
+    if span is None:
+        span = float((run.scene.get("run") or {}).get("steady_span") or 200.0)
+    keep = t >= t[-1] - span
+    t, ke = t[keep], ke[keep]
+    if t.size < 2 * n_blocks:
+        return None
+    slope, mean, err, _ = block_trend(t, ke, n_blocks)
+    if not mean > 0:
+        return None
+    return slope / mean, err / mean, float(t[-1] - t[0])
+
+
+def trend_text(run: RunData) -> str | None:
+    """'  drift over the last S ...: KE ±x %' (`trend`, as the drift test measures it), or None."""
+    tr = trend(run)
+    if tr is None:
+        return None
+    rate, err, span = tr
+    sig = f"{abs(rate) / err:.1f} σ" if err > 1e-9 * abs(rate) else "no scatter about the line"
+    return (f"  drift over the last {span:.0f} (the line through {TREND_BLOCKS} block means, "
+            f"over their mean): KE {rate * span:+.1%} ± {err * span:.1%} ({sig})")
+
+
 def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_ROWS, chain: bool = False) -> str:
     """The text `chute history` prints for one run."""
     holder = run_holder(run.path)
@@ -173,9 +210,9 @@ def history_text(run: RunData, every: float | None = None, rows: int = DEFAULT_R
             lines.append("    " + "  ".join(f"{t0:g}-{t1:g}: {m:.3g}±{s:.2g}" for t0, t1, m, s in bins[k:k + 4]))
     else:
         lines.append("  no kinetic energy recorded yet")
-    left = remaining(run)
-    if left:
-        lines.append(left)
+    for extra in (trend_text(run), remaining(run)):
+        if extra:
+            lines.append(extra)
     wins = window_rows(run, rows)
     if wins:
         lines += [f"  averaging windows (*: {steady_windows_note(run.fields)}):",

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from analysis.history import default_bin, energy_bins, history_text, window_rows
+from analysis.history import default_bin, energy_bins, history_text, trend, window_rows
 from analysis.summary import load_run
 from analysis.synthetic import SyntheticFlow, write_run
 
@@ -43,6 +43,30 @@ def test_bins_of_a_ramp_hold_its_midpoint_values(tmp_path):
     assert (t0, t1) == (90, 100) and m == pytest.approx(1.95, abs=1e-3)
     # more rows than 12 asked: the width gives at most that many bins (25 over 100: 20 bins of 5)
     assert len(energy_bins(load_run(run), rows=25)) == 20
+
+
+def test_trend_of_a_ramp_is_its_slope_over_its_mean_and_of_a_plateau_zero(tmp_path):
+    """KE = 1 + t/100 over t = 0-100, trend over the last 50: d ln KE/dt = 0.01 / 1.75
+    (the ramp's slope over its mean on t = 50-100), exact for a line (error 0); noise
+    about a plateau reads a drift within its error."""
+    run = write_run(tmp_path / "r", SyntheticFlow.unidirectional(16.0, noise=0.003, seed=1))
+    _ramp(run)
+    rate, err, span = trend(load_run(run), span=50.0)
+    assert rate == pytest.approx(0.01 / 1.75, rel=1e-3) and err == pytest.approx(0.0, abs=1e-9)
+    assert span == pytest.approx(50.0)
+    # the default span (200: this scene has no run.steady_span) longer than the series: all,
+    # slope 0.01 over the mean of the block means for 100: 1.5005 (a first block of 101
+    # samples, t = 0-10, then blocks of 100 from t = 10.1), so 66.6 %
+    assert "drift over the last 100 (the line through 10 block means, over their mean): KE +66.6% ± 0.0% " \
+        "(no scatter about the line)" \
+        in history_text(load_run(run))
+    t = np.arange(0.0, 400.0, 0.1)
+    ke = 2.0 + 0.05 * np.random.default_rng(3).standard_normal(t.size)
+    xr.Dataset({"kinetic_energy": ("t", ke)}, coords={"t": t}).to_netcdf(run / "timeseries.nc")
+    rate, err, span = trend(load_run(run), span=200.0)
+    assert abs(rate) < 4 * err and err < 1e-4 and span == pytest.approx(200.0, abs=0.2)
+    assert "drift over the last 200" in history_text(load_run(run))
+    assert trend(load_run(run), span=1.0) is None  # 10 samples: fewer than two per block
 
 
 def test_windows_report_each_window_wall_friction_and_the_steady_ones(tmp_path):
