@@ -22,6 +22,7 @@ from scipy.stats import chi2 as chi2_distribution
 
 from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
+from .compare import ancestry
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
 from .summary import (FRICTION_ENERGY_MIN_SPAN, FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunData, RunSummary,
@@ -254,9 +255,20 @@ def _holdup(ctx: _Context) -> Ours | None:
     return inp
 
 
+def _started_from_drop(run: RunData) -> bool:
+    """Whether the run itself started from the dropped assembly (no state of another run)."""
+    return read_start_source(run.path) is None and not (run.path / "started_from.txt").is_file()
+
+
 def _from_drop(s: RunSummary) -> bool:
-    """Whether the run started from the dropped assembly (no state of another run)."""
-    return read_start_source(s.run.path) is None and not (s.run.path / "started_from.txt").is_file()
+    """Whether the run's states began at the dropped assembly at its own angle (the
+    paper's protocol): it started from the drop, or from the state of a run at the same
+    angle that did, at other numerics (a fast-forward: (b) 15 at the paper's settings
+    from spc10-cal 15 from the drop), followed on disk (`compare.ancestry`). As
+    `analysis.campaign.start_origin`'s 'drop'; a source not found counts as another start."""
+    chain = [r for r, _ in ancestry(s.run)]
+    return (all(abs(r.theta_deg - s.run.theta_deg) < 1e-6 for r in chain)
+            and _started_from_drop(chain[-1]))
 
 
 def _stationary_unclassified(s: RunSummary) -> bool:

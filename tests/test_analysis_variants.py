@@ -196,6 +196,39 @@ def test_side_wall_threshold_from_other_starts_takes_the_runs_not_selected(tmp_p
     assert "other runs" not in alone.note
 
 
+def test_a_fast_forward_of_a_drops_state_at_its_own_angle_counts_as_from_the_drop(tmp_path, reference):
+    """The reference's 15 replaced by a run at other numerics started from its state (the
+    campaign's (b) 15, chute sweep --start-from: start_source.json naming the state's run
+    on the machine that ran it, found in the export beside it): theta_min from the drop
+    stays 14.5 +- 0.5, where counting it as another start would read 14-16. A run at 15
+    started from a 16 that came from the drop is another start (from above)."""
+    import json
+
+    from analysis.report import _from_drop
+
+    def started_from(d: Path, src: Path) -> Path:
+        rec = {"directory": f"/elsewhere/{src.parent.name}/{src.name}", "time": 500.0, "step": 1, "outcome": "steady"}
+        (d / "start_source.json").write_text(json.dumps(rec))
+        return d
+
+    base = reference[0].parent.parent  # holds the reference sweep: the exports' SWEEP/POINT layout
+    ff = started_from(_run(tmp_path / "ff/theta_deg=15", "unidirectional", 15.0, 97), reference[1])
+    ff_in_place = base / "ff" / "theta_deg=15"
+    ff_in_place.parent.mkdir(exist_ok=True)
+    ff.rename(ff_in_place)
+    (s,) = _summaries([ff_in_place])
+    assert _from_drop(s)
+    selected = [reference[0], ff_in_place] + reference[2:]
+    got = {r.key: r.ours for r in comparison_rows(_summaries(selected))}["regimes.theta_min_side_walls"]
+    assert got.value == pytest.approx(14.5) and got.error == pytest.approx(0.5)
+    assert "other runs" not in got.note, got.note
+    up16 = _run(base / "drop16" / "theta_deg=16", "unidirectional", 16.0, 98)
+    down = started_from(_run(base / "down" / "theta_deg=15", "unidirectional", 15.0, 99), up16)
+    assert not _from_drop(_summaries([down])[0])
+    gone = started_from(_run(tmp_path / "lost/theta_deg=15", "unidirectional", 15.0, 100), tmp_path / "nowhere/theta_deg=15")
+    assert not _from_drop(_summaries([gone])[0])  # its source not found: not the drop's protocol
+
+
 def test_a_value_against_the_papers_range_is_its_distance_to_the_nearer_end():
     """The paper gives theta_min with periodic y as a range, 6-7 deg: 6.5 +- 0.5 lies
     within it; 12.5 +- 0.5 is (12.5 - 7) / sqrt(0.5^2 + 0.29^2) = 9.5 sigma above it (0.29:
