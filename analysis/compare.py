@@ -40,6 +40,7 @@ import argparse
 import json
 import math
 import re
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -109,6 +110,17 @@ def on_disk_source(run: RunData) -> tuple[RunData | None, float | None]:
         return None, None
     src = load_run(d)
     return src, start_time(run, src)
+
+
+def recorded_source(run: RunData) -> tuple[RunData | None, None]:
+    """`on_disk_source` without loading data: the source as its path and scene.toml only
+    (its angle, its own start records), for a walk over starts and angles that reads no
+    netCDF (`ancestry(run, recorded_source)`); the time is not looked up (None)."""
+    d = _source_dir(run)
+    if d is None:
+        return None, None
+    scene = tomllib.loads((d / "scene.toml").read_text()) if (d / "scene.toml").is_file() else {}
+    return RunData(path=d, scene=scene), None
 
 
 def ancestry(run: RunData, source_of: Callable = on_disk_source,

@@ -22,7 +22,7 @@ from scipy.stats import chi2 as chi2_distribution
 
 from . import regimes, rheology
 from ._common import Z0, read_start_source, steady_windows_note
-from .compare import ancestry
+from .compare import ancestry, recorded_source
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
 from .summary import (FRICTION_ENERGY_MIN_SPAN, FRICTION_ENERGY_MIN_WINDOWS, QUANTITIES, RunData, RunSummary,
@@ -264,9 +264,10 @@ def _from_drop(s: RunSummary) -> bool:
     """Whether the run's states began at the dropped assembly at its own angle (the
     paper's protocol): it started from the drop, or from the state of a run at the same
     angle that did, at other numerics (a fast-forward: (b) 15 at the paper's settings
-    from spc10-cal 15 from the drop), followed on disk (`compare.ancestry`). As
-    `analysis.campaign.start_origin`'s 'drop'; a source not found counts as another start."""
-    chain = [r for r, _ in ancestry(s.run)]
+    from spc10-cal 15 from the drop), followed by the records on disk (`compare.ancestry`
+    with `recorded_source`: no data loaded). As `analysis.campaign.start_origin`'s
+    'drop'; a source not found counts as another start."""
+    chain = [r for r, _ in ancestry(s.run, recorded_source)]
     return (all(abs(r.theta_deg - s.run.theta_deg) < 1e-6 for r in chain)
             and _started_from_drop(chain[-1]))
 
