@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import run_holder, steady_windows, steady_windows_note
+from ._common import TIME, run_holder, steady_windows, steady_windows_note
 from .campaign import _level
-from .stats import block_trend
 from .compare import _chain
-from .summary import TIMESERIES_FILE, RunData, _attr_float, kinetic_energy_series, load_run, tail_energy
+from .summary import (TIMESERIES_FILE, RunData, _attr_float, growth_rate, kinetic_energy_series, load_run,
+                      tail_energy)
 
 #: bin widths `--every` picks from by default [sqrt(D/g)]
 ROUND_BINS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0)
@@ -44,6 +44,9 @@ MIN_BIN_SAMPLES = 3
 
 #: block means behind the trend line (as the drift test's study.steady.N_BLOCKS)
 TREND_BLOCKS = 10
+
+#: run.steady_span of a scene without one [sqrt(D/g)] (the scene's default)
+DEFAULT_STEADY_SPAN = 200.0
 
 
 def default_bin(duration: float, rows: int) -> float:
@@ -136,7 +139,7 @@ def remaining(run: RunData) -> str | None:
         why = f"{windows} from steady at t = {since:g}"
     elif until_steady:
         end, why = duration, "run.duration, unless the drift test passes before"
-        first = max(now, float(r.get("steady_span", 200.0)))
+        first = max(now, _steady_span(run))
         earliest = (min(first + n * w, duration), f"steady at t = {first:g}, then {windows}")
     else:
         end, why = duration, "run.duration"
@@ -155,25 +158,25 @@ def remaining(run: RunData) -> str | None:
     return text
 
 
+def _steady_span(run: RunData) -> float:
+    """The run's run.steady_span (the drift test's span), DEFAULT_STEADY_SPAN without one."""
+    return float((run.scene.get("run") or {}).get("steady_span", DEFAULT_STEADY_SPAN))
+
+
 def trend(run: RunData, span: float | None = None, n_blocks: int = TREND_BLOCKS) -> tuple[float, float, float] | None:
     """(d ln KE/dt, its standard error [sqrt(g/D)], the span fitted) over the last `span`
-    of the run's kinetic energy (default its run.steady_span, the drift test's, else
-    200): the least-squares slope of `n_blocks` block means over their mean
-    (`stats.block_trend`). None without 2 * n_blocks samples or a positive mean."""
-    series = kinetic_energy_series(run)
-    if series is None:
+    of the run's kinetic energy (default `_steady_span`): `summary.growth_rate` from
+    t_end - span. None without 2 * n_blocks samples there or with a zero mean."""
+    if kinetic_energy_series(run) is None:
         return None
-    t, ke = series
-    if span is None:
-        span = float((run.scene.get("run") or {}).get("steady_span") or 200.0)
-    keep = t >= t[-1] - span
-    t, ke = t[keep], ke[keep]
-    if t.size < 2 * n_blocks:
+    ke = run.timeseries["kinetic_energy"]
+    t = ke[TIME].values
+    t_from = t[-1] - (_steady_span(run) if span is None else span)
+    try:
+        est = growth_rate(ke, t_from=t_from, n_blocks=n_blocks)
+    except ValueError:  # too few samples, or a zero mean
         return None
-    slope, mean, err, _ = block_trend(t, ke, n_blocks)
-    if not mean > 0:
-        return None
-    return slope / mean, err / mean, float(t[-1] - t[0])
+    return est.value, est.error, float(t[-1] - t[t >= t_from][0])
 
 
 def trend_text(run: RunData) -> str | None:
