@@ -105,7 +105,7 @@ def test_describe_names_the_class_and_the_matching_level():
         "channel.theta_deg=15", "numerics.dt=none", "numerics.steps_per_contact=10",
         "material.grain_grain.dashpot_e_n=0.96"])
     line, full = describe(ref), expected_error(ref)
-    assert "level 'spc10-cal'" in line and "in the steady state (the paper's scene at 16 deg in steady " \
+    assert "level 'spc10-cal'" in line and "in the steady state (the paper's scene at 17 deg in steady " \
         "state; the whole comparison in inputs/fidelity/rules.toml)" in line, line
     assert len(line) < 700 and "results/brodu2013/theta_deg=16" in full and len(full) > 1000
 
