@@ -77,6 +77,17 @@ def read_start_source(run_dir: str | Path) -> dict | None:
     return rec if "directory" in rec else None
 
 
+def start_path(run_dir: str | Path) -> Path | None:
+    """Where a run started, as recorded: `start_source.json`'s directory, or the restart
+    file or compact state an older `started_from.txt` names (`run_dir_of` gives its run
+    directory); None for a run started from the dropped assembly."""
+    rec = read_start_source(run_dir)
+    if rec is not None:
+        return Path(rec["directory"])
+    txt = Path(run_dir) / "started_from.txt"
+    return Path(txt.read_text().strip()) if txt.is_file() else None
+
+
 def upgrade_timeseries(ds: xr.Dataset) -> xr.Dataset:
     """A time series written before the rename of its dimension `time` to `t`, renamed;
     anything else unchanged (the twin of study.netcdf.upgrade_legacy: analysis does not

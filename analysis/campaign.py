@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import read_start_source, run_dir_of
+from ._common import read_start_source, run_dir_of, start_path
 from .compare import _total, ancestry, cost_chain, start_time
 from .report import load_targets, scene_differences, variant_differences
 from .rheology import mu_of_I, offset_from_curve
@@ -59,13 +59,11 @@ def _level(run: RunData) -> str:
 
 def _start(run: RunData) -> str:
     """'drop', or the directory (last two parts) and time it started from."""
+    path = start_path(run.path)
+    if path is None:
+        return "drop"
     rec = read_start_source(run.path)
-    if rec is not None:
-        return f"{_run_of(Path(rec['directory']))} at t = {rec['time']:g}"
-    txt = run.path / "started_from.txt"
-    if txt.is_file():
-        return _run_of(Path(txt.read_text().strip()))
-    return "drop"
+    return _run_of(path) + (f" at t = {rec['time']:g}" if rec is not None else "")
 
 
 def _start_angle(run: RunData) -> float | None:
@@ -474,14 +472,10 @@ def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, 
     """The loaded run `run` started from (looked up by SWEEP/POINT in `by_name`) and the
     time of the state it took, on the source's clock (`compare.start_time`). (None, None)
     from the drop or when the source is not loaded; (run, None) when its time is unknown."""
-    rec = read_start_source(run.path)
-    if rec is not None:
-        name = _run_of(Path(rec["directory"]))
-    elif (run.path / "started_from.txt").is_file():
-        name = _run_of(Path((run.path / "started_from.txt").read_text().strip()))
-    else:
+    path = start_path(run.path)
+    if path is None:
         return None, None
-    src = by_name.get(name)
+    src = by_name.get(_run_of(path))
     return (src, start_time(run, src)) if src is not None else (None, None)
 
 

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._common import attrs, read_start_source, run_dir_of
+from ._common import attrs, read_start_source, run_dir_of, start_path
 from .summary import QUANTITIES, RunData, load_run, measure_run, run_cpu_hours
 
 #: a difference within this many standard errors counts as agreement
@@ -61,15 +61,10 @@ def _source_dir(run: RunData) -> Path | None:
     started_from.txt), when recorded and present: where it was then, or, in exports
     (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own sweep (the
     recorded path is of the machine that ran it)."""
-    rec = read_start_source(run.path)
-    txt = run.path / "started_from.txt"
-    if rec is not None:
-        d = Path(rec["directory"])
-    elif txt.is_file():
-        # before start_source.json: the restart file or compact state it started from
-        d = run_dir_of(Path(txt.read_text().strip()))
-    else:
+    path = start_path(run.path)
+    if path is None:
         return None
+    d = run_dir_of(path)
     if d.is_dir():
         return d
     sibling = run.path.parent.parent / d.parent.name / d.name

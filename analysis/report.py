@@ -21,7 +21,7 @@ import numpy as np
 from scipy.stats import chi2 as chi2_distribution
 
 from . import regimes, rheology
-from ._common import Z0, read_start_source, steady_windows_note
+from ._common import Z0, read_start_source, start_path, steady_windows_note
 from .compare import ancestry, recorded_source
 from .figures import draw_run_figures
 from .profiles import ENVELOPE_PACKING_FRACTION
@@ -257,7 +257,7 @@ def _holdup(ctx: _Context) -> Ours | None:
 
 def _started_from_drop(run: RunData) -> bool:
     """Whether the run itself started from the dropped assembly (no state of another run)."""
-    return read_start_source(run.path) is None and not (run.path / "started_from.txt").is_file()
+    return start_path(run.path) is None
 
 
 def _from_drop(s: RunSummary) -> bool:
