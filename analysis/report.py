@@ -923,18 +923,20 @@ def _bases_compared(summaries: Sequence[RunSummary], variants: Sequence[RunSumma
 def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | None = None,
                         summaries: Sequence[RunSummary] = (),
                         variants: Sequence[RunSummary] = ()) -> list[str]:
-    """Markdown: every comparison row further than BEYOND_SIGMA from the paper, or on the
-    wrong side of an upper bound, or a categorical result that differs, with what was
+    """Markdown: every comparison row further than BEYOND_SIGMA from the paper (an upper
+    bound: only above it), or a categorical result that differs, with what was
     measured about it: `explain(row)` (chute campaign --best: the states other starts
     reached at that angle), else what the runs `summaries` show (`_explain_row`); [] when
     none."""
     lines = []
     for r in rows:
         o, z = r.ours, row_sigma(r.paper, r.ours)
-        above = (r.key in UPPER_BOUNDS and o is not None and isinstance(o.value, float)
-                 and o.value > float(r.paper))
+        bound = r.key in UPPER_BOUNDS and o is not None and isinstance(o.value, float)
+        above = bound and o.value > float(r.paper)
+        # below an upper bound is within it, however many sigma below
+        beyond = z is not None and abs(z) > BEYOND_SIGMA and not bound
         differs = o is not None and (o.verdict == "differs" or _fmt_diff(r.paper, o) == "differs")
-        if not ((z is not None and abs(z) > BEYOND_SIGMA) or above or differs):
+        if not (beyond or above or differs):
             continue
         why = (explain(r) if explain is not None else None) or _explain_row(list(summaries), r, variants)
         lines.append(f"| `{r.key}` | {_fmt_paper(r.paper)} | {_fmt_ours(o)} | {_fmt_diff(r.paper, o)} | "

@@ -625,7 +625,7 @@ def test_the_report_lists_differences_beyond_the_errors_with_the_other_starts_st
     the selected run is the drop's, its μ_w is many σ below Table II's, and "Differences
     beyond the errors" lists it with the other start's state, which reaches Table II's;
     a row within its errors is not listed, and without another state the row says so."""
-    from analysis.report import Ours, Row, differences_section
+    from analysis.report import Ours, Row, differences_section, row_sigma
 
     def run(sweep, mu, src):
         flow = SyntheticFlow.unidirectional(18.0, noise=0.001, seed=len(sweep), wall_friction=mu,
@@ -655,6 +655,12 @@ def test_the_report_lists_differences_beyond_the_errors_with_the_other_starts_st
     lines = differences_section([near, far])
     assert len([x for x in lines if x.startswith("| `walls")]) == 1
     assert "θ=19" in lines[-2] and "no measurement here explains it" in lines[-2]
+    # an upper bound (the paper's "at most 0.0035") is met by any value below it, however
+    # many sigma below: only a value above it is listed
+    below = Row(key="rheology.deviator_norm_difference_max", paper=0.0035, ours=Ours(value=0.0004, error=0.0004))
+    above = Row(key="rheology.deviator_norm_difference_max", paper=0.0035, ours=Ours(value=0.006, error=0.004))
+    assert row_sigma(below.paper, below.ours) < -3 and differences_section([below]) == []
+    assert len([x for x in differences_section([above]) if x.startswith("| `rheology")]) == 1
 
 
 def test_differences_beyond_the_errors_say_what_the_runs_show():
