@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import xarray as xr
@@ -373,10 +374,13 @@ def rules_entry(root: str | Path, class_name: str, *, applies: dict | None, meas
     return "\n".join(lines) + "\n"
 
 
-def markdown_table(ds: xr.Dataset) -> str:
+def markdown_table(ds: xr.Dataset, observables: Sequence[str] | None = None) -> str:
     """The ladder as a Markdown table: cost, speed-up, outcome/regime, and each
-    observable's relative difference from the paper level +- its standard error (%)."""
-    obs = [o for o in list(OBSERVABLES) if f"{o}_relative_error" in ds
+    observable's relative difference from the paper level +- its standard error (%).
+    `observables`: the columns (default every one the ladder has); a steady-state ladder
+    passes its steady observables, as its time_to_steady compares a re-equilibration
+    after a switch with a transient from the drop."""
+    obs = [o for o in (observables or list(OBSERVABLES)) if f"{o}_relative_error" in ds
            and np.isfinite(ds[o].values).any()]
     head = ["level", "cost [core-s / sqrt(D/g)]", "speedup", "outcome / regime"] + obs
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]

@@ -56,7 +56,7 @@ def main(argv=None) -> int:
         link.symlink_to(os.path.relpath(d.resolve(), out.resolve()))
     nc, png = write_ladder(out)
     with xr.open_dataset(nc) as ds:
-        table = markdown_table(ds)
+        table = markdown_table(ds, a.observables.split(","))
     (out / "table.md").write_text(table + "\n")
     measured_on = (f"the paper's scene at {a.theta:g} deg in steady state: the paper's settings "
                    f"({links[FAITHFUL]}) against " + ", ".join(

@@ -118,6 +118,12 @@ def test_markdown_table_quotes_every_level_with_its_noise():
     text = markdown_table(ds)
     assert "| l2 | 1.67 | 6.00 | steady / unidirectional | +8.0 ± 0.4 |" in text
     assert "Paper-level values: kinetic_energy = 1 ± 0.001" in text
+    # a steady-state ladder names its columns: an observable left out is not shown
+    ds = _ladder({"kinetic_energy": [0, 0.01, 0.08], "time_to_steady": [0, 79.0, 0.2]}, [1.0, 2.0, 6.0])
+    ds["cost"] = ("level", np.array([10.0, 5.0, 10 / 6]))
+    assert "time_to_steady" in markdown_table(ds)
+    text = markdown_table(ds, ["kinetic_energy"])
+    assert "time_to_steady" not in text and "| l2 | 1.67 | 6.00 | steady / unidirectional | +8.0 ± 0.4 |" in text
 
 
 def test_mean_contact_time_is_the_scenes():
