@@ -920,6 +920,14 @@ def _bases_compared(summaries: Sequence[RunSummary], variants: Sequence[RunSumma
             + ("" if levels == ["paper"] else " (the paper's settings on a bumpy base: not run)"))
 
 
+def _above_bound(r: Row) -> bool | None:
+    """Whether our value of an entry the paper states as an upper bound (UPPER_BOUNDS) is
+    above it; None for any other entry, or without a value."""
+    if r.key not in UPPER_BOUNDS or r.ours is None or not isinstance(r.ours.value, float):
+        return None
+    return r.ours.value > float(r.paper)
+
+
 def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | None = None,
                         summaries: Sequence[RunSummary] = (),
                         variants: Sequence[RunSummary] = ()) -> list[str]:
@@ -931,10 +939,9 @@ def differences_section(rows: list[Row], explain: Callable[[Row], str | None] | 
     lines = []
     for r in rows:
         o, z = r.ours, row_sigma(r.paper, r.ours)
-        bound = r.key in UPPER_BOUNDS and o is not None and isinstance(o.value, float)
-        above = bound and o.value > float(r.paper)
+        above = _above_bound(r)
         # below an upper bound is within it, however many sigma below
-        beyond = z is not None and abs(z) > BEYOND_SIGMA and not bound
+        beyond = z is not None and abs(z) > BEYOND_SIGMA and above is None
         differs = o is not None and (o.verdict == "differs" or _fmt_diff(r.paper, o) == "differs")
         if not (beyond or above or differs):
             continue
@@ -974,8 +981,9 @@ def _table(rows: list[Row]) -> list[str]:
     for r in rows:
         how = "" if r.ours is None else (r.ours.kind + (f": {r.ours.note}" if r.ours.note else ""))
         diff = _fmt_diff(r.paper, r.ours)
-        if r.key in UPPER_BOUNDS and r.ours is not None and isinstance(r.ours.value, float):
-            diff += " (within the paper's bound)" if r.ours.value <= float(r.paper) else " (ABOVE the paper's bound)"
+        above = _above_bound(r)
+        if above is not None:
+            diff += " (ABOVE the paper's bound)" if above else " (within the paper's bound)"
         out.append(f"| `{r.key}` | {_fmt_paper(r.paper)} | {_fmt_ours(r.ours)} | {diff} | {how} |")
     return out
 
