@@ -5,7 +5,9 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo demo-paper test install clean
+VIZ_STAMP := $(VENV)/.installed-viz
+
+.PHONY: demo demo-paper test test-viz install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +20,11 @@ $(STAMP): pyproject.toml study/plugin/chute_plugin.cpp | $(BIN)/python
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# the viewers, CF checkers and notebook runner (large: OVITO, VTK, PySide6)
+$(VIZ_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,viz]'
+	touch $(VIZ_STAMP)
 
 # --resume: a second `make demo` continues (or just redraws) the first one's run
 demo: $(STAMP)
@@ -45,6 +52,10 @@ demo-paper: $(STAMP)
 test: $(STAMP)
 	# pytest exits 5 when it collects no test; that is not a failure
 	$(BIN)/python -m pytest -q; rc=$$?; [ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc
+
+# the tests of the viewers' clients and the notebook (installs the viz extra first)
+test-viz: $(VIZ_STAMP)
+	$(BIN)/python -m pytest -q -m viz; rc=$$?; [ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc
 
 clean:
 	rm -rf $(VENV) runs

@@ -16,18 +16,31 @@ Signals:
         last periodic checkpoint, as after `kill -9`).
 
 Library use (notebooks) installs nothing, and Ctrl-C keeps raising KeyboardInterrupt.
+
+Tests of the stop path set `CHUTE_HOLD_AT=T` [sqrt(D/g)] in a run's environment: the run
+then waits, right after its first checkpoint at t >= T, until a stop signal arrives (at
+most `HOLD_TIMEOUT` seconds), so that a signal sent once that checkpoint exists lands at
+a known simulated time however fast or loaded the machine is.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import time
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT)
 #: `chute`'s exit code for a run stopped by one of them after writing its checkpoint.
 EXIT_CODE = 5
 
+#: environment variable of the test hold (see the module docstring).
+HOLD_ENV = "CHUTE_HOLD_AT"
+#: the longest a held run waits for its signal [s] before it goes on by itself.
+HOLD_TIMEOUT = 300.0
+
 _installed = False
 _received: int | None = None
+_held = False
 
 
 def _handler(signum, frame):
@@ -72,3 +85,26 @@ def name(signum: int) -> str:
 def clear() -> None:
     global _received
     _received = None
+
+
+def hold_if_asked(sim_time: float) -> None:
+    """Wait for a stop signal once, at the first checkpoint at `sim_time` >= $CHUTE_HOLD_AT.
+
+    Does nothing unless the handlers are installed and the variable is set; a bad value
+    is an error naming it.
+    """
+    global _held
+    value = os.environ.get(HOLD_ENV)
+    if _held or not _installed or not value:
+        return
+    try:
+        hold_at = float(value)
+    except ValueError:
+        raise ValueError(f"{HOLD_ENV}={value!r} is not a time in sqrt(D/g); unset it or "
+                         f"give a number") from None
+    if sim_time < hold_at:
+        return
+    _held = True
+    deadline = time.monotonic() + HOLD_TIMEOUT
+    while _received is None and time.monotonic() < deadline:
+        time.sleep(0.01)

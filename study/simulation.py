@@ -519,6 +519,8 @@ class Simulation:
                     self.checkpoint()  # sets the next one
                     checkpointed = True
                 self.progress.update(self.time, self.kinetic_energy(), self.scene.dt)
+                if checkpointed:
+                    signals.hold_if_asked(self.time)
                 if at_sample:
                     self._stop_on_signal(already_checkpointed=checkpointed)
                 if at_sample and stop is not None and stop(self):

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from study.signals import HOLD_ENV
+
 from conftest import ROOT, VENV_BIN
 
 pytestmark = pytest.mark.lammps
@@ -44,7 +46,10 @@ def test_kill_9_then_resume_matches_uninterrupted(tmp_path):
     ref, crash = tmp_path / "ref", tmp_path / "crash"
     subprocess.run(chute_cmd(ref), check=True, timeout=600, capture_output=True)
 
-    p = subprocess.Popen(chute_cmd(crash), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # the run holds at its first checkpoint past t = 3 (study.signals.HOLD_ENV) until the
+    # kill: it lands there however fast or loaded the machine is
+    p = subprocess.Popen(chute_cmd(crash), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         env={**os.environ, HOLD_ENV: "3.0"})
     deadline = time.time() + 300
     while _latest_time(crash) < 3.0 and p.poll() is None and time.time() < deadline:
         time.sleep(0.02)
@@ -52,7 +57,7 @@ def test_kill_9_then_resume_matches_uninterrupted(tmp_path):
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     killed_at = _latest_time(crash)
-    assert 3.0 <= killed_at < 8.0
+    assert 3.0 <= killed_at < 3.5  # the first checkpoint past 3 (every 0.5)
     # the outputs are current at every checkpoint, and its sampler state says so: a
     # resume keeps every row on disk instead of truncating back to the previous checkpoint
     rec = json.loads((crash / "checkpoints" / "latest.json").read_text())

@@ -14,6 +14,7 @@ import pytest
 import xarray as xr
 
 from study.errors import SceneError
+from study.signals import HOLD_ENV
 from study.sweep import expand, plan, point_command, prepare, slurm_script
 
 from conftest import ROOT, VENV_BIN, two_tones
@@ -167,9 +168,11 @@ def test_jobs_sweep_ctrl_c_and_kill_leave_every_point_resumable(tmp_path):
            *[a for s in sets for a in ("--set", s)], "--out", str(root), "--jobs", "2"]
     d = root / "theta_deg=22"
 
+    # Each signal is sent once the point has checkpointed at a known time and holds there
+    # (study.signals.HOLD_ENV): the stop lands at that time however fast the machine is.
     # Ctrl-C: the terminal sends SIGINT to the sweep and its children (one process group)
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)
+                         start_new_session=True, env={**os.environ, HOLD_ENV: "1.0"})
     _wait_for_checkpoint(d, 1.0, p)
     os.killpg(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=120)
@@ -181,13 +184,19 @@ def test_jobs_sweep_ctrl_c_and_kill_leave_every_point_resumable(tmp_path):
     t_int = json.loads((d / "checkpoints" / "latest.json").read_text())["time"]
 
     # a kill of the sweep alone: it passes SIGTERM on to its children
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, HOLD_ENV: str(t_int + 1.0)})
     _wait_for_checkpoint(d, t_int + 1.0, p)
     p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=120)
     assert p.returncode == 5, err
     assert "theta_deg=22  resuming" in out and "stopped by SIGTERM" in out
     assert "SIGTERM" in (d / "run.log").read_text()
+    # the hold made both stops land at the first checkpoint past their hold time (the
+    # checkpoints fall on sampling steps, 50 steps = 0.011 sqrt(D/g) apart here)
+    assert 1.0 <= t_int < 1.05
+    t_term = json.loads((d / "checkpoints" / "latest.json").read_text())["time"]
+    assert t_int + 1.0 <= t_term < t_int + 1.05
 
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr

@@ -3,9 +3,9 @@ ParaView uses) and OVITO, on the outputs of one tiny real run.
 
 The run: the demo scene at W = 8 D (605 grains) for 1.5 sqrt(D/g), three averaging
 windows, a dump every 500 steps. Each client is optional (the `.[viz]` extra, which
-`.[test]` includes): a test skips, saying what to install, when the client or a system
-library it needs (UDUNITS-2 for cfchecks, Vulkan for OVITO's renderer; `.ci/run`
-installs both) is missing.
+`make test-viz` installs before it runs the tests marked `viz`): a test skips, saying
+what to install, when the client or a system library it needs (UDUNITS-2 for cfchecks,
+Vulkan for OVITO's renderer; `.ci/run` installs both) is missing.
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from analysis import render as viz
 
 VENV_BIN = Path(sys.executable).parent
 
-pytestmark = pytest.mark.lammps     # most tests share one tiny LAMMPS run
+# most tests share one tiny LAMMPS run
+pytestmark = [pytest.mark.lammps, pytest.mark.viz]
 
 # What the IOOS checker (`compliance-checker --test cf`, i.e. its newest CF version) still
 # reports on files that are clean for cfchecks: no error, only the warnings below, each
@@ -57,7 +58,7 @@ def run_dir(tmp_path_factory) -> Path:
 def _tool(name: str) -> str:
     path = VENV_BIN / name
     if not path.exists():
-        pytest.skip(f"{name} is not installed: pip install -e '.[test]'")
+        pytest.skip(f"{name} is not installed: pip install -e '.[viz]' (or make test-viz)")
     return str(path)
 
 
@@ -74,7 +75,7 @@ def cf_tables(tmp_path_factory) -> list[str]:
     if ctypes.util.find_library("udunits2") is None:
         pytest.skip("cfchecks (via cfunits) needs the UDUNITS-2 C library: "
                     "apt-get install libudunits2-0")
-    cc = pytest.importorskip("compliance_checker", reason="pip install -e '.[test]'")
+    cc = pytest.importorskip("compliance_checker", reason="pip install -e '.[viz]' (or make test-viz)")
     names = Path(cc.__file__).parent / "data" / "cf-standard-name-table.xml"
     d = tmp_path_factory.mktemp("cf_tables")
     (d / "area.xml").write_text('<?xml version="1.0"?>\n<area_type_table><version_number>'
@@ -118,7 +119,7 @@ def test_ioos_compliance_checker_reports_only_the_documented_messages(run_dir, t
 # ------------------------------------------------------------- generic netCDF readers
 
 def test_cf_xarray_finds_the_y_z_and_record_axes(run_dir):
-    pytest.importorskip("cf_xarray", reason="pip install -e '.[viz]'")
+    pytest.importorskip("cf_xarray", reason="pip install -e '.[viz]' (or make test-viz)")
     with xr.open_dataset(run_dir / "fields.nc") as f, \
             xr.open_dataset(run_dir / "timeseries.nc") as ts:
         assert f.cf["Y"].name == "y"
@@ -133,7 +134,7 @@ def test_cf_xarray_finds_the_y_z_and_record_axes(run_dir):
 
 
 def test_vtk_netcdf_cf_reader_opens_fields_as_an_image_with_the_fields(run_dir):
-    pytest.importorskip("vtkmodules", reason="pip install -e '.[viz]' (PyPI vtk)")
+    pytest.importorskip("vtkmodules", reason="pip install -e '.[viz]' (or make test-viz)")
     from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
     from vtkmodules.vtkIONetCDF import vtkNetCDFCFReader
     from vtkmodules.util.numpy_support import vtk_to_numpy
@@ -167,7 +168,7 @@ def test_vtk_netcdf_cf_reader_opens_fields_as_an_image_with_the_fields(run_dir):
 # ------------------------------------------------------------------------------ OVITO
 
 def test_ovito_loads_every_dump_frame_with_radius_and_velocity(run_dir):
-    pytest.importorskip("ovito", reason="pip install -e '.[viz]'")
+    pytest.importorskip("ovito", reason="pip install -e '.[viz]' (or make test-viz)")
     from study import load_scene
 
     files = viz.dump_frames(run_dir)
@@ -189,7 +190,7 @@ def test_ovito_loads_every_dump_frame_with_radius_and_velocity(run_dir):
 
 
 def test_chute_render_draws_the_grains_coloured_by_velocity(run_dir, tmp_path):
-    pytest.importorskip("ovito", reason="pip install -e '.[viz]'")
+    pytest.importorskip("ovito", reason="pip install -e '.[viz]' (or make test-viz)")
     import matplotlib.image
 
     png = tmp_path / "grains.png"
@@ -206,7 +207,7 @@ def test_chute_render_draws_the_grains_coloured_by_velocity(run_dir, tmp_path):
 
 
 def test_chute_render_says_what_to_install_when_the_vulkan_driver_is_missing(run_dir, tmp_path):
-    pytest.importorskip("ovito", reason="pip install -e '.[viz]'")
+    pytest.importorskip("ovito", reason="pip install -e '.[viz]' (or make test-viz)")
     # Point the Vulkan loader at no driver at all: what a machine without
     # mesa-vulkan-drivers looks like to OVITO.
     env = dict(os.environ, VK_ICD_FILENAMES="/nonexistent/icd.json",

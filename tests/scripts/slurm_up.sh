@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
 # Start a throw-away one-node Slurm on this machine (root only), for tests/test_slurm.py.
 #
-#   tests/scripts/slurm_up.sh STATE_DIR     # install if missing, start, wait until idle
+#   tests/scripts/slurm_up.sh STATE_DIR     # start, wait until idle
 #   tests/scripts/slurm_down.sh STATE_DIR   # stop the daemons started here
 #
-# Installs Debian's slurm-wlm and munge with apt when they are missing, then starts
+# Needs Debian's slurm-wlm and munge installed (.ci/run installs them in CI). Starts
 # munged, slurmctld and slurmd with every file (key, socket, state, spool, logs, pid
 # files, slurm.conf) under STATE_DIR, on non-default ports so that a system Slurm, if
 # any, is left alone. One partition "chute" of one node (this host, CPUs=2), processes
 # tracked by /proc (no cgroups needed), no task binding, no accounting.
 # On success prints the SLURM_CONF to use and writes STATE_DIR/env (source it).
 # Exit 0 when Slurm runs; exit 77 with the reason on stderr when it cannot run here
-# (not root, apt or a daemon failed); the test suite turns 77 into a skip.
+# (not root, not installed, or a daemon failed); the test suite turns 77 into a skip.
 set -uo pipefail
 
 state=${1:?usage: slurm_up.sh STATE_DIR}
@@ -22,17 +22,11 @@ slurmd_port=${CHUTE_SLURMD_PORT:-16818}
 cannot() { echo "slurm_up: $*" >&2; exit 77; }
 export PATH="$PATH:/usr/sbin:/sbin"  # the daemons live in sbin, not always on PATH
 
-[ "$(id -u)" -eq 0 ] || cannot "needs root (it installs packages and runs slurmd as root)"
+[ "$(id -u)" -eq 0 ] || cannot "needs root (it runs slurmd as root)"
 
 if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null || ! command -v munged >/dev/null; then
-    command -v apt-get >/dev/null || cannot "slurm-wlm is not installed and there is no apt-get"
-    echo "slurm_up: installing slurm-wlm and munge with apt-get (once per machine)" >&2
-    export DEBIAN_FRONTEND=noninteractive
-    if ! apt-get install -y -q --no-install-recommends slurm-wlm munge >"$state/apt.log" 2>&1; then
-        apt-get update -q >>"$state/apt.log" 2>&1
-        apt-get install -y -q --no-install-recommends slurm-wlm munge >>"$state/apt.log" 2>&1 \
-            || cannot "apt-get install slurm-wlm munge failed (see $state/apt.log)"
-    fi
+    # a test suite does not change the system: CI's .ci/run installs these; a user does so once
+    cannot "slurm-wlm and munge are not installed (Debian/Ubuntu: apt-get install slurm-wlm munge)"
 fi
 
 host=$(hostname -s)
