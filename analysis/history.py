@@ -129,6 +129,10 @@ def remaining(run: RunData) -> str | None:
     if _outcome(run) != "running" or not r or "duration" not in r:
         return None
     now, duration = _t_end(run), float(r["duration"])
+    if (Path(run.path) / "complete.json").is_file():  # ended at run.duration without a verdict
+        return (f"  finished at t = {now:.5g} (run.duration = {duration:g}) without a verdict: "
+                f"continue it with chute run {Path(run.path) / 'scene.toml'} --out {run.path} "
+                f"--resume --set run.duration=<longer>")
     since = _attr_float(run, "steady_since")
     n = int(r.get("windows_after_steady", 1))
     w = float(r.get("steady_window") or sampling.get("window", 500.0))

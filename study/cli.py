@@ -1,6 +1,6 @@
 """`chute`: the command line.
 
-    chute run [SCENE.toml] --out DIR [--set key=value ...] [--resume]
+    chute run [SCENE.toml] [--out DIR] [--set key=value ...] [--resume] [--start-from STATE]
     chute contact SCENE.toml [--measure] [--json]
     chute figures RUN_OR_SWEEP_DIR
     chute render RUN_DIR [--frame N] [--out PNG] [--color vx|vy|vz|speed]
@@ -24,10 +24,22 @@ from pathlib import Path
 
 from .console import say
 from . import signals
-from .errors import LammpsError, RunDirectoryBusy, RunError, RunInterrupted, SceneError
+from .errors import LammpsError, RunDirectoryBusy, RunError, RunInterrupted, SceneError, StartError
 
 
 _print = say
+
+
+def _version() -> str:
+    """The installed distribution's version (the package's own where it is not installed)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("chute-study")
+    except metadata.PackageNotFoundError:
+        from . import __version__
+
+        return __version__
 
 
 def _image_size(text: str) -> tuple[int, int]:
@@ -58,6 +70,10 @@ def cmd_run(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("runs") / scene.name
+    if args.start_from and not args.resume:
+        from .state import check_start
+
+        check_start(args.start_from, scene)  # before the run directory is made
     signals.install()
     result = run_scene(scene, out, resume=args.resume, echo=args.echo,
                        progress=None if not args.quiet else False, status_file=args.status,
@@ -248,6 +264,7 @@ def cmd_fidelity(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="chute", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"chute-study {_version()}")
     sub = p.add_subparsers(dest="command")
 
     r = sub.add_parser("run", help="run a chute scene (default: the packaged demo)")
@@ -407,8 +424,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(["run"] + (argv or []))
     try:
         return int(args.func(args) or 0)
-    except RunDirectoryBusy as exc:
-        print(f"chute: {exc}", file=sys.stderr)
+    except (RunDirectoryBusy, StartError) as exc:
+        print(f"chute {args.command}: {exc}", file=sys.stderr)
         return 2
     except SceneError as exc:
         print(f"chute: bad scene: {exc}", file=sys.stderr)

@@ -13,6 +13,11 @@ class SceneError(ValueError):
     """A scene (TOML file or override) that cannot be run."""
 
 
+class StartError(SceneError):
+    """A `--start-from` file that cannot be started from (missing, damaged, foreign, or of
+    another channel), found before anything is written."""
+
+
 class RunDirectoryBusy(SceneError):
     """The run directory is being run by another process (`study.lock.run_lock`)."""
 

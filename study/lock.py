@@ -24,32 +24,54 @@ from .errors import RunDirectoryBusy
 RUN_LOCK = "run.lock"
 
 
-@contextlib.contextmanager
-def run_lock(out: str | Path, comm):
-    """Hold `out/RUN_LOCK` exclusively while the block runs (rank 0 takes it; on every
-    rank RunDirectoryBusy, naming the holder, if another process has it)."""
-    out = Path(out)
-    fh, err = None, None
-    if comm.Get_rank() == 0:
-        out.mkdir(parents=True, exist_ok=True)
-        fh = open(out / RUN_LOCK, "a+")
+def _take(path: Path):
+    """(open file holding the flock, None) or (None, the reason it is busy). The file is
+    removed when a run ends, so a lock taken on a file that was unlinked meanwhile (by
+    the holder that just ended) is let go and taken again on the path's current file."""
+    for _ in range(10):
+        fh = open(path, "a+")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:  # another process holds it
             fh.seek(0)
             holder = fh.read().strip() or "another process"
             fh.close()
-            fh = None
-            err = (f"{out} is being run by {holder}: two runs of one directory would overwrite "
-                   f"each other's checkpoints. Wait for that run to end, or stop it (kill -TERM "
-                   f"its pid: it checkpoints first) and run this again")
-        except OSError as exc:  # a filesystem without file locks (some network mounts)
+            return None, holder
+        except OSError:
             fh.close()
-            fh = None
+            raise
+        try:
+            same = os.fstat(fh.fileno()).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fh, None
+        fh.close()
+    return None, "another process (its lock file keeps changing)"
+
+
+@contextlib.contextmanager
+def run_lock(out: str | Path, comm):
+    """Hold `out/RUN_LOCK` exclusively while the block runs (rank 0 takes it; on every
+    rank RunDirectoryBusy, naming the holder, if another process has it). The file is
+    removed when the block ends, so a finished run leaves none; a killed run leaves a
+    file that no process locks, which the next run takes over."""
+    out = Path(out)
+    fh, err = None, None
+    if comm.Get_rank() == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        try:
+            fh, holder = _take(out / RUN_LOCK)
+        except OSError as exc:  # a filesystem without file locks (some network mounts)
+            fh, holder = None, None
             print(f"chute: warning: {out}: this filesystem gives no file lock ({exc.strerror}), so "
                   f"nothing stops a second run of this directory: start each point once",
                   file=sys.stderr, flush=True)
-        else:
+        if holder is not None:
+            err = (f"{out} is being run by {holder}: two runs of one directory would overwrite "
+                   f"each other's checkpoints. Wait for that run to end, or stop it (kill -TERM "
+                   f"its pid: it checkpoints first) and run this again")
+        elif fh is not None:
             fh.seek(0)
             fh.truncate()
             fh.write(f"pid {os.getpid()} on {socket.gethostname()} since "
@@ -63,6 +85,9 @@ def run_lock(out: str | Path, comm):
         yield
     finally:
         if fh is not None:
+            try:
+                (out / RUN_LOCK).unlink()  # still ours: unlinked before the lock is let go
+            except FileNotFoundError:
+                pass
             fcntl.flock(fh, fcntl.LOCK_UN)
             fh.close()
-

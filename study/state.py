@@ -85,16 +85,33 @@ def compact_run(run_dir: Path, out: Path | None = None) -> Path:
                                 time=rec.get("time"), step=rec.get("step"))
 
 
+#: the first bytes of every LAMMPS restart file after its length field (`write_restart`)
+RESTART_MAGIC = b"LammpS RestartT"
+_HOW_TO_START = ("give a compact state (.npz: a committed results/*/theta_deg=*/state.npz, or "
+                 "`chute state RUN_DIR` of a run) or a LAMMPS restart (a run's checkpoints/restart.N)")
+
+
 def load_state(path: Path) -> dict:
-    with np.load(path, allow_pickle=False) as z:
-        d = {k: z[k] for k in z.files}
+    """The arrays of a compact state; ValueError, naming the file, when it is not one
+    (missing keys, a damaged or truncated archive, another format)."""
+    import zipfile
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        raise ValueError(f"{path} cannot be read as a compact state (damaged or truncated "
+                         f".npz: {exc})") from None
     if str(d.get("format", "")) != FORMAT:
         raise ValueError(f"{path} is not a chute-study compact state (format {d.get('format')!r})")
+    missing = [k for k in ("ids", "type", "x", "v", "omega", "diameter", "box") if k not in d]
+    if missing:
+        raise ValueError(f"{path} is a damaged compact state: no {', '.join(missing)}")
     return d
 
 
-def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:
-    """A LAMMPS data file (atom_style sphere) of a compact state, spins included."""
+def check_state_fits(state: dict, scene: Scene) -> None:
+    """ValueError when a compact state is not of the scene's channel (box, grain count)."""
     box = tuple(float(b) for b in state["box"])
     c = scene.channel
     if abs(box[1] - box[0] - c.L) > 1e-9 or abs(box[3] - box[2] - c.W) > 1e-9:
@@ -107,6 +124,37 @@ def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:
     if n_flow != scene.n_grains:
         raise ValueError(f"the state holds {n_flow} grains but the scene makes {scene.n_grains}: "
                          f"start only from a state of the same channel and holdup")
+
+
+def check_start(path: str | Path, scene: Scene) -> None:
+    """Refuse a `--start-from` file before anything is written: `StartError` naming what
+    was given (a state or a restart), what is wrong with it and what to give instead."""
+    from .errors import StartError
+
+    path = Path(path)
+    if not path.exists():
+        raise StartError(f"--start-from {path}: no such file; {_HOW_TO_START}")
+    if path.is_dir():
+        hint = (f"; it holds a compact state: --start-from {path / 'state.npz'}"
+                if (path / "state.npz").is_file() else "")
+        raise StartError(f"--start-from {path} is a directory{hint}; {_HOW_TO_START}")
+    if path.suffix == ".npz":
+        try:
+            check_state_fits(load_state(path), scene)
+        except ValueError as exc:
+            raise StartError(f"--start-from {path} (a compact state): {exc}") from None
+        return
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    if RESTART_MAGIC not in head:
+        raise StartError(f"--start-from {path} is neither a compact state (.npz) nor a LAMMPS "
+                         f"restart file (no restart header); {_HOW_TO_START}")
+
+
+def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:
+    """A LAMMPS data file (atom_style sphere) of a compact state, spins included."""
+    check_state_fits(state, scene)
+    box = tuple(float(b) for b in state["box"])
     grains = Grains(x=np.asarray(state["x"], float), v=np.asarray(state["v"], float),
                     diameter=np.asarray(state["diameter"], float), type=np.asarray(state["type"], int),
                     box=box)

@@ -64,7 +64,7 @@ def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path
         with pytest.raises(RunDirectoryBusy, match=rf"is being run by pid {os.getpid()} .*kill -TERM"):
             run_scene(small("run.until=time", "run.duration=0.1"), d, progress=False)
     assert run_holder(d) is None
-    assert sorted(p.name for p in d.iterdir()) == [RUN_LOCK]
+    assert sorted(p.name for p in d.iterdir()) == []  # a clean end leaves no lock file
     holder = subprocess.Popen([sys.executable, "-c", (
         "import fcntl, sys, time; f = open(sys.argv[1], 'a+'); fcntl.flock(f, fcntl.LOCK_EX); "
         "print('held', flush=True); time.sleep(60)"), str(d / RUN_LOCK)], stdout=subprocess.PIPE, text=True)
@@ -77,8 +77,10 @@ def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path
         holder.send_signal(signal.SIGKILL)
         holder.wait()
     assert run_holder(d) is None  # released by the kernel with the killed process
-    with run_lock(d, comm_world()):
-        pass
+    assert (d / RUN_LOCK).is_file()  # the killed holder's file stays, locked by nobody
+    with run_lock(d, comm_world()):  # and is taken over
+        assert run_holder(d).startswith(f"pid {os.getpid()} on ")
+    assert not (d / RUN_LOCK).exists()
     # a filesystem without file locks (ENOLCK): the run goes on, warned, unlocked
     import errno
     import fcntl
@@ -90,3 +92,42 @@ def test_a_second_run_of_a_directory_being_run_stops_before_touching_it(tmp_path
     with run_lock(d, comm_world()):
         assert run_holder(d) is None
     assert "gives no file lock" in capsys.readouterr().err
+
+
+def test_a_bad_start_from_is_refused_before_anything_is_written(tmp_path):
+    """`chute run --start-from` of a missing, damaged, foreign or other-channel file: one
+    line naming what was given and what to give instead, exit 2, no run directory made."""
+    import subprocess
+
+    from conftest import VENV_BIN
+
+    state = ROOT / "results" / "brodu2013" / "theta_deg=16" / "state.npz"  # W = 68: not the demo's
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(state.read_bytes()[:1000])
+    foreign = tmp_path / "notes.txt"
+    foreign.write_text("not a restart\n")
+    cases = {
+        tmp_path / "missing.npz": "no such file",
+        truncated: "damaged or truncated",
+        state: "start only from a state of the same channel",
+        foreign: "neither a compact state (.npz) nor a LAMMPS restart",
+        state.parent: "is a directory; it holds a compact state",
+    }
+    for given, why in cases.items():
+        out = tmp_path / f"run-{given.name}"
+        r = subprocess.run([str(VENV_BIN / "chute"), "run", "--start-from", str(given), "--out", str(out)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, (given, r.stderr)
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert r.stderr.startswith(f"chute run: --start-from {given}") and why in r.stderr, r.stderr
+        assert not out.exists(), given
+
+
+def test_version():
+    import subprocess
+
+    from conftest import VENV_BIN
+    from study import __version__
+
+    r = subprocess.run([str(VENV_BIN / "chute"), "--version"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == f"chute-study {__version__}"
