@@ -26,9 +26,17 @@ $(VIZ_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,viz]'
 	touch $(VIZ_STAMP)
 
-# --resume: a second `make demo` continues (or just redraws) the first one's run
+# The demo: the packaged demo scene (1,210 grains, W = 16 D) at 24 deg, where this narrow
+# channel flows steadily (at the scene's own 20 deg it flows intermittently, KE 0.07-0.6
+# m g D per grain over 3,000 sqrt(D/g)), started from its packaged steady state
+# (study/scenes/demo-state.npz: from the drop, steady by the drift test at t = 898,
+# saved at t = 997) and run until the drift test passes again, then averaged over two
+# windows of 25 sqrt(D/g): it ends with a verdict (outcome steady at t = 125).
+# --resume: a second `make demo` just redraws the first one's finished run.
+DEMO_SETS := --set channel.theta_deg=24 --set run.until=steady --set run.duration=400 \
+             --set run.windows_after_steady=2
 demo: $(STAMP)
-	$(BIN)/chute run --out runs/demo --resume
+	$(BIN)/chute run $(DEMO_SETS) --start-from study/scenes/demo-state.npz --out runs/demo --resume
 	$(BIN)/chute figures runs/demo
 
 # A second demo, the paper's own flow: 10 sqrt(D/g) of the reference scene (10,287 grains,

@@ -70,10 +70,12 @@ def cmd_run(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("runs") / scene.name
-    if args.start_from and not args.resume:
+    if args.start_from:
+        from .simulation import latest_checkpoint
         from .state import check_start
 
-        check_start(args.start_from, scene)  # before the run directory is made
+        if not args.resume or latest_checkpoint(out) is None:  # the start will be used
+            check_start(args.start_from, scene)  # before the run directory is made
     signals.install()
     result = run_scene(scene, out, resume=args.resume, echo=args.echo,
                        progress=None if not args.quiet else False, status_file=args.status,
