@@ -177,7 +177,9 @@ def make_grains(scene: Scene) -> Grains:
     the fixed grains for a bumpy base), with Gaussian velocities of standard deviation
     `initial.velocity` per component: an energy far below the steady flow's. The last,
     partial layer takes randomly chosen sites so it is spread evenly. All draws use
-    `numerics.seed`.
+    `numerics.seed`. `initial.launch_velocity` adds a mean downslope velocity to every
+    grain; `initial.arrangement = "random"` keeps these grains (diameters, velocities)
+    and places them at random instead (`random_positions`).
     """
     c, g, ini = scene.channel, scene.grains, scene.initial
     rng = np.random.default_rng(scene.numerics.seed)
@@ -203,6 +205,12 @@ def make_grains(scene: Scene) -> Grains:
         x[:, 1] %= c.W
     d = _diameters(scene, rng, n)
     v = rng.normal(0.0, ini.velocity, (n, 3))
+    v[:, 0] += ini.launch_velocity
+    if ini.arrangement == "random":
+        lo = (0.0, 0.0, z0 - ini.jitter)
+        hi = (c.L, c.W, z0 + (n_layers - 1) * a + ini.jitter)
+        x = random_positions(d, lo, hi, periodic_y=not c.side_walls,
+                             rng=np.random.default_rng([scene.numerics.seed, 1]))
     types = np.full(n, FLOWING)
     if c.base in FIXED_BASES:
         xb, db = (bumpy_base if c.base == "bumpy" else rough_base)(scene, rng)
@@ -213,6 +221,66 @@ def make_grains(scene: Scene) -> Grains:
     ztop = float(x[:, 2].max() + g.d_max)
     box = (0.0, c.L, 0.0, c.W, 0.0, ztop)
     return Grains(x=x, v=v, diameter=d, type=types, box=box)
+
+
+#: the smallest gap between two grains of a random start, a fraction of their contact distance
+RANDOM_GAP = 0.02
+
+
+def random_positions(diameter: np.ndarray, lo: tuple[float, float, float],
+                     hi: tuple[float, float, float], *, periodic_y: bool,
+                     rng: np.random.Generator, max_tries: int = 10_000) -> np.ndarray:
+    """Centres for grains of `diameter`, placed one by one uniformly at random in the box
+    [lo, hi] (x periodic over [lo_x, hi_x); y periodic or kept a radius from its ends; z
+    between lo_z and hi_z), each at a centre distance of at least (1 + RANDOM_GAP) (r_i +
+    r_j) from every grain placed before it. Largest grains first, so that the small ones
+    fill in. A cell list of side (1 + RANDOM_GAP) D_max finds the neighbours.
+    """
+    n = len(diameter)
+    r = 0.5 * np.asarray(diameter, float)
+    reach = (1.0 + RANDOM_GAP) * 2.0 * float(r.max())
+    Lx, Ly = hi[0] - lo[0], hi[1] - lo[1]
+    nc = [max(1, int(Lx // reach)), max(1, int(Ly // reach)), max(1, int((hi[2] - lo[2]) // reach) + 1)]
+    size = (Lx / nc[0], Ly / nc[1], reach)
+    cells: dict[tuple[int, int, int], list[int]] = {}
+    x = np.empty((n, 3))
+    for i in np.argsort(-r, kind="stable"):
+        ylo, yhi = (lo[1], hi[1]) if periodic_y else (lo[1] + r[i], hi[1] - r[i])
+        for _ in range(max_tries):
+            p = np.array([rng.uniform(lo[0], hi[0]), rng.uniform(ylo, yhi), rng.uniform(lo[2], hi[2])])
+            c = (int((p[0] - lo[0]) // size[0]) % nc[0], int((p[1] - lo[1]) // size[1]) % nc[1],
+                 int((p[2] - lo[2]) // size[2]))
+            ok = True
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    cy = c[1] + dy
+                    if periodic_y:
+                        cy %= nc[1]
+                    elif not 0 <= cy < nc[1]:
+                        continue
+                    for dz in (-1, 0, 1):
+                        for j in cells.get(((c[0] + dx) % nc[0], cy, c[2] + dz), ()):
+                            d = p - x[j]
+                            d[0] -= Lx * round(d[0] / Lx)
+                            if periodic_y:
+                                d[1] -= Ly * round(d[1] / Ly)
+                            if d @ d < ((1.0 + RANDOM_GAP) * (r[i] + r[j])) ** 2:
+                                ok = False
+                                break
+                        if not ok:
+                            break
+                    if not ok:
+                        break
+                if not ok:
+                    break
+            if ok:
+                x[i] = p
+                cells.setdefault(c, []).append(int(i))
+                break
+        else:
+            raise SceneError(f"initial.arrangement = \"random\": no room for grain {i} after "
+                             f"{max_tries} tries in the lattice's volume; raise initial.spacing")
+    return x
 
 
 def write_data(grains: Grains, path: str | Path, title: str = "chute-study",

@@ -9,7 +9,8 @@ g; times in sqrt(D/g).
     [material.grain_wall]   e_n, e_t, mu, k_n
     [grains]     polydispersity (diameters uniform in D(1 +- p)), distribution
     [channel]    L, W [D], mass_holdup, theta_deg, base ("flat"|"bumpy"|"rough"), side_walls
-    [initial]    drop_height, spacing [D], velocity [sqrt(gD)], jitter [D]
+    [initial]    drop_height, spacing [D], velocity [sqrt(gD)], jitter [D], launch_velocity
+                 [sqrt(gD)], arrangement ("lattice"|"random")
     [numerics]   dt [sqrt(D/g)] or steps_per_contact, pair_model, skin [D], seed
     [run]        duration [sqrt(D/g)], until ("time"|"steady"), checkpoint_every, ...
     [sampling]   enabled, every [steps], window [sqrt(D/g)], grid, z_max [D]
@@ -135,12 +136,20 @@ class Initial:
             largest diameter (> 1 so no two grains overlap).
         velocity (float): standard deviation of each random velocity component [sqrt(gD)].
         jitter (float): uniform random displacement of each lattice site, +- [D].
+        launch_velocity (float): mean downslope velocity added to every grain's v_x
+            [sqrt(gD)]: grains that leave a gate moving (0: the drop from rest).
+        arrangement (str): "lattice" (the jittered simple cubic lattice) or "random"
+            (the same grains, diameters and velocities placed one by one at random,
+            non-overlapping with a gap of at least `RANDOM_GAP` of the contact distance,
+            in the lattice's volume).
     """
 
     drop_height: float = 2.0
     spacing: float = 1.15
     velocity: float = 0.1
     jitter: float = 0.05
+    launch_velocity: float = 0.0
+    arrangement: str = "lattice"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,7 +344,9 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | dict | Non
 
 
 def demo_scene_path() -> Path:
-    return Path(__file__).with_name("scenes") / "demo.toml"
+    from .resources import demo_scene, require
+
+    return require(demo_scene(), "the embedded demo scene study/scenes/demo.toml")
 
 
 def _parse_overrides(overrides) -> dict:
@@ -473,6 +484,10 @@ def validate(s: Scene) -> None:
              f"0 <= jitter < (spacing - 1) D_max / 2 = {(i.spacing - 1.0) * g.d_max / 2:g} [D] "
              f"so grains cannot overlap")
     _require(i.velocity >= 0.0, "initial.velocity", i.velocity, ">= 0 [sqrt(gD)]")
+    _require(math.isfinite(i.launch_velocity) and i.launch_velocity >= 0.0, "initial.launch_velocity",
+             i.launch_velocity, ">= 0 [sqrt(gD)] (downslope, along +x)")
+    _require(i.arrangement in ("lattice", "random"), "initial.arrangement", i.arrangement,
+             '"lattice" or "random"')
     n = s.numerics
     if n.dt is not None and n.steps_per_contact is not None:
         raise SceneError("numerics: give only one of numerics.dt and numerics.steps_per_contact "

@@ -221,3 +221,53 @@ def test_rough_base_is_a_random_dense_layer_of_glued_grains():
     assert np.array_equal(make_grains(s).x, g.x)
     assert g.x[~fixed, 2].min() > g.diameter[fixed].max()
     assert "fix glue fixed freeze" in setup_commands(s, "x.data")
+
+
+def test_launched_random_start_keeps_the_grains_and_moves_them_downslope():
+    """initial.arrangement = "random" places the lattice start's own grains (same
+    diameters, same velocities) at random without overlap (gap >= RANDOM_GAP of the
+    contact distance, across the periodic x too) in the lattice's volume;
+    initial.launch_velocity adds U0 to every v_x and nothing else."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    from study import load_scene
+    from study.build import RANDOM_GAP, make_grains
+
+    base = ["channel.L=10", "channel.W=12"]
+    lattice = make_grains(load_scene(None, base))
+    rand = make_grains(load_scene(None, base + ['initial.arrangement="random"', "initial.launch_velocity=4"]))
+    np.testing.assert_array_equal(rand.diameter, lattice.diameter)
+    np.testing.assert_allclose(rand.v[:, 0] - 4.0, lattice.v[:, 0], atol=1e-12)
+    np.testing.assert_array_equal(rand.v[:, 1:], lattice.v[:, 1:])
+    assert rand.v[:, 0].mean() == pytest.approx(4.0, abs=0.01)
+    r = rand.diameter / 2
+    assert (rand.x[:, 0] >= 0).all() and (rand.x[:, 0] < 10).all()
+    assert (rand.x[:, 1] >= r - 1e-12).all() and (rand.x[:, 1] <= 12 - r + 1e-12).all()
+    assert rand.x[:, 2].min() >= lattice.x[:, 2].min() - 0.05 - 1e-9
+    assert rand.x[:, 2].max() <= lattice.x[:, 2].max() + 0.05 + 1e-9
+    # no two grains closer than (1 + gap) times their contact distance, seen across x's period
+    shifted = rand.x.copy()
+    tree = cKDTree(np.column_stack([shifted[:, 0] % 10, shifted[:, 1], shifted[:, 2]]),
+                   boxsize=[10, 1e9, 1e9])
+    pairs = np.array(sorted(tree.query_pairs(2.0 * r.max() * (1 + RANDOM_GAP))))
+    d = tree.data[pairs[:, 0]] - tree.data[pairs[:, 1]]
+    d[:, 0] -= 10 * np.round(d[:, 0] / 10)
+    contact = r[pairs[:, 0]] + r[pairs[:, 1]]
+    assert (np.linalg.norm(d, axis=1) >= (1 + RANDOM_GAP) * contact - 1e-9).all()
+    # the default start is unchanged by the new keys
+    again = make_grains(load_scene(None, base + ["initial.launch_velocity=0", 'initial.arrangement="lattice"']))
+    np.testing.assert_array_equal(again.x, lattice.x)
+    np.testing.assert_array_equal(again.v, lattice.v)
+
+
+@pytest.mark.parametrize("key, value, why", [
+    ("initial.launch_velocity", "-1", ">= 0"),
+    ("initial.arrangement", '"hexagonal"', '"lattice" or "random"'),
+])
+def test_bad_start_keys_are_named(key, value, why):
+    from study import SceneError, load_scene
+
+    with pytest.raises(SceneError, match=key.replace(".", r"\.")) as exc:
+        load_scene(None, [f"{key}={value}"])
+    assert why in str(exc.value)
