@@ -26,6 +26,7 @@ from pathlib import Path
 
 from .console import say
 from .errors import SceneError
+from .resources import fidelity_dir, require, rules_path
 from .scene import Scene, load_scene
 
 FAITHFUL = "paper"
@@ -57,7 +58,8 @@ def load_level(path: Path) -> dict:
 
 
 def default_levels() -> list[Path]:
-    root = Path(__file__).resolve().parents[1] / "inputs" / "fidelity"
+    """The shipped level TOMLs (inputs/fidelity/*.toml but rules.toml)."""
+    root = require(fidelity_dir(), "the fidelity levels directory inputs/fidelity/")
     return sorted(p for p in root.glob("*.toml") if p.stem != "rules")
 
 
@@ -157,7 +159,8 @@ def describe(scene: Scene) -> str:
     return f"chute: {head}; {note}"
 
 
-RULES = Path(__file__).resolve().parents[1] / "inputs" / "fidelity" / "rules.toml"
+#: inputs/fidelity/rules.toml as the installed package holds it (study.resources)
+RULES = rules_path()
 
 
 #: What every ladder of rules.toml was measured on besides its `applies` bounds: a flat
@@ -192,11 +195,13 @@ def _applies(scene: Scene, crit: dict) -> bool:
 
 
 def load_rules() -> dict:
-    """inputs/fidelity/rules.toml (module attribute RULES) parsed, {} when absent; parsed
-    once per file and modification time (`chute run` asks for it several times), so the
-    dict is shared: read it, do not modify it."""
-    if not RULES.is_file():
-        return {}
+    """inputs/fidelity/rules.toml (module attribute RULES) parsed; parsed once per file
+    and modification time (`chute run` asks for it several times), so the dict is
+    shared: read it, do not modify it. A missing file is `DataFileMissing` (naming the
+    file and the fix), never an empty set of rules."""
+    require(RULES, "the measured fidelity rules inputs/fidelity/rules.toml",
+            "reinstall chute-study (pip install --force-reinstall chute-study; in a checkout: "
+            "git checkout inputs/fidelity/rules.toml, then pip install -e .)")
     return _parse_rules(str(RULES), RULES.stat().st_mtime_ns)
 
 
@@ -221,8 +226,6 @@ def expected_error(scene: Scene, brief: bool = False) -> str:
     matches when its k_n and pair model are the scene's and its steps per contact within
     10 %), or an honest 'not measured'. `brief` (the line `chute run` prints): what the
     level was measured on in its first clause, the rest left to rules.toml."""
-    if not RULES.is_file():
-        return "expected error vs the paper's settings: not yet measured (run `chute fidelity`)"
     rules = load_rules()
     faithful = _is_paper(scene)
     cname = scene_class(scene, rules)

@@ -4,7 +4,8 @@ The shared object is keyed by a hash of the source, the LAMMPS version and the c
 flags, so an edited source or a new LAMMPS rebuilds it; it lives beside the source
 (`study/plugin/_build/`) or, where that is not writable, in `$XDG_CACHE_HOME/chute-study`.
 The compiler is the venv's MPI wrapper `mpicxx` (from the mpich wheel LAMMPS links
-against), else `mpicxx`/`c++` on PATH with the venv's MPI headers.
+against; found through that wheel's installed files when it lies in another
+environment), else `mpicxx`/`c++` on PATH with the venv's (or that wheel's) MPI headers.
 """
 
 from __future__ import annotations
@@ -17,7 +18,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-SOURCE = Path(__file__).with_name("chute_plugin.cpp")
+from ..resources import plugin_source, require
+
+#: the C++ source as the installed package holds it (study.resources)
+SOURCE = plugin_source()
 _MONTHS = "Jan Feb Mar Apr May Jun Jul Aug Sep Oct Nov Dec".split()
 FLAGS = ["-O3", "-std=c++17", "-fPIC", "-shared"]
 
@@ -57,15 +61,37 @@ def _lammps_facts() -> tuple[int, int]:
     return version, tagint
 
 
+def _mpich_files() -> dict[str, Path]:
+    """The `mpich` wheel's MPI wrappers and mpi.h where its RECORD put them (the prefix of
+    the environment it was installed into, which need not be this interpreter's when
+    that environment's site-packages reach here by a .pth file), by name."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("mpich")
+    except metadata.PackageNotFoundError:
+        return {}
+    out: dict[str, Path] = {}
+    for f in dist.files or ():
+        if f.name in ("mpicxx", "mpic++", "mpi.h") and f.name not in out:
+            path = Path(dist.locate_file(f)).resolve()
+            if path.exists():
+                out[f.name] = path
+    return out
+
+
 def _compiler() -> tuple[list[str], list[str]]:
     venv_bin = Path(sys.executable).parent
-    for cand in (venv_bin / "mpicxx", venv_bin / "mpic++"):
-        if cand.exists():
+    mpich = _mpich_files()
+    for cand in (venv_bin / "mpicxx", venv_bin / "mpic++", mpich.get("mpicxx"), mpich.get("mpic++")):
+        if cand is not None and cand.exists():
             return [str(cand)], []
     for name in ("mpicxx", "mpic++", "c++", "g++", "clang++"):
         path = shutil.which(name)
         if path:
             inc = venv_bin.parent / "include"
+            if not (inc / "mpi.h").exists() and "mpi.h" in mpich:
+                inc = mpich["mpi.h"].parent
             extra = [f"-I{inc}"] if (inc / "mpi.h").exists() else []
             return [path], extra
     raise PluginBuildError(
@@ -101,6 +127,7 @@ def build_plugin(force: bool = False, verbose: bool = False) -> Path:
     global _cached
     if _cached is not None and _cached.exists() and not force:
         return _cached
+    require(SOURCE, "the plugin's C++ source study/plugin/chute_plugin.cpp")
     version, tagint = _lammps_facts()
     cxx, extra = _compiler()
     out = _build_dir() / f"chute_plugin-{_key(version, tagint, cxx)}.so"
