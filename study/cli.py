@@ -24,6 +24,7 @@ from pathlib import Path
 
 from .console import say
 from . import signals
+from .resources import DataFileMissing
 from .errors import LammpsError, RunDirectoryBusy, RunError, RunInterrupted, SceneError, StartError
 
 
@@ -428,6 +429,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except (RunDirectoryBusy, StartError) as exc:
         print(f"chute {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except DataFileMissing as exc:  # a broken or partial install
+        print(f"chute: {exc}", file=sys.stderr)
         return 2
     except SceneError as exc:
         print(f"chute: bad scene: {exc}", file=sys.stderr)

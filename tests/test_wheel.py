@@ -33,6 +33,7 @@ pytestmark = pytest.mark.lammps
 BUILD_INPUTS = ("pyproject.toml", "README.md", "study", "analysis", "inputs")
 SHIPPED = ("study/plugin/__init__.py", "study/plugin/__main__.py", "study/plugin/build.py",
            "study/plugin/chute_plugin.cpp", "study/resources.py", "study/scenes/demo.toml",
+           "study/scenes/demo-state.npz",
            "study/inputs/fidelity/rules.toml", "study/inputs/fidelity/spc10-cal.toml",
            "analysis/data/targets.toml")
 TINY = ["--set", "run.duration=1", "--set", "channel.W=8", "--set", "sampling.every=50",
