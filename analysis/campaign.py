@@ -498,11 +498,19 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
     """The figure of `--figure`: per angle of the paper's channel (`scene_differences`
     empty), the kinetic energy per grain of each run against the time since the drop,
     its averaged span (from `steady_since`) drawn thicker; dashed: started from another
-    run. Returns the matplotlib figure, or None when no run qualifies."""
+    run. An arrested run is drawn to where it stopped (`figures.until_arrest`) and marked
+    there, and each panel's y range is that of the flowing data. Returns the matplotlib
+    figure, or None when no run qualifies."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    import textwrap
+
+    from matplotlib.lines import Line2D
+
+    from .figures import ARREST_MARKER, KE_LABEL, until_arrest
 
     chosen = [r for r in runs if not scene_differences(r, setup) and r.timeseries is not None
               and "kinetic_energy" in r.timeseries and r.timeseries["kinetic_energy"].size]
@@ -518,6 +526,7 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
     colors = dict(LEVEL_COLORS)
     offsets = {id(r): chain_offset(r, by_name) for r in chosen}
     for ax, theta in zip(axes.flat, thetas):
+        arrests = False
         for r in sorted((r for r in chosen if round(r.theta_deg, 3) == theta),
                         key=lambda r: (offsets[id(r)] or 0.0, _run_of(r.path))):
             level = _level(r)
@@ -530,22 +539,33 @@ def plot_ke_histories(runs: Sequence[RunData], setup: dict):
             start = _start(r)
             started = start != "drop"
             label = f"{level}, from {start}" if started else f"{level}, from the drop"
+            label = "\n".join(textwrap.wrap(label, 48, break_long_words=False, break_on_hyphens=False))
             if offset is None:
-                label += " (on its own clock: its start's time is unknown)"
-            ax.plot(x, ke, color=colors[level], lw=0.7, ls="--" if started else "-", label=label)
+                label += "\n(on its own clock: its start's time is unknown)"
+            xd, ked, stopped = until_arrest(x, ke)
+            ax.plot(xd, ked, color=colors[level], lw=0.7, ls="--" if started else "-", label=label)
+            if stopped is not None:
+                ax.plot([stopped], [ked[-1]], color=colors[level], **ARREST_MARKER)
+                arrests = True
             since = _attr_float(r, "steady_since")
             if since is not None and (r.path / "complete.json").is_file():
-                sel = t >= since
-                ax.plot(x[sel], ke[sel], color=colors[level], lw=2.2)
+                n = xd.size - (stopped is not None)  # the samples still flowing
+                sel = t[:n] >= since
+                ax.plot(x[:n][sel], ke[:n][sel], color=colors[level], lw=2.2)
         ax.set_yscale("log")
-        ax.set_title(f"θ = {theta:g}°", fontsize=10)
-        ax.set_xlabel("time since the drop [√(D/g)]")
-        ax.set_ylabel("kinetic energy per grain [m g D]")
-        ax.legend(fontsize=6, frameon=False)
+        ax.set_title(f"$\\theta$ = {theta:g}°", fontsize=10)
+        ax.set_xlabel(r"time since the drop [$\sqrt{D/g}$]")
+        ax.set_ylabel(KE_LABEL)
+        handles, labels = ax.get_legend_handles_labels()
+        if arrests:
+            handles.append(Line2D([], [], color="0.6", **ARREST_MARKER))
+            labels.append("arrested here")
+        ax.legend(handles, labels, fontsize=6, frameon=False)
     for ax in list(axes.flat)[len(thetas):]:
         ax.set_visible(False)
     fig.suptitle("kinetic energy per run, the paper's channel (thick: the averaged span of a "
-                 "complete run)", fontsize=10)
+                 "complete run; dashed: started from another run's state, on the clock of its drop)",
+                 fontsize=10)
     return fig
 
 
@@ -637,18 +657,18 @@ def plot_states(rows: list[dict], table2: dict[float, float], rheology: dict | N
         for (branch, p), ls in zip(sorted((b, p) for b, p in rheology.items() if isinstance(p, dict)
                                           and {"mu_s", "mu_2", "I_0"} <= set(p)), ("-", "--", ":")):
             a_mi.plot(grid, mu_of_I(grid, p["mu_s"], p["mu_2"], p["I_0"]), "k", ls=ls,
-                      lw=1, label=f"the paper's μ(I), {branch}")
-    a_mi.set_xlabel("<I> [1]")
-    a_mi.set_ylabel("μ_eff = tan θ − μ_w (H_p − z0)/W [1]")
+                      lw=1, label=r"the paper's $\mu(I)$, " + branch)
+    a_mi.set_xlabel(r"$\langle I\rangle$ [1]")
+    a_mi.set_ylabel(r"$\mu_\mathrm{eff} = \tan\theta - \mu_w (H_p - z_0)/W$ [1]")
     a_mi.grid(alpha=0.3)
     a_mi.legend(fontsize=7, frameon=False)
     th = sorted(table2)
     a_mu.plot(th, [table2[t] for t in th], "k-", lw=1, label="Table II (the paper)")
     a_ke.set_yscale("log")
-    a_ke.set_ylabel("steady kinetic energy per grain [m g D]")
-    a_mu.set_ylabel("global wall friction μ_w [1]")
+    a_ke.set_ylabel("steady kinetic energy per grain [$m g D$]")
+    a_mu.set_ylabel(r"global wall friction $\mu_w$ [1]")
     for ax in (a_ke, a_mu):
-        ax.set_xlabel("θ [deg]")
+        ax.set_xlabel(r"$\theta$ [deg]")
         ax.grid(alpha=0.3)
     a_ke.legend(fontsize=7, frameon=False)
     a_mu.legend(fontsize=7, frameon=False)
@@ -1076,8 +1096,10 @@ def _save_figure(fig, path: Path, table: Path | None, caption: str, missing: str
     if fig is None:
         print(f"chute campaign: {missing}", file=sys.stderr)
         return ""
+    from .figures import save_png
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_png(fig, path)
     where = path if table is None else Path(os.path.relpath(path.resolve(), table.resolve().parent))
     return f"\n![{caption}]({where.as_posix()})\n"
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -24,7 +25,7 @@ import xarray as xr  # noqa: E402
 
 from . import bagnold, local_rheology, profiles, regimes, rheology  # noqa: E402
 from ._common import (DILUTE_PACKING_FRACTION, TIME, axis_label, cell_mean, one_window,  # noqa: E402
-                      steady_windows, steady_windows_note)
+                      start_path, steady_windows, steady_windows_note)
 from .summary import (FRICTION_ENERGY_MIN_SPAN, RunData, RunSummary, branch_mu_fit, load_runs,  # noqa: E402, F401
                       measure_run, on_branch, rollless_friction_energy, wall_friction_against_energy)
 
@@ -47,23 +48,48 @@ class FigureList(list):
 
 # ---------------------------------------------------------------------------- helpers
 
+#: PNG metadata of every figure: no "Software" entry (matplotlib's version string), so
+#: a redraw of the same data writes the same bytes (Agg writes no timestamp).
+PNG_METADATA = {"Software": None}
+
+
+def save_png(fig, path, dpi: int = 110, **kw) -> Path:
+    """`fig.savefig(path)` without the metadata that changes between installs
+    (PNG_METADATA): the one place the analysis saves a figure."""
+    fig.savefig(path, dpi=dpi, metadata=PNG_METADATA, **kw)
+    return Path(path)
+
+
+def tex_unit(unit: str | None) -> str:
+    """A reduced unit as written in the files ("sqrt(g D)", "m g D", "m g/D^2",
+    "1/sqrt(D/g)") in mathtext ("$\\sqrt{gD}$", "$m g D$", ...); "1" (dimensionless)
+    stays "1"."""
+    if unit is None or unit.strip() in ("", "1"):
+        return "1"
+    u = re.sub(r"sqrt\(([^)]*)\)", lambda m: r"\sqrt{" + m.group(1).replace(" ", "") + "}", unit.strip())
+    return f"${u}$"
+
+
 def _label(da: xr.DataArray | None, name: str, unit: str) -> str:
     if da is not None and "long_name" in da.attrs:
         return axis_label(da)
-    return f"{name} [{unit}]"
+    return f"{name} [{tex_unit(unit)}]"
 
 
 def _short(symbol: str, da: xr.DataArray | None = None, unit: str | None = None) -> str:
-    """A short axis label "symbol [unit]", the unit from the variable's
-    `reduced_units` (long names are in the docstrings and output-format.md; spelled
-    out on an axis they do not fit)."""
+    """A short axis label "symbol [unit]" (symbol in mathtext), the unit from the
+    variable's `reduced_units` in mathtext (`tex_unit`; long names are in the docstrings
+    and output-format.md; spelled out on an axis they do not fit)."""
     if unit is None:
         unit = da.attrs.get("reduced_units", "1") if da is not None else "1"
-    return f"{symbol} [{unit}]"
+    return f"{symbol} [{tex_unit(unit)}]"
 
 
-Z_LABEL = "z [D]"
-Y_LABEL = "y [D]"
+Z_LABEL = "$z$ [$D$]"
+Y_LABEL = "$y$ [$D$]"
+KE_LABEL = "kinetic energy per grain [$m g D$]"
+I_LABEL = r"$\langle I\rangle$ [1]"
+THETA_LABEL = r"$\theta$ [deg]"
 #: Heights whose y-averaged packing fraction is below this hold no grains worth
 #: plotting: the z axis of the profiles stops 1 D above the last such height.
 GRAIN_TOP_PACKING_FRACTION = 0.01
@@ -135,34 +161,106 @@ def _run_label(r: RunData) -> str:
 
 # ---------------------------------------------------------------------------- figures
 
+def arrest_index(ke) -> int | None:
+    """Where a kinetic-energy history stops: the index of its first sample below
+    `regimes.ARRESTED_KINETIC_ENERGY` after which it stays below to its end; None when
+    its last sample is above (the run flows at its end). A log axis drawn through the
+    arrested tail spans the solver's noise floor (1e-15 m g D), not the flow."""
+    ke = np.asarray(ke, dtype=float)
+    below = ~(ke >= regimes.ARRESTED_KINETIC_ENERGY)  # NaN counts as below
+    if not ke.size or not below[-1]:
+        return None
+    above = np.flatnonzero(~below)
+    return int(above[-1]) + 1 if above.size else 0
+
+
+def distance_from_start(ts: xr.Dataset) -> np.ndarray:
+    """Mean distance travelled along x [D] since the run's own first sample: the time
+    integral of the mean velocity_x (trapezoids), else `distance` minus its first value.
+
+    The integral, because the recorded `distance` (mean unwrapped x) is only right while
+    the grains' LAMMPS image flags fit in their 10 bits: beyond 511 box lengths (10 220 D
+    in the 20 D box) a grain's flag wraps to -512, and the mean falls back (the 21 and
+    23 deg runs of the campaign come back to 330 D and -3000 D)."""
+    t = np.asarray(ts[TIME].values, dtype=float)
+    if "velocity_x" in ts and t.size > 1:
+        v = np.nan_to_num(np.asarray(ts["velocity_x"].values, dtype=float))
+        return np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    d = np.asarray(ts["distance"].values, dtype=float)
+    return d - d[0] if d.size else d
+
+
+def until_arrest(x, ke) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """The part of a kinetic-energy history (x, ke) to draw: up to where it stopped
+    (`arrest_index`), ending at the threshold ARRESTED_KINETIC_ENERGY at the stop's x
+    (it crossed it there, within a sample), and that x (None when it flows at its end)."""
+    x, ke = np.asarray(x, dtype=float), np.asarray(ke, dtype=float)
+    stop = arrest_index(ke)
+    if stop is None:
+        return x, ke, None
+    return (np.append(x[:stop], x[stop]), np.append(ke[:stop], regimes.ARRESTED_KINETIC_ENERGY),
+            float(x[stop]))
+
+
+def _started_elsewhere(r: RunData) -> bool:
+    """Whether `r` started from another run's state (start_source.json, started_from.txt)."""
+    return r.path.exists() and start_path(r.path) is not None
+
+
+#: the marker of the point where an arrested run stopped (Fig. 5, the campaign figure)
+ARREST_MARKER = dict(marker="X", ms=7, mec="k", mew=0.6, ls="none")
+
+
 def plot_fig05(runs: Sequence[RunData], ax=None, averaged: dict | None = None):
-    """Fig. 5: kinetic energy vs distance travelled; the stretch averaged for the
-    other figures (`averaged`: {run path: (t_from, t_to)}) is drawn thicker."""
+    """Fig. 5: kinetic energy vs the mean distance travelled (`distance_from_start`:
+    every run from its own start, so a run started from another run's state is dashed
+    and starts at 0); the stretch averaged for the other figures (`averaged`: {run path:
+    (t_from, t_to)}) is drawn thicker. An arrested run is drawn to where it stopped
+    (`arrest_index`), marked there, and the y range is that of the flowing data."""
     rs = [r for r in runs if r.timeseries is not None
           and {"kinetic_energy", "distance"} <= set(r.timeseries.data_vars)]
     if not rs:
         raise Unsupported("no timeseries.nc with kinetic_energy and distance")
-    ax = _ax(ax)
-    dmax = 0.0
+    if ax is None:  # wider: the legend goes beside the axes, off the curves
+        _, ax = _new_fig(figsize=(7.6, 4.2))
+    dmax, any_arrest, any_elsewhere, any_drop = 0.0, False, False, False
     for r, c in zip(rs, _colors(rs)):
         ts = r.timeseries
-        ax.plot(ts["distance"], ts["kinetic_energy"], color=c, lw=0.8, label=_run_label(r))
-        dmax = max(dmax, float(ts["distance"].max()))
+        x = distance_from_start(ts)
+        ke = np.asarray(ts["kinetic_energy"].values, dtype=float)
+        t = np.asarray(ts[TIME].values, dtype=float)
+        xd, ked, stopped = until_arrest(x, ke)
+        elsewhere = _started_elsewhere(r)
+        any_elsewhere |= elsewhere
+        any_drop |= not elsewhere
+        ax.plot(xd, ked, color=c, lw=0.8, ls="--" if elsewhere else "-", label=_run_label(r))
+        if stopped is not None:
+            ax.plot([stopped], [regimes.ARRESTED_KINETIC_ENERGY], color=c, **ARREST_MARKER)
+            any_arrest = True
+        dmax = max(dmax, float(np.nanmax(xd)) if xd.size else 0.0)
         span = (averaged or {}).get(str(r.path))
         if span is not None:
-            sel = (ts[TIME] >= span[0]) & (ts[TIME] <= span[1])
-            ax.plot(ts["distance"].where(sel), ts["kinetic_energy"].where(sel), color=c, lw=2.5)
+            sel = (t >= span[0]) & (t <= span[1])
+            sel[xd.size - (stopped is not None):] = False  # nothing of the arrested tail
+            ax.plot(np.where(sel, x, np.nan), np.where(sel, ke, np.nan), color=c, lw=2.5)
     ax.set_yscale("log")
-    if dmax > 0.3 * EXPERIMENT_CHUTE_LENGTH:
-        ax.axvline(EXPERIMENT_CHUTE_LENGTH, color="k", ls="--", lw=0.8, label="experimental chute (3 m)")
-    else:
-        ax.text(0.99, 0.02, f"experimental chute length: {EXPERIMENT_CHUTE_LENGTH:g} D (off scale)",
+    if any_drop and dmax > 0.3 * EXPERIMENT_CHUTE_LENGTH:
+        ax.axvline(EXPERIMENT_CHUTE_LENGTH, color="k", ls=":", lw=0.8,
+                   label="experimental chute (3 m)" + (", from the drop" if any_elsewhere else ""))
+    elif any_drop:
+        ax.text(0.99, 0.02, f"experimental chute length: {EXPERIMENT_CHUTE_LENGTH:g} $D$ (off scale)",
                 transform=ax.transAxes, ha="right", fontsize=7)
-    ax.set_xlabel(_short("distance travelled along x", rs[0].timeseries["distance"], "D"))
-    ax.set_ylabel(_short("kinetic energy per grain", rs[0].timeseries["kinetic_energy"], "m g D"))
+    ax.set_xlabel(r"distance travelled along $x$, $\int\langle v_x\rangle\,dt$ [$D$]")
+    ax.set_ylabel(KE_LABEL)
     if averaged:
         ax.plot([], [], color="0.4", lw=2.5, label="averaged windows")
-    _legend(ax, len(rs) + 2)
+    if any_elsewhere:
+        ax.plot([], [], color="0.4", lw=0.8, ls="--", label="started from another run's state\n"
+                "(distance from its own start)")
+    if any_arrest:
+        ax.plot([], [], color="0.6", label=f"arrested here (KE < {regimes.ARRESTED_KINETIC_ENERGY:g} "
+                "$m g D$ after)", **ARREST_MARKER)
+    _legend(ax, len(rs) + 2, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax
 
 
@@ -172,7 +270,7 @@ def plot_fig06(runs, ax=None):
     ax = _ax(ax)
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         ax.plot(f["packing_fraction_profile"], f["z"], color=c, label=_run_label(r))
-    ax.set_xlabel(_short("ν, y-averaged, ±0.5 D in z", rf[0][1]["packing_fraction_profile"]))
+    ax.set_xlabel(_short(r"$\nu$, $y$-averaged, $\pm0.5\,D$ in $z$", rf[0][1]["packing_fraction_profile"]))
     ax.set_ylabel(Z_LABEL)
     ax.set_xlim(left=0)
     _zlim(ax, [f for _, f in rf])
@@ -186,7 +284,7 @@ def plot_packing_map(run: RunData, ax=None):
     ax = _ax(ax)
     nu = f["packing_fraction"].transpose("z", "y")
     m = ax.pcolormesh(f["y"], f["z"], nu, shading="auto", cmap="magma", vmin=0, vmax=0.7)
-    ax.figure.colorbar(m, ax=ax, label=_short("ν", f["packing_fraction"]))
+    ax.figure.colorbar(m, ax=ax, label=_short(r"$\nu$", f["packing_fraction"]))
     _zlim(ax, [f])
     ax.set_title(_run_label(run), fontsize=9)
     ax.set_xlabel(Y_LABEL)
@@ -208,8 +306,9 @@ def plot_fig09(runs, ax=None):
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         mu = profiles.wall_friction_profile(f, half_width=WALL_FRICTION_HALF_WIDTH,
                                             min_relative_normal_stress=WALL_MIN_RELATIVE_NORMAL_STRESS)
-        ax.plot(mu, mu["z"], color=c, label=f"{_run_label(r)}, μ̂_w = {profiles.global_wall_friction(f):.3f}")
-    ax.set_xlabel(_short(f"μ_w(z) = |f_t|/|f_n|, ±{WALL_FRICTION_HALF_WIDTH:g} D", mu))
+        ax.plot(mu, mu["z"], color=c,
+                label=f"{_run_label(r)}, " + r"$\hat\mu_w$" + f" = {profiles.global_wall_friction(f):.3f}")
+    ax.set_xlabel(_short(r"$\mu_w(z) = |f_t|/|f_n|$, " + f"$\\pm{WALL_FRICTION_HALF_WIDTH:g}\\,D$", mu))
     ax.set_ylabel(Z_LABEL)
     _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf))
@@ -223,7 +322,7 @@ def plot_fig10(runs, ax=None, summaries: Sequence[RunSummary] | None = None):
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         p = profiles.normalized_pressure(f)
         ax.plot(p, p["z"], color=c, label=_run_label(r))
-    ax.set_xlabel(_short("P(z), normalised: P(0) = H̃", p))
+    ax.set_xlabel(_short(r"$P(z)$, normalised: $P(0) = \tilde H$", p))
     ax.set_ylabel(Z_LABEL)
     ax.set_xlim(left=0)
     _zlim(ax, [f for _, f in rf])
@@ -234,9 +333,9 @@ def plot_fig10(runs, ax=None, summaries: Sequence[RunSummary] | None = None):
         for key, mk in (("H_p", "o"), ("H_v", "s")):
             v = [s.estimates[key].value if key in s.estimates else np.nan for s in summaries]
             e = [s.estimates[key].error if key in s.estimates else np.nan for s in summaries]
-            ins.errorbar(th, v, yerr=np.nan_to_num(e), fmt=mk, ms=3, label=key)
-        ins.set_xlabel("θ [deg]", fontsize=7)
-        ins.set_ylabel("height [D]", fontsize=7)
+            ins.errorbar(th, v, yerr=np.nan_to_num(e), fmt=mk, ms=3, label=f"${key}$")
+        ins.set_xlabel(THETA_LABEL, fontsize=7)
+        ins.set_ylabel("height [$D$]", fontsize=7)
         ins.tick_params(labelsize=6)
         ins.legend(fontsize=6, frameon=False)
     return ax
@@ -250,7 +349,7 @@ def plot_fig11(runs, ax=None):
         pb = profiles.base_pressure_profile(f)
         ax.plot(pb["y"], pb, color=c, label=_run_label(r))
     ax.set_xlabel(Y_LABEL)
-    ax.set_ylabel(_short("P_B(y), ±1 D, mean = H̃", pb))
+    ax.set_ylabel(_short(r"$P_B(y)$, $\pm1\,D$, mean $= \tilde H$", pb))
     ax.set_ylim(bottom=0)
     _legend(ax, len(rf), loc="lower center")
     return ax
@@ -264,7 +363,7 @@ def plot_fig12(runs, ax=None):
         v = profiles.transverse_velocity_profile(f)
         ax.plot(v["y"], v, color=c, label=_run_label(r))
     ax.set_xlabel(Y_LABEL)
-    ax.set_ylabel(_short("v_x, z-averaged, ±2.5 D in y", v))
+    ax.set_ylabel(_short(r"$v_x$, $z$-averaged, $\pm2.5\,D$ in $y$", v))
     ax.set_ylim(bottom=0)
     _legend(ax, len(rf), loc="lower center")
     return ax
@@ -277,12 +376,12 @@ def plot_fig13(runs, ax=None):
     for (r, f), c in zip(rf, _colors([r for r, _ in rf])):
         v = profiles.central_velocity_profile(f, min_packing_fraction=DILUTE_PACKING_FRACTION)
         ax.plot(v, v["z"], color=c, label=_run_label(r))
-    ax.set_xlabel(_short("v_x, central third of the width", v))
+    ax.set_xlabel(_short("$v_x$, central third of the width", v))
     ax.set_ylabel(Z_LABEL)
     ax.set_xlim(left=0)
     _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf))
-    ax.text(0.99, 0.02, f"heights with ν < {DILUTE_PACKING_FRACTION:g} not drawn", transform=ax.transAxes,
+    ax.text(0.99, 0.02, f"heights with $\\nu < {DILUTE_PACKING_FRACTION:g}$ not drawn", transform=ax.transAxes,
             ha="right", fontsize=7)
     return ax
 
@@ -306,15 +405,15 @@ def plot_fig14(runs, ax=None):
     if not th:
         raise Unsupported("no Bagnold fit succeeded")
     s = np.linspace(0, 1, 101)
-    ax.plot(s, 1 - (1 - s) ** 1.5, "k-", lw=1, label="1 - (1 - ζ)^{3/2}")
-    ax.set_xlabel("ζ = z' / H' [1]")
-    ax.set_ylabel("V'_x / (A H'^{3/2}) [1]")
+    ax.plot(s, 1 - (1 - s) ** 1.5, "k-", lw=1, label=r"$1-(1-\zeta)^{3/2}$")
+    ax.set_xlabel(r"$\zeta = z'/H'$ [1]")
+    ax.set_ylabel(r"$V'_x/(A\,H'^{3/2})$ [1]")
     _legend(ax, len(rf) + 1, loc="upper left")
     ins = ax.inset_axes([0.62, 0.12, 0.33, 0.33])
-    ins.plot(th, vm, "o", ms=3, label="V_s at z0")
-    ins.plot(th, vf, "x", ms=4, label="V_s fitted")
-    ins.set_xlabel("tan θ [1]", fontsize=7)
-    ins.set_ylabel("V_s [sqrt(g D)]", fontsize=7)
+    ins.plot(th, vm, "o", ms=3, label="$V_s$ at $z_0$")
+    ins.plot(th, vf, "x", ms=4, label="$V_s$ fitted")
+    ins.set_xlabel(r"$\tan\theta$ [1]", fontsize=7)
+    ins.set_ylabel(r"$V_s$ [$\sqrt{gD}$]", fontsize=7)
     ins.tick_params(labelsize=6)
     ins.legend(fontsize=6, frameon=False)
     return ax
@@ -329,13 +428,13 @@ def plot_fig15(runs, ax=None):
         t = profiles.temperature_profile(f, min_packing_fraction=DILUTE_PACKING_FRACTION)
         ax.plot(t, t["z"], color=c, label=_run_label(r))
         ax.plot([profiles.basal_temperature(f)], [0.5], "o", color=c, ms=4)
-    ax.plot([], [], "o", color="0.4", ms=4, label=f"basal layer, z ≤ {profiles.BASAL_LAYER_TOP:g} D")
-    ax.set_xlabel(_short("T, y-averaged", t))
+    ax.plot([], [], "o", color="0.4", ms=4, label=f"basal layer, $z \\leq {profiles.BASAL_LAYER_TOP:g}\\,D$")
+    ax.set_xlabel(_short("$T$, $y$-averaged", t))
     ax.set_ylabel(Z_LABEL)
     ax.set_xlim(left=0)
     _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf) + 1)
-    ax.text(0.99, 0.02, f"heights with ν < {DILUTE_PACKING_FRACTION:g} not drawn", transform=ax.transAxes,
+    ax.text(0.99, 0.02, f"heights with $\\nu < {DILUTE_PACKING_FRACTION:g}$ not drawn", transform=ax.transAxes,
             ha="right", fontsize=7)
     return ax
 
@@ -348,7 +447,7 @@ def plot_fig16(runs, ax=None):
         t = profiles.base_temperature_profile(f)
         ax.plot(t["y"], t, color=c, label=_run_label(r))
     ax.set_xlabel(Y_LABEL)
-    ax.set_ylabel(_short(f"T, basal layer z ≤ {profiles.BASAL_LAYER_TOP:g} D, ±2.5 D", t))
+    ax.set_ylabel(_short(f"$T$, basal layer $z \\leq {profiles.BASAL_LAYER_TOP:g}\\,D$, " + r"$\pm2.5\,D$", t))
     ax.set_ylim(bottom=0)
     _legend(ax, len(rf), loc="lower center")
     return ax
@@ -361,6 +460,8 @@ ARROWS_ACROSS = 24
 #: a wall corner would otherwise hide the rolls).
 ARROW_REFERENCE_PERCENTILE = 90.0
 ARROW_CLIP = 2.0
+#: colour of the arrow key (drawn outside the axes, on the figure's background)
+KEY_COLOR = "k"
 
 
 def _temperature_vmax(runs: Sequence[RunData]) -> float | None:
@@ -390,7 +491,7 @@ def plot_temperature_map(run: RunData, ax=None, stride: int | None = None, vmax:
     good = T.values[np.isfinite(T.values)]
     if vmax is None:
         vmax = float(np.percentile(good, 99)) if good.size else None
-    return _transverse_map(ax, run, f, T, "inferno", _short("T", f["granular_temperature"]),
+    return _transverse_map(ax, run, f, T, "inferno", _short("$T$", f["granular_temperature"]),
                            stride, arrows="c", vmin=0, vmax=vmax)
 
 
@@ -430,8 +531,15 @@ def _inplane_arrows(ax, f: xr.Dataset, stride: int | None = None, color: str = "
         q = ax.quiver(Y[ok], Z[ok], (vy * clip)[ok], (vz * clip)[ok], color=color, angles="xy",
                       scale_units="xy", scale=ref / (stride * dy), width=0.003)
         n_clip = int(np.sum(speed[ok] > ARROW_CLIP * ref))
-        ax.quiverkey(q, 0.99, 1.02, ref, f"{ref:.2g} sqrt(g D)" + (f"; {n_clip} clipped" if n_clip else ""),
-                     labelpos="W", coordinates="axes", fontproperties={"size": 7})
+        # the key sits above the axes, on the figure's white: drawn in KEY_COLOR, not the
+        # arrows' colour (white arrows on the velocity map)
+        ax.quiverkey(q, 0.99, 1.02, ref, f"{ref:.2g} " + r"$\sqrt{gD}$", labelpos="W", coordinates="axes",
+                     color=KEY_COLOR, labelcolor=KEY_COLOR, fontproperties={"size": 7})
+        if n_clip:
+            ax.annotate(f"{n_clip} of {int(ok.sum())} arrows longer than {ARROW_CLIP:g}× the key "
+                        f"({ARROW_CLIP * ref:.2g} " + r"$\sqrt{gD}$) drawn clipped to that length",
+                        xy=(1.0, 0.0), xycoords="axes fraction", xytext=(0, -38), textcoords="offset points",
+                        ha="right", va="top", fontsize=7, annotation_clip=False)
 
 
 def plot_kinetic_energy_history(runs: Sequence[RunData], ax=None):
@@ -453,8 +561,8 @@ def plot_kinetic_energy_history(runs: Sequence[RunData], ax=None):
             ax.axvspan(float(f["window_start"].values[idx[0]]), float(f["window_end"].values[idx[-1]]),
                        color="0.85", zorder=0, label="windows averaged in the maps")
     ax.set_yscale("log")
-    ax.set_xlabel(_short("t", rs[0].timeseries[TIME], "sqrt(D/g)"))
-    ax.set_ylabel(_short("kinetic energy per grain", rs[0].timeseries["kinetic_energy"], "m g D"))
+    ax.set_xlabel(_short("$t$", rs[0].timeseries[TIME], "sqrt(D/g)"))
+    ax.set_ylabel(KE_LABEL)
     _legend(ax, len(rs) + 1)
     return ax
 
@@ -468,7 +576,7 @@ def plot_velocity_map(run: RunData, ax=None, stride: int | None = None):
     f = one_window(run.fields)
     ax = _ax(ax)
     vx = f["velocity_x"].where(f["packing_fraction"] >= DILUTE_PACKING_FRACTION).transpose("z", "y")
-    return _transverse_map(ax, run, f, vx, "viridis", _short("v_x", f["velocity_x"]), stride, arrows="w")
+    return _transverse_map(ax, run, f, vx, "viridis", _short("$v_x$", f["velocity_x"]), stride, arrows="w")
 
 
 #: at most this many velocity maps in the overview (evenly spread over the angles)
@@ -496,13 +604,13 @@ def draw_overview(path, out_dir=None) -> Path:
     axes.flat[0].set_title("kinetic energy history", fontsize=9, loc="left")
     for ax, r in zip(list(axes.flat)[1:], with_maps):
         plot_velocity_map(r, ax=ax)
-        ax.set_title(f"{_run_label(r)}: v_x(y, z) and (v_y, v_z) arrows", fontsize=9, loc="left")
+        ax.set_title(f"{_run_label(r)}: " + r"$v_x(y, z)$ and $(v_y, v_z)$ arrows", fontsize=9, loc="left")
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.suptitle("Overview" + averaging_note(runs), fontsize=8)
     out.mkdir(parents=True, exist_ok=True)
     png = out / "overview.png"
-    fig.savefig(png, dpi=110)
+    save_png(fig, png)
     plt.close(fig)
     return png
 
@@ -526,11 +634,12 @@ def plot_fig18(runs, ax=None):
         i_z = rheology.inertial_number_profile(f)
         if "packing_fraction" in f:
             i_z = i_z.where(_dense(f))
-        ax.plot(i_z, i_z["z"], color=c, label=f"{_run_label(r)}, <I> = {rheology.mean_inertial_number(f):.3g}")
+        ax.plot(i_z, i_z["z"], color=c, label=f"{_run_label(r)}, " + r"$\langle I\rangle$"
+                + f" = {rheology.mean_inertial_number(f):.3g}")
     for k, z in enumerate(rheology.I_AVERAGE_RANGE):
-        ax.axhline(z, color="k", lw=0.5, ls=":", label="range of <I>" if k == 0 else None)
+        ax.axhline(z, color="k", lw=0.5, ls=":", label=r"range of $\langle I\rangle$" if k == 0 else None)
     ax.set_xscale("log")
-    ax.set_xlabel(_short("I(z)", i_z))
+    ax.set_xlabel(_short("$I(z)$", i_z))
     ax.set_ylabel(Z_LABEL)
     _zlim(ax, [f for _, f in rf])
     _legend(ax, len(rf) + 1)
@@ -554,7 +663,7 @@ def plot_fig19(runs, ax=None):
         raise Unsupported("no Bagnold fit succeeded")
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlabel(Z_LABEL)
-    ax.set_ylabel("(V_fit - V_x)/|V_x| [1]")
+    ax.set_ylabel(r"$(V_\mathrm{fit} - V_x)/|V_x|$ [1]")
     _legend(ax, n)
     return ax
 
@@ -610,13 +719,13 @@ def plot_fig20(runs, axes=None, summaries: Sequence[RunSummary] | None = None):
                    lw=0.9, color=c, label=f"our fit, {branch} branch ({len(ss)} runs)")
     for ax in (a, b):
         ax.margins(0.3)
-    a.set_xlabel("<I> [1]")
-    a.set_ylabel("μ = tan θ - μ̂_w (H_p - z0)/W [1]")
-    b.set_xlabel("<I> [1]")
-    b.set_ylabel("ν̄ (hydrostatic fit) [1]")
+    a.set_xlabel(I_LABEL)
+    a.set_ylabel(r"$\mu = \tan\theta - \hat\mu_w (H_p - z_0)/W$ [1]")
+    b.set_xlabel(I_LABEL)
+    b.set_ylabel(r"$\bar\nu$ (hydrostatic fit) [1]")
     a.legend(fontsize=7, frameon=False, title="regime", title_fontsize=7)
     if not any(len([s for s in pts if on_branch(s, br)]) >= 4 for br in ("unidirectional", "convective")):
-        a.text(0.99, 0.02, "no branch has the 4 runs a μ(I) fit needs", transform=a.transAxes,
+        a.text(0.99, 0.02, r"no branch has the 4 runs a $\mu(I)$ fit needs", transform=a.transAxes,
                ha="right", fontsize=7)
     return axes
 
@@ -657,11 +766,12 @@ def plot_wall_friction_energy(summaries: Sequence[RunSummary], ax=None):
         fe = pooled[0]
         x = np.geomspace(*fe.ke_range, 50)
         ax.plot(x, fe.intercept + fe.slope * np.log(x), "--", lw=1.0, color="k",
-                label=f"runs without rolls pooled: {fe.intercept:.3f} {fe.slope:+.4f} ln KE")
+                label=f"runs without rolls pooled: {fe.intercept:.3f} {fe.slope:+.4f}" + r" $\ln\,\mathrm{KE}$")
     ax.set_xscale("log")
-    ax.set_xlabel("kinetic energy per grain of the window [m g D]")
-    ax.set_ylabel("global wall friction μ̂_w of the window [1]")
-    ax.text(0.99, 0.02, "lines: μ_w = a + b ln KE per run; ticks at the right: Table II at the run's θ",
+    ax.set_xlabel("kinetic energy per grain of the window [$m g D$]")
+    ax.set_ylabel(r"global wall friction $\hat\mu_w$ of the window [1]")
+    ax.text(0.99, 0.02, r"lines: $\mu_w = a + b\,\ln\,\mathrm{KE}$ per run; ticks at the right: Table II at "
+            r"the run's $\theta$",
             transform=ax.transAxes, ha="right", fontsize=7)
     _legend(ax, len(pts), loc="upper left")
     return ax
@@ -672,13 +782,18 @@ REGION_COLORS = {"basal": "tab:brown", "wall": "tab:blue", "core": "tab:green", 
 
 
 #: What `plot_local_rheology` can put on its vertical axis.
-LOCAL_MU = {"mu": "local μ = |dev σ| / P [1]",
-            "mu_shear": "local μ of the shear stresses alone [1]"}
+LOCAL_MU = {"mu": r"local $\mu = |\mathrm{dev}\,\sigma|/P$ [1]",
+            "mu_shear": r"local $\mu$ of the shear stresses alone [1]"}
+
+#: line style of each of the paper's averaged mu(I) fits in the local-rheology panels
+#: (the run's own regime drawn thicker)
+PAPER_FIT_STYLES = {"unidirectional": "--", "convective": "-."}
 
 
 def plot_local_rheology(run: RunData, ax=None, regime: str | None = None, quantity: str = "mu"):
     """Local mu against local I, one point per node, coloured by region, with the
-    paper's averaged mu(I) fits (the run's regime solid, the other dashed).
+    paper's averaged mu(I) fits (one line style per branch, PAPER_FIT_STYLES; the run's
+    regime thicker).
 
     quantity: "mu" (|dev sigma|/P, the norm of Sec. VI) or "mu_shear" (its off-diagonal
     part: the shear stresses without the normal stress differences)."""
@@ -699,20 +814,20 @@ def plot_local_rheology(run: RunData, ax=None, regime: str | None = None, quanti
             ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5, color=REGION_COLORS[region],
                     label=f"{region} ({int(ok.sum())} nodes)")
     xs = np.geomspace(max(i_ok.min(), 1e-3), i_ok.max(), 200)
-    for name, fit in local_rheology.paper_fits().items():
-        ax.plot(xs, rheology.mu_of_I(xs, fit["mu_s"], fit["mu_2"], fit["I_0"]),
-                "k-" if name == regime else "k--", lw=1.0 if name == regime else 0.7,
-                label=f"paper, {name} (averaged)")
+    for k, (name, fit) in enumerate(sorted(local_rheology.paper_fits().items())):
+        ax.plot(xs, rheology.mu_of_I(xs, fit["mu_s"], fit["mu_2"], fit["I_0"]), color="k",
+                ls=PAPER_FIT_STYLES.get(name, (0, (1, 1 + k))), lw=1.5 if name == regime else 0.9,
+                label=r"paper's $\mu(I)$, " + f"{name} (averaged)" + (": this regime" if name == regime else ""))
     own = local_rheology.bulk_fit(loc) if quantity == "mu" else None
     if own is not None:
         ax.plot(xs, rheology.mu_of_I(xs, *own), "-", color="0.5", lw=1.5,
                 label=f"fit to this run's {'rolls' if regime == 'convective' else 'core'}")
     ax.set_xscale("log")
     ax.set_ylim(0, min(2.0, float(np.nanpercentile(loc[quantity].values, 99)) * 1.2))
-    ax.set_xlabel("local I = |dev γ̇| D / sqrt(P/ρ_g) [1]")
+    ax.set_xlabel(r"local $I = |\mathrm{dev}\,\dot\gamma|\,D/\sqrt{P/\rho_g}$ [1]")
     ax.set_ylabel(LOCAL_MU[quantity])
     ax.set_title(f"{_run_label(run)} ({regime or 'regime unknown'})", fontsize=9, loc="left")
-    ax.legend(fontsize=6, frameon=False, markerscale=3)
+    ax.legend(fontsize=6, frameon=False, markerscale=3, handlelength=3.5)
     return ax
 
 
@@ -725,8 +840,8 @@ def draw_local_rheology(runs: Sequence[RunData], summaries: Sequence[RunSummary]
         if r.fields is not None:
             groups.setdefault(regime_of.get(str(r.path)) or "unclassified", []).append(r)
     written, skipped = [], {}
-    titles = {"mu": "Local μ(I)", "mu_shear": "Local μ(I) of the shear stresses alone "
-                                            "(normal stress differences left out)"}
+    titles = {"mu": r"Local $\mu(I)$", "mu_shear": r"Local $\mu(I)$ of the shear stresses alone "
+                                                  "(normal stress differences left out)"}
     for regime, rs in groups.items():
         for quantity, suffix in (("mu", ""), ("mu_shear", "_shear")):
             name = f"local_rheology_{regime}{suffix}"
@@ -742,11 +857,11 @@ def draw_local_rheology(runs: Sequence[RunData], summaries: Sequence[RunSummary]
                 skipped[name] = str(exc)
                 continue
             width_chars = int(fig.get_figwidth() * 15)  # as the paper's figures
-            fig.suptitle("\n".join(textwrap.fill(line, width_chars) for line in
+            fig.suptitle("\n".join(textwrap.fill(line, width_chars, break_on_hyphens=False) for line in
                                    f"{titles[quantity]}, {regime} (beyond Brodu et al. 2013){note}"
                                    .splitlines()), fontsize=8)
             p = out / f"{name}.png"
-            fig.savefig(p, dpi=110)
+            save_png(fig, p)
             plt.close(fig)
             written.append(p)
     return written, skipped
@@ -755,8 +870,9 @@ def draw_local_rheology(runs: Sequence[RunData], summaries: Sequence[RunSummary]
 # ---------------------------------------------------------------------------- driver
 
 def averaging_note(runs: Sequence[RunData]) -> str:
-    """The scene and the windows averaged, for a figure title ("" without fields):
-    one line per distinct statement, angles grouped."""
+    """The scene and the windows averaged, for a figure title ("" without fields), kept
+    short: the windows on a second line when every run's statement is the same (a single
+    run), else a pointer to report.md's table of runs (which names each run's)."""
     by_note: dict[str, list[str]] = {}
     for r in runs:
         if r.fields is None:
@@ -766,10 +882,10 @@ def averaging_note(runs: Sequence[RunData]) -> str:
         return ""
     scenes = sorted({str(r.attr("title", "")).replace("chute-study run of ", "") for r in runs} - {""})
     head = f" — {', '.join(scenes)}" if scenes else ""
-    lines = [f"θ = {', '.join(th)}°: averaged {txt}" for txt, th in by_note.items()]
-    if len(lines) > 3:  # many angles: keep the title short
-        lines = lines[:2] + [f"... ({len(lines) - 2} more, see report.md)"]
-    return head + "\n" + "\n".join(lines)
+    if len(by_note) == 1:
+        (txt, th), = by_note.items()
+        return f"{head}\nθ = {', '.join(th)}°: averaged {txt}"
+    return f"{head}; steady windows averaged per run: see report.md"
 
 
 def _panel_figure(runs: Sequence[RunData], need: Sequence[str], panel: Callable):
@@ -779,6 +895,7 @@ def _panel_figure(runs: Sequence[RunData], need: Sequence[str], panel: Callable)
     ncol = min(3, len(rs))
     nrow = math.ceil(len(rs) / ncol)
     fig, axes = _new_fig(figsize=(5.5 * ncol, 3.0 * nrow + 0.6), nrows=nrow, ncols=ncol, squeeze=False)
+    fig.get_layout_engine().set(h_pad=0.1)  # room for a panel's note under its x label (arrows clipped)
     for ax, r in zip(axes.flat, rs):
         panel(r, ax=ax)
     for ax in list(axes.flat)[len(rs):]:
@@ -829,7 +946,7 @@ def _fidelity_chart(nc: Path, out: Path) -> Path:
         ax = plot_chart(ds.load())
     out.mkdir(parents=True, exist_ok=True)
     png = out / "speed_accuracy.png"
-    ax.figure.savefig(png, dpi=120)
+    save_png(ax.figure, png, dpi=120)
     plt.close(ax.figure)
     return png
 
@@ -884,18 +1001,21 @@ def draw_run_figures(runs: Sequence[RunData], out: Path,
         fig = res.figure if hasattr(res, "figure") else (
             res if hasattr(res, "savefig") else np.asarray(res).flat[0].figure)
         width_chars = int(fig.get_figwidth() * 15)  # ~15 characters per inch at 8 pt
-        title = "\n".join(textwrap.fill(line, width_chars) for line in
+        title = "\n".join(textwrap.fill(line, width_chars, break_on_hyphens=False) for line in
                           f"Fig. {n} (cf. Brodu et al. 2013){note}".splitlines())
         fig.suptitle(title, fontsize=8)
         p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
+        save_png(fig, p)
         plt.close(fig)
         written.append(p)
     plt.close("all")
     try:
         ax = plot_wall_friction_energy(summaries)
-        ax.figure.suptitle(f"Wall friction against the flow's energy (beyond the paper){note}", fontsize=8)
-        ax.figure.savefig(out / "wall_friction_energy.png", dpi=110)
+        width_chars = int(ax.figure.get_figwidth() * 15)
+        ax.figure.suptitle("\n".join(textwrap.fill(line, width_chars, break_on_hyphens=False) for line in
+                                      f"Wall friction against the flow's energy (beyond the paper){note}"
+                                      .splitlines()), fontsize=8)
+        save_png(ax.figure, out / "wall_friction_energy.png")
         written.append(out / "wall_friction_energy.png")
     except Unsupported as exc:
         skipped["wall_friction_energy"] = str(exc)

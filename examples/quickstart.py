@@ -31,7 +31,7 @@ def main(out_dir: Path) -> Path:
         sim.run(8.0)
         print(f"t = {sim.time:.2f} sqrt(D/g), kinetic energy {sim.kinetic_energy():.3f} m g D per grain")
         timeseries, fields = sim.samplers
-        ds = fields.to_dataset()  # the fields.nc schema: dims (window, y, z)
+        ds = fields.to_dataset()  # the fields.nc schema: dims (window, z, y)
         ts = timeseries.to_dataset()  # the timeseries.nc schema: dim t
 
     # xarray: select the last window, reduce, print
@@ -44,19 +44,24 @@ def main(out_dir: Path) -> Path:
     print(vx_profile.dropna("z").to_series().round(3).to_string())
     print(f"mean kinetic energy over the run: {float(ts.kinetic_energy.mean()):.3f} m g D")
 
-    # plot: the map labels its own axes from the CF attributes
+    # plot: the axes in the reduced units of the variables' `reduced_units` attribute
+    # (their `units` is "1": every quantity is in units of D, m and g)
     fig, ax = plt.subplots(figsize=(6, 4.5))
     dense = last.where(last.packing_fraction > 0.1)
-    dense.velocity_x.plot(x="y", y="z", ax=ax, cmap="viridis")
+    dense.velocity_x.plot(x="y", y="z", ax=ax, cmap="viridis",
+                          cbar_kwargs={"label": r"$v_x$, mean velocity along $x$ [$\sqrt{gD}$]"})
+    ax.set_xlabel("$y$, across the slope [$D$]")
+    ax.set_ylabel("$z$, above the base [$D$]")
     # arrows in the dense flow only: above it, a few grains still fall from the drop
     sub = last.where(last.packing_fraction > 0.3).isel(y=slice(None, None, 2), z=slice(None, None, 2))
     ax.quiver(sub.y, sub.z, sub.velocity_y.transpose("z", "y"), sub.velocity_z.transpose("z", "y"),
               color="w", angles="xy")
-    ax.set_title(f"v_x(y, z) and (v_y, v_z), θ = {scene.channel.theta_deg:g}°, "
-                 f"t = {float(last.window_start):.1f}-{float(last.window_end):.1f} sqrt(D/g)", fontsize=9)
+    ax.set_title(r"$v_x(y, z)$ and $(v_y, v_z)$, $\theta$ = " + f"{scene.channel.theta_deg:g}°, $t$ = "
+                 f"{float(last.window_start):.1f}-{float(last.window_end):.1f} " + r"$\sqrt{D/g}$", fontsize=9)
     out_dir.mkdir(parents=True, exist_ok=True)
     png = out_dir / "quickstart.png"
-    fig.savefig(png, dpi=110, bbox_inches="tight")
+    # metadata: no "Software" (matplotlib's version) in the PNG, so a redraw is byte-identical
+    fig.savefig(png, dpi=110, bbox_inches="tight", metadata={"Software": None})
     plt.close(fig)
     print(f"wrote {png}")
     return png

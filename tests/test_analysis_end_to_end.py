@@ -117,7 +117,7 @@ def test_a_run_written_before_the_rename_of_time_to_t_loads_and_measures_the_sam
     ea, eb = measure_run(a).estimates, measure_run(b).estimates
     assert ea["kinetic_energy"] == eb["kinetic_energy"]
     ax = plot_kinetic_energy_history([a])
-    assert ax.get_xlabel() == "t [sqrt(D/g)]"
+    assert ax.get_xlabel() == r"$t$ [$\sqrt{D/g}$]"
 
 
 def test_figures_cli_returns_zero_and_two_on_a_missing_directory(sweep, tmp_path):
