@@ -178,10 +178,11 @@ def distance_from_start(ts: xr.Dataset) -> np.ndarray:
     """Mean distance travelled along x [D] since the run's own first sample: the time
     integral of the mean velocity_x (trapezoids), else `distance` minus its first value.
 
-    The integral, because the recorded `distance` (mean unwrapped x) is only right while
-    the grains' LAMMPS image flags fit in their 10 bits: beyond 511 box lengths (10 220 D
-    in the 20 D box) a grain's flag wraps to -512, and the mean falls back (the 21 and
-    23 deg runs of the campaign come back to 330 D and -3000 D)."""
+    The integral, because files written before the sampler integrated velocity_x itself
+    hold the mean unwrapped x as `distance`, which is only right while the grains' LAMMPS
+    image flags fit in their 10 bits: beyond 511 box lengths (10 220 D in the 20 D box) a
+    grain's flag wraps to -512, and the mean falls back (the committed 21 and 23 deg runs
+    come back to 330 D and -3000 D)."""
     t = np.asarray(ts[TIME].values, dtype=float)
     if "velocity_x" in ts and t.size > 1:
         v = np.nan_to_num(np.asarray(ts["velocity_x"].values, dtype=float))

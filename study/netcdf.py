@@ -73,7 +73,7 @@ TIMESERIES_VARIABLES: dict[str, tuple[str, str]] = {
     "velocity_x": ("mean grain velocity along x (downslope)", "sqrt(g D)"),
     "velocity_y": ("mean grain velocity along y (cross-slope)", "sqrt(g D)"),
     "velocity_z": ("mean grain velocity along z (normal to the base)", "sqrt(g D)"),
-    "distance": ("mean distance travelled along x since t = 0", "D"),
+    "distance": ("mean distance travelled along x since t = 0 (time integral of velocity_x)", "D"),
     "max_overlap": ("largest grain/grain or grain/wall overlap", "D"),
     "n_base_contacts": ("number of grains touching the base", "1"),
     "n_wall_contacts": ("number of grains touching a side wall", "1"),

@@ -165,8 +165,11 @@ class TimeSeriesSampler(_Sampler):
 
     Rows: t [sqrt(D/g)], step, kinetic_energy = sum m v^2/2 / N and rotational_energy =
     sum I w^2/2 / N with I = 2/5 m r^2 (solid spheres) [m g D]; velocity_x/y/z = the
-    number mean of the grain velocities [sqrt(g D)]; distance = mean unwrapped x
-    (x + image_x L) minus its value at the first sample [D]; max_overlap = the largest
+    number mean of the grain velocities [sqrt(g D)]; distance = the time integral of
+    velocity_x since the first sample (trapezoids between samples) [D], the grains' mean
+    displacement along x: not the mean of x + image_x L, because LAMMPS's image flags have
+    10 bits here and wrap after 511 box lengths (10,220 D in the paper's 20 D box), and a
+    compact state has none; max_overlap = the largest
     grain/grain (owned/owned and owned/ghost pairs) or grain/wall (flat base if the
     snapshot has base_contact, side walls if ctx.side_walls) overlap, 0 if none [D];
     n_base_contacts, n_wall_contacts = grains with the contact flag set.
@@ -208,13 +211,11 @@ class TimeSeriesSampler(_Sampler):
         m = np.asarray(snap.mass, dtype=float)
         r = np.asarray(snap.radius, dtype=float)
         x = np.asarray(snap.x, dtype=float).reshape(-1, 3)
-        x_unwrapped = x[:, 0] + np.asarray(snap.image).reshape(-1, 3)[:, 0] * ctx.L
         local = np.array([
             m.size,
             0.5 * np.dot(m, np.einsum("ij,ij->i", v, v)),
             0.5 * np.dot(0.4 * m * r * r, np.einsum("ij,ij->i", omega, omega)),
             *v.sum(axis=0),
-            x_unwrapped.sum(),
             _n_touching(snap.base_contact),
             _n_touching(snap.wall_contact),
         ])
@@ -230,17 +231,20 @@ class TimeSeriesSampler(_Sampler):
         else:
             ov = np.nan
         n = tot[0]
-        mean_x = tot[6] / n if n else np.nan
-        if self._x0 is None:
-            self._x0 = float(mean_x)
+        vx = tot[3] / n if n else np.nan
+        if self._rows["distance"]:
+            t_prev, vx_prev = self._rows[netcdf.TIME][-1], self._rows["velocity_x"][-1]
+            distance = self._rows["distance"][-1] + 0.5 * (vx + vx_prev) * (float(snap.time) - t_prev)
+        else:
+            distance = 0.0
         row = {netcdf.TIME: float(snap.time), "step": int(snap.step),
                "kinetic_energy": tot[1] / n if n else np.nan,
                "rotational_energy": tot[2] / n if n else np.nan,
                "velocity_x": tot[3] / n if n else np.nan,
                "velocity_y": tot[4] / n if n else np.nan,
                "velocity_z": tot[5] / n if n else np.nan,
-               "distance": mean_x - self._x0, "max_overlap": ov,
-               "n_base_contacts": int(round(tot[7])), "n_wall_contacts": int(round(tot[8]))}
+               "distance": distance, "max_overlap": ov,
+               "n_base_contacts": int(round(tot[6])), "n_wall_contacts": int(round(tot[7]))}
         for key, value in row.items():
             self._rows[key].append(value)
         return self
@@ -312,9 +316,8 @@ class TimeSeriesSampler(_Sampler):
         return self
 
     def reanchor_distance(self, mean_x: float) -> TimeSeriesSampler:
-        """Continue `distance` across a restart whose image flags are lost (a compact
-        state is wrapped into the box): `mean_x` is the grains' mean x now, at the step
-        of the last row, whose distance the next rows continue from."""
+        """Kept for callers of a restore: `distance` integrates velocity_x from the last
+        row, so it continues across any restart by itself; `mean_x` is only recorded."""
         self._require()
         last = self._rows["distance"][-1] if self._rows["distance"] else 0.0
         self._x0 = float(mean_x) - float(last)

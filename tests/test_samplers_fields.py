@@ -246,6 +246,24 @@ def test_time_series_energies_velocity_and_unwrapped_distance():
     assert len(times) == 5 and ke[0] == pytest.approx(u * u / 2)
 
 
+def test_distance_survives_wrapped_image_flags():
+    """LAMMPS's 10-bit image flags wrap from +511 to -512 box lengths (here after 10,220 D
+    in the paper's 20 D box); `distance` integrates the mean velocity instead, so a wrap
+    of every grain's flag between two samples changes nothing (it used to fall back by
+    1024 L). Constant acceleration a: the trapezoids are exact, distance = a t^2 / 2."""
+    L, a = 20.0, 0.3
+    ctx = make_ctx(L=L, side_walls=False)
+    ts = TimeSeriesSampler().prepare(ctx)
+    for k in range(6):
+        t = 2.0 * k
+        image = np.full((2, 3), 511 if k < 3 else -512)
+        image[:, 1:] = 0
+        ts.sample(snapshot_from_arrays(step=k * 100, time=t, x=[[1.0, 1.0, 0.5], [5.0, 2.0, 0.5]],
+                                       v=[[a * t, 0, 0]] * 2, radius=[0.5, 0.5], image=image))
+    ds = ts.to_dataset()
+    np.testing.assert_allclose(ds.distance, 0.5 * a * ds["t"].values ** 2, rtol=0, atol=1e-12)
+
+
 def test_calls_before_prepare_raise():
     with pytest.raises(RuntimeError, match="prepare"):
         FieldSampler().to_dataset()
