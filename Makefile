@@ -43,7 +43,7 @@ demo: $(STAMP)
 # the paper's settings) at 21 deg, a convective angle, started from the campaign's steady
 # state at the paper's settings (results/brodu2013/theta_deg=21, from the drop: steady,
 # two counter-rotating rolls); draws the transverse flow (fig17: the rolls) and the
-# Bagnold collapse (fig14). About 3 minutes on one core. PAPER_SOURCE=results/brodu2013-spc10cal
+# Bagnold collapse (fig14). 48 CPU-s (measured 2026-12-24, 2-core VM). PAPER_SOURCE=results/brodu2013-spc10cal
 # starts from the calibrated cheap level's states instead (20-23 deg steady there).
 PAPER_THETA ?= 21
 PAPER_SOURCE ?= results/brodu2013

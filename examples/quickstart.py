@@ -1,6 +1,6 @@
 """Quickstart: build a small chute, run it a little, look at a field with xarray, plot it.
 
-    .venv/bin/python examples/quickstart.py [OUT_DIR]      # about 10 s of one core
+    .venv/bin/python examples/quickstart.py [OUT_DIR]      # 1.7 CPU-s (605 grains)
 
 Writes OUT_DIR/quickstart.png (default: the current directory): the downstream velocity
 v_x(y, z), averaged over x and over the last averaging window, with the in-plane
@@ -21,7 +21,7 @@ from study import Simulation, load_scene  # noqa: E402
 
 
 def main(out_dir: Path) -> Path:
-    # The packaged demo scene, made smaller: ~500 grains in a 10 x 8 D channel at 22 deg,
+    # The packaged demo scene, made smaller: 605 grains in a 10 x 8 D channel at 22 deg,
     # fields averaged over windows of 2 sqrt(D/g) on a 0.5 D grid.
     scene = load_scene(None, {"channel.W": 8.0, "channel.theta_deg": 22.0,
                               "sampling.window": 2.0, "sampling.every": 100,
