@@ -3,7 +3,10 @@
 `SceneError` is bad input, found before LAMMPS starts: its message names the key, the
 value and what is allowed. `LammpsError` carries the LAMMPS command that failed.
 `RunError` stops a run that went physically or numerically wrong (lost atoms,
-non-finite values) with what happened and what to try.
+non-finite values) with what happened and what to try. `DamagedFile` is a file given to
+the tool (or found in a run directory) that is truncated, corrupted or of another kind;
+`WriteFailed` a write that the filesystem refused (full disk, quota, I/O error), after
+which the previous checkpoint and every completed output are still intact.
 """
 
 from __future__ import annotations
@@ -16,6 +19,21 @@ class SceneError(ValueError):
 class StartError(SceneError):
     """A `--start-from` file that cannot be started from (missing, damaged, foreign, or of
     another channel), found before anything is written."""
+
+
+class DamagedFile(SceneError):
+    """A file that cannot be used: truncated, corrupted, or not what it should be (a
+    foreign file in its place). Its message names the file and what is wrong, on one line.
+
+    Attributes:
+        path (str): the file.
+        reason (str): what is wrong with it.
+    """
+
+    def __init__(self, path, reason: str, hint: str = ""):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}" + (f"; {hint}" if hint else ""))
 
 
 class RunDirectoryBusy(SceneError):
@@ -38,6 +56,24 @@ class LammpsError(RuntimeError):
 
 class RunError(RuntimeError):
     """A run that must stop: lost grains, non-finite values, exploded overlaps."""
+
+
+class WriteFailed(RunError):
+    """A write refused by the filesystem (ENOSPC, EDQUOT, EIO, or the test hook
+    `study.files.FAULT_ENV`) while a checkpoint, an output or an export was being written.
+    Nothing that an earlier checkpoint names was touched: the run continues with --resume
+    once the cause is gone.
+
+    Attributes:
+        path (str): the file whose write failed.
+        strerror (str): the system's reason, e.g. "No space left on device".
+    """
+
+    def __init__(self, path, strerror: str, what: str, after: str = ""):
+        self.path = str(path)
+        self.strerror = strerror
+        super().__init__(f"cannot write {path} ({strerror}) during {what}"
+                         + (f"; {after}" if after else ""))
 
 
 class RunInterrupted(RuntimeError):

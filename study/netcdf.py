@@ -21,8 +21,9 @@ explains what the latter still reports), which fixes a few choices:
   the unlikely case a value does not fit), and coordinates get no `_FillValue`.
 
 Files are only ever replaced whole: a write goes to a temporary file in the same directory
-(same filesystem, so `os.replace` is atomic), is fsynced, then renamed over the target.
-A crash leaves either the old file or the new one, never a partial one. Appending reads the
+(same filesystem, so `os.replace` is atomic), is fsynced, then renamed over the target,
+and the directory is fsynced. A crash or a machine loss leaves either the old file or the
+new one, never a partial one; a failed write (full disk) leaves the old one. Appending reads the
 existing file, concatenates along its record dimension (`t` or `window`) and writes it
 back the same way; `truncate_after` drops the records written after a checkpoint so that a
 resumed run neither duplicates nor skips any.
@@ -238,16 +239,38 @@ def upgrade_legacy(ds: xr.Dataset) -> xr.Dataset:
     return ds
 
 
+def damaged(path: str | os.PathLike, exc: BaseException):
+    """The DamagedFile of a netCDF file the library could not read (`exc`)."""
+    from .errors import DamagedFile
+
+    if isinstance(exc, OSError) and exc.strerror:
+        why = exc.strerror  # e.g. "NetCDF: HDF error"
+    else:
+        why = (str(exc).splitlines() or [type(exc).__name__])[0]
+    return DamagedFile(path, f"not a readable netCDF file ({why[:120]}): truncated, damaged or "
+                             f"another kind of file")
+
+
 def read(path: str | os.PathLike) -> xr.Dataset:
     """Load a file fully into memory and close it (safe to replace afterwards).
+
+    A file the netCDF library cannot read (truncated, damaged, not netCDF) raises
+    `study.errors.DamagedFile` naming it.
 
     Encodings are dropped so that a re-write does not inherit stale chunk sizes. A
     time series written before the rename of its dimension `time` to `t` comes back
     with `t` (`upgrade_legacy`), so appending to it continues in the current schema.
     """
-    with xr.open_dataset(path, engine="netcdf4", decode_cf=True,
-                         mask_and_scale=True) as ds:
-        ds = upgrade_legacy(ds.load())
+    from .files import is_netcdf_error
+
+    try:
+        with xr.open_dataset(path, engine="netcdf4", decode_cf=True,
+                             mask_and_scale=True) as ds:
+            ds = upgrade_legacy(ds.load())
+    except Exception as exc:  # noqa: BLE001 - the library's errors, named below
+        if not is_netcdf_error(exc):
+            raise
+        raise damaged(path, exc) from None
     ds.encoding = {}
     for var in ds.variables.values():
         var.encoding = {}
@@ -298,14 +321,16 @@ def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     ds = cf_order(ds)
+    from . import files
+
     try:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=cf_encoding(ds))
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
+        files.finish(tmp, "netcdf")
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+    files.fsync_dir(path.parent)  # the rename is on disk before a checkpoint names the file
     return path
 
 
