@@ -1,0 +1,60 @@
+"""What differs between the two branches of the unidirectional range (issue: the start
+selects the branch): structure of the committed steady states at 16 and 18 deg, slow
+(reached from the drop or from below) against fast (reached from above), from one
+compact state each (`analysis.structure.describe`), with the convective 21 deg state as
+a control. Writes results/branches/structure.md.
+
+    .venv/bin/python bench/branch_structure.py     # ~10 s, no simulation
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from analysis.structure import BASAL_GAP, ROLLING_SLIP, Grains, describe
+from study.state import load_state
+
+ROOT = Path(__file__).resolve().parents[1]
+STATES = [  # (angle, branch, numerics, how reached, run directory)
+    (16, "slow", "paper", "from the drop", "results/brodu2013/theta_deg=16"),
+    (16, "slow", "spc10-cal", "from the drop", "results/brodu2013-spc10cal/theta_deg=16"),
+    (16, "fast", "spc10-cal", "from above (continued down from the convective branch)",
+     "results/brodu2013-spc10cal-down/theta_deg=16"),
+    (18, "slow", "paper", "from below (spc10-cal 18 from 17)", "results/brodu2013-ff/theta_deg=18"),
+    (18, "fast", "paper", "from above", "results/brodu2013-ff-down/theta_deg=18"),
+    (21, "convective", "paper", "from the drop", "results/brodu2013/theta_deg=21"),
+]
+COLUMNS = [("kinetic_energy", "KE [m g D]", "{:.2f}"), ("bulk_packing_fraction", "bulk ν", "{:.3f}"),
+           ("layer_spacing", "layer spacing [D]", "{:.2f}"), ("psi6_basal", "<|ψ6|> basal", "{:.2f}"),
+           ("psi6_layers", "<|ψ6|> layers 1-3", "{:.2f}"), ("n_basal", "basal grains", "{:d}"),
+           ("basal_vx", "basal v_x [√(gD)]", "{:.2f}"), ("slip_ratio", "slip / v_x", "{:.2f}"),
+           ("rolling_fraction", "rolling", "{:.2f}")]
+
+
+def main() -> str:
+    lines = ["# The two branches at 16 and 18 deg: structure of the committed steady states", "",
+             "Written by `bench/branch_structure.py` from one compact state (`state.npz`, the run's "
+             "last checkpoint) per run: instantaneous values, not time averages. ν: packing fraction "
+             "(exact sphere-slab volumes, 0.05 D slabs, mean over the middle half of the dense "
+             "layer); layers: peaks of ν(z); <|ψ6|>: in-plane hexatic order (`freud.order.Hexatic`, "
+             f"six nearest neighbours) of the basal grains (centre within {BASAL_GAP:g} D of "
+             "touching the base) and of the first three layers; slip: the basal grains' contact-point "
+             f"velocity v_x - ω_y r over their mean v_x; rolling: the share with |slip| < "
+             f"{ROLLING_SLIP:g} |v_x|.", "",
+             "| θ | branch | numerics | reached | " + " | ".join(c[1] for c in COLUMNS) + " |",
+             "|---" * (4 + len(COLUMNS)) + "|"]
+    for theta, branch, level, how, run in STATES:
+        d = describe(Grains.from_state(load_state(ROOT / run / "state.npz")))
+        cells = [fmt.format(d[k]) for k, _, fmt in COLUMNS]
+        lines.append(f"| {theta} | {branch} | {level} | {how} ([state]({Path('..') / '..' / run}/)) | "
+                     + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    out = ROOT / "results" / "branches" / "structure.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()
