@@ -48,6 +48,22 @@ def main() -> str:
         cells = [fmt.format(d[k]) for k, _, fmt in COLUMNS]
         lines.append(f"| {theta} | {branch} | {level} | {how} ([state]({Path('..') / '..' / run}/)) | "
                      + " | ".join(cells) + " |")
+    lines += ["", "## Reading", "",
+              "Measured: on the slow branch the basal layer is a nearly full, ordered monolayer "
+              "(<|ψ6|> 0.8; ~1,450 basal grains on 20 x 68 D, about 92 % of a close-packed "
+              "monolayer's ~1,570), the layers above it are as ordered, and the basal grains slide "
+              "(their contact point moves at about half their v_x). On the fast branch at the same "
+              "angle the basal layer is sparse and disordered (<|ψ6|> 0.36-0.47, ~70 % of the "
+              "slow branch's grains) and the basal grains come closer to rolling (slip 0.27-0.29 of "
+              "v_x), as in the paper's description of long rolling contacts with the base "
+              "interrupted by rebounds; the bulk is 0.03-0.04 looser.",
+              "",
+              "Not yet measured, so a hypothesis: a pile dropped at rest settles into the ordered "
+              "basal monolayer before it accelerates, and sliding ordered layers on the frictional "
+              "base (μ_w = 0.596) hold the flow slow; a start that shears the pile while it lands "
+              "(a downslope launch) disorders the base first. The branch map of launched starts "
+              "(the issue's item 3) and the base's share of the dissipation (which needs the "
+              "contact forces, not in a compact state) are what would test it."]
     text = "\n".join(lines) + "\n"
     out = ROOT / "results" / "branches" / "structure.md"
     out.parent.mkdir(parents=True, exist_ok=True)
