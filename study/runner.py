@@ -4,12 +4,20 @@ run.until = "time": run until run.duration.
 run.until = "steady": run until the kinetic energy shows no drift over run.steady_span
 (the test in `study.steady`), checked at every checkpoint; then record
 run.windows_after_steady complete averaging windows; stop at run.duration at the latest.
+run.until = "error": the same detection, then average (windows of run.steady_window)
+until every target of run.target_error is met (`_target_errors`), at least
+run.min_average and at most to run.duration; the errors reached are recorded
+(run_info.json's and complete.json's target_errors, the files' target_errors attribute).
+Either average must pass the trend check at its end (`steady.trend_check`, through
+`_drift_since`), or it is dropped and the detection starts again.
 The outcome (steady, arrested, accelerating, oscillating) is classified from the
 kinetic-energy time series at the end, written to run_info.json and fields.nc.
+docs/steady-state.md says why.
 """
 
 from __future__ import annotations
 
+import math
 import json
 from pathlib import Path
 
@@ -79,9 +87,14 @@ def _run_scene(scene: Scene, out: Path, *, resume: bool, echo: bool, progress: b
             sim.steady_at = steady_since
         sim.outcome = _classify(sim)
         _set_outcome(sim)
+        errors = _record_errors(sim) if scene.run.until == "error" else None
         sim.finish()
         record = {"outcome": sim.outcome, "time": sim.time, "step": sim.step,
                   "wall_seconds": sim._wall, "mpi_ranks": sim.size}
+        if errors is not None:
+            record.update(errors)
+            if sim.rank == 0:
+                _add_to_run_info(out, errors)
         if sim.rank == 0:
             (out / COMPLETE).write_text(json.dumps(record, indent=1))
         return record
@@ -139,7 +152,7 @@ def _run_until_steady(sim: Simulation) -> None:
     last = s.steps(s.run.duration)
     if sim.steady_at is not None and sim.steady_end_step is not None:
         _mark_average(sim)  # resumed while averaging: the files say so again
-        if _record_average(sim):
+        if _average(sim):
             return
         if not _drifted_while_averaging(sim) or sim.time >= s.run.duration - 0.5 * s.dt:
             sim.steady_detected_at = sim.steady_at
@@ -172,15 +185,18 @@ def _run_until_steady(sim: Simulation) -> None:
             sim.rebase_windows(base, window_steps=nw)
             steady_at = base * s.dt
             sim.steady_at = steady_at
-            sim.steady_end_step = min(base + s.run.windows_after_steady * nw, last)
+            sim.steady_end_step = (last if s.run.until == "error" else
+                                   min(base + s.run.windows_after_steady * nw, last))
             _mark_average(sim)
             if sim.rank == 0:
                 found = ("steady" if verdict == "steady" else "oscillating about a level "
                          "with no significant drift over 2 run.steady_span")
+                what = (f"{s.run.windows_after_steady} window(s)" if s.run.until != "error" else
+                        f"windows until the target errors are met (at least "
+                        f"{s.run.min_average:g}, at most to t = {s.run.duration:g})")
                 print(f"chute: {found} at t = {sim.time:g} sqrt(D/g); recording "
-                      f"{s.run.windows_after_steady} window(s) of {nw * s.dt:g} from "
-                      f"t = {steady_at:g}", flush=True)
-            if _record_average(sim):
+                      f"{what} of {nw * s.dt:g} from t = {steady_at:g}", flush=True)
+            if _average(sim):
                 return
             if _drifted_while_averaging(sim) and sim.time < s.run.duration - 0.5 * s.dt:
                 steady_at = sim.steady_at = sim.steady_end_step = None
@@ -209,6 +225,202 @@ def _set_attrs(sim: Simulation, attrs: dict) -> None:
             smp.set_attrs(attrs)
 
 
+def _average(sim: Simulation) -> bool:
+    """Record the average from sim.steady_at: to sim.steady_end_step (until = "steady"),
+    or to the target errors (until = "error", `_average_to_target`). True when the flow
+    stopped while averaging (see `_record_average`)."""
+    if sim.scene.run.until == "error":
+        # resumed or not, the end is the targets' (the ceiling may have moved on resume)
+        sim.steady_end_step = sim.scene.steps(sim.scene.run.duration)
+        return _average_to_target(sim)
+    return _record_average(sim)
+
+
+def _average_to_target(sim: Simulation) -> bool:
+    """until = "error": run on in chunks ending at the checkpoints (so that fields.nc
+    holds every closed window when the errors are taken), testing for arrest after each;
+    from run.min_average on, once every target error is met (`_target_errors`), run on
+    to the end of the window in progress and stop there; at run.duration
+    (sim.steady_end_step) at the latest. True when the flow stopped while averaging."""
+    s = sim.scene
+    r = s.run
+    ck = max(s.steps(r.checkpoint_every), 1)
+    while True:
+        if sim.time - sim.steady_at >= r.min_average - 0.5 * s.dt:
+            met, summary = None, None
+            if sim.rank == 0:
+                errors = _target_errors(sim)
+                met = _all_met(errors)
+                summary = _errors_line(errors)
+            met = sim.comm.bcast(met, root=0)
+            if met:
+                base = int(round(sim.steady_at / s.dt))
+                nw = sim.steady_window_steps
+                end = base + -(-(sim.step - base) // nw) * nw  # the window in progress ends
+                sim.steady_end_step = min(end, sim.steady_end_step)
+                if sim.rank == 0:
+                    print(f"chute: target errors met at t = {sim.time:g} sqrt(D/g) "
+                          f"({summary}); recording to t = {sim.steady_end_step * s.dt:g}",
+                          flush=True)
+                return _record_average(sim)
+        if sim.step >= sim.steady_end_step:
+            return False
+        nxt = min((sim.step // ck + 1) * ck, sim.steady_end_step)
+        sim.run(steps=nxt - sim.step)
+        series = _ke_series(sim)
+        if series is not None and _hopeless(sim, *series):
+            sim.steady_at = sim.steady_end_step = sim.steady_detected_at = None
+            _stop_arrested(sim, while_averaging=True)
+            return True
+
+
+def _window_values(sim: Simulation, t0: float) -> tuple[dict, float]:
+    """Per-window mu_w (wall_friction), V_s (v_x of the y-averaged profile at z0 = 1.5 D:
+    the sliding velocity of Table II, `analysis.bagnold.sliding_velocity`) and H_p
+    (`analysis.profiles.hydrostatic_fit`) of the windows of fields.nc that start at t0
+    or later, and the window length [sqrt(D/g)]; ({}, length) when there is no file yet.
+    Rank 0 (reads the file: three variables of it)."""
+    length = sim.steady_window_steps * sim.scene.dt
+    out_dir = getattr(sim, "out_dir", None)
+    path = None if out_dir is None else Path(out_dir) / "fields.nc"
+    if path is None or not path.is_file():
+        return {}, length
+    import numpy as np
+    import xarray as xr
+
+    from analysis._common import Z0
+    from analysis.profiles import hydrostatic_fit
+
+    with xr.open_dataset(path) as ds:
+        keep = np.flatnonzero(ds["window_start"].values >= t0 - 1e-6 * max(1.0, abs(t0)))
+        names = [n for n in ("wall_friction", "pressure", "velocity_x_profile") if n in ds]
+        sub = ds[names].isel(window=keep).load()
+    out = {}
+    if "wall_friction" in sub:
+        out["mu_w"] = np.asarray(sub["wall_friction"].values, dtype=float)
+    if "velocity_x_profile" in sub:
+        prof = sub["velocity_x_profile"]
+        z = prof["z"].values
+        out["V_s"] = np.array([np.interp(Z0, z, prof.isel(window=i).values)
+                               for i in range(prof.sizes["window"])], dtype=float)
+    if "pressure" in sub:
+        hp = []
+        for i in range(sub.sizes["window"]):
+            try:
+                hp.append(float(hydrostatic_fit(sub[["pressure"]].isel(window=i))["H_p"]))
+            except (ValueError, KeyError, np.linalg.LinAlgError, ZeroDivisionError):
+                hp.append(float("nan"))
+        out["H_p"] = np.array(hp, dtype=float)
+    return out, length
+
+
+def _target_errors(sim: Simulation) -> dict[str, dict]:
+    """The standard error of each observable of run.target_error over the average from
+    sim.steady_at (rank 0): the kinetic energy's from its samples, variance and
+    correlation taken over [steady_at - run.steady_span, now] (`steady.mean_error`; the
+    drift test found that span steady); mu_w, V_s and H_p from their per-window values
+    (`steady.window_mean_error`), their statistical inefficiency at least the kinetic
+    energy's in windows. {name: {target, relative, measured, value, error, achieved,
+    met, n, n_effective}}; an observable the files do not have (mu_w without side walls,
+    H_p where no window's pressure fits) is measured = false and not waited for."""
+    import numpy as np
+
+    from . import steady
+    from .scene import RELATIVE_TARGETS
+
+    s = sim.scene
+    r = s.run
+    t0 = sim.steady_at
+    out: dict[str, dict] = {}
+    series = _ke_series(sim)
+    if series is None or t0 is None:
+        return out
+    t, ke = series
+    ke_err = steady.mean_error(ke[t > t0 + 1e-9], context=ke[t > t0 - r.steady_span])
+    spacing = s.sampling.every * s.dt
+    targets = r.target_error.targets()
+    windows, length = ({}, 1.0)
+    if set(targets) - {"kinetic_energy"}:
+        windows, length = _window_values(sim, t0)
+    g_windows = ke_err.g * spacing / length if math.isfinite(ke_err.g) else 1.0
+    for name, target in targets.items():
+        relative = name in RELATIVE_TARGETS
+        entry = {"target": target, "relative": relative}
+        if name == "kinetic_energy":
+            e = ke_err
+        else:
+            vals = windows.get(name)
+            if vals is not None and vals.size and not np.isfinite(vals).any():
+                out[name] = {**entry, "measured": False, "met": True}
+                continue
+            e = steady.window_mean_error(np.array([]) if vals is None else vals, min_g=g_windows)
+        achieved = e.error / abs(e.mean) if relative and e.mean else e.error
+        out[name] = {**entry, "measured": True, "value": _finite(e.mean), "error": _finite(e.error),
+                     "achieved": _finite(achieved), "met": bool(achieved <= target),
+                     "n": int(e.n), "n_effective": _finite(e.n_effective)}
+    return out
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _all_met(errors: dict[str, dict]) -> bool:
+    return bool(errors) and all(e["met"] for e in errors.values())
+
+
+def _errors_line(errors: dict[str, dict]) -> str:
+    parts = []
+    for name, e in errors.items():
+        if not e.get("measured", True):
+            parts.append(f"{name} not measured")
+            continue
+        a = e.get("achieved")
+        shown = "inf" if a is None else (f"{a:.2%}" if e["relative"] else f"{a:.3g}")
+        goal = f"{e['target']:.2%}" if e["relative"] else f"{e['target']:g}"
+        parts.append(f"{name} {shown} {'<=' if e['met'] else '>'} {goal}")
+    return ", ".join(parts)
+
+
+def _record_errors(sim: Simulation) -> dict:
+    """until = "error": the errors over the average (every rank gets them), set as the
+    files' target_errors attribute (JSON) with averaging_stop ("target errors met",
+    "run.duration reached", or "no average": never steady, or the average dropped)."""
+    errors, stop = None, None
+    if sim.rank == 0:
+        errors = _target_errors(sim) if sim.steady_at is not None else {}
+        if sim.steady_at is None:
+            stop = "no average"
+        elif _all_met(errors):
+            stop = "target errors met"
+        else:
+            stop = "run.duration reached"
+        if errors:
+            print(f"chute: errors over the average (t = {sim.steady_at:g}-{sim.time:g}): "
+                  f"{_errors_line(errors)}", flush=True)
+    errors, stop = sim.comm.bcast((errors, stop), root=0)
+    rec = {"target_errors": errors, "averaging_stop": stop}
+    _set_attrs(sim, rec)
+    return rec
+
+
+def _add_to_run_info(out: Path, extra: dict) -> None:
+    """Merge `extra` into out/run_info.json (the last checkpoint's) in place (atomic)."""
+    import json
+    import os
+
+    path = out / "run_info.json"
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    info.update(extra)
+    tmp = path.with_name(".run_info.json.tmp")
+    tmp.write_text(json.dumps(info, indent=1))
+    os.replace(tmp, path)
+
+
 def _record_average(sim: Simulation) -> bool:
     """Run on to sim.steady_end_step (the average's recorded end) in checkpoint chunks,
     testing for arrest after each: True when the flow stopped while averaging. The
@@ -235,30 +447,23 @@ def _stop_arrested(sim: Simulation, *, while_averaging: bool = False) -> None:
 
 
 def _drift_since(t, ke, t0: float, now: float) -> tuple[bool, float]:
-    """Whether the average over [t0, now] drifted: (drifted, relative drift); (False,
-    nan) when there is nothing to test. Drifted: beyond DRIFT_REL_TOL and significant
-    (|t| > DRIFT_K over 10 blocks), unless the span's two halves pass
-    `steady.persistently_oscillating` (oscillating, equal means, no significant drift):
-    the fluctuations of an oscillating flow move its fitted line by more than 5 % with
-    no trend. The detection needs a small AND insignificant drift; dropping an average
-    needs a large AND significant one. A slow fluctuation (16 deg at the paper's
-    settings: KE 0.7-1.0 over hundreds of sqrt(D/g)) drifts by 7-21 % over 500 at
-    0.8-3.2 sigma, and the 5 % bound alone would drop most of its averages. The price:
-    a fall of 20 % over 500 hidden in +-12 % fluctuations of period 300 (1.3 sigma) is
-    held too; one of 40 % (4 sigma) is dropped. The three averages the campaign dropped
-    drifted -26 %, -32 % and -413 % at 5-9 sigma."""
+    """Whether the average over [t0, now] fails the trend check (`steady.trend_check`):
+    (drifted, relative drift); (False, nan) when there is nothing to test. Drifted:
+    beyond DRIFT_REL_TOL and significant at TREND_K = 2 standard errors of 10 block
+    means. The detection needs a small AND insignificant drift (3 sigma); dropping an
+    average needs a large AND significant one, at 2 sigma: the 16 deg run at the paper's
+    settings averaged a fall of its kinetic energy from 1.02 to 0.63 (-48 %, 2.98
+    sigma) that a 3 sigma rule held (and an exemption for oscillating flows, gone too:
+    it forgave their trends of 2-3 sigma). A slow stationary fluctuation (+-12 %, period
+    300) drifts +9 % over a 500 average at 0.9 sigma and is held; a fall of 20 % in it
+    (1.3 sigma) cannot be told from it and is held too; one of 40 % (4 sigma) is dropped.
+    bench/results/steady-detector/README.md replays every committed run."""
     from . import steady
 
     if now - t0 <= 0:
         return False, float("nan")
-    r = steady.drift_test(t, ke, span=now - t0)
-    if not (r.enough and r.mean):
-        return False, float("nan")
-    rel = r.drift / abs(r.mean)
-    drifted = abs(rel) > steady.DRIFT_REL_TOL and r.significant
-    if drifted and steady.persistently_oscillating(t, ke, span=0.5 * (now - t0)):
-        drifted = False  # the two halves of the average: one oscillating flow
-    return bool(drifted), float(rel)
+    c = steady.trend_check(t, ke, t0, now)
+    return bool(c.fails), float(c.relative_drift)
 
 
 def _drifted_while_averaging(sim) -> bool:

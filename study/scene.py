@@ -12,7 +12,8 @@ g; times in sqrt(D/g).
     [initial]    drop_height, spacing [D], velocity [sqrt(gD)], jitter [D], launch_velocity
                  [sqrt(gD)], arrangement ("lattice"|"random")
     [numerics]   dt [sqrt(D/g)] or steps_per_contact, pair_model, skin [D], seed
-    [run]        duration [sqrt(D/g)], until ("time"|"steady"), checkpoint_every, ...
+    [run]        duration [sqrt(D/g)], until ("time"|"steady"|"error"), checkpoint_every,
+                 ..., [run.target_error] mu_w, kinetic_energy, V_s, H_p
     [sampling]   enabled, every [steps], window [sqrt(D/g)], grid, z_max [D]
     [output]     dump_every [steps]
 
@@ -186,11 +187,52 @@ class Numerics:
 
 
 @dataclass(frozen=True, kw_only=True)
+class TargetError:
+    """Target standard errors of the headline observables for run.until = "error" (the
+    rounding of Table II of the paper); 0 (or none, stored as 0) drops a target.
+
+    Attributes:
+    mu_w (float): global wall friction, absolute [1].
+    kinetic_energy (float): kinetic energy per grain, relative to its mean [1].
+    V_s (float): sliding velocity v_x(z0 = 1.5 D) of the y-averaged profile, relative
+        to its mean [1].
+    H_p (float): hydrostatic flow height, absolute [D].
+    """
+
+    mu_w: float | None = 0.003
+    kinetic_energy: float | None = 0.02
+    V_s: float | None = 0.01
+    H_p: float | None = 0.05
+
+    def __post_init__(self):
+        for name in TARGET_OBSERVABLES:
+            if getattr(self, name) is None:  # written to scene.toml as 0: none is not kept
+                object.__setattr__(self, name, 0.0)
+
+    def targets(self) -> dict[str, float]:
+        """{observable: target} of the targets set (> 0)."""
+        return {n: float(getattr(self, n)) for n in TARGET_OBSERVABLES if getattr(self, n)}
+
+
+#: The observables of TargetError, and whether their target is relative to the mean.
+TARGET_OBSERVABLES = ("mu_w", "kinetic_energy", "V_s", "H_p")
+RELATIVE_TARGETS = frozenset({"kinetic_energy", "V_s"})
+
+
+#: run.steady_window for run.until = "error" when it is not given [sqrt(D/g)]: the
+#: errors of mu_w, V_s and H_p are their scatter across windows, so they must be short.
+ERROR_WINDOW = 25.0
+
+
+@dataclass(frozen=True, kw_only=True)
 class Run:
     """Attributes:
-    duration (float): simulated time (with until = "steady": the maximum) [sqrt(D/g)].
-    until (str): "time" (run for duration) or "steady" (once steady, restart the averaging
-        windows at the detection and record `windows_after_steady` of them, then stop).
+    duration (float): simulated time (with until = "steady" or "error": the maximum)
+        [sqrt(D/g)].
+    until (str): "time" (run for duration), "steady" (once steady, restart the averaging
+        windows at the detection and record `windows_after_steady` of them, then stop) or
+        "error" (once steady, average until every target of `target_error` is met, at
+        least `min_average`, at most until duration; docs/steady-state.md).
     checkpoint_every (float): interval between LAMMPS restart files [sqrt(D/g)].
     steady_span (float): span of the kinetic-energy drift test [sqrt(D/g)].
     arrest_span (float | None): span over which the kinetic energy must have stayed
@@ -198,9 +240,12 @@ class Run:
         until = "steady" run to stop early [sqrt(D/g)]; None: steady_span. A static pile
         costs as much per step as a flow (3x more at the paper's settings, every contact
         closed), so the paper's scene stops after 50 instead of 200.
-    windows_after_steady (int): averaging windows recorded once steady.
-    steady_window (float | None): their length [sqrt(D/g)] (None: sampling.window), e.g.
-        5 windows of 100 for a 500 average with a block error instead of one of 500.
+    windows_after_steady (int): averaging windows recorded once steady (until = "steady").
+    steady_window (float | None): their length [sqrt(D/g)] (None: sampling.window; with
+        until = "error": ERROR_WINDOW), e.g. 5 windows of 100 for a 500 average with a
+        block error instead of one of 500.
+    target_error (TargetError): until = "error": the standard errors to reach.
+    min_average (float): until = "error": the shortest average [sqrt(D/g)].
     thermo_every (int): LAMMPS thermo output interval in log.lammps [steps].
     """
 
@@ -211,7 +256,13 @@ class Run:
     arrest_span: float | None = None
     windows_after_steady: int = 1
     steady_window: float | None = None
+    target_error: TargetError = field(default_factory=TargetError)
+    min_average: float = 100.0
     thermo_every: int = 10_000
+
+    def __post_init__(self):
+        if self.until == "error" and self.steady_window is None:
+            object.__setattr__(self, "steady_window", ERROR_WINDOW)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -520,7 +571,8 @@ def validate(s: Scene) -> None:
             f"for a stability study")
     r = s.run
     _require(r.duration > 0.0, "run.duration", r.duration, "> 0 [sqrt(D/g)]")
-    _require(r.until in ("time", "steady"), "run.until", r.until, '"time" or "steady"')
+    _require(r.until in ("time", "steady", "error"), "run.until", r.until,
+             '"time", "steady" or "error"')
     _require(r.checkpoint_every > 0.0, "run.checkpoint_every", r.checkpoint_every, "> 0 [sqrt(D/g)]")
     _require(r.steady_span > 0.0, "run.steady_span", r.steady_span, "> 0 [sqrt(D/g)]")
     _require(r.arrest_span is None or r.arrest_span > 0.0, "run.arrest_span", r.arrest_span,
@@ -528,6 +580,18 @@ def validate(s: Scene) -> None:
     _require(r.windows_after_steady >= 1, "run.windows_after_steady", r.windows_after_steady, ">= 1")
     _require(r.steady_window is None or r.steady_window > 0.0, "run.steady_window",
              r.steady_window, "> 0 [sqrt(D/g)] (or leave it out: sampling.window)")
+    for name in TARGET_OBSERVABLES:
+        v = getattr(r.target_error, name)
+        _require(math.isfinite(v) and v >= 0.0, f"run.target_error.{name}", v,
+                 "> 0 (or 0 / none: no target for it)")
+    if r.until == "error":
+        _require(bool(r.target_error.targets()), "run.target_error", r.target_error.targets(),
+                 "at least one target > 0 with run.until = \"error\"")
+    _require(math.isfinite(r.min_average) and r.min_average >= 0.0, "run.min_average",
+             r.min_average, ">= 0 [sqrt(D/g)]")
+    if r.until == "error":
+        _require(r.min_average < r.duration, "run.min_average", r.min_average,
+                 f"< run.duration = {r.duration:g} [sqrt(D/g)] (the ceiling of the average)")
     _require(r.thermo_every >= 1, "run.thermo_every", r.thermo_every, ">= 1 [steps]")
     sm = s.sampling
     _require(sm.every >= 1, "sampling.every", sm.every, ">= 1 [steps]")

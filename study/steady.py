@@ -30,6 +30,21 @@ that the until = "steady" loop averages it (outcome "oscillating") instead of wa
 a drift test its own fluctuations keep failing: oscillating over the last `span`, its
 mean and the previous span's equal within k standard errors, and no drift significant
 at k standard errors over both.
+
+The trend check (`trend_check`) is the test an averaged span must pass to count: the
+same block fit over the span, failing when the drift is both beyond DRIFT_REL_TOL and
+significant at TREND_K = 2 standard errors (not DRIFT_K = 3: declaring steady needs a
+small AND insignificant drift at 3 sigma; keeping an average needs the drift small OR
+insignificant at 2 sigma). The 16 deg run at the paper's settings averaged
+t = 1722-2222 while its kinetic energy fell from 1.02 to 0.63 (-48 %, t = -2.98 over 10
+blocks): held at 3 sigma, rejected at 2 (bench/results/steady-detector/README.md).
+
+Errors of means (`statistical_inefficiency`, `mean_error`, `window_mean_error`) for
+run.until = "error": the statistical inefficiency g of Chodera's method (J. D. Chodera,
+J. Chem. Theory Comput. 12, 1799 (2016); the estimator of pymbar.timeseries), the
+standard error sqrt(var g / n / (1 - g / n_c)) with var and g estimated over a context
+span known to be stationary (n_c samples) and (1 - g/n_c) the bias of a variance taken
+about an estimated mean (docs/steady-state.md).
 """
 
 from __future__ import annotations
@@ -53,6 +68,14 @@ ARREST_KINETIC_ENERGY = 1e-3
 #: Relative standard deviation of the block means (about the fitted line) above which
 #: a flow counts as oscillating.
 OSCILLATION_REL_STD = 0.10
+#: Significance of the trend check on an averaged span [standard errors] (`trend_check`).
+TREND_K = 2.0
+#: A mean whose context has fewer than 1 / MAX_CORRELATED_FRACTION statistically
+#: independent samples (n_c / g) has no error estimate (infinite): the variance of a
+#: span shorter than two correlation times says little about the process's.
+MAX_CORRELATED_FRACTION = 0.5
+#: Fewest windows a per-window observable's error is estimated from.
+MIN_WINDOWS = 4
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -230,3 +253,128 @@ def persistently_oscillating(times, kinetic_energy, *, span: float = DEFAULT_SPA
 def is_steady(times, kinetic_energy, **kwargs) -> bool:
     """classify_outcome(times, kinetic_energy, **kwargs) == "steady"."""
     return classify_outcome(times, kinetic_energy, **kwargs) == "steady"
+
+
+# -- the trend check on an averaged span --------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class TrendCheck:
+    """Result of `trend_check`.
+
+    Attributes:
+        test (DriftTest): the block fit over [t0, t1] (its `significant` at k = TREND_K).
+        relative_drift (float): fitted change over the span / |mean| (nan when untested).
+        fails (bool): |relative_drift| > rel_tol and the slope significant at k.
+    """
+
+    test: DriftTest
+    relative_drift: float
+    fails: bool
+
+
+def trend_check(times, values, t0: float, t1: float | None = None, *, n_blocks: int = N_BLOCKS,
+                k: float = TREND_K, rel_tol: float = DRIFT_REL_TOL) -> TrendCheck:
+    """Does the average of `values` over [t0, t1] (t1: the last sample) carry a trend?
+    The least-squares line through `n_blocks` block means (`drift_test` over the span
+    t1 - t0); it fails when its drift over the span exceeds rel_tol of the mean AND the
+    slope exceeds k standard errors. A span too short or empty is not tested (passes)."""
+    times = np.asarray(times, dtype=float)
+    values = np.asarray(values, dtype=float)
+    nan = float("nan")
+    if t1 is None:
+        t1 = float(times[-1]) if times.size else nan
+    if not (t1 - t0 > 0):
+        return TrendCheck(test=_not_enough(nan, n_blocks), relative_drift=nan, fails=False)
+    sel = times <= t1 + 1e-9 * max(abs(t1), 1.0)
+    r = drift_test(times[sel], values[sel], span=t1 - t0, n_blocks=n_blocks, k=k, rel_tol=rel_tol)
+    if not (r.enough and r.mean):
+        return TrendCheck(test=r, relative_drift=nan, fails=False)
+    rel = r.drift / abs(r.mean)
+    return TrendCheck(test=r, relative_drift=float(rel),
+                      fails=bool(abs(rel) > rel_tol and r.significant))
+
+
+# -- errors of means of correlated series --------------------------------------------------
+
+def statistical_inefficiency(x, mintime: int = 3) -> float:
+    """Statistical inefficiency g = 1 + 2 sum_t (1 - t/N) C(t) of a series [samples]
+    (g = 1 + 2 tau: the number of samples per independent one), C the normalised
+    autocorrelation, summed from t = 1 until C first falls to <= 0 past t = mintime.
+    The estimator of Chodera et al., J. Chem. Theory Comput. 3, 26 (2007), used by
+    Chodera 2016's equilibration detection; the same numbers as
+    pymbar.timeseries.statistical_inefficiency(x, fast=False) (tests/test_until_error.py),
+    its correlation sums taken by FFT. g >= 1; 1 for a constant or too short series."""
+    a = np.asarray(x, dtype=float)
+    a = a[np.isfinite(a)]
+    n = a.size
+    if n < 3:
+        return 1.0
+    d = a - a.mean()
+    var = float(np.dot(d, d)) / n
+    if var <= 0.0:
+        return 1.0
+    f = np.fft.rfft(d, 2 * n)
+    sums = np.fft.irfft(f * np.conj(f), 2 * n)[:n]  # sum_i d_i d_{i+t}
+    t = np.arange(1, n - 1)
+    c = sums[1:n - 1] / ((n - t) * var)
+    stop = np.flatnonzero((c <= 0.0) & (t > mintime))
+    m = int(stop[0]) if stop.size else c.size
+    g = 1.0 + 2.0 * float(np.sum(c[:m] * (1.0 - t[:m] / n)))
+    return max(g, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeanError:
+    """A mean with its standard error (inf when it cannot be estimated yet).
+
+    Attributes:
+        mean (float): mean of the averaged values.
+        error (float): its standard error [units of the values].
+        g (float): statistical inefficiency used [values] (>= 1).
+        n (int): number of values averaged.
+        n_effective (float): n / g.
+    """
+
+    mean: float
+    error: float
+    g: float
+    n: int
+    n_effective: float
+
+
+def mean_error(values, *, context=None, min_g: float = 1.0) -> MeanError:
+    """Standard error of the mean of `values` (equally spaced samples of a stationary
+    series): sqrt(var g / n / (1 - g / n_c)), var and g (`statistical_inefficiency`, at
+    least min_g) taken over `context` (n_c samples: a longer stationary span that holds
+    the values, e.g. the drift test's span before the average began; default: the
+    values themselves). Infinite when n_c / g < 1 / MAX_CORRELATED_FRACTION."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    c = x if context is None else np.asarray(context, dtype=float)
+    c = c[np.isfinite(c)]
+    n = int(x.size)
+    mean = float(x.mean()) if n else float("nan")
+    if n < 2 or c.size < 3:
+        return MeanError(mean=mean, error=float("inf"), g=float("nan"), n=n, n_effective=0.0)
+    g = max(statistical_inefficiency(c), float(min_g), 1.0)
+    frac = g / c.size
+    if frac >= MAX_CORRELATED_FRACTION:
+        return MeanError(mean=mean, error=float("inf"), g=g, n=n, n_effective=n / g)
+    var = float(np.var(c, ddof=1))
+    err = float(np.sqrt(var * g / n / (1.0 - frac)))
+    return MeanError(mean=mean, error=err, g=g, n=n, n_effective=n / g)
+
+
+def window_mean_error(values, *, min_g: float = 1.0, min_windows: int = MIN_WINDOWS) -> MeanError:
+    """`mean_error` of per-window values (one number per averaging window of equal
+    length, e.g. the wall friction of each window): the windows are the samples, and
+    min_g (the correlation of a faster-sampled series, e.g. the kinetic energy's g in
+    time / the window length) bounds their statistical inefficiency from below, since a
+    handful of windows cannot show a correlation longer than one. Infinite below
+    min_windows windows."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < min_windows:
+        return MeanError(mean=float(x.mean()) if x.size else float("nan"), error=float("inf"),
+                         g=float("nan"), n=int(x.size), n_effective=0.0)
+    return mean_error(x, min_g=min_g)

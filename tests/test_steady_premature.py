@@ -44,7 +44,7 @@ class _Sampler:
 class FakeSim:
     def __init__(self, duration=3000.0):
         run = SimpleNamespace(checkpoint_every=50.0, duration=duration, steady_span=200.0, arrest_span=None,
-                              windows_after_steady=5)
+                              windows_after_steady=5, until="steady")
         self.scene = SimpleNamespace(run=run, sampling=SimpleNamespace(every=1), dt=DT,
                                      steps=lambda t: max(1, int(round(t / DT))))
         self.step, self.rank, self.comm = 0, 0, _Comm()
