@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -86,6 +87,104 @@ def start_path(run_dir: str | Path) -> Path | None:
         return Path(rec["directory"])
     txt = Path(run_dir) / "started_from.txt"
     return Path(txt.read_text().strip()) if txt.is_file() else None
+
+
+def _recorded_step(run_dir: Path, recorded: Path) -> int | None:
+    """The step of the state a run started from, as recorded: start_source.json's `step`,
+    or the N of a restart file restart.N in started_from.txt; None when not recorded."""
+    rec = read_start_source(run_dir)
+    if rec is not None:
+        try:
+            return int(rec["step"])
+        except (KeyError, TypeError, ValueError):
+            return None
+    name = recorded.name
+    if name.startswith("restart.") and name[len("restart."):].isdigit():
+        return int(name[len("restart."):])
+    return None
+
+
+def start_source_dir(run_dir: str | Path) -> Path | None:
+    """The run directory a run started from, looked up in the run's own results tree,
+    never through the recorded path.
+
+    A start is recorded (`start_path`) as an absolute path of the machine that ran it:
+    a run directory (start_source.json), one of its checkpoints RUN/checkpoints/restart.N
+    or its compact state RUN/state.npz (started_from.txt). Its last two parts name
+    SWEEP/POINT, and the source is TREE/SWEEP/POINT where TREE is the parent of the
+    run's own sweep (results/ for results/SWEEP/POINT): /root/chute-runs/SWEEP/POINT and
+    /work/main/results/SWEEP/POINT/state.npz both map to results/SWEEP/POINT, on any
+    clone. Nothing outside the tree is read, so the answer depends on the tree alone.
+
+    None: started from the drop; from a state file made apart from a run (SWEEP/FILE.npz
+    of `chute state --length`, RUN/start_state.npz: no run to follow); no such run
+    directory in the tree; the run itself; or a directory whose run_info.json ends before
+    the recorded step (not where that state was taken: its start is not known here)."""
+    run_dir = Path(run_dir)
+    recorded = start_path(run_dir)
+    if recorded is None:
+        return None
+    if not recorded.is_absolute():
+        recorded = Path(os.path.normpath(run_dir / recorded))
+    if recorded.suffix == ".npz" and recorded.name != "state.npz":
+        return None
+    d = run_dir_of(recorded)
+    if not d.name or not d.parent.name:
+        return None
+    cand = run_dir.parent.parent / d.parent.name / d.name
+    if not any((cand / f).is_file() for f in ("scene.toml", "fields.nc", "timeseries.nc")):
+        return None
+    if cand.resolve() == run_dir.resolve():
+        return None
+    step = _recorded_step(run_dir, recorded)
+    if step is not None:
+        try:
+            last = int(json.loads((cand / "run_info.json").read_text())["step"])
+        except (OSError, ValueError, KeyError, TypeError):
+            last = None
+        if last is not None and last < step:
+            return None
+    return cand
+
+
+class DamagedFile(ValueError):
+    """A run's file that cannot be read: truncated, corrupted or of another kind (the
+    twin of study.errors.DamagedFile; `chute` prints its one-line message, exit 2)."""
+
+    def __init__(self, path, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+def open_netcdf(path: str | Path) -> xr.Dataset:
+    """A netCDF file loaded into memory (and closed); DamagedFile when the library cannot
+    read it (FileNotFoundError when it is missing)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        return xr.load_dataset(path)
+    except (OSError, RuntimeError, ValueError, KeyError, IndexError) as exc:
+        if isinstance(exc, PermissionError):
+            raise
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else (
+            str(exc).splitlines() or [type(exc).__name__])[0]
+        raise DamagedFile(path, f"not a readable netCDF file ({why[:120]}): truncated, damaged "
+                                f"or another kind of file") from None
+
+
+def load_toml(path: str | Path) -> dict:
+    """A TOML file (a run's scene.toml); DamagedFile when it is not valid TOML."""
+    import tomllib
+
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except UnicodeDecodeError:
+        raise DamagedFile(path, "not a text file (binary content): damaged or another kind of file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DamagedFile(path, f"not valid TOML ({exc}): truncated or damaged") from None
 
 
 def upgrade_timeseries(ds: xr.Dataset) -> xr.Dataset:

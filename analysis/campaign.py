@@ -145,8 +145,11 @@ def _last_ke(run: RunData) -> str:
 
 
 def load_campaign(dirs: Sequence[str | Path]) -> list[tuple[Path, RunData]]:
-    """(sweep directory, loaded run) of every run directory found under `dirs`."""
-    return [(Path(d), load_run(path)) for d in dirs for path in find_runs(d)]
+    """(sweep directory, loaded run) of every run directory found under `dirs`, the
+    directories in sorted order (not the shell's: a glob's order depends on the locale),
+    each one's runs sorted by name (`find_runs`)."""
+    return [(Path(d), load_run(path)) for d in sorted(dirs, key=lambda d: str(Path(d)))
+            for path in find_runs(d)]
 
 
 def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]] | None = None) -> list[dict]:
@@ -201,7 +204,10 @@ def campaign_rows(dirs: Sequence[str | Path], loaded: list[tuple[Path, RunData]]
             row["table_II"] = "" if paper is None else f"{paper:g}"
         own = run_cpu_hours(run)
         row["cpu_h"] = "" if own is None else f"{own:.2f}"
-        total = _total(cost_chain(run))
+        chain = cost_chain(run)
+        # a first state recorded but not found in the tree (a state file made apart, a run
+        # not committed): what it cost is unknown, so is the total
+        total = _total(chain) if start_path(chain[-1][0]) is None else float("nan")
         row["cpu_h_chain"] = "" if not np.isfinite(total) else f"{total:.2f}"
         rows.append(row)
     return sorted(rows, key=lambda r: (r["theta"], r["level"] != "paper", r["run"]))
@@ -272,11 +278,11 @@ def best_runs(loaded: list[tuple[Path, RunData]]) -> tuple[dict[float, RunData],
         def rank(r: RunData):
             return (_level(r) != "paper", ORIGIN_RANK.get(start_origin(r, by_name), 1), _start(r) != "drop",
                     _seed(r) != REFERENCE_SEED,
-                    -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0))
+                    -(steady_windows_span(r.fields)[0] if r.fields is not None else 0.0), _run_of(r.path))
 
         done.sort(key=rank)
         best[th] = done[0]
-        others = [f"`{_run_of(r.path)}`" for r in runs if r is not done[0]]
+        others = [f"`{n}`" for n in sorted(_run_of(r.path) for r in runs if r is not done[0])]
         why[th] = (f"`{_run_of(done[0].path)}`: {_level(done[0])}, from {_start(done[0])}, "
                    f"{done[0].attr('outcome')}" + (f"; passed over: {', '.join(others)}" if others else ""))
     return best, why
@@ -472,7 +478,7 @@ def _source(run: RunData, by_name: dict[str, RunData]) -> tuple[RunData | None, 
     """The loaded run `run` started from (looked up by SWEEP/POINT in `by_name`) and the
     time of the state it took, on the source's clock (`compare.start_time`). (None, None)
     from the drop or when the source is not loaded; (run, None) when its time is unknown."""
-    path = start_path(run.path)
+    path = start_path(run.path)  # matched by name among the loaded runs: nothing else is read
     if path is None:
         return None, None
     src = by_name.get(_run_of(path))

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._common import attrs, read_start_source, run_dir_of, start_path
+from ._common import attrs, read_start_source, start_source_dir
 from .summary import QUANTITIES, RunData, load_run, measure_run, run_cpu_hours
 
 #: a difference within this many standard errors counts as agreement
@@ -58,17 +58,10 @@ NOT_STEADY = ("time_to_steady", "time_to_arrest", "averaging_time")
 
 def _source_dir(run: RunData) -> Path | None:
     """The run directory a run started from (start_source.json, or an older
-    started_from.txt), when recorded and present: where it was then, or, in exports
-    (results/SWEEP/POINT), the same SWEEP/POINT beside the run's own sweep (the
-    recorded path is of the machine that ran it)."""
-    path = start_path(run.path)
-    if path is None:
-        return None
-    d = run_dir_of(path)
-    if d.is_dir():
-        return d
-    sibling = run.path.parent.parent / d.parent.name / d.name
-    return sibling if sibling.is_dir() and sibling.resolve() != run.path.resolve() else None
+    started_from.txt), in the run's own results tree: the recorded SWEEP/POINT beside the
+    run's sweep (`_common.start_source_dir`; the recorded path is of the machine that ran
+    it and is never read), or None."""
+    return start_source_dir(run.path)
 
 
 def start_time(run: RunData, src: RunData) -> float | None:
