@@ -388,6 +388,9 @@ def _record_errors(sim: Simulation) -> dict:
     files' target_errors attribute (JSON) with averaging_stop ("target errors met",
     "run.duration reached", or "no average": never steady, or the average dropped)."""
     errors, stop = None, None
+    if getattr(sim, "out_dir", None) is not None:
+        for smp in sim.samplers:  # the windows closed since the last checkpoint (collective)
+            smp.flush(sim.out_dir)
     if sim.rank == 0:
         errors = _target_errors(sim) if sim.steady_at is not None else {}
         if sim.steady_at is None:
