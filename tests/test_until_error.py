@@ -49,12 +49,13 @@ def test_statistical_inefficiency_is_pymbars():
 
 
 def test_the_error_of_an_ar1_mean_is_within_25_percent_of_the_truth():
-    """tau_int = 20 samples (phi = 0.951): the standard error of the mean of 4000
-    samples predicted from one series, against the scatter of 400 such means (the
-    truth: sqrt(g / n) times the process's standard deviation, g = 1 + 2 tau = 41)."""
+    """Integrated correlation time tau_int = 20 samples (phi = 39/41, g = 2 tau_int = 40):
+    the standard error of the mean of 4000 samples predicted from one series, against
+    the truth sqrt(g / n) times the process's standard deviation (and the scatter of 400
+    such means)."""
     tau = 20.0
-    phi = (2 * tau - 1) / (2 * tau + 1)  # g = (1 + phi)/(1 - phi) = 2 tau... + 1
-    g_true = (1 + phi) / (1 - phi)
+    phi = (2 * tau - 1) / (2 * tau + 1)
+    g_true = (1 + phi) / (1 - phi)  # = 2 tau
     n = 4000
     sd = 1 / math.sqrt(1 - phi * phi)
     truth = sd * math.sqrt(g_true / n)
@@ -74,7 +75,7 @@ def test_the_error_of_an_ar1_mean_is_within_25_percent_of_the_truth():
 
 
 def test_window_errors_count_the_correlation_between_windows():
-    """Means of windows of 10 samples of an AR(1) with g = 41: consecutive windows are
+    """Means of windows of 10 samples of an AR(1) with g = 40: consecutive windows are
     correlated, and a handful of them cannot show it: the floor min_g (the samples' g
     in windows) keeps the error honest."""
     phi = 39.0 / 41.0
