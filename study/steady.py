@@ -74,8 +74,10 @@ TREND_K = 2.0
 #: independent samples (n_c / g) has no error estimate (infinite): the variance of a
 #: span shorter than two correlation times says little about the process's.
 MAX_CORRELATED_FRACTION = 0.5
-#: Fewest windows a per-window observable's error is estimated from.
-MIN_WINDOWS = 4
+#: Fewest windows a per-window observable's error is estimated from: with 4 windows of
+#: 25 the estimates that come out finite are half the scatter they predict
+#: (bench/error_honesty.py), with 8 they are honest.
+MIN_WINDOWS = 8
 
 
 @dataclass(frozen=True, kw_only=True)
