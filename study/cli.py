@@ -6,6 +6,7 @@
     chute render RUN_DIR [--frame N] [--out PNG] [--color vx|vy|vz|speed]
     chute report SWEEP_DIR
     chute campaign DIR [DIR ...] [--out TABLE.md]
+    chute library [--theta T] [--level L] [--write]
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--jobs N | --slurm ...]
     chute sweep --collect DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
@@ -71,6 +72,12 @@ def cmd_run(args) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("runs") / scene.name
+    if args.start_from and args.start_from.startswith("library:"):  # results/library.toml
+        from .library import describe, pick_state
+
+        state, entry = pick_state(args.start_from, scene)
+        _print(f"--start-from {args.start_from}: {describe(entry)}")
+        args.start_from = str(state)
     if args.start_from:
         from .simulation import latest_checkpoint
         from .state import check_start
@@ -251,6 +258,7 @@ cmd_report = _delegate("analysis.cli", "report_main")
 cmd_compare = _delegate("analysis.compare")
 cmd_campaign = _delegate("analysis.campaign")
 cmd_history = _delegate("analysis.history")
+cmd_library = _delegate("analysis.library")
 
 
 def cmd_sweep(args) -> int:
@@ -278,7 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--start-from", default=None, metavar="STATE",
                    help="start from a compact state (.npz, e.g. results/brodu2013/*/state.npz) or a "
-                        "LAMMPS restart file of the same channel instead of the paper's drop")
+                        "LAMMPS restart file of the same channel instead of the paper's drop; "
+                        "library:THETA (or library:nearest) takes the committed steady state of the "
+                        "scene's channel nearest to THETA (its own angle) from results/library.toml")
     r.add_argument("--steady-since", type=float, default=None, metavar="T",
                    help="with run.until = \"time\": count the windows from T [sqrt(D/g)] on as "
                         "steady (e.g. 0 when --start-from is a steady state); pass it again on "
@@ -350,6 +360,11 @@ def build_parser() -> argparse.ArgumentParser:
     ch.add_argument("rest", nargs=argparse.REMAINDER)
     ch.set_defaults(func=cmd_history)
 
+    lb = sub.add_parser("library", help="the committed steady states (results/library.toml): list, "
+                                        "filter (--theta, --level), regenerate (--write)")
+    lb.add_argument("rest", nargs=argparse.REMAINDER)
+    lb.set_defaults(func=cmd_library)
+
     s = sub.add_parser("sweep", help="one run per state point, e.g. --set channel.theta_deg=13:23:1")
     _add_scene_args(s, optional=True)
     s.set_defaults(scene=None)
@@ -412,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
 #: subcommands that hand their arguments on to analysis' own parsers (so that `chute
 #: compare --help` lists compare's options, not just "rest")
 DELEGATED = {"figures": cmd_figures, "report": cmd_report, "compare": cmd_compare,
-             "campaign": cmd_campaign, "history": cmd_history}
+             "campaign": cmd_campaign, "history": cmd_history, "library": cmd_library}
 
 
 def main(argv: list[str] | None = None) -> int:

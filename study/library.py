@@ -1,0 +1,94 @@
+"""`--start-from library:THETA`: the nearest committed steady state of a scene's channel.
+
+results/library.toml (written by `chute library --write`, analysis/library.py) lists the
+committed steady states with their channel, angle, numerics level, regime and state file.
+`pick_state` takes the state of the scene's channel (the same W, L, mass holdup, base and
+side walls) nearest to the angle asked (`library:16`) or to the scene's own
+(`library:nearest`); among states equally near it prefers the scene's own grain-grain
+friction, the report's selected run at that angle, the paper's numerics, then the path.
+Only tomllib is read here: `chute run` loads no analysis code.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+#: the prefix of a --start-from that names a library state
+PREFIX = "library:"
+#: results/library.toml, relative to a checkout
+LIBRARY = Path("results") / "library.toml"
+
+
+def find_library() -> Path | None:
+    """results/library.toml of the working directory, else of the checkout this package
+    runs from (an editable install); None when neither exists (an installed wheel)."""
+    for cand in (LIBRARY, Path(__file__).resolve().parents[1] / LIBRARY):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _channel_key(scene) -> tuple:
+    c = scene.channel
+    return (float(c.W), float(c.L), float(c.mass_holdup), str(c.base), bool(c.side_walls))
+
+
+def _entry_key(e: dict) -> tuple | None:
+    try:
+        return (float(e["W"]), float(e["L"]), float(e["mass_holdup"]), str(e["base"]), bool(e["side_walls"]))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _same(a: tuple | None, b: tuple) -> bool:
+    return a is not None and all(abs(x - y) < 1e-9 if isinstance(x, float) else x == y for x, y in zip(a, b))
+
+
+def pick_state(spec: str, scene, library: str | Path | None = None) -> tuple[Path, dict]:
+    """(state file, library entry) for `spec` = "library:THETA" or "library:nearest"
+    (the scene's own angle). Raises StartError when the library is missing, `spec` is not
+    understood or the library has no state of the scene's channel."""
+    from .errors import StartError
+
+    what = spec[len(PREFIX):] if spec.startswith(PREFIX) else spec
+    path = Path(library) if library is not None else find_library()
+    if path is None or not path.is_file():
+        raise StartError(f"--start-from {spec}: no library of states ({LIBRARY}: run from a checkout, "
+                         f"or make it with chute library --write)")
+    if what == "nearest":
+        theta = float(scene.channel.theta_deg)
+    else:
+        try:
+            theta = float(what)
+        except ValueError:
+            raise StartError(f"--start-from {spec}: give library:THETA (an angle in degrees) or "
+                             f"library:nearest (the scene's own angle)") from None
+    entries = tomllib.loads(path.read_text()).get("state", [])
+    key = _channel_key(scene)
+    same = [e for e in entries if _same(_entry_key(e), key)]
+    if not same:
+        W, L, H, base, walls = key
+        raise StartError(f"--start-from {spec}: {path} has no state of this channel (W {W:g}, L {L:g}, "
+                         f"mass_holdup {H:g}, base {base}, {'side walls' if walls else 'periodic y'}); "
+                         f"`chute library` lists the {len(entries)} it has")
+    mu = float(scene.material.grain_grain.mu)
+
+    def rank(e: dict):
+        return (abs(float(e["theta_deg"]) - theta), abs(float(e.get("mu_gg", mu)) - mu) > 1e-9,
+                not e.get("selected", False), e.get("level") != "paper", str(e["path"]))
+
+    best = min(same, key=rank)
+    return path.resolve().parent.parent / best["state"], best
+
+
+def describe(entry: dict) -> str:
+    """One line on a library entry: where, what and how it was reached."""
+    ke, mu = entry.get("kinetic_energy"), entry.get("mu_w")
+    how = ("from the drop" if entry.get("reached") == "drop" else
+           f"from {entry.get('from', entry.get('from_record', 'another state'))} (began: {entry.get('origin', '?')})")
+    nums = ", ".join(x for x in (f"KE {ke:.4g}" if ke is not None else "",
+                                 f"mu_w {mu:.4g}" if mu is not None else "") if x)
+    return (f"{entry['path']} (theta {float(entry['theta_deg']):g} deg, level {entry.get('level', '?')}, "
+            f"{entry.get('regime', '?')}, {how}" + (f"; {nums}" if nums else "")
+            + (f"; state at t = {float(entry['state_time']):g}" if "state_time" in entry else "") + ")")

@@ -1,0 +1,114 @@
+"""results/library.toml, the library of committed steady states (analysis/library.py,
+`chute library`), and `chute run --start-from library:THETA` (study/library.py). No LAMMPS:
+the run is refused before it starts, or only its state is picked."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from conftest import REFERENCE, ROOT, VENV_BIN
+
+RESULTS = ROOT / "results"
+LIBRARY = RESULTS / "library.toml"
+
+needs_results = pytest.mark.skipif(not LIBRARY.is_file(), reason="no committed results/library.toml")
+
+
+@needs_results
+def test_the_committed_library_is_what_the_committed_results_give():
+    """~40 s: every steady run measured again, as the report measures it."""
+    from analysis.library import library_entries, library_toml
+
+    fresh = library_toml(library_entries(RESULTS))
+    assert fresh == LIBRARY.read_text(), "regenerate it: chute library --write"
+
+
+@needs_results
+def test_every_entry_points_at_a_committed_steady_run_and_its_state():
+    entries = tomllib.loads(LIBRARY.read_text())["state"]
+    assert len(entries) >= 40
+    paths = [e["path"] for e in entries]
+    assert len(set(paths)) == len(paths)
+    for e in entries:
+        run = ROOT / e["path"]
+        assert run.is_dir() and not run.is_symlink(), e["path"]
+        assert (ROOT / e["state"]).is_file() and e["state"] == f"{e['path']}/state.npz"
+        info = json.loads((run / "run_info.json").read_text())
+        assert e["outcome"] in ("steady", "oscillating") and info.get("outcome") == e["outcome"]
+        assert e["level"] == info.get("fidelity_level", "?")
+        scene = tomllib.loads((run / "scene.toml").read_text())
+        assert e["theta_deg"] == scene["channel"]["theta_deg"] and e["W"] == scene["channel"]["W"]
+        if e["reached"] == "state" and "from" in e:
+            assert (ROOT / e["from"]).is_dir()
+    # the report's selection: one per angle where it chose a steady run
+    sel = [e for e in entries if e["selected"]]
+    assert len({e["theta_deg"] for e in sel}) == len(sel) >= 8
+
+
+@needs_results
+def test_cli_lists_and_filters():
+    done = subprocess.run([str(VENV_BIN / "chute"), "library", "--theta", "16", "--level", "paper",
+                           "--library", str(LIBRARY)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].split()[:2] == ["θ", "level"]
+    body = [x for x in lines[1:-1]]
+    assert body and all(x.startswith("16 ") and " paper " in x for x in body)
+    assert "results/brodu2013/theta_deg=16/state.npz" in done.stdout
+
+
+def _library(tmp_path: Path) -> Path:
+    def entry(path, theta, W=68.0, level="paper", selected=False, mu_gg=0.33, side_walls=True):
+        return "\n".join([
+            "[[state]]", f'path = "results/{path}"', f"theta_deg = {theta}", "mass_holdup = 4.0",
+            'base = "flat"', f"side_walls = {str(side_walls).lower()}", f"W = {W}", "L = 20.0",
+            f"mu_gg = {mu_gg}", f'level = "{level}"', 'regime = "unidirectional"', 'reached = "drop"',
+            f"selected = {str(selected).lower()}", f'state = "results/{path}/state.npz"', ""])
+    lib = tmp_path / "results" / "library.toml"
+    lib.parent.mkdir()
+    lib.write_text("\n".join([
+        entry("cheap/theta_deg=16", 16.0, level="spc10-cal"),
+        entry("paper/theta_deg=16", 16.0, selected=True),
+        entry("mugg/theta_deg=16", 16.0, mu_gg=0.4),
+        entry("paper/theta_deg=18", 18.0),
+        entry("narrow/theta_deg=17", 17.0, W=30.0),
+        entry("periodic/theta_deg=17", 17.0, side_walls=False)]))
+    return lib
+
+
+def test_pick_state_takes_the_nearest_state_of_the_scenes_channel(tmp_path):
+    from study.errors import StartError
+    from study.library import pick_state
+    from study.scene import load_scene
+
+    lib = _library(tmp_path)
+    scene = load_scene(REFERENCE, ["channel.theta_deg=17.2"])
+    state, e = pick_state("library:16", scene, lib)
+    # the report's run before the cheaper level and the other grain friction at one angle
+    assert e["path"] == "results/paper/theta_deg=16"
+    assert state == (tmp_path / "results" / "paper" / "theta_deg=16" / "state.npz").resolve()
+    # nearest to the scene's own 17.2: 18 (the W 30 and periodic 17s are other channels)
+    assert pick_state("library:nearest", scene, lib)[1]["path"] == "results/paper/theta_deg=18"
+    assert pick_state("library:17", load_scene(REFERENCE, ["channel.W=30"]), lib)[1]["path"] == \
+        "results/narrow/theta_deg=17"
+    with pytest.raises(StartError, match="no state of this channel"):
+        pick_state("library:16", load_scene(REFERENCE, ["channel.L=10"]), lib)
+    with pytest.raises(StartError, match="library:THETA"):
+        pick_state("library:sixteen", scene, lib)
+    with pytest.raises(StartError, match="no library"):
+        pick_state("library:16", scene, tmp_path / "none.toml")
+
+
+@needs_results
+def test_chute_run_refuses_a_library_start_it_cannot_resolve_before_writing(tmp_path):
+    out = tmp_path / "run"
+    done = subprocess.run([str(VENV_BIN / "chute"), "run", str(REFERENCE), "--set", "channel.W=30",
+                           "--start-from", "library:16", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert done.returncode == 2 and "no state of this channel" in done.stderr, done.stderr
+    assert not out.exists()
