@@ -536,8 +536,8 @@ def _classify(sim: Simulation) -> str:
                 # tenth of the whole span may average the fluctuations below 10 %
                 outcome = "oscillating"
             elif r.enough and not r.significant:
-                # held because its drift beyond 5 % is not significant: a slow
-                # fluctuation of a stationary flow (16 deg at the paper's settings)
+                # held because its drift beyond 5 % is within 2 sigma (`_drift_since`):
+                # a slow fluctuation of a stationary flow
                 outcome = "steady"
     return sim.comm.bcast(outcome, root=0)
 
