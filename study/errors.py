@@ -33,7 +33,11 @@ class DamagedFile(SceneError):
     def __init__(self, path, reason: str, hint: str = ""):
         self.path = str(path)
         self.reason = reason
+        self.hint = hint
         super().__init__(f"{path}: {reason}" + (f"; {hint}" if hint else ""))
+
+    def __reduce__(self):  # picklable (MPI ranks pass it on)
+        return type(self), (self.path, self.reason, self.hint)
 
 
 class RunDirectoryBusy(SceneError):
@@ -72,8 +76,12 @@ class WriteFailed(RunError):
     def __init__(self, path, strerror: str, what: str, after: str = ""):
         self.path = str(path)
         self.strerror = strerror
+        self._args = (self.path, strerror, what, after)
         super().__init__(f"cannot write {path} ({strerror}) during {what}"
                          + (f"; {after}" if after else ""))
+
+    def __reduce__(self):
+        return type(self), self._args
 
 
 class RunInterrupted(RuntimeError):

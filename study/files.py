@@ -72,6 +72,15 @@ def inject(site: str, path: str | os.PathLike) -> None:
     raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (injected by {FAULT_ENV})", str(path))
 
 
+def naming(exc: OSError, path) -> OSError:
+    """`exc` with `path` as its file name when it names none (the netCDF library's
+    errors do not)."""
+    if exc.filename is None:
+        new = OSError(exc.errno, exc.strerror or str(exc), str(path))
+        return new
+    return exc
+
+
 def is_write_failure(exc: BaseException) -> bool:
     """An OSError of a refused write (full disk, quota, I/O error, read-only)."""
     return isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS
@@ -138,6 +147,9 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Any], object], site: 
             os.fsync(fh.fileno())
         inject(site, tmp)
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise naming(exc, path) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -214,13 +226,15 @@ def load_npz(path: str | os.PathLike, what: str = ".npz archive") -> dict:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(path))
+    with open(path, "rb") as fh:
+        head = fh.read(6)
+    if not head.startswith(b"PK"):
+        kind = "an .npy array" if head.startswith(b"\x93NUMPY") else "no zip header"
+        raise DamagedFile(path, f"not a readable {what} ({'empty file' if not head else kind}): "
+                                f"truncated, damaged or another kind of file")
     try:
         with np.load(path, allow_pickle=False) as z:
-            if not hasattr(z, "files"):
-                raise DamagedFile(path, f"not a {what} (a single .npy array)")
             return {k: z[k] for k in z.files}
-    except DamagedFile:
-        raise
     except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError) as exc:
         if isinstance(exc, OSError) and exc.errno in (errno.EACCES, errno.EISDIR):
             raise

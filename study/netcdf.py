@@ -327,6 +327,8 @@ def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=cf_encoding(ds))
         files.finish(tmp, "netcdf")
         os.replace(tmp, path)
+    except OSError as exc:  # e.g. a full disk; the netCDF library names no file
+        raise files.naming(exc, path) from None
     finally:
         if tmp.exists():
             tmp.unlink()

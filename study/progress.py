@@ -58,8 +58,11 @@ class Progress:
             status = {"time": sim_time, "end": self._sim_end, "kinetic_energy": ke,
                       "steps_per_s": rate / dt, "eta_s": eta if eta != float("inf") else None}
             tmp = self.status_file.with_name("." + self.status_file.name + ".tmp")
-            tmp.write_text(json.dumps(status))
-            os.replace(tmp, self.status_file)
+            try:
+                tmp.write_text(json.dumps(status))
+                os.replace(tmp, self.status_file)
+            except OSError:  # a full disk: the numbers are advisory, the checkpoint says it
+                tmp.unlink(missing_ok=True)
 
     def finish(self) -> None:
         if self.enabled:

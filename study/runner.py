@@ -18,11 +18,11 @@ docs/steady-state.md says why.
 from __future__ import annotations
 
 import math
-import json
 from pathlib import Path
 
-from . import _lammps
-from .errors import SceneError
+from . import _lammps, files
+from .checkpoints import CHECKPOINT_DIR, set_aside_files
+from .errors import DamagedFile, SceneError
 from .lock import run_lock
 from .scene import Scene
 from .simulation import Simulation, latest_checkpoint
@@ -72,6 +72,11 @@ def _run_scene(scene: Scene, out: Path, *, resume: bool, echo: bool, progress: b
         raise SceneError(f"--out {out} already holds a run (checkpoints found); continue it with "
                          f"--resume, or choose another --out")
     if resume and latest_checkpoint(out) is None:
+        aside = set_aside_files(out)
+        if aside:  # a fresh start would overwrite the outputs of the checkpoints set aside
+            raise DamagedFile(out / CHECKPOINT_DIR, f"no intact checkpoint to resume from (set aside: "
+                              f"{', '.join(p.name for p in aside[:4])}{', ...' if len(aside) > 4 else ''})",
+                              "start the run again in another --out (its outputs so far stay here)")
         resume = False  # nothing to resume yet: a fresh start is the same thing
     sim = Simulation(scene, out, resume=resume, comm=comm, echo=echo, progress=progress,
                      start_from=None if resume else start_from, status_file=status_file)
@@ -96,7 +101,7 @@ def _run_scene(scene: Scene, out: Path, *, resume: bool, echo: bool, progress: b
             if sim.rank == 0:
                 _add_to_run_info(out, errors)
         if sim.rank == 0:
-            (out / COMPLETE).write_text(json.dumps(record, indent=1))
+            files.atomic_write_json(out / COMPLETE, record)
         return record
     finally:
         sim.close()

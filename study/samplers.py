@@ -142,6 +142,14 @@ class _Sampler:
         netcdf.truncate_after(Path(out_dir) / self.filename, self._marker, coord=self._coord)
         self._resumed = False
 
+    def output_record(self) -> tuple[str, dict[str, Any]]:
+        """(file name, what a checkpoint taken now expects in it): the record
+        coordinate and its last value on disk (-1: nothing yet), for
+        `study.checkpoints.check_outputs` on resume. Not collective."""
+        self._require()
+        return self.filename, {"coord": self._coord,
+                               "last": -1 if self._marker is None else int(self._marker)}
+
     def _write(self, out_dir: str | Path | None, ds: xr.Dataset, n_new: int) -> Path | None:
         """Write/append `ds` (the new records) on rank 0 and update the flags everywhere."""
         if out_dir is None:     # interactive run: nothing goes to disk
@@ -269,6 +277,21 @@ class TimeSeriesSampler(_Sampler):
         if self._n_written:
             self._marker = int(self._rows["step"][-1])
         return path
+
+    def output_record(self) -> tuple[str, dict[str, Any]]:
+        """As `_Sampler.output_record`, with the number of rows on disk (`records`), and
+        `rebuild`: every row is in the state, so `rewrite_output` can rewrite the file."""
+        name, exp = super().output_record()
+        return name, {**exp, "records": int(self._n_written) if exp["last"] >= 0 else 0,
+                      "rebuild": True}
+
+    def rewrite_output(self) -> TimeSeriesSampler:
+        """After `load_state_dict`, when the file is lost or damaged: the next `flush()`
+        writes every row anew (all are in the state). Not collective; call it on every rank."""
+        self._require()
+        self._n_written = 0
+        self._marker, self._resumed, self._fresh = None, False, True
+        return self
 
     def state_dict(self) -> dict[str, Any]:
         """All rows, the x reference and what is on disk; keys start with "ts_"."""

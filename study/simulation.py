@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 
-import json
 import math
-import os
 import shutil
 import sys
 import time as _time
@@ -38,13 +36,12 @@ from . import _lammps, signals
 from . import contacts
 from .build import (FIXED, FIXED_BASES, FLOWING, GLUED_FORCE_FIX, WALLS_FIX, make_grains,
                     resume_commands, wall_contact_source, setup_commands, write_data)
-from .errors import LammpsError, RunError, RunInterrupted, SceneError
+from . import checkpoints, files
+from .checkpoints import CHECKPOINT_DIR, KEEP_CHECKPOINTS, latest_checkpoint  # noqa: F401 (API)
+from .errors import DamagedFile, LammpsError, RunError, RunInterrupted, SceneError, WriteFailed
 from .progress import Progress
 from .scene import GRAIN_DENSITY, Scene, load_scene
 from .snapshot import SamplingContext, Snapshot
-
-CHECKPOINT_DIR = "checkpoints"
-KEEP_CHECKPOINTS = 2
 
 
 class Simulation:
@@ -104,6 +101,9 @@ class Simulation:
         # run_info.json's fidelity_level / fidelity_note: the scene's, read once (they
         # parse inputs/fidelity/rules.toml) at the first run_info write
         self._fidelity: dict[str, str] | None = None
+        # time of the newest checkpoint on disk (None: none yet), for the message of a
+        # checkpoint whose write fails
+        self._last_ck_time: float | None = None
         show = sys.stderr.isatty() if progress is None else progress
         self.progress = Progress(enabled=show and self.rank == 0,
                                  status_file=status_file if self.rank == 0 else None)
@@ -121,6 +121,7 @@ class Simulation:
             args += ["-log", "none"]
         else:
             args += ["-log", log]
+        self._lmp_args = args
         self.lmp = _lammps.lammps(cmdargs=args, comm=self.comm)
         self.lammps_version = str(self.lmp.version())
 
@@ -171,7 +172,7 @@ class Simulation:
         if self.out_dir is not None:
             data = self.out_dir / "initial.data"
             if self.rank == 0:
-                (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
+                files.atomic_write_text(self.out_dir / "scene.toml", self.scene.to_toml())
                 write_data(grains, data, title=f"chute-study {self.scene.name}")
             self.comm.Barrier()
             self.commands(setup_commands(self.scene, data))
@@ -184,8 +185,8 @@ class Simulation:
         if not restart.is_file():
             raise SceneError(f"start_from: restart file {restart} not found")
         if self.out_dir is not None and self.rank == 0:
-            (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
-            (self.out_dir / "started_from.txt").write_text(str(restart.resolve()) + "\n")
+            files.atomic_write_text(self.out_dir / "scene.toml", self.scene.to_toml())
+            files.atomic_write_text(self.out_dir / "started_from.txt", str(restart.resolve()) + "\n")
         if restart.suffix == ".npz":  # a compact state (study/state.py)
             self._start_from_state(restart)
         else:
@@ -248,20 +249,32 @@ class Simulation:
         self.command("dump_modify grains pad 12 sort id")
 
     def _resume(self) -> None:
-        ckpt = latest_checkpoint(self.out_dir)
+        """Continue from the newest intact checkpoint (`checkpoints.select`: damaged ones
+        are set aside, saying so). A restart that passes its record's checks but that
+        LAMMPS refuses (a record written before records kept digests) is set aside too,
+        and the next older checkpoint is read in a fresh LAMMPS instance."""
+        ckpt = self._select_checkpoint()
         if ckpt is None:
             raise SceneError(f"--resume: no complete checkpoint in {self.out_dir / CHECKPOINT_DIR}; "
                              f"run without --resume to start afresh")
         saved = self.out_dir / "scene.toml"
-        self._saved_window_steps = None
-        if saved.is_file():
-            old = load_scene(saved)
+        old = load_scene(saved) if saved.is_file() else None
+        if old is not None:
             check_resumable(old, self.scene)
+        while True:
+            self.command(f"log {self.out_dir / 'log.lammps'} append")
+            try:
+                self.commands(resume_commands(self.scene, ckpt["restart"]))
+                break
+            except LammpsError as exc:
+                if not exc.command.startswith("read_restart "):
+                    raise
+                ckpt = self._refused_restart(ckpt, exc)
+        self._saved_window_steps = None
+        if old is not None:
             # the window length a checkpoint written before it kept its own was using
             self._saved_window_steps = (_steady_window_steps(old) if ckpt.get("steady_at") is not None
                                         else _window_steps(old))
-        self.command(f"log {self.out_dir / 'log.lammps'} append")
-        self.commands(resume_commands(self.scene, ckpt["restart"]))
         self.step = int(self.lmp.extract_global("ntimestep"))
         if self.step != ckpt["step"]:
             raise RunError(f"restart file {ckpt['restart']} is at step {self.step}, "
@@ -276,10 +289,55 @@ class Simulation:
         self.steady_at = ckpt.get("steady_at")
         self.steady_end_step = ckpt.get("steady_end_step")
         self._resume_record = ckpt
+        self._last_ck_time = float(ckpt.get("time", self.time))
         if self.rank == 0:
-            (self.out_dir / "scene.toml").write_text(self.scene.to_toml())
+            files.atomic_write_text(self.out_dir / "scene.toml", self.scene.to_toml())
         if self.scene.output.dump_every:
             self._add_dump()
+
+    def _select_checkpoint(self) -> dict | None:
+        """`checkpoints.select` on rank 0 (which prints), its record on every rank; None
+        when the directory holds no checkpoint at all."""
+        rec, err = None, None
+        if self.rank == 0:
+            try:
+                if checkpoints.records(self.out_dir):
+                    rec = checkpoints.select(self.out_dir, say=lambda line: print(line, flush=True))
+            except DamagedFile as exc:
+                err = exc
+        rec, err = self.comm.bcast((rec, err), root=0)
+        if err is not None:
+            raise err
+        return rec
+
+    def _refused_restart(self, ckpt: dict, exc: LammpsError) -> dict:
+        """Set aside a checkpoint whose restart LAMMPS cannot read, start a fresh LAMMPS
+        instance, and return the next intact checkpoint (DamagedFile when none is left)."""
+        why = exc.message.strip().splitlines()[0] if exc.message.strip() else "read_restart failed"
+        line = (f"chute: the checkpoint at t = {float(ckpt.get('time', 0.0)):g} "
+                f"({Path(ckpt['restart']).name}) is damaged: LAMMPS cannot read it ({why})")
+        if self.rank == 0:
+            moved = checkpoints.set_aside(self.out_dir, ckpt)
+            line += f"; set aside as {', '.join(moved)}"
+        self.comm.Barrier()
+        self.lmp.close()
+        self.lmp = _lammps.lammps(cmdargs=self._lmp_args, comm=self.comm)
+        self._history = []
+        try:
+            nxt = self._select_checkpoint()
+        except DamagedFile:
+            if self.rank == 0:
+                print(line + "; no older checkpoint is left", flush=True)
+            raise
+        if nxt is None:
+            if self.rank == 0:
+                print(line + "; no older checkpoint is left", flush=True)
+            raise DamagedFile(self.out_dir / CHECKPOINT_DIR, "no intact checkpoint to resume from",
+                              "start the run again in another --out (its outputs so far stay here)")
+        if self.rank == 0:
+            print(line + f"; using the one at t = {float(nxt.get('time', 0.0)):g}", flush=True)
+            checkpoints.rewrite_latest(self.out_dir, nxt)
+        return nxt
 
     # -- samplers --------------------------------------------------------------------
     def _default_samplers(self) -> list:
@@ -346,8 +404,7 @@ class Simulation:
             return
         state = None
         if self.rank == 0:
-            with np.load(path, allow_pickle=False) as z:
-                state = {k: z[k] for k in z.files}
+            state = files.load_npz(path, "samplers' state")  # checked by checkpoints.select
         for i, smp in enumerate(self.samplers):
             mine = None
             if self.rank == 0:
@@ -356,13 +413,38 @@ class Simulation:
                         and self._saved_window_steps is not None):
                     mine["fs_nw"] = self._saved_window_steps
             smp.load_state_dict(mine)
-            if self.out_dir is not None and self.rank == 0 and hasattr(smp, "truncate_outputs"):
+            if self._rewrites_output(smp):
+                smp.rewrite_output()
+                smp.flush(self.out_dir)  # at once: every row is in the state
+            elif self.out_dir is not None and self.rank == 0 and hasattr(smp, "truncate_outputs"):
                 smp.truncate_outputs(self.out_dir, self.step)
             target = self.steady_window_steps if self.steady_at is not None else self.window_steps
             if hasattr(smp, "rebase") and smp.window_steps != target:
                 # sampling.window (or run.steady_window) changed on resume: the window in
                 # progress closes here and windows of the new length start
                 smp.rebase(self.step, window_steps=target)
+
+    def _rewrites_output(self, smp) -> bool:
+        """Whether a sampler that can rewrite its output whole (`rewrite_output`) must:
+        its file is missing, unreadable or lacks rows the checkpoint expects. Rank 0
+        looks (setting a damaged file aside, saying so) and every rank learns it."""
+        if self.out_dir is None or not hasattr(smp, "rewrite_output"):
+            return False
+        why = None
+        if self.rank == 0:
+            name, _ = smp.output_record()
+            exp = (self._resume_record.get("outputs") or {}).get(name)
+            path = self.out_dir / name
+            if exp is not None:
+                try:
+                    why = checkpoints.output_problem(path, exp)
+                except DamagedFile as exc:
+                    why = f"{name}: {exc.reason}"
+                if why:
+                    note = (f"; set aside as {checkpoints.set_aside_output(path)}"
+                            if path.is_file() else "")
+                    print(f"chute: {why}{note}; rewritten from the checkpoint's rows", flush=True)
+        return bool(self.comm.bcast(why, root=0))
 
     # -- per-atom data -------------------------------------------------------------
     def _gather_local(self, name: str) -> np.ndarray:
@@ -616,43 +698,116 @@ class Simulation:
         return (self.step // ck_every + 1) * ck_every
 
     def checkpoint(self) -> Path | None:
-        """Write a restart file, the samplers' state and their outputs; then the record."""
+        """Write a checkpoint: the restart file, the outputs, the samplers' state, then the
+        record that names them (`study.checkpoints`: each file complete and fsynced
+        before the record, which keeps their sizes and sha256, is atomically replaced).
+
+        A write the filesystem refuses (full disk) raises WriteFailed on every rank,
+        having removed this checkpoint's unnamed files: the previous checkpoint and the
+        outputs it names are intact, and --resume continues from it. Close the
+        Simulation then (its samplers may hold rows the files do not)."""
         if self.out_dir is None:
             return None
         self._next_ck = self._following_checkpoint_step()
         ck = self.out_dir / CHECKPOINT_DIR
-        restart = ck / f"restart.{self.step}"
-        self.command(f"write_restart {restart}")
+        names = checkpoints.fresh_names(self.out_dir, self.step) if self.rank == 0 else None
+        restart_name, sampler_name = self.comm.bcast(names, root=0)
+        restart, sampler_file = ck / restart_name, ck / sampler_name
+        tmp_restart = ck / f".{restart_name}.tmp"
+        what = f"the checkpoint at t = {self.time:g}"
+        try:
+            self.command(f"write_restart {tmp_restart}")
+        except LammpsError as exc:  # LAMMPS could not create or write the file
+            if self.rank == 0:
+                tmp_restart.unlink(missing_ok=True)
+            raise WriteFailed(tmp_restart, exc.message.strip().splitlines()[0], what,
+                              self._intact_note()) from None
+        err = None
+        if self.rank == 0:
+            try:
+                files.finish(tmp_restart, "restart")
+            except OSError as exc:
+                err = exc
+        self._fail_if(err, what, [tmp_restart])
         # outputs first, then the samplers' state: the state then records the files as
         # they are now, so a resume from this checkpoint keeps every row written so far
         # (with the state taken first, a resume truncated the files back to the previous
         # checkpoint and rewrote the difference at its next flush)
-        for smp in self.samplers:
-            smp.flush(self.out_dir)
+        try:
+            for smp in self.samplers:
+                smp.flush(self.out_dir)
+        except OSError as exc:  # rank 0 writes: the file is as the previous flush left it
+            err = exc
+        self._fail_if(err, what, [tmp_restart])
         state = samplers_state(self.samplers)  # collective
         if self.rank != 0:
             state = {}
         cpu = self.cpu_seconds()  # collective
         sampling = self.sampling_cpu_seconds()  # collective
+        recorded = False
         if self.rank == 0:
-            sampler_file = None
-            if state:
-                sampler_file = ck / f"sampler.{self.step}.npz"
-                tmp = ck / f".sampler.{self.step}.tmp.npz"
-                np.savez(tmp, **state)
-                os.replace(tmp, sampler_file)
-            # file names relative to the checkpoint directory: the run directory may move
-            record = {"step": self.step, "time": self.time, "restart": restart.name,
-                      "sampler": sampler_file.name if sampler_file else None,
-                      "wall_seconds": self._wall, "cpu_seconds": cpu, "mpi_ranks": self.size,
-                      "outcome": self.outcome, "sampling_cpu_seconds": sampling,
-                      "sampling_cpu_since": self._sampling_since,
-                      "steady_at": self.steady_at, "steady_end_step": self.steady_end_step}
-            _atomic_write(ck / "latest.json", json.dumps(record, indent=1))
-            self._write_run_info(cpu, sampling)
-            _prune_checkpoints(ck, keep=KEEP_CHECKPOINTS)
+            try:
+                files.publish(tmp_restart, restart, sync_dir=False)
+                digests = {restart_name: files.digest(restart)}
+                if state:
+                    files.atomic_savez(sampler_file, state, site="sampler")
+                    digests[sampler_name] = files.digest(sampler_file)
+                files.fsync_dir(ck)
+                # file names relative to the checkpoint directory: the run directory may move
+                record = {"step": self.step, "time": self.time, "restart": restart_name,
+                          "sampler": sampler_name if state else None,
+                          "wall_seconds": self._wall, "cpu_seconds": cpu, "mpi_ranks": self.size,
+                          "outcome": self.outcome, "sampling_cpu_seconds": sampling,
+                          "sampling_cpu_since": self._sampling_since,
+                          "steady_at": self.steady_at, "steady_end_step": self.steady_end_step,
+                          "files": digests, "outputs": self._outputs_record()}
+                checkpoints.write_record(self.out_dir, record)
+                recorded = True
+                self._write_run_info(cpu, sampling)
+                checkpoints.prune(self.out_dir, keep=KEEP_CHECKPOINTS)
+            except OSError as exc:
+                err = exc
+            if err is not None and recorded:
+                self._last_ck_time = self.time  # its record is on disk: it is the one to resume
+        self._fail_if(err, what, [] if recorded else [tmp_restart, restart, sampler_file])
+        self._last_ck_time = self.time
         self.comm.Barrier()
         return restart
+
+    def _outputs_record(self) -> dict:
+        """What a checkpoint taken now expects in each output (rank 0): the record
+        coordinate, its last value on disk, the rows (`output_record` of a sampler), and
+        the file's size now."""
+        out = {}
+        for smp in self.samplers:
+            if not hasattr(smp, "output_record"):
+                continue
+            name, exp = smp.output_record()
+            path = self.out_dir / name
+            out[name] = {**exp, "size": path.stat().st_size if path.is_file() else None}
+        return out
+
+    def _intact_note(self) -> str:
+        if self._last_ck_time is None:
+            return ("no checkpoint was written before it: free space (or mend the disk) and run "
+                    "again; --resume starts afresh")
+        return (f"the checkpoint at t = {self._last_ck_time:g} and the outputs written with it are "
+                f"intact: free space (or mend the disk) and continue with --resume")
+
+    def _fail_if(self, err: BaseException | None, what: str, cleanup: list[Path]) -> None:
+        """Every rank learns rank 0's write error `err`; if there is one, this
+        checkpoint's unnamed files `cleanup` are removed and WriteFailed raised."""
+        if self.size > 1:
+            err = self.comm.bcast(err, root=0)
+        if err is None:
+            return
+        if self.rank == 0:
+            for p in cleanup:
+                Path(p).unlink(missing_ok=True)
+        if not isinstance(err, OSError):
+            raise err
+        raise WriteFailed(err.filename or self.out_dir, err.strerror or str(err), what,
+                          self._intact_note()) from None
 
     def cpu_seconds(self) -> float:
         """CPU seconds received by all ranks since step 0 of this run (collective).
@@ -684,7 +839,7 @@ class Simulation:
             "outcome": self.outcome, "chute_study": __version__, "lammps": self.lammps_version,
             **self._fidelity,
         }
-        _atomic_write(self.out_dir / "run_info.json", json.dumps(info, indent=1))
+        files.atomic_write_json(self.out_dir / "run_info.json", info)
 
     def finish(self) -> None:
         """Flush every output (a final checkpoint when writing to disk)."""
@@ -741,35 +896,6 @@ def fidelity_info(scene) -> dict[str, str]:
     from .fidelity import expected_error, level_name
 
     return {"fidelity_level": level_name(scene), "fidelity_note": expected_error(scene)}
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name("." + path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def latest_checkpoint(out_dir: str | Path) -> dict | None:
-    """The newest complete checkpoint record of a run directory, or None."""
-    rec = Path(out_dir) / CHECKPOINT_DIR / "latest.json"
-    if not rec.is_file():
-        return None
-    d = json.loads(rec.read_text())
-    ck = rec.parent
-    d["restart"] = str(ck / Path(d["restart"]).name)
-    if d.get("sampler"):
-        d["sampler"] = str(ck / Path(d["sampler"]).name)
-    if not Path(d["restart"]).is_file():
-        return None
-    return d
-
-
-def _prune_checkpoints(ck: Path, keep: int) -> None:
-    steps = sorted(int(p.name.split(".")[1]) for p in ck.glob("restart.*") if p.name.split(".")[1].isdigit())
-    for s in steps[:-keep]:
-        for p in (ck / f"restart.{s}", ck / f"sampler.{s}.npz"):
-            if p.exists():
-                p.unlink()
 
 
 #: Sections a resumed run may change (how long to run, how to stop, logging, dumps).
