@@ -17,11 +17,12 @@ def figures_main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("path", type=Path, help="run directory (fields.nc, timeseries.nc) or sweep directory")
     ap.add_argument("--out", type=Path, default=None, help="output directory (default PATH/figures)")
     args = ap.parse_args(argv)
+    from ._common import DamagedFile
     from .figures import draw_figures, draw_overview, write_index
     try:
         overview = draw_overview(args.path, args.out)
         figs = draw_figures(args.path, args.out)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, DamagedFile) as exc:
         print(f"chute figures: {exc}", file=sys.stderr)
         return 2
     for p in figs:
@@ -43,10 +44,11 @@ def report_main(argv: Sequence[str] | None = None) -> int:
         "Write report.md: every number of the paper (targets.toml) beside ours, with errors."))
     ap.add_argument("sweep_dir", type=Path, help="sweep directory (or a single run directory)")
     args = ap.parse_args(argv)
+    from ._common import DamagedFile
     from .report import write_report
     try:
         path = write_report(args.sweep_dir)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, DamagedFile) as exc:
         print(f"chute report: {exc}", file=sys.stderr)
         return 2
     print(path)

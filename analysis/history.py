@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import TIME, run_holder, steady_windows, steady_windows_note
+from ._common import TIME, DamagedFile, run_holder, steady_windows, steady_windows_note
 from .campaign import _level
 from .compare import _chain
 from .summary import (TIMESERIES_FILE, RunData, _attr_float, growth_rate, kinetic_energy_series, load_run,
@@ -262,5 +262,9 @@ def main(argv=None) -> int:
         p.exit(2, f"chute history: no {TIMESERIES_FILE} in {', '.join(args.runs)} (nor in "
                   f"their subdirectories): give a run or sweep directory\n")
     for k, d in enumerate(runs):
-        print(("\n" if k else "") + history_text(load_run(d), args.every, args.last, args.chain))
+        try:
+            run = load_run(d)
+        except DamagedFile as exc:
+            p.exit(2, f"chute history: {exc}\n")
+        print(("\n" if k else "") + history_text(run, args.every, args.last, args.chain))
     return 0

@@ -18,8 +18,8 @@ import numpy as np
 import xarray as xr
 
 from . import bagnold, profiles, regimes, rheology
-from ._common import (TIME, Z0, attrs, steady_mean, steady_windows, upgrade_timeseries, width,
-                      window_weights)
+from ._common import (TIME, Z0, attrs, load_toml, open_netcdf, steady_mean, steady_windows,
+                      upgrade_timeseries, width, window_weights)
 from .stats import Estimate, block_trend, trend_aware_mean, window_estimates
 
 FIELDS_FILE = "fields.nc"
@@ -86,19 +86,20 @@ def find_runs(path: str | Path) -> list[Path]:
 
 
 def load_run(path: str | Path) -> RunData:
-    """Load a run directory (missing files give None / {}).
+    """Load a run directory (missing files give None / {}; a damaged fields.nc,
+    timeseries.nc or scene.toml raises `_common.DamagedFile` naming it).
 
     A timeseries.nc written before its dimension `time` was renamed to `t` is renamed
     on load (`upgrade_timeseries`), so every consumer sees `t`.
     """
     path = Path(path)
-    f = xr.load_dataset(path / FIELDS_FILE) if (path / FIELDS_FILE).exists() else None
-    t = xr.load_dataset(path / TIMESERIES_FILE) if (path / TIMESERIES_FILE).exists() else None
+    f = open_netcdf(path / FIELDS_FILE) if (path / FIELDS_FILE).exists() else None
+    t = open_netcdf(path / TIMESERIES_FILE) if (path / TIMESERIES_FILE).exists() else None
     if t is not None:
         t = upgrade_timeseries(t)
     scene = {}
     if (path / "scene.toml").exists():
-        scene = tomllib.loads((path / "scene.toml").read_text())
+        scene = load_toml(path / "scene.toml")
     elif f is not None and isinstance(f.attrs.get("scene"), str):
         try:
             scene = tomllib.loads(f.attrs["scene"])

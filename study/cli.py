@@ -26,7 +26,13 @@ from pathlib import Path
 from .console import say
 from . import signals
 from .resources import DataFileMissing
-from .errors import LammpsError, RunDirectoryBusy, RunError, RunInterrupted, SceneError, StartError
+from .errors import (DamagedFile, LammpsError, RunDirectoryBusy, RunError, RunInterrupted, SceneError,
+                     StartError, WriteFailed)
+from .files import is_write_failure
+
+#: exit code of a write the filesystem refused (full disk, quota, I/O error): what was
+#: written before (the previous checkpoint, completed outputs) is intact
+WRITE_FAILED = 7
 
 
 _print = say
@@ -115,7 +121,11 @@ def cmd_state(args) -> int:
         _print(f"compact state: {out} ({out.stat().st_size / 1e6:.2f} MB)")
         return 0
     if src.suffix == ".npz":
-        state = load_state(src)
+        try:
+            state = load_state(src)
+        except ValueError as err:  # missing, damaged or not a compact state
+            print(f"chute state: {err}", file=sys.stderr)
+            return 2
         default = src.with_name(f"{src.stem}-L{args.length:g}.npz")
     else:
         import tempfile
@@ -231,7 +241,13 @@ def _delegate(module: str, name: str = "main"):
     def cmd(args) -> int:
         import importlib
 
-        return getattr(importlib.import_module(module), name)(args.rest)
+        from analysis._common import DamagedFile
+
+        try:
+            return getattr(importlib.import_module(module), name)(args.rest)
+        except DamagedFile as exc:  # a run's damaged file: one line (main prints it)
+            print(f"chute {args.command}: {exc}", file=sys.stderr)
+            return 2
     return cmd
 
 
@@ -442,9 +458,12 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(["run"] + (argv or []))
     try:
         return int(args.func(args) or 0)
-    except (RunDirectoryBusy, StartError) as exc:
+    except (RunDirectoryBusy, StartError, DamagedFile) as exc:
         print(f"chute {args.command}: {exc}", file=sys.stderr)
         return 2
+    except WriteFailed as exc:
+        print(f"chute {args.command}: {exc}", file=sys.stderr)
+        return WRITE_FAILED
     except DataFileMissing as exc:  # a broken or partial install
         print(f"chute: {exc}", file=sys.stderr)
         return 2
@@ -467,6 +486,25 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `chute history RUN | head`: the reader has what it wanted
         _silence_stdout()
         return 141  # 128 + SIGPIPE, what the shell reports for a tool killed by the pipe
+    except OSError as exc:
+        if not is_write_failure(exc):
+            raise
+        # a write refused outside a run's checkpoint (an export, a report, a state)
+        print(f"chute {args.command}: cannot write {exc.filename or 'a file'} ({exc.strerror}); "
+              f"the files written before are intact: free space and run the command again",
+              file=sys.stderr)
+        return WRITE_FAILED
+    except Exception as exc:  # analysis' twin of DamagedFile (analysis imports no study)
+        if not _analysis_damaged(exc):
+            raise
+        print(f"chute {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _analysis_damaged(exc: BaseException) -> bool:
+    """`exc` is analysis._common.DamagedFile (only if analysis was loaded: it raises it)."""
+    common = sys.modules.get("analysis._common")
+    return common is not None and isinstance(exc, getattr(common, "DamagedFile", ()))
 
 
 def _silence_stdout() -> None:

@@ -27,14 +27,14 @@ stay byte for byte as they were.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import netcdf
+from . import files, netcdf
+from .console import say
 
 #: files copied as they are
 COPIED = ("scene.toml", "run_info.json", "complete.json", "start_source.json", "started_from.txt")
@@ -60,14 +60,37 @@ def compact_netcdf(src: Path, dst: Path, *, complevel: int = 4) -> Path:
         if var.ndim:
             e.update(zlib=True, complevel=complevel, shuffle=True)
     dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
+    tmp = files.tmp_path(dst)
     try:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=enc)
-        os.replace(tmp, dst)
+        files.finish(tmp, "export")
+        files.publish(tmp, dst)
+    except OSError as exc:  # e.g. a full disk; the netCDF library names no file
+        raise files.naming(exc, dst) from None
     finally:
         if tmp.exists():
             tmp.unlink()
     return dst
+
+
+def _copy(src: Path, dst: Path) -> None:
+    """shutil.copy2, durably and atomically (an interrupted export leaves no half file)."""
+    files.atomic_write_bytes(dst, src.read_bytes(), site="export")
+    shutil.copystat(src, dst)
+
+
+#: keys of a checkpoint record that describe the run directory's own files (sizes,
+#: checksums, the outputs' rows): not exported (state.json describes the state)
+LOCAL_KEYS = ("files", "outputs", "_record")
+
+
+def public_record(rec: dict) -> dict:
+    """A checkpoint record as state.json keeps it: file names relative, no local keys."""
+    out = {k: v for k, v in rec.items() if k not in LOCAL_KEYS}
+    for key in ("restart", "sampler"):
+        if out.get(key):
+            out[key] = Path(out[key]).name
+    return out
 
 
 def _read_json(path: Path) -> dict | None:
@@ -77,9 +100,29 @@ def _read_json(path: Path) -> dict | None:
         return None
 
 
+def check_point(src: Path) -> None:
+    """Read what `export_point` will export from run directory `src`, raising
+    DamagedFile (or SceneError) for a damaged file before anything is written."""
+    from .checkpoints import records, select
+    from .scene import load_scene
+
+    src = Path(src)
+    if not (src / "scene.toml").is_file():
+        return
+    load_scene(src / "scene.toml")
+    for name in COMPRESSED:
+        if (src / name).is_file():
+            netcdf.read(src / name)
+    if records(src):
+        rec = select(src, read_only=True, say=lambda _line: None)
+        if rec.get("sampler"):
+            files.load_npz(rec["sampler"], "samplers' state")
+
+
 def export_point(src: Path, dst: Path) -> dict[str, Any]:
     """Export one run directory `src` into `dst`; returns its status row."""
-    from .state import compact_run
+    from .scene import load_scene
+    from .state import compact_from_restart, newest_restart
 
     src, dst = Path(src), Path(dst)
     row: dict[str, Any] = {"name": src.name, "files": []}
@@ -100,7 +143,7 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         final = before is not None and ck is not None and before.get("step") == ck.get("step")
     for name in COPIED:
         if (src / name).is_file():
-            shutil.copy2(src / name, dst / name)
+            _copy(src / name, dst / name)
             row["files"].append(name)
     _add_fidelity(dst)
     for name in COMPRESSED:
@@ -110,8 +153,12 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
     if final:
         row["files"] += ["state.npz", "state.json"] + ([SAMPLER_STATE] if (dst / SAMPLER_STATE).is_file() else [])
     elif ck is not None:
-        compact_run(src, dst / "state.npz")
-        (dst / "state.json").write_text(json.dumps(ck, indent=1) + "\n")
+        # the newest intact checkpoint (a damaged newer one is passed over, saying so)
+        restart, ck = newest_restart(src, say=say)
+        ck = public_record(ck)
+        compact_from_restart(restart, load_scene(src / "scene.toml"), dst / "state.npz",
+                             time=ck.get("time"), step=ck.get("step"), site="export")
+        files.atomic_write_json(dst / "state.json", ck, site="export")
         row["files"] += ["state.npz", "state.json"]
         if _export_sampler_state(src, ck, dst / SAMPLER_STATE):
             row["files"].append(SAMPLER_STATE)
@@ -158,7 +205,7 @@ def _add_fidelity(dst: Path) -> None:
     if "fidelity_note" in info and info["fidelity_note"] != now["fidelity_note"]:
         info.setdefault("fidelity_note_at_run", info["fidelity_note"])
     info.update(now)
-    (dst / "run_info.json").write_text(json.dumps(info, indent=1))
+    files.atomic_write_text(dst / "run_info.json", json.dumps(info, indent=1), site="export")
 
 
 def _export_sampler_state(src: Path, ck: dict, out: Path) -> bool:
@@ -170,14 +217,11 @@ def _export_sampler_state(src: Path, ck: dict, out: Path) -> bool:
         if out.exists():
             out.unlink()
         return False
-    with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
+    arrays = files.load_npz(path, "samplers' state")
     # the partial window's sums (4.4 MB for the paper's grid) as float32, like the
     # exported fields: 7 digits, far below the statistical error of a window's mean
     arrays = {k: v.astype(np.float32) if k.endswith(":fs_acc") else v for k, v in arrays.items()}
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, out)
+    files.atomic_savez(out, arrays, compressed=True, site="export")
     return True
 
 
@@ -271,13 +315,15 @@ def export_sweep(root: Path, out: Path, names: list[str]) -> list[dict[str, Any]
     root, out = Path(root), Path(out)
     if root.resolve() == out.resolve():
         raise ValueError(f"--export {out}: the export directory must differ from the sweep's")
+    for n in names:  # a damaged file stops the export before anything is written
+        check_point(root / n)
     out.mkdir(parents=True, exist_ok=True)
     rows = [export_point(root / n, out / n) for n in names]
     kept = [r["name"] for r in rows if r["state"] != "not started"]
-    (out / "points.txt").write_text("".join(f"{n}\n" for n in kept))
-    (out / STATUS_FILE).write_text(
+    files.atomic_write_text(out / "points.txt", "".join(f"{n}\n" for n in kept), site="export")
+    files.atomic_write_text(out / STATUS_FILE, 
         f"# Status of the sweep exported from `{root}`\n\n"
         "Written by `chute sweep --collect DIR --export OUT`; `state.npz` is each point's "
         "newest checkpoint as a compact state (`chute run --start-from`).\n\n"
-        + status_table(rows))
+        + status_table(rows), site="export")
     return rows

@@ -26,16 +26,15 @@ average less than its window).
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import netcdf
+from . import checkpoints, files, netcdf
 from .errors import SceneError
-from .export import COMPRESSED, COPIED, SAMPLER_STATE
+from .export import COMPRESSED, COPIED, SAMPLER_STATE, public_record
 
 #: provenance of a restored run directory
 RESTORED = "restored.json"
@@ -49,13 +48,38 @@ def _holds_run(d: Path) -> bool:
     return (d / CHECKPOINT_DIR / "latest.json").is_file() or is_complete(d)
 
 
-def _widen(src: Path, dst: Path) -> None:
+def _widened(src: Path):
     """A float32 export file back as float64 data (the schema a live run appends to)."""
     ds = netcdf.read(src).load()
     for name, var in ds.data_vars.items():
         if var.dtype == np.float32:
             ds[name] = var.astype(np.float64)
-    netcdf.write_atomic(ds, dst)
+    return ds
+
+
+def _load_point(src: Path) -> dict[str, Any]:
+    """Everything `restore_point` needs from export point `src`, read and checked before
+    anything is written: SceneError or DamagedFile naming a missing or damaged file."""
+    from .errors import DamagedFile
+    from .scene import load_scene
+    from .state import load_state
+
+    for name in ("scene.toml", "state.npz", "state.json"):
+        if not (src / name).is_file():
+            raise SceneError(f"chute restore: {src} has no {name}: restore from a point of a "
+                             f"`chute sweep --collect DIR --export OUT` directory")
+    record = files.read_json(src / "state.json")
+    if not isinstance(record, dict) or "step" not in record or "time" not in record:
+        raise DamagedFile(src / "state.json", "not a checkpoint record (no step or time)")
+    scene = load_scene(src / "scene.toml")
+    try:
+        state = load_state(src / "state.npz")
+    except ValueError as exc:
+        raise DamagedFile(src / "state.npz", str(exc).replace(f"{src / 'state.npz'} ", "", 1)) from None
+    saved = (files.load_npz(src / SAMPLER_STATE, "samplers' state")
+             if (src / SAMPLER_STATE).is_file() else None)
+    outputs = {name: _widened(src / name) for name in COMPRESSED if (src / name).is_file()}
+    return {"record": record, "scene": scene, "state": state, "saved": saved, "outputs": outputs}
 
 
 def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
@@ -66,29 +90,22 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
             run, or a steady-state window in progress cannot be restored.
     """
     from .build import FLOWING
-    from .scene import load_scene
     from .simulation import CHECKPOINT_DIR, Simulation, sampler_state_of, samplers_state
-    from .state import load_state
 
     src, dst = Path(src), Path(dst)
-    for name in ("scene.toml", "state.npz", "state.json"):
-        if not (src / name).is_file():
-            raise SceneError(f"chute restore: {src} has no {name}: restore from a point of a "
-                             f"`chute sweep --collect DIR --export OUT` directory")
     if _holds_run(dst):
         raise SceneError(f"chute restore: {dst} already holds a run; continue it with "
                          f"`chute run --resume`, or restore into another directory")
-    record = json.loads((src / "state.json").read_text())
+    point = _load_point(src)
+    record, scene, state, saved = point["record"], point["scene"], point["state"], point["saved"]
     step = int(record["step"])
-    exact = (src / SAMPLER_STATE).is_file()
+    exact = saved is not None
     if not exact and record.get("steady_at") is not None and not (src / "complete.json").is_file():
         raise SceneError(f"chute restore: {src} was averaging its steady-state window at "
                          f"t = {record['time']:g} and its export has no {SAMPLER_STATE} (exported "
                          f"before chute-study kept it): the window in progress cannot be restored. "
                          f"Start a new run from its state instead: chute run {src / 'scene.toml'} "
                          f"--start-from {src / 'state.npz'}")
-    scene = load_scene(src / "scene.toml")
-    state = load_state(src / "state.npz")
     if int(state["step"]) != step:
         raise SceneError(f"chute restore: {src}/state.npz is at step {int(state['step'])} but "
                          f"state.json says {step}: re-export the point")
@@ -98,39 +115,47 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
     ck.mkdir(parents=True, exist_ok=True)
     for name in COPIED:
         if (src / name).is_file():
-            shutil.copy2(src / name, dst / name)
-    for name in COMPRESSED:
-        if (src / name).is_file():
-            _widen(src / name, dst / name)
+            files.atomic_write_bytes(dst / name, (src / name).read_bytes())
+            shutil.copystat(src / name, dst / name)
+    for name, ds in point["outputs"].items():
+        netcdf.write_atomic(ds, dst / name)
 
     with Simulation(scene, out_dir=None, start_from=src / "state.npz", progress=False) as sim:
         sim.command(f"reset_timestep {step}")
         sim.step = step
         ts, fs = sim.samplers
         if exact:
-            with np.load(src / SAMPLER_STATE, allow_pickle=False) as z:
-                saved = {k: z[k] for k in z.files}
             for i, smp in enumerate(sim.samplers):
                 smp.load_state_dict(sampler_state_of(saved, i))
         else:
-            ts.load_rows(netcdf.read(dst / "timeseries.nc"), through_step=step)
+            ts.load_rows(point["outputs"]["timeseries.nc"], through_step=step)
             flushed = -1
-            if (dst / "fields.nc").is_file():
-                windows = netcdf.read(dst / "fields.nc")["window"].values
+            if "fields.nc" in point["outputs"]:
+                windows = point["outputs"]["fields.nc"]["window"].values
                 flushed = int(windows.max()) if windows.size else -1
             fs.continue_after(flushed, step)
         ts.reanchor_distance(mean_x)
         out = samplers_state(sim.samplers)
-        sim.command(f"write_restart {ck / f'restart.{step}'}")
-    np.savez(ck / f"sampler.{step}.npz", **out)
-    rec = dict(record, restart=f"restart.{step}", sampler=f"sampler.{step}.npz")
-    (ck / "latest.json").write_text(json.dumps(rec, indent=1))
+        outputs = {}
+        for smp in sim.samplers:
+            name, exp = smp.output_record()
+            outputs[name] = {**exp, "size": (dst / name).stat().st_size if (dst / name).is_file() else None}
+        restart, sampler = f"restart.{step}", f"sampler.{step}.npz"
+        tmp = ck / f".{restart}.tmp"
+        sim.command(f"write_restart {tmp}")
+    files.finish(tmp, "restart")
+    files.publish(tmp, ck / restart)
+    files.atomic_savez(ck / sampler, out, site="sampler")
+    rec = dict(public_record(record), restart=restart, sampler=sampler,
+               files={restart: files.digest(ck / restart), sampler: files.digest(ck / sampler)},
+               outputs=outputs)
+    checkpoints.write_record(dst, rec)
     info = {"from": str(src.resolve()), "time": record.get("time"), "step": step,
             "samplers": "exact" if exact else
             f"rebuilt from the export's netCDF files (no {SAMPLER_STATE}): the window in "
             f"progress was lost and the windows restart at this step",
             "contact_histories": "rebuilt (start from zero)"}
-    (dst / RESTORED).write_text(json.dumps(info, indent=1) + "\n")
+    files.atomic_write_json(dst / RESTORED, info)
     return info
 
 
@@ -145,6 +170,9 @@ def restore_sweep(src: str | Path, dst: str | Path) -> list[tuple[str, str]]:
     points = sorted(p for p in src.iterdir() if p.is_dir() and (p / "state.npz").is_file())
     if not points:
         raise SceneError(f"chute restore: {src} holds no exported point (no */state.npz)")
+    for p in points:  # a damaged point stops the restore before anything is written
+        if not _holds_run(dst / p.name):
+            _load_point(p)
     dst.mkdir(parents=True, exist_ok=True)
     done = []
     for p in points:
@@ -156,7 +184,7 @@ def restore_sweep(src: str | Path, dst: str | Path) -> list[tuple[str, str]]:
         done.append((p.name, f"restored at t = {float(info['time']):g}"))
     listed = src / POINTS_FILE
     if listed.is_file() and not (dst / POINTS_FILE).is_file():
-        shutil.copy2(listed, dst / POINTS_FILE)
+        files.atomic_write_bytes(dst / POINTS_FILE, listed.read_bytes())
     return done
 
 

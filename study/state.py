@@ -27,12 +27,12 @@ its positions and velocities.
 
 from __future__ import annotations
 
-import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from . import files
 from .build import FLOWING, Grains, preamble_commands, write_data
 from .scene import Scene, load_scene
 
@@ -43,22 +43,41 @@ FORMAT = "chute-study compact state 1"
 SEAM_OVERLAP = 1.0e-3
 
 
-def newest_restart(run_dir: Path) -> tuple[Path, dict]:
-    """The newest checkpoint restart of a run directory and its record."""
-    rec = json.loads((Path(run_dir) / "checkpoints" / "latest.json").read_text())
-    return Path(run_dir) / "checkpoints" / rec["restart"], rec
+def newest_restart(run_dir: Path, say=print) -> tuple[Path, dict]:
+    """The newest intact checkpoint restart of a run directory and its record
+    (`checkpoints.select`, read only: a damaged newer one is passed over, saying so with
+    `say`, and left in place). DamagedFile when none is intact."""
+    from .checkpoints import records, select
+    from .errors import DamagedFile
+
+    if not records(run_dir):
+        raise DamagedFile(Path(run_dir) / "checkpoints" / "latest.json",
+                          "missing or unreadable: no checkpoint record")
+    rec = select(run_dir, say=say, read_only=True)
+    rec.pop("_record", None)
+    return Path(rec["restart"]), {**rec, "restart": Path(rec["restart"]).name,
+                                  "sampler": Path(rec["sampler"]).name if rec.get("sampler") else None}
 
 
 def compact_from_restart(restart: Path, scene: Scene, out: Path, *, time: float | None = None,
-                         step: int | None = None) -> Path:
-    """Read a restart file in a serial LAMMPS and write its grains as a compact state."""
+                         step: int | None = None, site: str = "state") -> Path:
+    """Read a restart file in a serial LAMMPS and write its grains as a compact state
+    (durably and atomically: a failed write leaves `out` as it was; `site` names the
+    write for the test hook of `study.files`). DamagedFile when LAMMPS cannot read it."""
     from . import _lammps
     from mpi4py import MPI
 
+    from .errors import DamagedFile
+
     lmp = _lammps.lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"], comm=MPI.COMM_SELF)
     try:
-        for c in preamble_commands(scene) + [f"read_restart {restart}"]:
+        for c in preamble_commands(scene):
             lmp.command(c)
+        try:
+            lmp.command(f"read_restart {restart}")
+        except Exception as exc:  # the lammps module raises plain Exception
+            why = (str(exc).strip().splitlines() or ["read_restart failed"])[0]
+            raise DamagedFile(restart, f"LAMMPS cannot read it as a restart file ({why})") from None
         n = int(lmp.extract_setting("nlocal"))
         get = lambda k: np.array(lmp.numpy.extract_atom(k)[:n], copy=True)  # noqa: E731
         ids, typ, x, v, w, r = (get(k) for k in ("id", "type", "x", "v", "omega", "radius"))
@@ -68,25 +87,24 @@ def compact_from_restart(restart: Path, scene: Scene, out: Path, *, time: float 
     order = np.argsort(ids)
     box = np.array([boxlo[0], boxhi[0], boxlo[1], boxhi[1], boxlo[2], boxhi[2]], dtype=float)
     out = Path(out)
-    np.savez_compressed(out, format=FORMAT, ids=ids[order].astype(np.int32),
+    files.atomic_savez(out, compressed=True, site=site, arrays=dict(format=FORMAT, ids=ids[order].astype(np.int32),
                         type=typ[order].astype(np.int8), x=x[order], v=v[order].astype(np.float32),
                         omega=w[order].astype(np.float32), diameter=2.0 * r[order], box=box,
                         time=np.float64(time if time is not None else np.nan),
-                        step=np.int64(step if step is not None else -1), scene=scene.to_toml())
+                        step=np.int64(step if step is not None else -1), scene=scene.to_toml()))
     return out
 
 
-def compact_run(run_dir: Path, out: Path | None = None) -> Path:
-    """Compact state of a run directory's newest checkpoint (default DIR/state.npz)."""
+def compact_run(run_dir: Path, out: Path | None = None, *, site: str = "state", say=print) -> Path:
+    """Compact state of a run directory's newest intact checkpoint (default DIR/state.npz)."""
     run_dir = Path(run_dir)
-    restart, rec = newest_restart(run_dir)
+    restart, rec = newest_restart(run_dir, say=say)
     scene = load_scene(run_dir / "scene.toml")
     return compact_from_restart(restart, scene, out or run_dir / "state.npz",
-                                time=rec.get("time"), step=rec.get("step"))
+                                time=rec.get("time"), step=rec.get("step"), site=site)
 
 
-#: the first bytes of every LAMMPS restart file after its length field (`write_restart`)
-RESTART_MAGIC = b"LammpS RestartT"
+from .checkpoints import RESTART_MAGIC  # noqa: E402  (the first bytes of a restart file)
 _HOW_TO_START = ("give a compact state (.npz: a committed results/*/theta_deg=*/state.npz, or "
                  "`chute state RUN_DIR` of a run) or a LAMMPS restart (a run's checkpoints/restart.N)")
 
@@ -94,14 +112,16 @@ _HOW_TO_START = ("give a compact state (.npz: a committed results/*/theta_deg=*/
 def load_state(path: Path) -> dict:
     """The arrays of a compact state; ValueError, naming the file, when it is not one
     (missing keys, a damaged or truncated archive, another format)."""
-    import zipfile
+    from .errors import DamagedFile
 
     try:
-        with np.load(path, allow_pickle=False) as z:
-            d = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        d = files.load_npz(path, "compact state")
+    except DamagedFile as exc:
+        why = exc.reason.split("(", 1)[-1].split(")")[0]  # the archive's own complaint
         raise ValueError(f"{path} cannot be read as a compact state (damaged or truncated "
-                         f".npz: {exc})") from None
+                         f".npz: {why})") from None
+    except OSError as exc:
+        raise ValueError(f"{path} cannot be read as a compact state ({exc.strerror})") from None
     if str(d.get("format", "")) != FORMAT:
         raise ValueError(f"{path} is not a chute-study compact state (format {d.get('format')!r})")
     missing = [k for k in ("ids", "type", "x", "v", "omega", "diameter", "box") if k not in d]
@@ -294,7 +314,8 @@ def move_above_surface(state: dict, index: np.ndarray) -> dict:
 
 
 def save_state(state: dict, path: Path) -> Path:
-    """Write a state dict (as `load_state` returns it) as a compact state."""
+    """Write a state dict (as `load_state` returns it) as a compact state (durably and
+    atomically)."""
     path = Path(path)
-    np.savez_compressed(path, **{k: state[k] for k in state})
+    files.atomic_savez(path, {k: state[k] for k in state}, compressed=True, site="state")
     return path

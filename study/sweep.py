@@ -52,9 +52,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import signals
+from . import files, signals
 from .console import say
-from .errors import RunInterrupted, SceneError
+from .errors import DamagedFile, RunInterrupted, SceneError
 from .scene import load_scene, parse_value
 
 POINTS_FILE = "points.txt"
@@ -165,7 +165,7 @@ def prepare(root: Path, points, start_from: Path | None = None,
             except SceneError as exc:
                 raise SceneError(f"{d}: {exc}") from None
         d.mkdir(exist_ok=True)
-        saved.write_text(scene.to_toml())
+        files.atomic_write_text(saved, scene.to_toml())
         if start_from is not None and not started:
             _write_start_state(Path(start_from) / name, d)
     # several commands may share a sweep directory (e.g. --chain from one of its complete
@@ -173,7 +173,7 @@ def prepare(root: Path, points, start_from: Path | None = None,
     listed = root / POINTS_FILE
     names = [n for n in listed.read_text().splitlines() if n.strip()] if listed.is_file() else []
     names += [n for n, _ in everything if n not in names]
-    listed.write_text("".join(f"{n}\n" for n in names))
+    files.atomic_write_text(listed, "".join(f"{n}\n" for n in names))
 
 
 def _check_start_sources(root: Path, points, source_root: Path) -> None:
@@ -200,11 +200,11 @@ def _write_start_state(src: Path, d: Path) -> None:
     from .state import compact_run, newest_restart
 
     _, rec = newest_restart(src)
-    compact_run(src, d / START_STATE)
+    compact_run(src, d / START_STATE, say=lambda _line: None)  # newest_restart said it
     done = _read_json(src / "complete.json") or {}
-    (d / START_SOURCE).write_text(json.dumps({
+    files.atomic_write_json(d / START_SOURCE, {
         "directory": str(src.resolve()), "time": rec.get("time"), "step": rec.get("step"),
-        "outcome": done.get("outcome", "unfinished")}, indent=1) + "\n")
+        "outcome": done.get("outcome", "unfinished")})
     say(f"chute sweep: {d.name}: starts from {src} at t = {float(rec.get('time', 0.0)):g} "
         f"({done.get('outcome', 'unfinished')})")
 
@@ -308,8 +308,9 @@ def _run_serial(root: Path, points, *, chain: bool, quiet: bool, chain_from: Pat
         resume = latest_checkpoint(d) is not None
         start = d / START_STATE if (d / START_STATE).is_file() else None
         if chain and previous is not None and not resume:
-            ck = latest_checkpoint(previous)
-            start = ck["restart"] if ck else None
+            from .state import newest_restart  # the newest intact one
+
+            start = newest_restart(previous)[0] if latest_checkpoint(previous) else None
         origin = ""
         if start is not None and not resume:
             origin = f" from {previous if chain else d / START_STATE}"
@@ -698,6 +699,8 @@ def collect(root: Path, export: Path | None = None) -> int:
 
         try:
             export_sweep(root, export, names)
+        except DamagedFile:
+            raise
         except ValueError as exc:
             raise SceneError(str(exc)) from None
         say(f"chute sweep: exported to {export} (status in {export / STATUS_FILE})")
