@@ -251,3 +251,41 @@ def test_an_average_to_target_errors_with_a_trend_is_dropped_and_detected_again(
     assert sim.rebased[0] == 600.0 and len(sim.rebased) >= 2
     assert sim.steady_at >= 800.0
     assert "not steady after all" in capsys.readouterr().out
+
+
+@pytest.mark.lammps
+def test_until_error_resumed_while_averaging_goes_on_to_its_targets(tmp_path, monkeypatch):
+    """A run stopped in the middle of its average to target errors resumes averaging
+    (no new detection) and stops once they are met, as an uninterrupted run does."""
+    from study import Simulation
+
+    _forced(monkeypatch)
+    sets = SETS + ["run.duration=6.0", "run.target_error.mu_w=1.0", "run.target_error.V_s=1.0",
+                   "run.target_error.kinetic_energy=1.0", "run.target_error.H_p=0"]
+    s = load_scene(None, sets)
+    out = tmp_path / "run"
+    every = s.sampling.every
+    sim = Simulation(s, out, progress=False)
+    try:
+        sim.run(1.5)  # what _run_until_steady does up to the detection, by hand
+        base = (sim.step // every) * every
+        sim.rebase_windows(base, window_steps=sim.steady_window_steps)
+        sim.steady_at, sim.steady_end_step = base * s.dt, s.steps(s.run.duration)
+        sim.run(0.5)  # averaging: then the machine goes down
+        sim.checkpoint()
+    finally:
+        sim.close()
+    rebased = []
+    real = Simulation.rebase_windows
+    monkeypatch.setattr(Simulation, "rebase_windows",
+                        lambda self, *a, **k: (rebased.append(a), real(self, *a, **k))[1])
+    rec = runner.run_scene(s, out, resume=True, progress=False)
+    assert rebased == []  # no second detection
+    assert rec["averaging_stop"] == "target errors met" and rec["time"] < s.run.duration - 0.5
+    assert rec["time"] - base * s.dt >= s.run.min_average - 1e-9
+    assert set(rec["target_errors"]) == {"mu_w", "kinetic_energy", "V_s"}
+    import xarray as xr
+
+    with xr.open_dataset(out / "fields.nc") as f:
+        assert float(f.attrs["steady_since"]) == pytest.approx(base * s.dt, abs=1e-9)
+        assert float(f.window_end.values[-1]) == pytest.approx(rec["time"], abs=1e-9)
