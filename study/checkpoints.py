@@ -300,11 +300,14 @@ def fresh_names(out_dir: str | Path, step: int) -> tuple[str, str]:
         k += 1
 
 
-def write_record(out_dir: str | Path, record: dict) -> None:
-    """ck.STEP.json, then latest.json: each durable and atomic (`study.files`)."""
+def write_record(out_dir: str | Path, record: dict, latest: bool | None = None) -> None:
+    """ck.STEP.json, then latest.json (`latest`: only the one, False: only the other),
+    each durable and atomic (`study.files`)."""
     ck = Path(out_dir) / CHECKPOINT_DIR
-    files.atomic_write_json(ck / record_name(record["step"]), record, site="record")
-    files.atomic_write_json(ck / LATEST, record, site="record")
+    if latest is not True:
+        files.atomic_write_json(ck / record_name(record["step"]), record, site="record")
+    if latest is not False:
+        files.atomic_write_json(ck / LATEST, record, site="record")
 
 
 def prune(out_dir: str | Path, keep: int = KEEP_CHECKPOINTS) -> None:

@@ -132,6 +132,7 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         row["state"] = "not started"
         return row
     dst.mkdir(parents=True, exist_ok=True)
+    files.remove_stale(dst)  # left by an export that was killed
     # a state exported before at the same step stays as it is: a complete point, or one
     # that has not run since (a run directory rebuilt by `chute restore` gives the same
     # grains, but its rebuilt box and samplers' x reference differ in the last digits, and
@@ -318,6 +319,7 @@ def export_sweep(root: Path, out: Path, names: list[str]) -> list[dict[str, Any]
     for n in names:  # a damaged file stops the export before anything is written
         check_point(root / n)
     out.mkdir(parents=True, exist_ok=True)
+    files.remove_stale(out)
     rows = [export_point(root / n, out / n) for n in names]
     kept = [r["name"] for r in rows if r["state"] != "not started"]
     files.atomic_write_text(out / "points.txt", "".join(f"{n}\n" for n in kept), site="export")

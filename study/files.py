@@ -19,9 +19,10 @@ Test hook. `CHUTE_FAIL_WRITE=SITE[:N][,SITE[:N]...]` in a process's environment 
 N-th durable write at SITE (every one without N) fail as a full disk does: the temporary
 file is cut to half its size and OSError(ENOSPC) is raised. SITE is one of `SITES`:
 "restart" (a checkpoint's LAMMPS restart), "netcdf" (timeseries.nc / fields.nc),
-"sampler" (a checkpoint's samplers' state), "record" (checkpoint records, run_info.json,
-complete.json, scene.toml), "export" (the files of `chute sweep --collect --export`)
-and "state" (a compact state, `chute state`).
+"sampler" (a checkpoint's samplers' state), "record" (a checkpoint's records:
+ck.STEP.json, then latest.json), "info" (run_info.json, complete.json, scene.toml and
+other small files), "export" (the files of `chute sweep --collect --export`) and "state"
+(a compact state, `chute state`).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from .errors import DamagedFile
 
 #: environment variable of the test hook (module docstring)
 FAULT_ENV = "CHUTE_FAIL_WRITE"
-SITES = ("restart", "netcdf", "sampler", "record", "export", "state")
+SITES = ("restart", "netcdf", "sampler", "record", "info", "export", "state")
 #: errno values of a write the filesystem refused for want of room or of a working
 #: device: reported as `WriteFailed` (one line, the previous checkpoint intact)
 WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS)
@@ -92,6 +93,29 @@ def tmp_path(path: str | os.PathLike) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
+def remove_stale(directory: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files (`tmp_path`) that a killed process left in `directory`
+    (those of a process still alive stay); returns what was removed."""
+    gone = []
+    d = Path(directory)
+    if not d.is_dir():
+        return gone
+    for p in d.glob(".*.tmp-*"):
+        pid = p.name.rsplit("-", 1)[-1]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # alive (or not ours to ask): it may be writing it now
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue
+        p.unlink(missing_ok=True)
+        gone.append(p)
+    return gone
+
+
 def fsync_file(path: str | os.PathLike) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -135,7 +159,7 @@ def publish(tmp: str | os.PathLike, path: str | os.PathLike, sync_dir: bool = Tr
     return Path(path)
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[Any], object], site: str = "record") -> Path:
+def atomic_write(path: str | os.PathLike, write: Callable[[Any], object], site: str = "info") -> Path:
     """Durable, atomic write of `path`: `write(fh)` fills a binary file object (module
     docstring). On any failure the target is left as it was and the temporary removed."""
     path = Path(path)
@@ -157,15 +181,15 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Any], object], site: 
     return path
 
 
-def atomic_write_bytes(path, data: bytes, site: str = "record") -> Path:
+def atomic_write_bytes(path, data: bytes, site: str = "info") -> Path:
     return atomic_write(path, lambda fh: fh.write(data), site)
 
 
-def atomic_write_text(path, text: str, site: str = "record") -> Path:
+def atomic_write_text(path, text: str, site: str = "info") -> Path:
     return atomic_write_bytes(path, text.encode(), site)
 
 
-def atomic_write_json(path, obj: Any, site: str = "record") -> Path:
+def atomic_write_json(path, obj: Any, site: str = "info") -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=1) + "\n", site)
 
 

@@ -57,7 +57,9 @@ class Progress:
         if self.status_file is not None:
             status = {"time": sim_time, "end": self._sim_end, "kinetic_energy": ke,
                       "steps_per_s": rate / dt, "eta_s": eta if eta != float("inf") else None}
-            tmp = self.status_file.with_name("." + self.status_file.name + ".tmp")
+            from .files import tmp_path
+
+            tmp = tmp_path(self.status_file)  # a killed run's is removed by the next one
             try:
                 tmp.write_text(json.dumps(status))
                 os.replace(tmp, self.status_file)

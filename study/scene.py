@@ -388,6 +388,9 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | dict | Non
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"scene file {str(path)!r} is not a text file (binary content): a "
+                         f"damaged or another kind of file") from None
     data.setdefault("name", path.stem)
     for key, value in _parse_overrides(overrides).items():
         _set_dotted(data, key, value)

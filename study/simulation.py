@@ -761,8 +761,9 @@ class Simulation:
                           "sampling_cpu_since": self._sampling_since,
                           "steady_at": self.steady_at, "steady_end_step": self.steady_end_step,
                           "files": digests, "outputs": self._outputs_record()}
-                checkpoints.write_record(self.out_dir, record)
-                recorded = True
+                checkpoints.write_record(self.out_dir, record, latest=False)
+                recorded = True  # ck.STEP.json names complete files: a checkpoint to resume
+                checkpoints.write_record(self.out_dir, record, latest=True)
                 self._write_run_info(cpu, sampling)
                 checkpoints.prune(self.out_dir, keep=KEEP_CHECKPOINTS)
             except OSError as exc:
