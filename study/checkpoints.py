@@ -243,8 +243,9 @@ def select(out_dir: str | Path, *, say: Callable[[str], None] = print,
     bad = []
     chosen = None
     for rec in records(out_dir):
-        why = check_files(out_dir, rec)
+        why, verdict = check_files(out_dir, rec), "is damaged"
         if why is None and not read_only:
+            verdict = "cannot be used"  # intact, but the outputs lack rows it expects
             try:
                 why = check_outputs(out_dir, rec)
             except DamagedFile as exc:  # no checkpoint can mend an output
@@ -255,10 +256,10 @@ def select(out_dir: str | Path, *, say: Callable[[str], None] = print,
             chosen = rec
             break
         moved = [] if read_only else set_aside(out_dir, rec)
-        bad.append((rec, why, moved))
+        bad.append((rec, f"{verdict}: {why}", moved))
     for i, (rec, why, moved) in enumerate(bad):
         line = (f"chute: the checkpoint at t = {float(rec.get('time', 0.0)):g} "
-                f"({Path(rec['restart']).name}) is damaged: {why}")
+                f"({Path(rec['restart']).name}) {why}")
         if moved:
             line += f"; set aside as {', '.join(moved)}"
         if i == len(bad) - 1:

@@ -74,11 +74,10 @@ def inject(site: str, path: str | os.PathLike) -> None:
 
 
 def naming(exc: OSError, path) -> OSError:
-    """`exc` with `path` as its file name when it names none (the netCDF library's
-    errors do not)."""
-    if exc.filename is None:
-        new = OSError(exc.errno, exc.strerror or str(exc), str(path))
-        return new
+    """`exc` naming `path`, the file being written, when it names none (the netCDF
+    library's errors do not) or its temporary file (`tmp_path`)."""
+    if exc.filename is None or Path(exc.filename).name.startswith(f".{Path(path).name}."):
+        return OSError(exc.errno, exc.strerror or str(exc), str(path))
     return exc
 
 

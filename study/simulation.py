@@ -727,7 +727,7 @@ class Simulation:
             try:
                 files.finish(tmp_restart, "restart")
             except OSError as exc:
-                err = exc
+                err = files.naming(exc, restart)
         self._fail_if(err, what, [tmp_restart])
         # outputs first, then the samplers' state: the state then records the files as
         # they are now, so a resume from this checkpoint keeps every row written so far
