@@ -105,8 +105,10 @@ def cmd_run(args) -> int:
 def cmd_state(args) -> int:
     from .state import compact_run, load_state, resize_state, save_state
 
+    from .checkpoints import records
+
     src = Path(args.run_dir)
-    if src.suffix != ".npz" and not (src / "checkpoints" / "latest.json").is_file():
+    if src.suffix != ".npz" and not records(src):
         hint = (f"; its {src / 'state.npz'} is a compact state already (an export point)"
                 if (src / "state.npz").is_file() else
                 ": give a run directory (a run writes one every run.checkpoint_every) or a .npz state")

@@ -125,8 +125,10 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
     from .state import compact_from_restart, newest_restart
 
     src, dst = Path(src), Path(dst)
+    from .checkpoints import latest_checkpoint
+
     row: dict[str, Any] = {"name": src.name, "files": []}
-    ck = _read_json(src / "checkpoints" / "latest.json")
+    ck = latest_checkpoint(src)  # the newest record (its files are checked below)
     done = _read_json(src / "complete.json")
     if not (src / "scene.toml").is_file() or (ck is None and done is None):
         row["state"] = "not started"

@@ -169,6 +169,36 @@ def check_start(path: str | Path, scene: Scene) -> None:
     if RESTART_MAGIC not in head:
         raise StartError(f"--start-from {path} is neither a compact state (.npz) nor a LAMMPS "
                          f"restart file (no restart header); {_HOW_TO_START}")
+    try:
+        n_flow = _restart_grains(path, scene)
+    except ValueError as exc:
+        raise StartError(f"--start-from {path} (a LAMMPS restart): {exc}; {_HOW_TO_START}") from None
+    if n_flow != scene.n_grains:
+        raise StartError(f"--start-from {path} (a LAMMPS restart) holds {n_flow} grains but the "
+                         f"scene makes {scene.n_grains}: start only from a run of the same channel "
+                         f"and holdup")
+
+
+def _restart_grains(restart: Path, scene: Scene) -> int:
+    """Read a restart file in a serial LAMMPS (nothing written): its flowing grains, or
+    ValueError saying why LAMMPS cannot read it (truncated, corrupted)."""
+    from mpi4py import MPI
+
+    from . import _lammps
+
+    lmp = _lammps.lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"], comm=MPI.COMM_SELF)
+    try:
+        for c in preamble_commands(scene):
+            lmp.command(c)
+        try:
+            lmp.command(f"read_restart {restart}")
+        except Exception as exc:  # the lammps module raises plain Exception
+            why = (str(exc).strip().splitlines() or ["read_restart failed"])[0]
+            raise ValueError(f"LAMMPS cannot read it ({why})") from None
+        n = int(lmp.extract_setting("nlocal"))
+        return int(np.count_nonzero(np.asarray(lmp.numpy.extract_atom("type")[:n]) == FLOWING))
+    finally:
+        lmp.close()
 
 
 def write_data_from_state(state: dict, path: Path, scene: Scene) -> Path:

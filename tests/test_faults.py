@@ -399,6 +399,19 @@ def test_a_foreign_file_in_place_of_a_state_or_a_scene(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+def test_a_truncated_restart_to_start_from_is_refused_before_anything_is_written(reference, tmp_path):
+    ref, *_ = reference
+    restart = tmp_path / "restart.3183"
+    restart.write_bytes(Path(newest(ref)["restart"]).read_bytes())
+    os.truncate(restart, restart.stat().st_size // 2)
+    out = tmp_path / "r"
+    r = run(out, "--start-from", restart)
+    assert r.returncode == 2
+    line = complaint(r.stderr)
+    assert line.startswith(f"chute run: --start-from {restart}") and "LAMMPS cannot read it" in line, line
+    assert not out.exists()
+
+
 def test_a_damaged_newest_checkpoint_is_passed_over_by_state_and_export(reference, tmp_path, capsys):
     ref, *_ = reference
     d = copy_run(ref, tmp_path / "d")
