@@ -736,8 +736,8 @@ class Simulation:
         try:
             for smp in self.samplers:
                 smp.flush(self.out_dir)
-        except OSError as exc:  # rank 0 writes: the file is as the previous flush left it
-            err = exc
+        except Exception as exc:  # noqa: BLE001 - rank 0 writes; every rank must learn it
+            err = exc  # a write error leaves the file as the previous flush left it
         self._fail_if(err, what, [tmp_restart])
         state = samplers_state(self.samplers)  # collective
         if self.rank != 0:
@@ -766,7 +766,7 @@ class Simulation:
                 checkpoints.write_record(self.out_dir, record, latest=True)
                 self._write_run_info(cpu, sampling)
                 checkpoints.prune(self.out_dir, keep=KEEP_CHECKPOINTS)
-            except OSError as exc:
+            except Exception as exc:  # noqa: BLE001 - passed on to every rank by _fail_if
                 err = exc
             if err is not None and recorded:
                 self._last_ck_time = self.time  # its record is on disk: it is the one to resume
@@ -796,8 +796,10 @@ class Simulation:
                 f"intact: free space (or mend the disk) and continue with --resume")
 
     def _fail_if(self, err: BaseException | None, what: str, cleanup: list[Path]) -> None:
-        """Every rank learns rank 0's write error `err`; if there is one, this
-        checkpoint's unnamed files `cleanup` are removed and WriteFailed raised."""
+        """Every rank learns rank 0's error `err`; if there is one, this checkpoint's
+        unnamed files `cleanup` are removed and WriteFailed raised (for an OSError; any
+        other error is raised as it is, on every rank, instead of leaving the others
+        waiting in a collective call)."""
         if self.size > 1:
             err = self.comm.bcast(err, root=0)
         if err is None:
