@@ -8,11 +8,18 @@
        the normal one, Coulomb limit |F_t| <= mu |F_n| with the spring reset to the capped
        force. The same law as `pair granular hooke k_n e_n tangential linear_history k_t
        xgammat mu damping coeff_restitution`, without the generic sub-model machinery.
-       The tangential history is stored per atom (partner ID + spring vector, both atoms
-       of a pair keep a copy) by the companion fix chute/pair/history, which migrates with
-       the atoms and is written to and read from restart files. The neighbour list is a
-       newton-off half list: every rank computes the contacts of its own atoms and never
-       writes to ghosts, so no reverse communication of histories is needed.
+       The tangential springs are kept by the companion fix chute/pair/history as
+       LAMMPS's fix neigh/history keeps them: during the force loop per neighbour-list
+       slot (arrays parallel to the pair's list: spring, normal dashpot, contact flag),
+       found in O(1); at every list rebuild (pre_exchange, and at the end of each run) they
+       go to per-atom partner lists (partner ID + spring, both atoms of a pair keep a
+       copy), which migrate with the atoms and are what restart files hold (the format of
+       the per-atom storage of earlier versions: their restart files load), and come back
+       into the new list's slots by partner ID (post_neighbor). The list is a newton-on
+       half list when `newton` is on (LAMMPS's default): a pair with a ghost atom is
+       listed on one rank only, forces on ghosts go back by LAMMPS's reverse communication
+       and the ghost's copy of the spring by the fix's; with `newton off`, such pairs are
+       on both ranks' lists and nothing is sent back.
 
    fix ID group chute/walls k_n e_n k_t xgammat mu zplane ZLO [yplane YLO YHI]
        [store N]
@@ -85,13 +92,105 @@ inline double len3(const double *a)
   return sqrt(dot3(a, a));
 }
 
-/* Paper's contact law, one contact. dx = x_i - x_j (or grain minus wall point), r = |dx|,
-   radsum = r_i + r_j (r_i for a wall), vr = v_i - v_j, wr = r_i w_i + r_j w_j, hist the
-   tangential spring of i (updated in place when update != 0). Writes the force on i to
-   force[3] and the vector -(n x F_t) to tq[3] (torque per unit lever arm); returns the
-   total normal force (spring + dashpot). */
+/* Contact normals: the operations the law needs of n. GeneralNormal holds any unit
+   vector (grain/grain); AxisNormal<A> one along axis A, n = s e_A with s = d / |d| as
+   computed for a general normal (a flat wall), so that every operation gives bit for bit
+   what GeneralNormal gives for (0, .., s, .., 0) (IEEE: x - 0 = x, 0 - y = -y, x + 0 = x up
+   to the sign of a zero), without the products by zero. */
+struct GeneralNormal {
+  double n[3];
+  double dot(const double *v) const { return v[0] * n[0] + v[1] * n[1] + v[2] * n[2]; }
+  // out = v - c n
+  void sub(const double *v, double c, double *out) const
+  {
+    out[0] = v[0] - c * n[0];
+    out[1] = v[1] - c * n[1];
+    out[2] = v[2] - c * n[2];
+  }
+  // v -= c n
+  void sub_inplace(double c, double *v) const
+  {
+    v[0] -= c * n[0];
+    v[1] -= c * n[1];
+    v[2] -= c * n[2];
+  }
+  // out = w x n
+  void cross_n(const double *w, double *out) const
+  {
+    out[0] = w[1] * n[2] - w[2] * n[1];
+    out[1] = w[2] * n[0] - w[0] * n[2];
+    out[2] = w[0] * n[1] - w[1] * n[0];
+  }
+  // out = c n + v
+  void scale_add(double c, const double *v, double *out) const
+  {
+    out[0] = c * n[0] + v[0];
+    out[1] = c * n[1] + v[1];
+    out[2] = c * n[2] + v[2];
+  }
+  // out = -(n x v)
+  void minus_n_cross(const double *v, double *out) const
+  {
+    out[0] = -(n[1] * v[2] - n[2] * v[1]);
+    out[1] = -(n[2] * v[0] - n[0] * v[2]);
+    out[2] = -(n[0] * v[1] - n[1] * v[0]);
+  }
+};
+
+template <int A> struct AxisNormal {
+  static_assert(A == 1 || A == 2, "flat walls normal to y or z");
+  double s;
+  double dot(const double *v) const { return v[A] * s; }
+  void sub(const double *v, double c, double *out) const
+  {
+    out[0] = v[0];
+    out[1] = v[1];
+    out[2] = v[2];
+    out[A] = v[A] - c * s;
+  }
+  void sub_inplace(double c, double *v) const { v[A] -= c * s; }
+  void cross_n(const double *w, double *out) const
+  {
+    if (A == 2) {
+      out[0] = w[1] * s;
+      out[1] = -(w[0] * s);
+      out[2] = 0.0;
+    } else {
+      out[0] = -(w[2] * s);
+      out[1] = 0.0;
+      out[2] = w[0] * s;
+    }
+  }
+  void scale_add(double c, const double *v, double *out) const
+  {
+    out[0] = v[0];
+    out[1] = v[1];
+    out[2] = v[2];
+    out[A] = c * s + v[A];
+  }
+  void minus_n_cross(const double *v, double *out) const
+  {
+    if (A == 2) {
+      out[0] = s * v[1];
+      out[1] = -(s * v[0]);
+      out[2] = 0.0;
+    } else {
+      out[0] = -(s * v[2]);
+      out[1] = 0.0;
+      out[2] = s * v[0];
+    }
+  }
+};
+
+/* Paper's contact law, one contact. n = (x_i - x_j) / r (grain minus wall point for a
+   wall), delta = r_i + r_j - r the overlap (r_i - r for a wall), vr = v_i - v_j, wr =
+   r_i w_i + r_j w_j, damp the normal dashpot (damping()), hist the tangential spring of i
+   (updated in place when update != 0). Writes the force on i to force[3] and the vector
+   -(n x F_t) to tq[3] (torque per unit lever arm); returns the total normal force
+   (spring + dashpot). */
 struct Law {
   double kn, kt, dampn, xt, mu;    // dampn = 2 zeta_n = -2 ln e_n / sqrt(pi^2 + ln^2 e_n)
+  double ktinv;                    // 1 / k_t
 
   void set(double kn_, double en, double kt_, double xt_, double mu_)
   {
@@ -101,36 +200,36 @@ struct Law {
     mu = mu_;
     const double logcor = log(en);
     dampn = -2.0 * logcor / sqrt(M_PI * M_PI + logcor * logcor);
+    ktinv = 1.0 / kt;
   }
 
-  inline double contact(const double *dx, double r, double radsum, const double *vr,
-                      const double *wr, double meff, double dt, int update, double *hist,
-                      double *force, double *tq) const
+  // 2 zeta_n sqrt(k_n m_eff): the normal dashpot of a pair (constant while it lasts)
+  inline double damping(double meff) const { return dampn * sqrt(meff * kn); }
+
+  template <class N>
+  inline double contact(const N &nx, double delta, const double *vr, const double *wr,
+                        double damp, double dt, int update, double *hist, double *force,
+                        double *tq) const
   {
-    const double rinv = 1.0 / r;
-    const double nx[3] = {dx[0] * rinv, dx[1] * rinv, dx[2] * rinv};
-    const double delta = radsum - r;
-    const double vnnr = dot3(vr, nx);
-    const double vt[3] = {vr[0] - vnnr * nx[0], vr[1] - vnnr * nx[1], vr[2] - vnnr * nx[2]};
+    const double vnnr = nx.dot(vr);
+    double vt[3];
+    nx.sub(vr, vnnr, vt);
     // relative tangential velocity at the contact: vt - wr x n
-    const double vtr[3] = {vt[0] - (wr[1] * nx[2] - wr[2] * nx[1]),
-                           vt[1] - (wr[2] * nx[0] - wr[0] * nx[2]),
-                           vt[2] - (wr[0] * nx[1] - wr[1] * nx[0])};
+    double wxn[3];
+    nx.cross_n(wr, wxn);
+    const double vtr[3] = {vt[0] - wxn[0], vt[1] - wxn[1], vt[2] - wxn[2]};
 
     const double fne = kn * delta;
-    const double damp = dampn * sqrt(meff * kn);    // 2 zeta_n sqrt(k_n m_eff)
     const double fntot = fne - damp * vnnr;
     const double fscrit = mu * fabs(fntot);
     const double dampt = xt * damp;
 
     if (update) {
       // keep the spring in the tangent plane, preserving its length
-      const double rsht = dot3(hist, nx);
+      const double rsht = nx.dot(hist);
       if (fabs(rsht) * kt > EPSILON * fscrit) {
         const double shr2 = dot3(hist, hist);
-        hist[0] -= rsht * nx[0];
-        hist[1] -= rsht * nx[1];
-        hist[2] -= rsht * nx[2];
+        nx.sub_inplace(rsht, hist);
         const double prj2 = dot3(hist, hist);
         const double s = prj2 > 0.0 ? sqrt(shr2 / prj2) : 0.0;    // keep the length
         hist[0] *= s;
@@ -153,19 +252,15 @@ struct Law {
         fs[1] *= s;
         fs[2] *= s;
         // the spring is reset to the elastic part of the capped force
-        hist[0] = -(fs[0] - fdamp[0]) / kt;
-        hist[1] = -(fs[1] - fdamp[1]) / kt;
-        hist[2] = -(fs[2] - fdamp[2]) / kt;
+        hist[0] = -(fs[0] - fdamp[0]) * ktinv;
+        hist[1] = -(fs[1] - fdamp[1]) * ktinv;
+        hist[2] = -(fs[2] - fdamp[2]) * ktinv;
       } else {
         fs[0] = fs[1] = fs[2] = 0.0;
       }
     }
-    force[0] = fntot * nx[0] + fs[0];
-    force[1] = fntot * nx[1] + fs[1];
-    force[2] = fntot * nx[2] + fs[2];
-    tq[0] = -(nx[1] * fs[2] - nx[2] * fs[1]);
-    tq[1] = -(nx[2] * fs[0] - nx[0] * fs[2]);
-    tq[2] = -(nx[0] * fs[1] - nx[1] * fs[0]);
+    nx.scale_add(fntot, fs, force);
+    nx.minus_n_cross(fs, tq);
     return fntot;
   }
 };
@@ -189,11 +284,31 @@ Law parse_law(LAMMPS *lmp, char **arg)
 
 class FixChutePairHistory : public Fix {
  public:
-  int *npart = nullptr;            // contacts held by each atom
-  tagint **ptag = nullptr;         // partner IDs
-  double **shear = nullptr;        // 3 per partner: the tangential spring of this atom
-  unsigned *seen = nullptr;        // bit k: slot k touched during the current force pass
+  // Per neighbour-list slot, for the pair style's force loop (O(1) access): slot
+  // first[i] + jj of owned atom i is its jj-th neighbour in the pair's list; hist holds
+  // the tangential spring of i for that pair (3 values), damp its normal dashpot, touch
+  // whether it is in contact. Valid from the post_neighbor() after a list build until the
+  // next build (a `run ... pre no` goes on with them).
+  int *first = nullptr;            // first slot of each owned atom (indexed by atom)
+  double *hist = nullptr;          // 3 per slot
+  double *damp = nullptr;          // 1 per slot: the pair's normal dashpot (set in contact)
+  char *touch = nullptr;           // 1 per slot: 0 apart, 1 in contact, 2 carried over a
+                                   // list build (in contact, damp not set yet)
+  int mapped = 0;                  // 1 once slots match the pair's current list
+  int synced = 1;                  // 1: the per-atom lists hold what the slots hold (no
+                                   // force pass since the last copy); they, not the slots,
+                                   // are current when atoms were moved between runs
+  int nlocal_neigh = 0, nall_neigh = 0;    // atom counts of the list the slots follow
+
+  // Per atom, between list builds, for migration and restart files (and the format of
+  // the restart files written before the slots existed): the contacts an atom holds,
+  // partner ID and the tangential spring of this atom; both atoms of a pair keep a copy.
+  int *npart = nullptr;
+  tagint **ptag = nullptr;
+  double **shear = nullptr;
   double maxdelta = 0.0;           // largest overlap of this rank's pairs in the last pass
+  Pair *pair = nullptr;            // the pair style whose list the slots follow
+  int newton = 0;                  // that list is newton on (ghost pairs once over all ranks)
 
   FixChutePairHistory(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
@@ -203,6 +318,9 @@ class FixChutePairHistory : public Fix {
     global_freq = 1;
     extscalar = 0;
     restart_peratom = 1;
+    restart_global = 1;    // only for write_restart(): the springs into the per-atom lists
+    force_reneighbor = 1;  // see init()
+    next_reneighbor = -1;
     create_attribute = 1;
     maxexchange = 1 + 4 * MAXCONTACT;
     FixChutePairHistory::grow_arrays(atom->nmax);
@@ -218,55 +336,173 @@ class FixChutePairHistory : public Fix {
     memory->destroy(npart);
     memory->destroy(ptag);
     memory->destroy(shear);
-    memory->destroy(seen);
+    memory->destroy(first);
+    memory->destroy(hist);
+    memory->destroy(damp);
+    memory->destroy(touch);
   }
 
-  int setmask() override { return 0; }
+  int setmask() override
+  {
+    return FixConst::PRE_EXCHANGE | FixConst::POST_NEIGHBOR | FixConst::POST_RUN |
+        FixConst::MIN_PRE_EXCHANGE | FixConst::MIN_POST_NEIGHBOR;
+  }
 
   double compute_scalar() override { return maxdelta; }
 
-  double *find_or_add(int i, tagint partner)
+  // LAMMPS initialises the system at every `run ... pre yes` and at write_restart, which
+  // then moves atoms into the box and between ranks and creates the ghosts anew: the
+  // neighbour list of a following `run ... pre no` would pair atoms by stale indices
+  // (with newton on, forces on ghosts would go to the wrong owners). A list build at the
+  // next step makes it current (one extra build per checkpoint or `pre yes` run).
+  void init() override { next_reneighbor = update->ntimestep + 1; }
+
+  // The atoms' contacts -> the slots of the list just built: each pair takes the spring
+  // its first atom holds for that partner (a linear scan of its few partners, once per
+  // neighbour at a list build); pairs without one start at zero, out of contact.
+  void post_neighbor() override
   {
-    const int n = npart[i];
-    tagint *t = ptag[i];
-    for (int k = 0; k < n; k++)
-      if (t[k] == partner) {
-        seen[i] |= 1u << k;
-        return &shear[i][3 * k];
+    NeighList *list = pair ? pair->list : nullptr;
+    if (!list) return;
+    nlocal_neigh = atom->nlocal;
+    nall_neigh = atom->nlocal + atom->nghost;
+    const int inum = list->inum;
+    int *ilist = list->ilist, *numneigh = list->numneigh, **firstneigh = list->firstneigh;
+    if (nlocal_neigh > maxfirst) {
+      maxfirst = atom->nmax;
+      memory->destroy(first);
+      memory->create(first, maxfirst, "chute/pair/history:first");
+    }
+    int n = 0;
+    for (int ii = 0; ii < inum; ii++) {
+      const int i = ilist[ii];
+      first[i] = n;
+      n += numneigh[i];
+    }
+    if (n > maxslot) {
+      maxslot = n + n / 4 + 64;
+      memory->destroy(hist);
+      memory->destroy(damp);
+      memory->destroy(touch);
+      memory->create(hist, 3 * (bigint) maxslot, "chute/pair/history:hist");
+      memory->create(damp, maxslot, "chute/pair/history:damp");
+      memory->create(touch, maxslot, "chute/pair/history:touch");
+    }
+    tagint *tag = atom->tag;
+    for (int ii = 0; ii < inum; ii++) {
+      const int i = ilist[ii];
+      const int jnum = numneigh[i];
+      double *h = &hist[3 * (bigint) first[i]];
+      char *t = &touch[first[i]];
+      const int np = npart[i];
+      if (np == 0) {
+        memset(h, 0, 3 * sizeof(double) * jnum);
+        memset(t, 0, jnum);
+        continue;
       }
-    if (n == MAXCONTACT)
-      error->one(FLERR, "chute/granular: atom {} touches more than {} grains at once "
-                        "(overlapping start or exploding run; check dt and the initial state)",
-                 atom->tag[i], MAXCONTACT);
-    t[n] = partner;
-    double *h = &shear[i][3 * n];
-    h[0] = h[1] = h[2] = 0.0;
-    seen[i] |= 1u << n;
-    npart[i] = n + 1;
-    return h;
+      const int *jlist = firstneigh[i];
+      const tagint *pt = ptag[i];
+      for (int jj = 0; jj < jnum; jj++) {
+        const tagint tj = tag[jlist[jj] & NEIGHMASK];
+        int k = 0;
+        while (k < np && pt[k] != tj) k++;
+        if (k < np) {
+          t[jj] = 2;    // in contact, its damping coefficient to be set by the pair
+          h[3 * jj] = shear[i][3 * k];
+          h[3 * jj + 1] = shear[i][3 * k + 1];
+          h[3 * jj + 2] = shear[i][3 * k + 2];
+        } else {
+          t[jj] = 0;
+          h[3 * jj] = h[3 * jj + 1] = h[3 * jj + 2] = 0.0;
+        }
+      }
+    }
+    mapped = 1;
+  }
+  void setup_post_neighbor() override { post_neighbor(); }
+  void min_post_neighbor() override { post_neighbor(); }
+
+  // The slots -> the atoms' contacts, before atoms migrate (and at the end of every run,
+  // for restart files and the next run's setup): the first atom of a pair keeps its
+  // spring, the second the opposite one; with newton on, the copies of ghost atoms are
+  // sent back to their owners (reverse communication). Nothing to do when no force pass
+  // came since the last copy: then the per-atom lists are current and the slots may not
+  // be (write_restart between runs moves atoms and rebuilds the ghosts, and the next run
+  // starts with a list build whose pre_exchange must not read the old list).
+  void pre_exchange() override
+  {
+    NeighList *list = pair ? pair->list : nullptr;
+    if (synced || !mapped || !list) return;
+    const int nclear = newton ? nall_neigh : nlocal_neigh;
+    for (int i = 0; i < nclear; i++) npart[i] = 0;
+    tagint *tag = atom->tag;
+    const int inum = list->inum;
+    int *ilist = list->ilist, *numneigh = list->numneigh, **firstneigh = list->firstneigh;
+    for (int ii = 0; ii < inum; ii++) {
+      const int i = ilist[ii];
+      const int jnum = numneigh[i];
+      const double *h = &hist[3 * (bigint) first[i]];
+      const char *t = &touch[first[i]];
+      const int *jlist = firstneigh[i];
+      for (int jj = 0; jj < jnum; jj++) {
+        if (!t[jj]) continue;
+        const int j = jlist[jj] & NEIGHMASK;
+        const double *hh = &h[3 * jj];
+        add(i, tag[j], hh[0], hh[1], hh[2]);
+        if (newton || j < nlocal_neigh) add(j, tag[i], -hh[0], -hh[1], -hh[2]);
+      }
+    }
+    if (newton) comm->reverse_comm_variable(this);
+    const int nlocal = atom->nlocal;
+    for (int i = nlocal_neigh; i < nlocal; i++) npart[i] = 0;
+    synced = 1;
+    // the slots stay valid: a following `run ... pre no` goes on with them
   }
 
-  // drop the contacts not touched in this force pass (they have separated)
-  void prune(int nlocal)
+  // restart files written during a run (`restart N`) get the springs of this step, as
+  // those written by the write_restart command between runs (after post_run) do
+  void write_restart(FILE *fp) override
   {
-    for (int i = 0; i < nlocal; i++) {
-      const unsigned s = seen[i];
-      const int n = npart[i];
-      if (s != (1u << n) - 1u) {
-        int m = 0;
-        for (int k = 0; k < n; k++) {
-          if (!(s & (1u << k))) continue;
-          if (m != k) {
-            ptag[i][m] = ptag[i][k];
-            shear[i][3 * m] = shear[i][3 * k];
-            shear[i][3 * m + 1] = shear[i][3 * k + 1];
-            shear[i][3 * m + 2] = shear[i][3 * k + 2];
-          }
-          m++;
-        }
-        npart[i] = m;
+    pre_exchange();
+    if (comm->me == 0) {
+      int size = 0;
+      fwrite(&size, sizeof(int), 1, fp);
+    }
+  }
+  void min_pre_exchange() override { pre_exchange(); }
+  void post_run() override { pre_exchange(); }
+
+  // ghost copies -> owners (newton on): count, then (tag, spring) per contact
+  int pack_reverse_comm_size(int n, int firstatom) override
+  {
+    int m = 0;
+    for (int i = firstatom; i < firstatom + n; i++) m += 1 + 4 * npart[i];
+    return m;
+  }
+
+  int pack_reverse_comm(int n, int firstatom, double *buf) override
+  {
+    int m = 0;
+    for (int i = firstatom; i < firstatom + n; i++) {
+      buf[m++] = npart[i];
+      for (int k = 0; k < npart[i]; k++) {
+        buf[m++] = (double) ptag[i][k];
+        buf[m++] = shear[i][3 * k];
+        buf[m++] = shear[i][3 * k + 1];
+        buf[m++] = shear[i][3 * k + 2];
       }
-      seen[i] = 0;
+    }
+    return m;
+  }
+
+  void unpack_reverse_comm(int n, int *list, double *buf) override
+  {
+    int m = 0;
+    for (int ii = 0; ii < n; ii++) {
+      const int j = list[ii];
+      const int c = (int) buf[m++];
+      for (int k = 0; k < c; k++, m += 4)
+        add(j, (tagint) buf[m], buf[m + 1], buf[m + 2], buf[m + 3]);
     }
   }
 
@@ -275,22 +511,16 @@ class FixChutePairHistory : public Fix {
     memory->grow(npart, nmax, "chute/pair/history:npart");
     memory->grow(ptag, nmax, MAXCONTACT, "chute/pair/history:ptag");
     memory->grow(shear, nmax, 3 * MAXCONTACT, "chute/pair/history:shear");
-    memory->grow(seen, nmax, "chute/pair/history:seen");
   }
 
   void copy_arrays(int i, int j, int /*delflag*/) override
   {
     npart[j] = npart[i];
-    seen[j] = seen[i];
     for (int k = 0; k < npart[i]; k++) ptag[j][k] = ptag[i][k];
     for (int k = 0; k < 3 * npart[i]; k++) shear[j][k] = shear[i][k];
   }
 
-  void set_arrays(int i) override
-  {
-    npart[i] = 0;
-    seen[i] = 0;
-  }
+  void set_arrays(int i) override { npart[i] = 0; }
 
   int pack_exchange(int i, double *buf) override
   {
@@ -306,12 +536,12 @@ class FixChutePairHistory : public Fix {
     int m = 0;
     const int n = (int) buf[m++];
     npart[nlocal] = n;
-    seen[nlocal] = 0;
     for (int k = 0; k < n; k++) ptag[nlocal][k] = (tagint) buf[m++];
     for (int k = 0; k < 3 * n; k++) shear[nlocal][k] = buf[m++];
     return m;
   }
 
+  // restart format unchanged from the per-atom storage (files of either version load)
   int pack_restart(int i, double *buf) override
   {
     int m = 1;
@@ -330,18 +560,74 @@ class FixChutePairHistory : public Fix {
     m++;
     const int n = static_cast<int>(extra[nlocal][m++]);
     npart[nlocal] = n;
-    seen[nlocal] = 0;
     for (int k = 0; k < n; k++) ptag[nlocal][k] = (tagint) extra[nlocal][m++];
     for (int k = 0; k < 3 * n; k++) shear[nlocal][k] = extra[nlocal][m++];
+    mapped = 0;
+    synced = 1;
   }
 
   int size_restart(int i) override { return 2 + 4 * npart[i]; }
   int maxsize_restart() override { return 2 + 4 * MAXCONTACT; }
 
+  // The spring atom i holds for its contact with j, or nullptr; sign = -1 when it was
+  // found as j's (the opposite of i's). During a run (after a force pass) from the slots
+  // of the pair's list, else (between runs) from the per-atom lists, by partner ID.
+  const double *find(int i, int j, double &sign) const
+  {
+    sign = 1.0;
+    NeighList *list = pair ? pair->list : nullptr;
+    tagint *tag = atom->tag;
+    if (!synced && mapped && list) {
+      const int pairs[2][2] = {{i, j}, {j, i}};
+      for (int s = 0; s < 2; s++) {
+        const int a = pairs[s][0], b = pairs[s][1];
+        if (a >= nlocal_neigh) continue;
+        const int *jlist = list->firstneigh[a];
+        for (int jj = 0; jj < list->numneigh[a]; jj++) {
+          const int k = jlist[jj] & NEIGHMASK;
+          if (k == b || tag[k] == tag[b]) {
+            if (!touch[first[a] + jj]) return nullptr;
+            sign = s ? -1.0 : 1.0;
+            return &hist[3 * ((bigint) first[a] + jj)];
+          }
+        }
+      }
+      return nullptr;
+    }
+    const int nlocal = atom->nlocal;
+    if (i < nlocal)
+      for (int k = 0; k < npart[i]; k++)
+        if (ptag[i][k] == tag[j]) return &shear[i][3 * k];
+    if (j < nlocal)
+      for (int k = 0; k < npart[j]; k++)
+        if (ptag[j][k] == tag[i]) {
+          sign = -1.0;
+          return &shear[j][3 * k];
+        }
+    return nullptr;
+  }
+
   double memory_usage() override
   {
-    return (double) atom->nmax * (sizeof(int) + sizeof(unsigned) +
-                                  MAXCONTACT * (sizeof(tagint) + 3 * sizeof(double)));
+    return (double) atom->nmax * (sizeof(int) + MAXCONTACT * (sizeof(tagint) + 3 * sizeof(double))) +
+        (double) maxfirst * sizeof(int) + (double) maxslot * (4 * sizeof(double) + 1);
+  }
+
+ private:
+  int maxfirst = 0, maxslot = 0;
+
+  void add(int i, tagint partner, double h0, double h1, double h2)
+  {
+    const int n = npart[i];
+    if (n == MAXCONTACT)
+      error->one(FLERR, "chute/granular: atom {} touches more than {} grains at once "
+                        "(overlapping start or exploding run; check dt and the initial state)",
+                 atom->tag[i], MAXCONTACT);
+    ptag[i][n] = partner;
+    shear[i][3 * n] = h0;
+    shear[i][3 * n + 1] = h1;
+    shear[i][3 * n + 2] = h2;
+    npart[i] = n + 1;
   }
 };
 
@@ -397,13 +683,20 @@ class PairChuteGranular : public Pair {
       error->all(FLERR, "pair chute/granular requires atom_style sphere (radius, rmass)");
     if (comm->ghost_velocity == 0)
       error->all(FLERR, "pair chute/granular requires comm_modify vel yes");
-    neighbor->add_request(this, NeighConst::REQ_SIZE | NeighConst::REQ_NEWTON_OFF);
+    // newton on (LAMMPS's default): a half list holding a pair with a ghost atom on one
+    // rank only, forces on ghosts summed back by LAMMPS's reverse communication and
+    // histories by the fix's; newton off: such pairs on both ranks, nothing sent back
+    newton_list = force->newton_pair;
+    neighbor->add_request(this, newton_list ? NeighConst::REQ_SIZE
+                                            : NeighConst::REQ_SIZE | NeighConst::REQ_NEWTON_OFF);
     dt = update->dt;
 
     Fix *f = modify->get_fix_by_id("CHUTE_PAIR_HISTORY");
     if (!f) f = modify->add_fix("CHUTE_PAIR_HISTORY all chute/pair/history");
     history = dynamic_cast<FixChutePairHistory *>(f);
     if (!history) error->all(FLERR, "fix CHUTE_PAIR_HISTORY is not a chute/pair/history fix");
+    history->pair = this;
+    history->newton = newton_list;
 
     freeze_group_bit = 0;
     auto freezes = modify->get_fix_by_style("^freeze");
@@ -431,62 +724,84 @@ class PairChuteGranular : public Pair {
     ev_init(eflag, vflag);
     const int update_hist = update->setupflag ? 0 : 1;
 
-    double **x = atom->x;
-    double **v = atom->v;
-    double **f = atom->f;
-    double **omega = atom->omega;
-    double **torque = atom->torque;
-    double *radius = atom->radius;
-    double *rmass = atom->rmass;
-    int *mask = atom->mask;
-    tagint *tag = atom->tag;
+    // LAMMPS's per-atom 3-vectors are contiguous: index them flat (fewer loads)
+    typedef double dbl3[3];
+    const dbl3 *const x = (const dbl3 *) atom->x[0];
+    const dbl3 *const v = (const dbl3 *) atom->v[0];
+    const dbl3 *const omega = (const dbl3 *) atom->omega[0];
+    dbl3 *const f = (dbl3 *) atom->f[0];
+    dbl3 *const torque = (dbl3 *) atom->torque[0];
+    const double *const radius = atom->radius;
     const int nlocal = atom->nlocal;
 
+    if (!history->mapped)
+      error->one(FLERR, "pair chute/granular: contact histories not mapped to the neighbour list");
+    history->synced = 0;    // the slots move on from here
     double maxdelta = 0.0;
     const int inum = list->inum;
-    int *ilist = list->ilist;
-    int *numneigh = list->numneigh;
-    int **firstneigh = list->firstneigh;
+    const int *const ilist = list->ilist;
+    const int *const numneigh = list->numneigh;
+    int **const firstneigh = list->firstneigh;
+
+    const int newton = newton_list;
+    const int *const firstslot = history->first;
+    double *const allhist = history->hist;
+    double *const alldamp = history->damp;
+    char *const alltouch = history->touch;
 
     for (int ii = 0; ii < inum; ii++) {
       const int i = ilist[ii];
       const double xi = x[i][0], yi = x[i][1], zi = x[i][2];
       const double radi = radius[i];
-      int *jlist = firstneigh[i];
+      const int *const jlist = firstneigh[i];
       const int jnum = numneigh[i];
+      double *const hall = allhist + 3 * (bigint) firstslot[i];
+      double *const dall = alldamp + firstslot[i];
+      char *const touch = alltouch + firstslot[i];
+      double fxi = 0.0, fyi = 0.0, fzi = 0.0, txi = 0.0, tyi = 0.0, tzi = 0.0;
       for (int jj = 0; jj < jnum; jj++) {
         const int j = jlist[jj] & NEIGHMASK;
         const double dx[3] = {xi - x[j][0], yi - x[j][1], zi - x[j][2]};
         const double rsq = dot3(dx, dx);
         const double radj = radius[j];
         const double radsum = radi + radj;
-        if (rsq >= radsum * radsum) continue;
+        double *const hi = hall + 3 * jj;
+        if (rsq >= radsum * radsum) {
+          // out of contact: the spring is forgotten
+          if (touch[jj]) {
+            touch[jj] = 0;
+            hi[0] = hi[1] = hi[2] = 0.0;
+          }
+          continue;
+        }
+        if (touch[jj] != 1) {    // a new contact, or one carried over a list build
+          touch[jj] = 1;
+          dall[jj] = pair_damping(i, j);
+        }
 
+        // 1/r as r / r^2: the division starts with the square root, not after it
+        const double rsqinv = 1.0 / rsq;
         const double r = sqrt(rsq);
+        const double rinv = r * rsqinv;
         const double vr[3] = {v[i][0] - v[j][0], v[i][1] - v[j][1], v[i][2] - v[j][2]};
         const double wr[3] = {radi * omega[i][0] + radj * omega[j][0],
                               radi * omega[i][1] + radj * omega[j][1],
                               radi * omega[i][2] + radj * omega[j][2]};
-        const double mi = rmass[i], mj = rmass[j];
-        double meff = mi * mj / (mi + mj);
-        if (mask[i] & freeze_group_bit) meff = mj;
-        if (mask[j] & freeze_group_bit) meff = mi;
-
-        double *hi = history->find_or_add(i, tag[j]);
         double force[3], tq[3];
-        law.contact(dx, r, radsum, vr, wr, meff, dt, update_hist, hi, force, tq);
+        const GeneralNormal nx{{dx[0] * rinv, dx[1] * rinv, dx[2] * rinv}};
+        law.contact(nx, radsum - r, vr, wr, dall[jj], dt, update_hist, hi, force, tq);
         const double half_delta = 0.5 * (radsum - r);
         if (radsum - r > maxdelta) maxdelta = radsum - r;
 
-        f[i][0] += force[0];
-        f[i][1] += force[1];
-        f[i][2] += force[2];
+        fxi += force[0];
+        fyi += force[1];
+        fzi += force[2];
         const double li = radi - half_delta;
-        torque[i][0] += li * tq[0];
-        torque[i][1] += li * tq[1];
-        torque[i][2] += li * tq[2];
+        txi += li * tq[0];
+        tyi += li * tq[1];
+        tzi += li * tq[2];
 
-        if (j < nlocal) {
+        if (newton || j < nlocal) {
           f[j][0] -= force[0];
           f[j][1] -= force[1];
           f[j][2] -= force[2];
@@ -494,18 +809,30 @@ class PairChuteGranular : public Pair {
           torque[j][0] += lj * tq[0];
           torque[j][1] += lj * tq[1];
           torque[j][2] += lj * tq[2];
-          double *hj = history->find_or_add(j, tag[i]);
-          hj[0] = -hi[0];
-          hj[1] = -hi[1];
-          hj[2] = -hi[2];
         }
         if (evflag)
-          ev_tally_xyz(i, j, nlocal, 0, 0.0, 0.0, force[0], force[1], force[2], dx[0], dx[1],
+          ev_tally_xyz(i, j, nlocal, newton, 0.0, 0.0, force[0], force[1], force[2], dx[0], dx[1],
                        dx[2]);
       }
+      f[i][0] += fxi;
+      f[i][1] += fyi;
+      f[i][2] += fzi;
+      torque[i][0] += txi;
+      torque[i][1] += tyi;
+      torque[i][2] += tzi;
     }
-    history->prune(nlocal);
     history->maxdelta = maxdelta;
+  }
+
+  // the normal dashpot coefficient of pair (i, j): m_eff = m_i m_j / (m_i + m_j), or the
+  // mass of the moving grain when the other is held by fix freeze (a glued base grain)
+  double pair_damping(int i, int j) const
+  {
+    const double mi = atom->rmass[i], mj = atom->rmass[j];
+    double meff = mi * mj / (mi + mj);
+    if (atom->mask[i] & freeze_group_bit) meff = mj;
+    if (atom->mask[j] & freeze_group_bit) meff = mi;
+    return law.damping(meff);
   }
 
   // Force of the current contact without updating its history (compute pair/local).
@@ -526,22 +853,14 @@ class PairChuteGranular : public Pair {
     const double wr[3] = {radius[i] * omega[i][0] + radius[j] * omega[j][0],
                           radius[i] * omega[i][1] + radius[j] * omega[j][1],
                           radius[i] * omega[i][2] + radius[j] * omega[j][2]};
-    const double mi = atom->rmass[i], mj = atom->rmass[j];
-    double meff = mi * mj / (mi + mj);
-    if (atom->mask[i] & freeze_group_bit) meff = mj;
-    if (atom->mask[j] & freeze_group_bit) meff = mi;
     double h[3] = {0.0, 0.0, 0.0};
-    if (i < atom->nlocal) {
-      const tagint tj = atom->tag[j];
-      for (int k = 0; k < history->npart[i]; k++)
-        if (history->ptag[i][k] == tj) {
-          h[0] = history->shear[i][3 * k];
-          h[1] = history->shear[i][3 * k + 1];
-          h[2] = history->shear[i][3 * k + 2];
-        }
-    }
+    double sign = 1.0;
+    if (const double *hs = history->find(i, j, sign))
+      for (int k = 0; k < 3; k++) h[k] = sign * hs[k];
     double force[3], tq[3];
-    const double fn = law.contact(dx, r, radsum, vr, wr, meff, dt, 0, h, force, tq);
+    const double rinv = r * (1.0 / rsq);    // as compute() has it
+    const GeneralNormal nx{{dx[0] * rinv, dx[1] * rinv, dx[2] * rinv}};
+    const double fn = law.contact(nx, radsum - r, vr, wr, pair_damping(i, j), dt, 0, h, force, tq);
     fforce = fn / r;
     svector[0] = force[0] - fn * dx[0] / r;
     svector[1] = force[1] - fn * dx[1] / r;
@@ -570,6 +889,7 @@ class PairChuteGranular : public Pair {
     law.kt = c[2];
     law.xt = c[3];
     law.mu = c[4];
+    law.ktinv = 1.0 / law.kt;
     have_law = 1;
     for (int i = 1; i <= atom->ntypes; i++)
       for (int j = i; j <= atom->ntypes; j++) setflag[i][j] = 1;
@@ -582,6 +902,7 @@ class PairChuteGranular : public Pair {
   int have_law = 0;
   double dt = 0.0;
   int freeze_group_bit = 0;
+  int newton_list = 0;    // 1: newton-on half list (pairs with a ghost once over all ranks)
   FixChutePairHistory *history = nullptr;
   std::vector<double> maxrad_;
 
@@ -682,9 +1003,8 @@ class FixChuteWalls : public Fix {
       // base: grain centre above zlo
       const double dz = x[i][2] - zlo;
       if (dz < rad) {
-        const double dx[3] = {0.0, 0.0, dz};
-        wall_contact(i, dx, fabs(dz), rad, x, v, omega, f, torque, rmass, update_hist, &hist[i][0],
-                     store ? &out[i][0] : nullptr);
+        wall_contact<2>(i, dz, rad, x, v, omega, f, torque, rmass, update_hist, &hist[i][0],
+                        store ? &out[i][0] : nullptr);
       } else if (hist[i][0] != 0.0 || hist[i][1] != 0.0 || hist[i][2] != 0.0) {
         hist[i][0] = hist[i][1] = hist[i][2] = 0.0;
       }
@@ -692,9 +1012,8 @@ class FixChuteWalls : public Fix {
         const double d1 = x[i][1] - ylo, d2 = yhi - x[i][1];
         const double dy = d1 < d2 ? d1 : -d2;
         if (fabs(dy) < rad) {
-          const double dx[3] = {0.0, dy, 0.0};
-          wall_contact(i, dx, fabs(dy), rad, x, v, omega, f, torque, rmass, update_hist,
-                       &hist[i][3], store ? &out[i][8] : nullptr);
+          wall_contact<1>(i, dy, rad, x, v, omega, f, torque, rmass, update_hist, &hist[i][3],
+                          store ? &out[i][8] : nullptr);
         } else if (hist[i][3] != 0.0 || hist[i][4] != 0.0 || hist[i][5] != 0.0) {
           hist[i][3] = hist[i][4] = hist[i][5] = 0.0;
         }
@@ -762,13 +1081,18 @@ class FixChuteWalls : public Fix {
   int side = 0, store_every = 0;
   double **hist = nullptr;
 
-  inline void wall_contact(int i, const double *dx, double r, double rad, double **x,
-                           double **v, double **omega, double **f, double **torque,
-                           double *rmass, int update_hist, double *h, double *out) const
+  // contact of grain i with the wall normal to axis A at signed distance d (grain centre
+  // minus wall point, |d| < rad)
+  template <int A>
+  inline void wall_contact(int i, double d, double rad, double **x, double **v, double **omega,
+                           double **f, double **torque, double *rmass, int update_hist,
+                           double *h, double *out) const
   {
+    const double r = fabs(d);
+    const AxisNormal<A> nx{d * (1.0 / r)};
     const double wr[3] = {rad * omega[i][0], rad * omega[i][1], rad * omega[i][2]};
     double force[3], tq[3];
-    law.contact(dx, r, rad, v[i], wr, rmass[i], dt, update_hist, h, force, tq);
+    law.contact(nx, rad - r, v[i], wr, law.damping(rmass[i]), dt, update_hist, h, force, tq);
     f[i][0] += force[0];
     f[i][1] += force[1];
     f[i][2] += force[2];
@@ -780,9 +1104,10 @@ class FixChuteWalls : public Fix {
       out[1] = force[0];
       out[2] = force[1];
       out[3] = force[2];
-      out[4] = x[i][0] - dx[0];
-      out[5] = x[i][1] - dx[1];
-      out[6] = x[i][2] - dx[2];
+      out[4] = x[i][0];
+      out[5] = x[i][1];
+      out[6] = x[i][2];
+      out[4 + A] -= d;
       out[7] = rad;
     }
   }
