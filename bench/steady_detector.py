@@ -9,7 +9,7 @@ reproduction's links are skipped) the kinetic-energy series is replayed through:
 - **drift+trend** (adopted): the same loop with `study.steady.trend_check` (5 % AND
   2 sigma, no exemption), i.e. `study.runner._drift_since` now;
 - **chodera**: Chodera 2016's equilibration detection applied at every checkpoint
-  (`analysis.equilibration`, pymbar's method): steady once the equilibrated part
+  (`study.equilibration`, pymbar's method): steady once the equilibrated part
   [t0, now] spans run.steady_span; no check after.
 
 Each uses the run's own [run] settings (checkpoint_every, steady_span, arrest_span, and
@@ -38,7 +38,7 @@ import xarray as xr
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from analysis.equilibration import detect_equilibration_time  # noqa: E402
+from study.equilibration import detect_equilibration_time  # noqa: E402
 from study import steady  # noqa: E402
 
 OUT = ROOT / "bench" / "results" / "steady-detector" / "README.md"
@@ -238,7 +238,7 @@ def main() -> None:
         "for a drift > 5 % AND > 3σ of 10 block means (oscillating halves exempt), detect again;",
         "- **drift+trend** (adopted): the same loop, the average dropped for a drift > 5 % AND "
         "> 2σ (`study.steady.trend_check`, no exemption);",
-        "- **Chodera**: Chodera 2016 (`analysis.equilibration`, the method of "
+        "- **Chodera**: Chodera 2016 (`study.equilibration`, the method of "
         "`pymbar.timeseries.detect_equilibration`) at every checkpoint: steady once [t0, now] "
         "spans run.steady_span; nothing checked after.",
         "",
@@ -281,7 +281,7 @@ def main() -> None:
         "- Chodera's detection maximises the number of uncorrelated samples left; it never "
         "says a series is not stationary, so a slow relaxation is called equilibrated early "
         "(ff 17: at 300, then -47 % over its window): the method to adopt is the drift test "
-        "with the trend check, and pymbar is not a dependency (`analysis.equilibration` has "
+        "with the trend check, and pymbar is not a dependency (`study.equilibration` has "
         "the method for comparisons; tests check it against pymbar when installed).",
     ]
     lines += [

@@ -600,6 +600,11 @@ class Simulation:
                 if self.out_dir is not None and at_sample and self.step >= self._next_ck:
                     self.checkpoint()  # sets the next one
                     checkpointed = True
+                    # write_restart re-inits LAMMPS and exchanges and re-borders the atoms,
+                    # so the neighbour list no longer matches them: the next chunk runs its
+                    # setup (with `pre no`, LAMMPS's pair granular computed wrong forces on
+                    # the step after every checkpoint until the next list rebuild)
+                    self._first_run = True
                 self.progress.update(self.time, self.kinetic_energy(), self.scene.dt)
                 if checkpointed:
                     signals.hold_if_asked(self.time)

@@ -1,11 +1,11 @@
-"""analysis.equilibration: Chodera 2016's detection on a known case, and against pymbar."""
+"""study.equilibration: Chodera 2016's detection on a known case, and against pymbar."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from analysis.equilibration import detect_equilibration, detect_equilibration_time
+from study.equilibration import detect_equilibration, detect_equilibration_time
 
 
 def _ar1(phi, n, rng):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from study.steady import statistical_inefficiency
+from .steady import statistical_inefficiency
 
 
 def detect_equilibration(x, nskip: int = 1) -> tuple[int, float, float]:
