@@ -30,11 +30,13 @@ $(VIZ_STAMP): $(STAMP)
 # channel flows steadily (at the scene's own 20 deg it flows intermittently, KE 0.07-0.6
 # m g D per grain over 3,000 sqrt(D/g)), started from its packaged steady state
 # (study/scenes/demo-state.npz: from the drop, steady by the drift test at t = 898,
-# saved at t = 997), run until the drift test passes, then averaged over eight windows
-# of 25 sqrt(D/g) (its kinetic energy swings by +-8 % over ~175 sqrt(D/g): a shorter
-# average would not be steady by the trend check) within at most 1,000 sqrt(D/g): it
-# ends with a verdict. --resume: a second `make demo` just redraws the finished run.
-DEMO_SETS := --set channel.theta_deg=24 --set run.until=steady --set run.duration=1000 \
+# saved at t = 997), run until the drift test passes, then averaged over eight windows of
+# 25 sqrt(D/g) (its kinetic energy wanders between 18 and 27 m g D per grain over ~200
+# sqrt(D/g): a shorter average is not steady by the trend check), within at most 2,000
+# sqrt(D/g). Measured: two averages dropped by the trend check, steady at t = 798,
+# outcome steady at t = 997; 2 min 7 s with the install on a fresh clone.
+# --resume: a second `make demo` just redraws the finished run.
+DEMO_SETS := --set channel.theta_deg=24 --set run.until=steady --set run.duration=2000 \
              --set run.windows_after_steady=8
 demo: $(STAMP)
 	$(BIN)/chute run $(DEMO_SETS) --start-from study/scenes/demo-state.npz --out runs/demo --resume
