@@ -31,6 +31,7 @@ import errno
 import hashlib
 import json
 import os
+import time
 import zipfile
 import zlib
 from pathlib import Path
@@ -92,9 +93,15 @@ def tmp_path(path: str | os.PathLike) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def remove_stale(directory: str | os.PathLike) -> list[Path]:
-    """Remove the temporary files (`tmp_path`) that a killed process left in `directory`
-    (those of a process still alive stay); returns what was removed."""
+def remove_stale(directory: str | os.PathLike, *, exclusive: bool = False) -> list[Path]:
+    """Remove the temporary files (`tmp_path`) that a killed process left in `directory`;
+    returns what was removed.
+
+    exclusive: the caller holds the directory's run lock (`study.lock.run_lock`), so no
+    other process writes there and every temporary file not of this process is stale.
+    Otherwise a file stays while the process named in its name may still write it: alive,
+    not a zombie (a killed process whose parent has not reaped it yet still answers
+    `kill(pid, 0)`), and started before the file was last written (a PID reused since)."""
     gone = []
     d = Path(directory)
     if not d.is_dir():
@@ -103,16 +110,34 @@ def remove_stale(directory: str | os.PathLike) -> list[Path]:
         pid = p.name.rsplit("-", 1)[-1]
         if not pid.isdigit():
             continue
-        try:
-            os.kill(int(pid), 0)
-            continue  # alive (or not ours to ask): it may be writing it now
-        except ProcessLookupError:
-            pass
-        except PermissionError:
+        if int(pid) == os.getpid() or (not exclusive and _may_write(int(pid), p)):
             continue
         p.unlink(missing_ok=True)
         gone.append(p)
     return gone
+
+
+def _may_write(pid: int, path: Path) -> bool:
+    """Whether process `pid` may still be writing `path` (see `remove_stale`)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # alive, and not ours to ask
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return True  # no /proc: alive is all we know
+    if fields[0] in ("Z", "X"):
+        return False  # a zombie or dead: it writes nothing more
+    try:
+        ticks = os.sysconf("SC_CLK_TCK")
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        started = time.time() - uptime + int(fields[19]) / ticks
+        return started <= path.stat().st_mtime + 1.0
+    except (OSError, ValueError, IndexError):
+        return True
 
 
 def fsync_file(path: str | os.PathLike) -> None:

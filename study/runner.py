@@ -62,7 +62,7 @@ def run_scene(scene: Scene, out: str | Path, *, resume: bool = False, echo: bool
     comm = comm if comm is not None else _lammps.comm_world()
     with run_lock(out, comm):
         if comm.Get_rank() == 0:
-            files.remove_stale(out)  # left by a run killed while writing an output
+            files.remove_stale(out, exclusive=True)  # left by a run killed while writing an output
         return _run_scene(scene, out, resume=resume, echo=echo, progress=progress, comm=comm,
                           start_from=start_from, steady_since=steady_since, status_file=status_file)
 

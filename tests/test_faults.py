@@ -554,3 +554,35 @@ def test_kill_9_during_an_export_then_the_export_again_is_the_clean_one(referenc
                 np.testing.assert_array_equal(x[k], y[k], err_msg=f"{where}: {name}:{k}")
         for name in ("state.json", "complete.json", "scene.toml", "run_info.json"):
             assert (a / name).read_text() == (b / name).read_text(), f"{where}: {name}"
+
+
+def test_stale_temporaries_of_a_killed_writer_go_even_while_it_is_a_zombie(tmp_path):
+    """A run killed by `killpg` can stay a zombie (its parent died with it and nobody has
+    reaped it yet) and still answer kill(pid, 0): its temporary files are stale all the
+    same. Under the run lock (exclusive) every temporary file but this process's is stale;
+    without it, a live writer's file stays."""
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:  # until it has exited (unreaped: a zombie)
+        try:
+            if Path(f"/proc/{child.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                break
+        except OSError:
+            break
+        time.sleep(0.01)
+    zombie = tmp_path / f".timeseries.nc.tmp-{child.pid}"
+    zombie.write_text("x")
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        time.sleep(0.2)
+        writing = tmp_path / f".fields.nc.tmp-{live.pid}"
+        writing.write_text("y")
+        mine = tmp_path / f".run_info.json.tmp-{os.getpid()}"
+        mine.write_text("z")
+        assert files.remove_stale(tmp_path) == [zombie]
+        assert files.remove_stale(tmp_path, exclusive=True) == [writing]
+        assert mine.exists()
+    finally:
+        live.kill()
+        live.wait()
+        child.wait()
