@@ -59,25 +59,40 @@ def newest_restart(run_dir: Path, say=print) -> tuple[Path, dict]:
                                   "sampler": Path(rec["sampler"]).name if rec.get("sampler") else None}
 
 
-def compact_from_restart(restart: Path, scene: Scene, out: Path, *, time: float | None = None,
-                         step: int | None = None, site: str = "state") -> Path:
-    """Read a restart file in a serial LAMMPS and write its grains as a compact state
-    (durably and atomically: a failed write leaves `out` as it was; `site` names the
-    write for the test hook of `study.files`). DamagedFile when LAMMPS cannot read it."""
-    from . import _lammps
+def _serial_restart(restart: Path, scene: Scene):
+    """A serial LAMMPS (nothing written) that has read `restart` (close it when done), or
+    `_Unreadable(why)` when LAMMPS cannot read it (truncated, corrupted)."""
     from mpi4py import MPI
 
-    from .errors import DamagedFile
+    from . import _lammps
 
     lmp = _lammps.lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"], comm=MPI.COMM_SELF)
     try:
         for c in preamble_commands(scene):
             lmp.command(c)
-        try:
-            lmp.command(f"read_restart {restart}")
-        except Exception as exc:  # the lammps module raises plain Exception
-            why = (str(exc).strip().splitlines() or ["read_restart failed"])[0]
-            raise DamagedFile(restart, f"LAMMPS cannot read it as a restart file ({why})") from None
+        lmp.command(f"read_restart {restart}")
+    except Exception as exc:  # the lammps module raises plain Exception
+        lmp.close()
+        raise _Unreadable((str(exc).strip().splitlines() or ["read_restart failed"])[0]) from None
+    return lmp
+
+
+class _Unreadable(Exception):
+    """LAMMPS could not read a restart file; the message is its first line."""
+
+
+def compact_from_restart(restart: Path, scene: Scene, out: Path, *, time: float | None = None,
+                         step: int | None = None, site: str = "state") -> Path:
+    """Read a restart file in a serial LAMMPS and write its grains as a compact state
+    (durably and atomically: a failed write leaves `out` as it was; `site` names the
+    write for the test hook of `study.files`). DamagedFile when LAMMPS cannot read it."""
+    from .errors import DamagedFile
+
+    try:
+        lmp = _serial_restart(restart, scene)
+    except _Unreadable as why:
+        raise DamagedFile(restart, f"LAMMPS cannot read it as a restart file ({why})") from None
+    try:
         n = int(lmp.extract_setting("nlocal"))
         get = lambda k: np.array(lmp.numpy.extract_atom(k)[:n], copy=True)  # noqa: E731
         ids, typ, x, v, w, r = (get(k) for k in ("id", "type", "x", "v", "omega", "radius"))
@@ -182,19 +197,11 @@ def check_start(path: str | Path, scene: Scene) -> None:
 def _restart_grains(restart: Path, scene: Scene) -> int:
     """Read a restart file in a serial LAMMPS (nothing written): its flowing grains, or
     ValueError saying why LAMMPS cannot read it (truncated, corrupted)."""
-    from mpi4py import MPI
-
-    from . import _lammps
-
-    lmp = _lammps.lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"], comm=MPI.COMM_SELF)
     try:
-        for c in preamble_commands(scene):
-            lmp.command(c)
-        try:
-            lmp.command(f"read_restart {restart}")
-        except Exception as exc:  # the lammps module raises plain Exception
-            why = (str(exc).strip().splitlines() or ["read_restart failed"])[0]
-            raise ValueError(f"LAMMPS cannot read it ({why})") from None
+        lmp = _serial_restart(restart, scene)
+    except _Unreadable as why:
+        raise ValueError(f"LAMMPS cannot read it ({why})") from None
+    try:
         n = int(lmp.extract_setting("nlocal"))
         return int(np.count_nonzero(np.asarray(lmp.numpy.extract_atom("type")[:n]) == FLOWING))
     finally:
