@@ -334,7 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"start from a compact state (.npz, e.g. results/brodu2013/*/{RunDir.STATE}) or a "
                         "LAMMPS restart file of the same channel instead of the paper's drop; "
                         "library:THETA (or library:nearest) takes the committed steady state of the "
-                        "scene's channel nearest to THETA (its own angle) from results/library.toml")
+                        "scene's channel nearest to THETA (its own angle) from results/library.toml; "
+                        "library:THETA:BRANCH keeps to a regime or an origin (drop, from-above, "
+                        "from-below), e.g. library:16:from-above")
     r.add_argument("--steady-since", type=float, default=None, metavar="T",
                    help="with run.until = \"time\": count the windows from T [sqrt(D/g)] on as "
                         "steady (e.g. 0 when --start-from is a steady state); pass it again on "

@@ -63,9 +63,10 @@ def test_cli_lists_and_filters():
 
 
 def _library(tmp_path: Path) -> Path:
-    def entry(path, theta, W=68.0, level="paper", selected=False, mu_gg=0.33, side_walls=True):
+    def entry(path, theta, W=68.0, level="paper", selected=False, mu_gg=0.33, side_walls=True,
+              origin="drop"):
         return "\n".join([
-            "[[state]]", f'path = "results/{path}"', f"theta_deg = {theta}", "mass_holdup = 4.0",
+            "[[state]]", f'origin = "{origin}"', f'path = "results/{path}"', f"theta_deg = {theta}", "mass_holdup = 4.0",
             'base = "flat"', f"side_walls = {str(side_walls).lower()}", f"W = {W}", "L = 20.0",
             f"mu_gg = {mu_gg}", f'level = "{level}"', 'regime = "unidirectional"', 'reached = "drop"',
             f"selected = {str(selected).lower()}", f'state = "results/{path}/state.npz"', ""])
@@ -77,7 +78,8 @@ def _library(tmp_path: Path) -> Path:
         entry("mugg/theta_deg=16", 16.0, mu_gg=0.4),
         entry("paper/theta_deg=18", 18.0),
         entry("narrow/theta_deg=17", 17.0, W=30.0),
-        entry("periodic/theta_deg=17", 17.0, side_walls=False)]))
+        entry("periodic/theta_deg=17", 17.0, side_walls=False),
+        entry("down/theta_deg=15", 15.0, level="spc10-cal", origin="from above")]))
     return lib
 
 
@@ -102,6 +104,23 @@ def test_pick_state_takes_the_nearest_state_of_the_scenes_channel(tmp_path):
         pick_state("library:sixteen", scene, lib)
     with pytest.raises(StartError, match="no library"):
         pick_state("library:16", scene, tmp_path / "none.toml")
+
+
+def test_pick_state_keeps_to_the_branch_asked(tmp_path):
+    from study.errors import StartError
+    from study.workflow.library import pick_state
+    from study.scene import load_scene
+
+    lib = _library(tmp_path)
+    scene = load_scene(REFERENCE, ["channel.theta_deg=16"])
+    # without a branch the 16 deg drop state; on the branch from above the 15 deg one, the
+    # only state of this channel whose history began above, although 1 deg further away
+    assert pick_state("library:nearest", scene, lib)[1]["path"] == "results/paper/theta_deg=16"
+    assert pick_state("library:nearest:from-above", scene, lib)[1]["path"] == "results/down/theta_deg=15"
+    assert pick_state("library:18:drop", scene, lib)[1]["path"] == "results/paper/theta_deg=18"
+    assert pick_state("library:16:unidirectional", scene, lib)[1]["path"] == "results/paper/theta_deg=16"
+    with pytest.raises(StartError, match="no state of this channel on branch 'convective'.*drop, from-above"):
+        pick_state("library:16:convective", scene, lib)
 
 
 @needs_results

@@ -6,6 +6,9 @@ committed steady states with their channel, angle, numerics level, regime and st
 side walls) nearest to the angle asked (`library:16`) or to the scene's own
 (`library:nearest`); among states equally near it prefers the scene's own grain-grain
 friction, the report's selected run at that angle, the paper's numerics, then the path.
+A third field picks the branch where the channel holds two at one angle: a regime
+(`library:16:unidirectional`) or how the state's history began (`library:16:from-above`,
+`library:16:drop`, `library:16:from-below`): only states that match are considered.
 Only tomllib is read here: `chute run` loads no analysis code.
 """
 
@@ -41,6 +44,16 @@ def _entry_key(e: dict) -> tuple | None:
         return None
 
 
+#: how a state's history began (library.toml's `origin`), as a --start-from branch word
+ORIGINS = ("drop", "from-above", "from-below")
+
+
+def _origin(e: dict) -> str | None:
+    """The entry's origin as a branch word ("from above" -> "from-above")."""
+    o = e.get("origin") or (e.get("reached") if e.get("reached") == "drop" else None)
+    return o.replace(" ", "-") if o else None
+
+
 def _same(a: tuple | None, b: tuple) -> bool:
     return a is not None and all(abs(x - y) < 1e-9 if isinstance(x, float) else x == y for x, y in zip(a, b))
 
@@ -52,6 +65,7 @@ def pick_state(spec: str, scene, library: str | Path | None = None) -> tuple[Pat
     from ..errors import StartError
 
     what = spec[len(PREFIX):] if spec.startswith(PREFIX) else spec
+    what, _, branch = what.partition(":")
     path = Path(library) if library is not None else find_library()
     if path is None or not path.is_file():
         raise StartError(f"--start-from {spec}: no library of states ({LIBRARY}: run from a checkout, "
@@ -63,7 +77,8 @@ def pick_state(spec: str, scene, library: str | Path | None = None) -> tuple[Pat
             theta = float(what)
         except ValueError:
             raise StartError(f"--start-from {spec}: give library:THETA (an angle in degrees) or "
-                             f"library:nearest (the scene's own angle)") from None
+                             f"library:nearest (the scene's own angle), optionally :BRANCH "
+                             f"(a regime or {', '.join(ORIGINS)})") from None
     entries = tomllib.loads(path.read_text()).get("state", [])
     key = _channel_key(scene)
     same = [e for e in entries if _same(_entry_key(e), key)]
@@ -72,6 +87,13 @@ def pick_state(spec: str, scene, library: str | Path | None = None) -> tuple[Pat
         raise StartError(f"--start-from {spec}: {path} has no state of this channel (W {W:g}, L {L:g}, "
                          f"mass_holdup {H:g}, base {base}, {'side walls' if walls else 'periodic y'}); "
                          f"`chute library` lists the {len(entries)} it has")
+    if branch:
+        on = [e for e in same if branch in (e.get("regime"), _origin(e))]
+        if not on:
+            have = sorted({x for e in same for x in (e.get("regime"), _origin(e)) if x})
+            raise StartError(f"--start-from {spec}: no state of this channel on branch {branch!r}; "
+                             f"the library has {', '.join(have)}")
+        same = on
     mu = float(scene.material.grain_grain.mu)
 
     def rank(e: dict):
