@@ -196,10 +196,11 @@ def main(argv=None) -> int:
         if levels:
             print(f"ladder levels from the same state (chute with samplers, best of {a.rounds}):")
             print(f"{'level':14s} {'dt':>9s} {'CPU ms/step':>12s} {'CPU-s/sqrt(D/g)':>16s} {'speedup':>8s}")
-            costs = {}
-            for lv in ["paper", *levels]:
-                bestc = None
-                for rnd in range(a.rounds):
+            costs, bestc = {}, {}
+            # rounds interleaved across the levels, as the variants above: a slow phase of
+            # the machine then hits every level alike instead of one level's rounds
+            for rnd in range(a.rounds):
+                for lv in ["paper", *levels]:
                     cmd = [sys.executable, __file__, "--steps", str(a.steps), "--worker", "ours", str(run), "x"]
                     if lv != "paper":
                         cmd += ["--level", lv]
@@ -211,8 +212,8 @@ def main(argv=None) -> int:
                         return 1
                     r = json.loads(line[0][7:])
                     c = r["cpu"] / r["steps"]
-                    bestc = c if bestc is None or c < bestc else bestc
-                costs[lv] = (r["dt"], bestc)
+                    bestc[lv] = min(c, bestc.get(lv, c))
+                    costs[lv] = (r["dt"], bestc[lv])
             for lv, (dt, c) in costs.items():
                 per_time = c / dt
                 print(f"{lv:14s} {dt:9.3g} {1e3 * c:12.3f} {per_time:16.2f} "
