@@ -1,7 +1,10 @@
 """Load run / sweep directories and measure every scalar of a run, with its error.
 
 A run directory holds `fields.nc` and/or `timeseries.nc` (+ `scene.toml`, optionally
-`run_info.json`); a sweep directory holds one run directory per state point.
+`run_info.json`); a sweep directory holds one run directory per state point. An exported
+point that keeps only its compact state (a running point under results/README.md's
+policy: `state.npz`, `state.json`, `sampler_state.npz`) is a run too: its time series is
+the samplers' rows (`compact_timeseries`), it has no fields.
 
 One module over ~500 lines on purpose: every scalar of a run is measured here the same
 way (steady windows, block errors, the same units), and the report, the campaign table
@@ -25,8 +28,8 @@ import xarray as xr
 from study.rundir import RunDir
 
 from . import bagnold, profiles, regimes, rheology
-from ._common import (TIME, Z0, attrs, load_toml, open_netcdf, steady_mean, steady_windows,
-                      upgrade_timeseries, width, window_weights)
+from ._common import (TIME, Z0, DamagedFile, attrs, load_toml, open_netcdf, steady_mean,
+                      steady_windows, upgrade_timeseries, width, window_weights)
 from .stats import Estimate, block_trend, trend_aware_mean, window_estimates
 
 FIELDS_FILE = RunDir.FIELDS
@@ -77,13 +80,24 @@ class RunData:
         return self.attrs.get(key, default)
 
 
+def is_compact_point(path: Path) -> bool:
+    """Whether `path` is an exported point with neither fields.nc nor timeseries.nc but
+    its compact state and the samplers' state there (`state.json`, `sampler_state.npz`):
+    a running point as results/ commits it (results/README.md, Policy)."""
+    run = RunDir(path)
+    return (not (path / FIELDS_FILE).exists() and not (path / TIMESERIES_FILE).exists()
+            and run.state_record.is_file() and run.sampler_state.is_file())
+
+
 def is_run_dir(path: Path) -> bool:
-    return (path / FIELDS_FILE).exists() or (path / TIMESERIES_FILE).exists()
+    return ((path / FIELDS_FILE).exists() or (path / TIMESERIES_FILE).exists()
+            or is_compact_point(path))
 
 
 def find_runs(path: str | Path) -> list[Path]:
     """The run directories under `path`: [path] for a run directory, else its
-    subdirectories holding fields.nc or timeseries.nc, sorted by name."""
+    subdirectories holding fields.nc or timeseries.nc (or only a compact state,
+    `is_compact_point`), sorted by name."""
     path = Path(path)
     if not path.is_dir():
         raise FileNotFoundError(f"{path} is not a directory")
@@ -97,7 +111,9 @@ def load_run(path: str | Path) -> RunData:
     timeseries.nc or scene.toml raises `_common.DamagedFile` naming it).
 
     A timeseries.nc written before its dimension `time` was renamed to `t` is renamed
-    on load (`upgrade_timeseries`), so every consumer sees `t`.
+    on load (`upgrade_timeseries`), so every consumer sees `t`. A point that keeps only
+    its compact state (`is_compact_point`) gets its time series from the samplers' state
+    (`compact_timeseries`) and no fields.
     """
     path = Path(path)
     f = open_netcdf(path / FIELDS_FILE) if (path / FIELDS_FILE).exists() else None
@@ -118,9 +134,88 @@ def load_run(path: str | Path) -> RunData:
             info = json.loads((path / RunDir.RUN_INFO).read_text())
         except json.JSONDecodeError:
             info = {}
+    if f is None and t is None and is_compact_point(path):
+        t = compact_timeseries(path, scene, info)
     if f is not None and f.sizes.get("window", 1) == 0:
         f = None  # a run still in its transient: no averaging window has completed yet
     return RunData(path=path, fields=f, timeseries=t, scene=scene, info=info)
+
+
+#: the integer columns of the time series (study.engine.samplers.timeseries); the others
+#: are floats, exported as float32 (study.workflow.export.compact_netcdf)
+_INT_COLUMNS = ("step", "n_base_contacts", "n_wall_contacts")
+
+
+def compact_timeseries(path: str | Path, scene: dict | None = None,
+                       info: dict | None = None) -> xr.Dataset | None:
+    """The time series of an exported point from its compact state: the time-series
+    sampler's rows in `sampler_state.npz` (every row from t = 0 to the checkpoint of
+    `state.json`: the samplers' state holds them all), as timeseries.nc would hold them
+    in the export (the float columns rounded to float32, as `chute sweep --export` writes
+    them, so a running point reads the same before and after its timeseries.nc is left
+    out of results/). Its global attributes are those the analysis reads, from the
+    committed records: the title, channel, seed and time step of `scene` (scene.toml),
+    the source (versions), grains and ranks of `info` (run_info.json), the outcome and
+    the start of the average in progress (`steady_at`: `steady_since`) of state.json;
+    not the file's `history` (its creation date) nor `grain_density` (the default). None when the samplers'
+    state holds no time-series rows; DamagedFile when it cannot be read.
+    """
+    path = Path(path)
+    run = RunDir(path)
+    scene = dict(scene or {})
+    info = dict(info or {})
+    try:
+        with np.load(run.sampler_state, allow_pickle=False) as z:
+            rows = {}
+            for key in z.files:
+                _, _, name = key.rpartition(":")
+                if name.startswith("ts_") and np.ndim(z[key]) == 1:
+                    rows[name[len("ts_"):]] = np.asarray(z[key])
+    except (OSError, ValueError, EOFError, KeyError) as exc:
+        if isinstance(exc, PermissionError):
+            raise
+        raise DamagedFile(run.sampler_state, f"not a readable samplers' state ({type(exc).__name__}): "
+                                             f"truncated, damaged or another kind of file") from None
+    if TIME not in rows or "step" not in rows or rows[TIME].size == 0:
+        return None
+    record = run.read(RunDir.STATE_RECORD) or {}
+    data = {}
+    for name, values in rows.items():
+        if name in (TIME, "step"):
+            continue
+        data[name] = (TIME, values.astype(np.int64 if name in _INT_COLUMNS else np.float32))
+    ch, num = scene.get("channel", {}), scene.get("numerics", {})
+    a: dict = {}
+    if "name" in scene:
+        a["title"] = f"chute-study run of scene '{scene['name']}'"
+    if "chute_study" in info:
+        a["source"] = f"chute-study {info['chute_study']}" + (
+            f"; LAMMPS {info['lammps']}" if "lammps" in info else "")
+    for key in ("theta_deg", "L", "W"):
+        if key in ch:
+            a[key] = float(ch[key])
+    if "n_grains" in info:
+        a["n_grains"] = int(info["n_grains"])
+    if "side_walls" in ch:
+        a["side_walls"] = int(bool(ch["side_walls"]))
+    if "dt" in num:
+        a["dt"] = float(num["dt"])
+    if "seed" in num:
+        a["seed"] = int(num["seed"])
+    if run.scene.is_file():
+        a["scene"] = run.scene.read_text()
+    for key in ("mass_holdup", "base"):
+        if key in ch:
+            a[key] = ch[key]
+    if "mpi_ranks" in info:
+        a["mpi_ranks"] = int(info["mpi_ranks"])
+    outcome = record.get("outcome", info.get("outcome"))
+    if outcome is not None:
+        a["outcome"] = str(outcome)
+    if record.get("steady_at") is not None:
+        a["steady_since"] = float(record["steady_at"])
+    return xr.Dataset(data, coords={TIME: (TIME, rows[TIME].astype(float)),
+                                    "step": (TIME, rows["step"].astype(np.int64))}, attrs=a)
 
 
 def kinetic_energy_series(run: RunData) -> tuple[np.ndarray, np.ndarray] | None:

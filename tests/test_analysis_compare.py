@@ -185,3 +185,30 @@ def test_a_span_averages_only_the_windows_within_it(tmp_path):
     with pytest.raises(SystemExit) as exc:
         main([str(run), str(run), "--candidate-span", "500:300"])
     assert exc.value.code == 2
+
+
+def test_the_table_links_its_figures_and_names_no_absolute_path(tmp_path):
+    """With --out, the table links the figures drawn (relative to it: a figure is
+    committed only where a markdown file links it) and names runs given by an absolute
+    path by their place in their tree (runs:SWEEP/POINT, results:SWEEP/POINT), never by
+    the machine's path; a path given relative is named as given."""
+    from analysis.reporting.compare import run_name
+
+    a = write_run(tmp_path / "runs" / "sweep" / "theta_deg=16", _flow(seed=1), cost_core_hours=1.0)
+    b = write_run(tmp_path / "main" / "results" / "other" / "theta_deg=16", _flow(seed=2), cost_core_hours=1.0)
+    out = tmp_path / "main" / "results" / "compare" / "t.md"
+    out.parent.mkdir(parents=True)
+    figs = tmp_path / "main" / "results" / "figures"
+    figs.mkdir()
+    r = subprocess.run([str(VENV_BIN / "chute"), "compare", str(a), str(b), "--out", str(out),
+                        "--plot", str(figs / "ke.png"), "--profiles", str(figs / "profiles.png")],
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    text = out.read_text()
+    assert str(tmp_path) not in text, text[:600]
+    assert text.startswith("Reference: `runs:sweep/theta_deg=16` (started from the drop;"), text[:200]
+    assert "Candidate: `results:other/theta_deg=16` (" in text
+    assert text.endswith("\n![kinetic-energy histories](../figures/ke.png)\n"
+                         "\n![steady-averaged profiles](../figures/profiles.png)\n"), text[-300:]
+    assert (figs / "ke.png").is_file() and (figs / "profiles.png").is_file()
+    assert run_name("results/other/theta_deg=16") == "results/other/theta_deg=16"

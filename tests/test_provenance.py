@@ -127,6 +127,8 @@ def test_an_export_of_a_sweep_writes_no_absolute_path(tmp_path):
     assert json.loads((out / "theta_deg=16" / "start_source.json").read_text()) == {
         "directory": "cal/theta_deg=16", "root": "runs", "time": 2.5, "step": 5000, "outcome": "steady"}
     assert json.loads((out / "theta_deg=17" / "start_source.json").read_text())["directory"] == "cal/theta_deg=17"
+    # status.md names the sweep in its runs directory, not by the machine's path
+    assert (out / "status.md").read_text().startswith("# Status of the sweep exported from `runs:cal-down`\n")
 
 
 def test_the_committed_provenance_holds_no_absolute_path():

@@ -15,6 +15,11 @@ Rules (each named; a violation's message names the file, the rule and what to do
 - `png-timestamp`: a PNG with a tIME chunk or a dated text chunk (not byte-stable).
 - `absolute-path`: a provenance file (start_source.json, started_from.txt) recording an
   absolute path (record it relative to a tree: `runs:` or `results:`, study.rundir.StartRef).
+- `absolute-path-text`: any other committed text file (.md, .toml, .json, .txt: reports,
+  status, comparisons, tables, records) naming an absolute path of a machine (`/root/...`,
+  `/work/...`): name it relative to a tree (`runs:SWEEP/POINT`, `results:SWEEP/...`). The
+  hand-written notes (README.md: the campaign log) are not judged: they may name where a
+  machine kept its runs, as history or as that machine's how-to.
 - `symlink`: a symlink that is absolute or leads out of results/.
 - `unknown-file`: a file in a point's directory that is none of the point's kinds.
 
@@ -61,6 +66,13 @@ COMPACT_STATE = {"scene.toml", "run_info.json", "state.npz", "state.json", "samp
 #: every file a point may hold
 POINT_FILES = COMPACT_STATE | {"complete.json", "fields.nc", "timeseries.nc"}
 PROVENANCE = ("start_source.json", "started_from.txt")
+#: committed text that the `absolute-path-text` rule reads (provenance files have their own)
+TEXT_SUFFIXES = (".md", ".toml", ".json", ".txt")
+#: hand-written notes, not judged by `absolute-path-text`
+NOTES = ("README.md",)
+#: an absolute path: a `/` opening a token (start of line, after a space, quote, bracket,
+#: `=`, `<`, `,` or `;`; not after `:`, so no URL) with at least two segments
+ABSOLUTE_PATH_RE = re.compile(r"(?:^|(?<=[\s`'\"(\[=<,;]))/[A-Za-z0-9._~-]+/[A-Za-z0-9._~=+/-]*")
 #: directories whose files the policy does not judge yet (the live campaign)
 EXEMPT: tuple[str, ...] = ()
 
@@ -70,15 +82,17 @@ def cap(path: Path) -> int:
 
 
 def committed_files(results: Path) -> list[Path]:
-    """The committed files of `results` (git ls-files in a checkout; every file of a
-    tree that is not one, e.g. a test's tmp tree), symlinks included, sorted."""
+    """The committed files of `results` (git ls-files in a checkout, those still in the
+    work tree; every file of a tree that is not one, e.g. a test's tmp tree), symlinks
+    included, sorted."""
     try:
         out = subprocess.run(["git", "-C", str(results), "ls-files", "-z", "--full-name", "."],
                              capture_output=True, check=True, timeout=60).stdout
         top = Path(subprocess.run(["git", "-C", str(results), "rev-parse", "--show-toplevel"],
                                   capture_output=True, text=True, check=True).stdout.strip())
         if top.resolve() == results.resolve().parent:
-            return sorted(top / p for p in out.decode().split("\0") if p)
+            # a file deleted in the work tree but not yet in a commit is not judged
+            return sorted(top / p for p in out.decode().split("\0") if p and os.path.lexists(top / p))
     except (OSError, subprocess.CalledProcessError, subprocess.TimeoutExpired):
         pass
     found = []
@@ -166,6 +180,16 @@ def _absolute(path: Path) -> str | None:
     return line if line.startswith("/") else None
 
 
+def _absolute_in_text(path: Path) -> str | None:
+    """The first absolute path a text file names ('line N: PATH', and how many more), or None."""
+    hits = [(i, m.group(0)) for i, line in enumerate(path.read_text(errors="replace").splitlines(), 1)
+            for m in ABSOLUTE_PATH_RE.finditer(line)]
+    if not hits:
+        return None
+    (line, first), more = hits[0], len(hits) - 1
+    return f"line {line}: {first}" + (f" (and {more} more)" if more else "")
+
+
 def violations(results: Path) -> list[tuple[Path, str, str]]:
     """(file, rule, detail) of every committed file of `results` that breaks the policy,
     sorted by file."""
@@ -209,6 +233,12 @@ def violations(results: Path) -> list[tuple[Path, str, str]]:
                 why = _absolute(f)
                 if why:
                     out.append((f, "absolute-path", f"records {why}"))
+        if (f.suffix in TEXT_SUFFIXES and f.name not in PROVENANCE and f.name not in NOTES
+                and size <= cap(f)):
+            why = _absolute_in_text(f)
+            if why:
+                out.append((f, "absolute-path-text", f"names an absolute path, {why}: name it relative "
+                                                     "to a tree (runs:SWEEP/POINT, results:SWEEP/...)"))
         if f.suffix == ".png":
             if Path(os.path.realpath(f)) not in linked:
                 out.append((f, "unlinked-figure", "no committed markdown file links it: link it from its "
@@ -356,6 +386,37 @@ def test_window_series_running_points_figures_and_provenance(tmp_path):
     assert not left & {("sweep/theta_deg=16/fields.nc", "window-series"), ("sweep/theta_deg=16/fields.nc", "not-lean")}
 
 
+def test_text_naming_an_absolute_path_fails_and_a_tree_reference_passes(tmp_path):
+    """`absolute-path-text`: a report's provenance line or a status header naming the
+    machine's directory fails, naming the file, the line and the path; the same text
+    relative to a tree passes, and so do a URL, units (sqrt(D/g), m g/D^2) and a
+    hand-written README.md naming a machine's directory."""
+    results = tmp_path / "results"
+    sweep = results / "sweep"
+    _point(sweep / "theta_deg=16")
+    (sweep / "status.md").write_text("# Status of the sweep exported from `/root/chute-runs/sweep`\n")
+    (sweep / "report.md").write_text(
+        "KE [m g D] over sqrt(D/g), stress [m g/D^2]; doi https://doi.org/10.1103/PhysRevE.87.022202\n"
+        "- started from: `/work/main/results/sweep/theta_deg=16/state.npz`\n"
+        "Reference: `/root/chute-runs/sweep/theta_deg=16` (started from /root/chute-runs/a/b)\n")
+    (sweep / "README.md").write_text("The campaign ran in `/root/chute-runs` (that machine's $RUNS).\n")
+    (sweep / "theta_deg=16" / "run_info.json").write_text('{"step": 10, "log": "/tmp/x/log.lammps"}')
+    found = {(f.relative_to(results).as_posix(), r, d) for f, r, d in violations(results)}
+    assert {(f, r) for f, r, _ in found} == {("sweep/status.md", "absolute-path-text"),
+                                             ("sweep/report.md", "absolute-path-text"),
+                                             ("sweep/theta_deg=16/run_info.json", "absolute-path-text")}, found
+    detail = {f: d for f, _, d in found}
+    assert "line 1: /root/chute-runs/sweep" in detail["sweep/status.md"]
+    assert "line 2: /work/main/results/sweep/theta_deg=16/state.npz (and 2 more)" in detail["sweep/report.md"]
+    assert check(results) and all("rule 'absolute-path-text'" in m for m in check(results))
+    # relative to a tree: passes
+    (sweep / "status.md").write_text("# Status of the sweep exported from `runs:sweep`\n")
+    (sweep / "report.md").write_text("- started from: `results:sweep/theta_deg=16/state.npz`\n"
+                                     "Reference: `runs:sweep/theta_deg=16` (started from runs:a/b)\n")
+    (sweep / "theta_deg=16" / "run_info.json").write_text('{"step": 10}')
+    assert check(results) == []
+
+
 #: why each rule's files still break it (migration.toml's section comments)
 MIGRATION_NOTES = {
     "window-series": "fields.nc with fields outside the steady span: python -m study.workflow.lean "
@@ -363,11 +424,13 @@ MIGRATION_NOTES = {
     "not-lean": "fields.nc not yet in the lean form (kinetic stress still in it): python -m "
                 "study.workflow.lean DIR",
     "size": "over the cap of its kind: a whole window series (lean, each is under 6 MB)",
-    "running-point": "a running point's fields and series: they feed campaign.md; the report must "
-                     "read a running point from its compact state first",
+    "running-point": "a running point's fields and series: delete them (the analysis reads a "
+                     "running point from its compact state: analysis.summary.compact_timeseries)",
     "absolute-path": "provenance recorded as an absolute path of the machine that ran it; report.md "
                      "prints start_source.json's directory, so rewriting it changes the report",
     "unlinked-figure": "a figure that no markdown links: link it from its comparison or drop it",
+    "absolute-path-text": "text naming an absolute path of the machine that wrote it: rewrite it "
+                          "relative to a tree (runs:SWEEP/POINT, results:SWEEP/...)",
 }
 
 

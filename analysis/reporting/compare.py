@@ -4,6 +4,10 @@
                   [--profiles PROFILES.png] [--sigma K]
                   [--reference-span T0:T1] [--candidate-span T0:T1]
 
+With --out, the table links the figures drawn (--plot, --profiles), relative to it; it
+names each run by the path given, or, for an absolute one, by its place in its tree
+(`runs:SWEEP/POINT`, `results:SWEEP/POINT`: `run_name`).
+
 It verifies the fast-forward protocol: (a) the paper's settings
 from the drop, (b) a cheap level from the drop and then the paper's settings from
 where it got (`chute sweep --start-from`); the table is (b) - (a). It works for any two
@@ -44,6 +48,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import tomllib
 from collections.abc import Callable
@@ -146,6 +151,19 @@ def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
     return [(str(r.path), run_cpu_hours(r)) for r, _ in ancestry(run)]
 
 
+def run_name(path: str | Path) -> str:
+    """How a comparison names a run: a relative path as given (`results/SWEEP/POINT`),
+    an absolute one by its place in its tree (`results:SWEEP/POINT` inside a results
+    tree, else `runs:SWEEP/POINT`, the runs directory it lies in: `StartRef.of`), never
+    the machine's path (results/README.md's policy: no absolute path in committed text)."""
+    p = Path(path)
+    if not p.is_absolute():
+        return p.as_posix()
+    p = p.resolve()
+    ref = StartRef.of(p, p)
+    return ref.text() if ref.root is not None else p.name
+
+
 def _start_note(run: RunData) -> str:
     r = read_start_source(run.path)
     if r is not None:
@@ -229,7 +247,7 @@ def compare_runs(reference: str | Path, candidate: str | Path,
     ca, cb = cost_chain(ra), cost_chain(rb)
     ds.attrs.update({
         "title": "chute-study comparison of two runs", "Conventions": "CF-1.8",
-        "reference": str(ra.path), "candidate": str(rb.path), "sigma": sigma,
+        "reference": run_name(ra.path), "candidate": run_name(rb.path), "sigma": sigma,
         "reference_regime": sa.regime or "", "candidate_regime": sb.regime or "",
         "reference_outcome": str(ra.attrs.get("outcome", "")),
         "candidate_outcome": str(rb.attrs.get("outcome", "")),
@@ -450,20 +468,44 @@ def main(argv=None) -> int:
                           reference_span=args.reference_span, candidate_span=args.candidate_span)
     except (ValueError, FileNotFoundError) as exc:
         p.exit(2, f"chute compare: {exc}\n")
+    # the figures first, so that the table written to --out links those drawn (a figure
+    # is committed only where a markdown file links it: results/README.md, Policy)
+    drawn, failed = [], None
+    if args.plot:
+        drawn.append((FIGURE_CAPTIONS["plot"], plot_histories(args.reference, args.candidate, args.plot)))
+    if args.profiles:
+        try:
+            drawn.append((FIGURE_CAPTIONS["profiles"],
+                          plot_profiles(args.reference, args.candidate, args.profiles)))
+        except ValueError as exc:
+            failed = f"chute compare: --profiles: {exc}\n"
     text = markdown(ds)
     if args.out:
-        Path(args.out).write_text(text)
+        Path(args.out).write_text(text + figure_links(drawn, Path(args.out)))
         print(f"chute compare: wrote {args.out}")
     else:
         print(text, end="")
     if args.nc:
         ds.to_netcdf(args.nc)
         print(f"chute compare: wrote {args.nc}")
-    if args.plot:
-        print(f"chute compare: wrote {plot_histories(args.reference, args.candidate, args.plot)}")
-    if args.profiles:
-        try:
-            print(f"chute compare: wrote {plot_profiles(args.reference, args.candidate, args.profiles)}")
-        except ValueError as exc:
-            p.exit(2, f"chute compare: --profiles: {exc}\n")
+    for _, path in drawn:
+        print(f"chute compare: wrote {path}")
+    if failed:
+        p.exit(2, failed)
     return 0
+
+
+#: the caption of each figure `chute compare` draws, as the table links it
+FIGURE_CAPTIONS = {"plot": "kinetic-energy histories", "profiles": "steady-averaged profiles"}
+
+
+def figure_links(figures, table: Path) -> str:
+    """The markdown lines that show `figures` ((caption, PNG path) pairs) in the table
+    written to `table`, each path relative to the table's directory; '' without figures."""
+    import os
+
+    out = ""
+    for caption, path in figures:
+        where = Path(os.path.relpath(Path(path).resolve(), Path(table).resolve().parent)).as_posix()
+        out += f"\n![{caption}]({where})\n"
+    return out

@@ -17,7 +17,8 @@ to continue or start from them need:
   step, CPU seconds), and `sampler_state.npz`, the samplers' state there (rows, window
   in progress), with which `chute restore` (`study.workflow.restore`) rebuilds a lost run
   directory that `--resume` continues;
-- `OUT/status.md`, one line per point: where it stands.
+- `OUT/status.md`, one line per point: where it stands; its header names the sweep in
+  its runs directory (`runs:SWEEP`), never by the machine's path.
 
 Nothing is written for a point that has no run yet. An export is idempotent: running it
 again replaces each point's files with the newest ones, except the state files of a point
@@ -354,7 +355,7 @@ def export_sweep(root: Path, out: Path, names: list[str]) -> list[dict[str, Any]
     kept = [r["name"] for r in rows if r["state"] != "not started"]
     SweepDir(out).write_points(kept, site="export")
     files.atomic_write_text(SweepDir(out).status,
-        f"# Status of the sweep exported from `{root.resolve().name}`\n\n"
+        f"# Status of the sweep exported from `runs:{root.resolve().name}`\n\n"
         f"Written by `chute sweep --collect DIR --export OUT`; `{RunDir.STATE}` is each point's "
         "newest checkpoint as a compact state (`chute run --start-from`).\n\n"
         + status_table(rows), site="export")

@@ -5,8 +5,10 @@ that ran the campaign.
 
     .venv/bin/python -m study.workflow.migrate_provenance results [--dry-run]
 
-Where each run lived is its sweep's `status.md` header ("exported from `/root/chute-runs/
-SWEEP`": the run was /root/chute-runs/SWEEP/POINT), so a recorded
+Where each run lived is its sweep's `status.md` header as the export wrote it before the
+relative form ("exported from `/root/chute-runs/SWEEP`": the run was
+/root/chute-runs/SWEEP/POINT; the committed headers now say `runs:SWEEP`, and a point
+whose provenance is already relative needs none), so a recorded
 /root/chute-runs/OTHER/POINT/... becomes `runs:OTHER/POINT/...` and
 /work/main/results/SWEEP/POINT/state.npz `results:SWEEP/POINT/state.npz`; a path
 outside both trees keeps its file name only (`outside:NAME`). The absolute value is not
@@ -40,6 +42,14 @@ def _ran_in(sweep: Path) -> Path | None:
     return Path(m.group(1)) if m and m.group(1).startswith("/") else None
 
 
+def _absolute_provenance(point: Path) -> bool:
+    """Whether a provenance file of `point` still records an absolute path (legacy)."""
+    ref = read_started_from(point)
+    rec = RunDir(point).read(RunDir.START_SOURCE)
+    return ((ref is not None and ref.root is None)
+            or (rec is not None and "directory" in rec and StartRef.from_record(rec).root is None))
+
+
 def migrate_point(point: Path, ran_as: Path, dry_run: bool = False) -> list[tuple[Path, str, str]]:
     """(file, old, new) of each provenance file of `point` rewritten (a run that lived in
     `ran_as`)."""
@@ -70,7 +80,7 @@ def migrate(results: Path, dry_run: bool = False) -> list[tuple[Path, str, str]]
         ran = _ran_in(sweep)
         for point in sorted(p for p in sweep.iterdir() if p.is_dir() and not p.is_symlink()):
             if ran is None:
-                if read_started_from(point) is not None or RunDir(point).start_source.is_file():
+                if _absolute_provenance(point):
                     print(f"{point}: no absolute {SweepDir.STATUS} header: left as it is", file=sys.stderr)
                 continue
             done += migrate_point(point, ran / point.name, dry_run)
