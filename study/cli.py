@@ -8,6 +8,7 @@
     chute campaign DIR [DIR ...] [--out TABLE.md]
     chute campaign run|status PLAN.toml [--runs DIR]
     chute library [--theta T] [--level L] [--write]
+    chute launch-map RUN_DIRS... --out DIR [--library FILE] [--states DIR]
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--jobs N | --slurm ...]
     chute sweep --collect DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
@@ -285,6 +286,7 @@ cmd_compare = _delegate("analysis.reporting.compare")
 cmd_campaign = _delegate("analysis.reporting.campaign")
 cmd_history = _delegate("analysis.reporting.history")
 cmd_library = _delegate("analysis.reporting.library")
+cmd_launch_map = _delegate("analysis.reporting.launch_map")
 
 
 def cmd_lean(args) -> int:
@@ -415,6 +417,12 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("rest", nargs=argparse.REMAINDER)
     lb.set_defaults(func=cmd_library)
 
+    lm = sub.add_parser("launch-map", help="the branch map of launched starts (issue 36): per run the start's "
+                                           "and the final KE, trend and branch verdict; U_c brackets; "
+                                           "writes launch_map.md, .png, .nc")
+    lm.add_argument("rest", nargs=argparse.REMAINDER)
+    lm.set_defaults(func=cmd_launch_map)
+
     ln = sub.add_parser("lean", help=f"rewrite committed {RunDir.FIELDS} in the results policy's lean form "
                                      "(results/README.md): the steady windows' fields, every window's scalars")
     ln.add_argument("rest", nargs=argparse.REMAINDER)
@@ -484,7 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
 #: compare --help` lists compare's options, not just "rest")
 DELEGATED = {"figures": cmd_figures, "report": cmd_report, "compare": cmd_compare,
              "campaign": cmd_campaign, "history": cmd_history, "library": cmd_library,
-             "lean": cmd_lean}
+             "launch-map": cmd_launch_map, "lean": cmd_lean}
 
 
 def main(argv: list[str] | None = None) -> int:

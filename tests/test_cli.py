@@ -83,7 +83,7 @@ def test_steady_since_zero_counts_every_window(tmp_path):
 
 @pytest.mark.parametrize("command, option", [("compare", "--profiles"), ("campaign", "--best"),
                                              ("report", "sweep_dir"), ("figures", "--out"),
-                                             ("history", "--chain")])
+                                             ("history", "--chain"), ("launch-map", "--states")])
 def test_delegated_subcommands_show_their_own_options_on_help(command, option):
     """`chute compare --help` (and the other subcommands handed on to analysis' parsers)
     lists that command's options, not a bare `rest`, and exits 0."""
