@@ -40,6 +40,100 @@ TIME = "t"
 #: Its name in timeseries.nc files written before the rename (study.engine.netcdf.LEGACY_TIME).
 LEGACY_TIME = "time"
 
+#: The averaged form of a fields.nc (results/README.md, `chute lean --averaged`): the global
+#: attribute naming the windows its fields are the mean of (ranges, "10-14"). Such a file
+#: keeps `window` and the per-window scalars of every window; its fields (the variables of
+#: a z or y dimension) have no `window` dimension: they hold `steady_mean` over those
+#: windows, in float64 as `steady_mean` computes it, so that every reader of the average
+#: gets the bits it gets from the windows. See `is_averaged`, `steady_mean`,
+#: `stats.window_estimates` (the per-window measurements it takes from the file).
+AVERAGED_WINDOWS = "averaged_windows"
+#: The averaged form's global attribute listing its averaged fields.
+AVERAGED_VARIABLES = "averaged_variables"
+#: Names of the averaged form's per-window measurements: PER_WINDOW_PREFIX + the key of
+#: the measurement (dim `window`; _FillValue outside the averaged windows), each with the
+#: attribute MEASURED_BY (the measuring function, `stats.qualified_name`) and
+#: VALUE_OF_AVERAGE (what the function gave on the average when the file was written).
+PER_WINDOW_PREFIX = "per_window_"
+MEASURED_BY = "measured_by"
+VALUE_OF_AVERAGE = "value_of_average"
+#: Variable attributes the averaged form adds to an averaged field (CF: how it was
+#: averaged; the name of its standard error over the windows, field + "_standard_error").
+AVERAGED_FIELD_ATTRS = ("cell_methods", "ancillary_variables")
+STANDARD_ERROR_SUFFIX = "_standard_error"
+
+
+class AveragedFormError(ValueError):
+    """A measurement that needs what an averaged fields.nc no longer holds: the fields of
+    each window, or an average over other windows than those it averaged."""
+
+
+def is_averaged(ds: xr.Dataset) -> bool:
+    """Whether `ds` is a fields.nc in the averaged form (global attribute
+    AVERAGED_WINDOWS, a `window` dimension): its fields are one average, not windows."""
+    return "window" in ds.dims and AVERAGED_WINDOWS in ds.attrs
+
+
+def parse_ranges(text: str) -> list[int]:
+    """[0, ..., 9, 12] for '0-9, 12' (the lean and averaged forms' window ranges);
+    [] for 'none' or ''."""
+    out: list[int] = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part or part == "none":
+            continue
+        lo, _, hi = part.partition("-")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def averaged_windows(ds: xr.Dataset) -> list[int]:
+    """The positions along `window` that an averaged fields.nc averaged ([] otherwise)."""
+    return parse_ranges(ds.attrs[AVERAGED_WINDOWS]) if is_averaged(ds) else []
+
+
+def require_window_fields(ds: xr.Dataset, what: str) -> None:
+    """AveragedFormError when `ds` is in the averaged form: `what` needs each window's
+    fields, which such a file does not hold (the run directory does)."""
+    if is_averaged(ds):
+        raise AveragedFormError(
+            f"{what} needs the fields of each window; this {RunDir.FIELDS} is in the averaged form "
+            f"(one average of windows {ds.attrs[AVERAGED_WINDOWS]}): use the run's own file")
+
+
+def averaged_extras(ds: xr.Dataset) -> list[str]:
+    """The variables an averaged fields.nc holds beside the run's schema: the standard
+    errors of its fields and its per-window measurements."""
+    out = []
+    for name, var in ds.data_vars.items():
+        if MEASURED_BY in var.attrs:
+            out.append(name)
+        for extra in str(var.attrs.get("ancillary_variables", "")).split():
+            if extra in ds.variables:
+                out.append(extra)
+    return sorted(set(out))
+
+
+def _as_windows(ds: xr.Dataset, idx: list[int]) -> xr.Dataset:
+    """An averaged fields.nc as `steady_mean` reads it: the run's schema (its standard
+    errors and per-window measurements left out, its fields without the averaged form's
+    attributes); AveragedFormError when `idx` are not the windows it averaged."""
+    have = averaged_windows(ds)
+    if sorted(idx) != have:
+        raise AveragedFormError(
+            f"an average over windows {', '.join(map(str, idx))} asked of a {RunDir.FIELDS} in the "
+            f"averaged form, which holds the average of windows {ds.attrs[AVERAGED_WINDOWS]} only "
+            f"(the run's own file has every window)")
+    ds = ds.drop_vars(averaged_extras(ds))
+    plain = {}
+    for name in str(ds.attrs.get(AVERAGED_VARIABLES, "")).split():
+        if name in ds:
+            var = ds[name].variable.copy(deep=False)  # never the caller's variable
+            var.attrs = {k: v for k, v in var.attrs.items() if k not in AVERAGED_FIELD_ATTRS}
+            plain[name] = var
+    return ds.assign(plain)
+
+
 def run_holder(run_dir: str | Path) -> str | None:
     """Who runs `run_dir` now ("pid N on HOST since TIME", what the holder wrote in its
     lock), or None when no process holds the lock (finished, stopped, killed, never run
@@ -395,11 +489,16 @@ def steady_windows_note(ds: xr.Dataset, windows: Sequence[int] | slice | None = 
 def steady_mean(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> xr.Dataset:
     """Average `ds` over its steady windows (weighted by `n_samples`); drops `window`.
 
-    Datasets without a `window` dim are returned unchanged.
+    Datasets without a `window` dim are returned unchanged. A fields.nc in the averaged
+    form (`is_averaged`) gives the same Dataset as the file it was averaged from: its
+    fields are that mean (float64, as computed here), its per-window scalars are averaged
+    here as from any file; AveragedFormError when `windows` asks for other windows.
     """
     if "window" not in ds.dims:
         return ds
     idx = steady_windows(ds, windows)
+    if is_averaged(ds):  # its fields are this mean already (no window dim): taken as they are
+        ds = _as_windows(ds, idx)
     sub = ds.isel(window=idx)
     w = window_weights(sub)
     wv = np.ones(len(idx)) if w is None else np.asarray(w.values, dtype=float)
@@ -430,7 +529,7 @@ def one_window(ds: xr.Dataset) -> xr.Dataset:
     steady mean (see `steady_mean`)."""
     if "window" not in ds.dims:
         return ds
-    if ds.sizes["window"] == 1:
+    if ds.sizes["window"] == 1 and not is_averaged(ds):
         res = ds.isel(window=0)
         return res.drop_vars([c for c in ("window", "window_start", "window_end") if c in res.coords])
     return steady_mean(ds)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ._common import Z0, attrs, one_window, scalar, smooth, steady_windows, width
+from ._common import Z0, attrs, one_window, require_window_fields, scalar, smooth, steady_windows, width
 from .profiles import surface_height
 from .regimes import Classification, ROLL_MIN_STREAMFUNCTION, ROLL_MIN_WIDTH, classify, streamfunction
 
@@ -261,6 +261,7 @@ def supported_flow(fields: xr.Dataset, z_min: float = SUPPORT_Z_MIN) -> Support:
     """
     if "window" not in fields.dims:
         return _support_one(fields, z_min)
+    require_window_fields(fields, "supported_flow (each steady window's support)")
     per = [_support_one(fields.isel(window=k), z_min) for k in steady_windows(fields)]
     keys = [f.name for f in dataclasses.fields(Support)]
     return Support(**{k: float(np.mean([getattr(p, k) for p in per])) for k in keys})
@@ -312,6 +313,7 @@ def core_motion(fields: xr.Dataset) -> CoreMotion:
     amplitude. The period counts only crossings after the series has been below the mean
     by a quarter of the amplitude, so that noise around a crossing is not counted twice.
     """
+    require_window_fields(fields, "core_motion (the core's offset in every window)")
     W = width(fields)
     ds = fields if "window" in fields.dims else fields.expand_dims("window")
     nu = np.nan_to_num(ds["packing_fraction"].transpose("window", "y", "z").values)

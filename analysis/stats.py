@@ -12,7 +12,10 @@ Two independent routes to the standard error of a mean of correlated samples:
 
 For fields the averaging windows are the blocks: `window_estimate` applies a
 measurement to the pooled steady windows (the value) and to each window separately
-(the scatter, whence the error).
+(the scatter, whence the error). A fields.nc in the averaged form (`_common.is_averaged`:
+one average, no window's fields) holds what `window_estimates` measured on each window,
+under the measuring function's name (`per_window_values` made them): they are read
+instead of measured, so either form gives the same estimates.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ._common import TIME, attrs, steady_windows
+from ._common import (MEASURED_BY, PER_WINDOW_PREFIX, TIME, VALUE_OF_AVERAGE, AveragedFormError, attrs,
+                      is_averaged, require_window_fields, steady_windows)
 
 #: Sokal's window constant for the integrated autocorrelation time.
 SOKAL_C = 5.0
@@ -203,6 +207,7 @@ def window_estimate(func: Callable[[xr.Dataset], float], fields: xr.Dataset,
 
     if "window" not in fields.dims:
         return Estimate(value=float(func(fields)), error=float("nan"), n=1, method="single field")
+    require_window_fields(fields, f"window_estimate({qualified_name(func)})")
     idx = steady_windows(fields, windows)
     value = float(func(steady_mean(fields, idx)))
     if len(idx) < 2:
@@ -233,6 +238,59 @@ def estimate_dataset(estimates: dict[str, tuple[Estimate, str, str]]) -> xr.Data
     return xr.Dataset(out)
 
 
+def qualified_name(func: Callable) -> str:
+    """'module.name' of a measurement function: how an averaged fields.nc names the
+    function its per-window measurements come from (attribute MEASURED_BY)."""
+    return f"{func.__module__}.{func.__qualname__}"
+
+
+def per_window_values(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.Dataset,
+                      idx: Sequence[int]) -> list[dict[str, float]]:
+    """`func` on each window `idx` of `fields` on its own ({} where it raises one of the
+    errors of a failed measurement): the blocks of `window_estimates`, and what an
+    averaged fields.nc stores of them (study.workflow.lean)."""
+    out = []
+    for i in idx:
+        one = fields.isel(window=i)
+        one = one.drop_vars([c for c in ("window", "window_start", "window_end") if c in one.coords])
+        try:
+            got = func(one)
+        except (ValueError, RuntimeError, FloatingPointError, KeyError):
+            got = {}
+        out.append(got)
+    return out
+
+
+def stored_per_window_values(func: Callable, fields: xr.Dataset, idx: Sequence[int],
+                             values: dict[str, float]) -> list[dict[str, float]]:
+    """`per_window_values` as an averaged fields.nc stores them: its variables
+    PER_WINDOW_PREFIX + key measured by `func` (MEASURED_BY), at windows `idx`; a key it
+    does not hold is missing (no error from the windows). AveragedFormError when the file
+    holds nothing of `func`, or when a key's VALUE_OF_AVERAGE is not what `func` gives on
+    the average now (`values`): the measurement changed since the file was averaged, so
+    its stored windows are another quantity's."""
+    name = qualified_name(func)
+    stored = {v[len(PER_WINDOW_PREFIX):]: fields[v] for v in fields.data_vars
+              if v.startswith(PER_WINDOW_PREFIX) and fields[v].attrs.get(MEASURED_BY) == name}
+    if not stored:
+        raise AveragedFormError(f"{name} on each window: these fields are in the averaged form and "
+                                f"hold no per-window measurement of it (only the run's own file can)")
+    for k, var in stored.items():
+        then, now = float(var.attrs.get(VALUE_OF_AVERAGE, np.nan)), float(values.get(k, np.nan))
+        if np.isfinite(then) and np.isfinite(now) and not math.isclose(then, now, rel_tol=1e-6, abs_tol=1e-12):
+            raise AveragedFormError(
+                f"{name}: {k} on the average is {now:.10g} now but was {then:.10g} when these fields "
+                f"were averaged: the measurement changed, and its per-window values in the file are "
+                f"the old one's (average the run's own file again)")
+    rows = [{} for _ in idx]
+    for k, var in stored.items():
+        a = np.asarray(var.values, dtype=float)
+        for row, i in zip(rows, idx):
+            if np.isfinite(a[i]):
+                row[k] = float(a[i])
+    return rows
+
+
 def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.Dataset,
                      windows: Sequence[int] | slice | None = None,
                      fallback_errors: Callable[[xr.Dataset], dict[str, float]] | None = None
@@ -240,7 +298,8 @@ def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.
     """Like `window_estimate` for a measurement returning several named scalars.
 
     With fewer than two usable windows the errors come from `fallback_errors` applied
-    to the pooled data (e.g. least-squares fit errors), else NaN.
+    to the pooled data (e.g. least-squares fit errors), else NaN. On an averaged
+    fields.nc the windows' values are those it stores (`stored_per_window_values`).
     """
     from ._common import steady_mean
 
@@ -249,13 +308,9 @@ def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.
     idx = steady_windows(fields, windows) if "window" in fields.dims else []
     per: dict[str, list[float]] = {k: [] for k in values}
     if len(idx) >= 2:
-        for i in idx:
-            one = fields.isel(window=i)
-            one = one.drop_vars([c for c in ("window", "window_start", "window_end") if c in one.coords])
-            try:
-                got = func(one)
-            except (ValueError, RuntimeError, FloatingPointError, KeyError):
-                got = {}
+        rows = (stored_per_window_values(func, fields, idx, values) if is_averaged(fields)
+                else per_window_values(func, fields, idx))
+        for got in rows:
             for k in values:
                 per[k].append(float(got.get(k, np.nan)))
     fb = {}

@@ -32,7 +32,8 @@ import numpy as np
 
 from study.rundir import RunDir
 
-from .._common import TIME, DamagedFile, run_holder, steady_windows, steady_windows_note
+from .._common import (PER_WINDOW_PREFIX, TIME, DamagedFile, is_averaged, run_holder, steady_windows,
+                      steady_windows_note)
 from ..summary import (TIMESERIES_FILE, RunData, _attr_float, growth_rate, kinetic_energy_series, load_run,
                        tail_energy)
 from .starts import _level
@@ -91,18 +92,21 @@ def energy_bins(run: RunData, every: float | None = None, rows: int = DEFAULT_RO
 def window_rows(run: RunData, rows: int = DEFAULT_ROWS) -> list[dict]:
     """Per averaging window of fields.nc (the last `rows`; 0: all): start, end, whether
     the steady average uses it, its kinetic energy per grain, global wall friction and
-    free-surface curvature (NaN when not measurable)."""
+    free-surface curvature (NaN when not measurable; in a fields.nc of the averaged form,
+    the curvature each averaged window had, as stored, and NaN in the others)."""
     from .. import profiles
 
     f = run.fields
     if f is None or "window" not in f.dims or f.sizes["window"] == 0:
         return []
     steady = set(steady_windows(f))
+    stored = f.get(PER_WINDOW_PREFIX + "surface_curvature") if is_averaged(f) else None
     out = []
     for i in range(f.sizes["window"]):
         w = f.isel(window=slice(i, i + 1))
         try:
-            curv = float(profiles.surface_shape(w)["surface_curvature"])
+            curv = (float(profiles.surface_shape(w)["surface_curvature"]) if not is_averaged(f) else
+                    float(stored.values[i]) if stored is not None else math.nan)
         except (KeyError, ValueError, IndexError):
             curv = math.nan
 

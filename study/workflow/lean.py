@@ -32,13 +32,49 @@ output is the same bytes on every rerun.
 A file already lean, or with no window outside its steady span, is left as it is. The
 rewrite is atomic (a temporary beside the file, fsynced and renamed).
 
+The **averaged form** (`make_lean(path, form="averaged")`, `chute lean --averaged`) goes
+further: one average instead of the steady windows (the contents: `analysis.averaged`).
+Every field (a variable with a z or y dimension) loses its `window` dimension and holds
+`analysis._common.steady_mean` over the steady windows, the analysis's own average,
+stored in float64 as the analysis computes it (float32 would move the last bits of
+every fit); `FIELD_standard_error` beside it (float32, its mantissa rounded to
+SE_KEEP_BITS bits: ~3 significant digits) is the standard error over those windows,
+node by node (CF: `ancillary_variables`; the field's `cell_methods` says which windows,
+with which weights). `per_window_KEY` (dim `window`, float64; _FillValue outside the
+steady windows) is what `analysis.summary._per_window` measured on each steady window
+(H_p, ν̄, V_s, the Bagnold fit, the surface, ...: the block errors of the report,
+`analysis.stats.window_estimates` reads them), with the function's name
+(`measured_by`) and what it gave on the average (`value_of_average`: the analysis refuses
+the stored windows when that no longer holds). The per-window scalars (dim `window`
+alone) and the window bounds stay for every window, bit for bit; the kinetic stress is
+_FillValue. The report, the campaign table, the selection and the library read the
+averaged file as they read the windows, to the bit (`tests/test_lean_averaged.py`).
+Global attributes, beside the lean form's:
+
+- `averaged_windows`: the averaged windows, as ranges ("10-14");
+- `averaged_variables`: the averaged fields; `averaged_dropped_everywhere`: the
+  UNREAD fields (_FillValue);
+- `averaged_per_window`: the per-window measurements (`per_window_*`) and their function;
+- `averaged_source_sha256`, `averaged_source_bytes`: the lean file it was averaged from
+  (a whole file is made lean first, as `chute lean` makes it: its `lean_*` attributes
+  stay and name the run's own file, so either way the chain is run's file -> lean ->
+  averaged, each step checkable by its sha256);
+- `averaged`: the above in words.
+
+A file already averaged is left as it is; so is a file without windows. A file of one
+window is its own average: it is made lean instead. What the averaged form cannot give
+(each window's fields: `chute compare --reference-span`, `analysis.patterns.core_motion`)
+`analysis._common.AveragedFormError` names; a run directory, not results/, has them.
+
     python -m study.workflow.lean results/brodu2013/theta_deg=16 results/brodu2013-ff
     python -m study.workflow.lean --dry-run results/brodu2013*
+    python -m study.workflow.lean --averaged results/brodu2013/theta_deg=16
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import sys
 from dataclasses import dataclass
@@ -59,6 +95,14 @@ FIELD_DIMS = ("z", "y")
 #: figure or library entry (`stress_*` is the total and stays); measured: the report,
 #: selection, campaign table and library regenerate byte for byte without it
 UNREAD = tuple(f"kinetic_stress_{ab}" for ab in ("xx", "yy", "zz", "xy", "xz", "yz"))
+#: the global attributes the averaged form adds (analysis._common reads `averaged_windows`
+#: and `averaged_variables`)
+AVERAGED_ATTRS = ("averaged", "averaged_windows", "averaged_variables", "averaged_dropped_everywhere",
+                  "averaged_per_window", "averaged_source_sha256", "averaged_source_bytes")
+#: mantissa bits kept of a standard error (float32 has 23): a relative rounding of at
+#: most 2^-(SE_KEEP_BITS + 1), 0.1 %; the zeroed bits cost nothing under zlib
+SE_KEEP_BITS = 9
+FORMS = ("lean", "averaged")
 
 
 @dataclass(frozen=True)
@@ -85,7 +129,8 @@ class LeanResult:
         mb = 1e-6
         span = ""
         if self.kept_windows:
-            span = (f"; steady windows {_ranges(self.kept_windows)} kept, fields of "
+            how = "averaged" if self.action in ("averaged", "would average") else "kept"
+            span = (f"; steady windows {_ranges(self.kept_windows)} {how}, fields of "
                     f"{_ranges(self.dropped_windows) or 'none'} dropped")
         return (f"{self.path}: {self.action}, {self.bytes_before * mb:.2f} MB -> "
                 f"{self.bytes_after * mb:.2f} MB{span}")
@@ -199,20 +244,209 @@ def _copy_lean(src: Path, dst: Path, drop: list[int], kept: list[int], digest: s
         b.setncatts(attrs)
 
 
+def round_mantissa(a: np.ndarray, keep_bits: int = SE_KEEP_BITS) -> np.ndarray:
+    """float32 `a` rounded to its `keep_bits` leading mantissa bits (to nearest, ties
+    away from zero; NaN and inf as they are): a deterministic, lossy precision that zlib
+    stores in fewer bytes (the BitRound of netCDF-C, without its attribute, which CF
+    checkers reject)."""
+    a = np.asarray(a, dtype=np.float32)
+    drop = 23 - int(keep_bits)
+    if drop <= 0:
+        return a.copy()
+    bits = a.view(np.uint32)
+    half = np.uint32(1 << (drop - 1))
+    mask = np.uint32((0xFFFFFFFF << drop) & 0xFFFFFFFF)
+    out = ((bits + half) & mask).view(np.float32)
+    return np.where(np.isfinite(a), out, a).astype(np.float32)
+
+
+def _create_like(b, name, v, dims, dtype, fill, chunk):
+    """A variable `name` of `b` with the encoding of netCDF4 variable `v` (zlib, shuffle,
+    level), on `dims`, of `dtype`, with _FillValue `fill` and chunks `chunk`."""
+    flt = v.filters() or {}
+    kw = dict(zlib=bool(flt.get("zlib")), complevel=int(flt.get("complevel") or 4),
+              shuffle=bool(flt.get("shuffle")), fletcher32=bool(flt.get("fletcher32")),
+              endian=v.endian(), fill_value=fill)
+    if chunk == "contiguous" or chunk is None:
+        kw["contiguous"] = chunk == "contiguous"
+    else:
+        kw["chunksizes"] = tuple(chunk)
+    if not kw["zlib"]:
+        kw.pop("complevel")
+    return b.createVariable(name, dtype, dims, **kw)
+
+
+def _copy_averaged(src: Path, dst: Path, content, digest: str, size: int) -> None:
+    """Write `dst`: `src` in the averaged form (the module), from `content`
+    (`analysis.averaged.averaged_content` of `src`)."""
+    import netCDF4
+
+    # the averaged form's names, shared with the analysis that reads them
+    from analysis._common import MEASURED_BY, PER_WINDOW_PREFIX, STANDARD_ERROR_SUFFIX, VALUE_OF_AVERAGE
+
+    idx = content.windows
+    with netCDF4.Dataset(src) as a, netCDF4.Dataset(dst, "w", format=a.data_model) as b:
+        b.set_auto_maskandscale(False)
+        a.set_auto_maskandscale(False)
+        for name, dim in a.dimensions.items():
+            b.createDimension(name, None if dim.isunlimited() else len(dim))
+        fields = set(field_variables(a))
+        everywhere = [n for n in UNREAD if n in a.variables]
+        averaged = [n for n in content.fields if n not in everywhere]
+        t0 = float(a.variables["window_start"][idx[0]]) if "window_start" in a.variables else float("nan")
+        t1 = float(a.variables["window_end"][idx[-1]]) if "window_end" in a.variables else float("nan")
+        how = (f"time: mean (comment: windows {_ranges(idx)} of {len(a.dimensions['window'])}, "
+               f"t = {t0:.6g}-{t1:.6g}, weighted by n_samples: analysis._common.steady_mean)")
+        nan64 = np.float64("nan")
+        for name, v in a.variables.items():
+            fill = v.getncattr("_FillValue") if "_FillValue" in v.ncattrs() else None
+            keep = {k: v.getncattr(k) for k in v.ncattrs() if k != "_FillValue"}
+            if name not in fields:
+                w = _create_like(b, name, v, v.dimensions, v.datatype,
+                                 fill if fill is not None else False, v.chunking())
+                w.setncatts(keep)
+                w[...] = v[...]
+                continue
+            ax = v.dimensions.index("window")
+            dims = tuple(d for d in v.dimensions if d != "window")
+            chunk = v.chunking()
+            if chunk not in ("contiguous", None):
+                chunk = [c for i, c in enumerate(chunk) if i != ax]
+            keep.pop("coordinates", None)  # window_start, window_end: not of this variable's dims
+            w = _create_like(b, name, v, dims, "f8", nan64, chunk)
+            if name in everywhere:
+                w.setncatts(keep)
+                w[...] = np.full(tuple(len(a.dimensions[d]) for d in dims), nan64)
+                continue
+            mean = content.mean[name].transpose(*dims).values
+            w.setncatts({**keep, "cell_methods": how,
+                         "ancillary_variables": name + STANDARD_ERROR_SUFFIX})
+            w[...] = np.asarray(mean, dtype=np.float64)
+        for name in averaged:
+            v = a.variables[name]
+            ax = v.dimensions.index("window")
+            dims = tuple(d for d in v.dimensions if d != "window")
+            chunk = v.chunking()
+            if chunk not in ("contiguous", None):
+                chunk = [c for i, c in enumerate(chunk) if i != ax]
+            w = _create_like(b, name + STANDARD_ERROR_SUFFIX, v, dims, "f4", np.float32("nan"), chunk)
+            long_name = v.getncattr("long_name") if "long_name" in v.ncattrs() else name
+            w.setncatts({"long_name": f"standard error of the mean over the averaged windows: {long_name}",
+                         "units": "1",
+                         "reduced_units": v.getncattr("reduced_units") if "reduced_units" in v.ncattrs() else "1",
+                         "comment": f"std (ddof = 1) / sqrt(n) over the n windows {_ranges(idx)} where the node "
+                                    f"is finite, NaN where n < 2; float32 rounded to {SE_KEEP_BITS} mantissa bits"})
+            w[...] = round_mantissa(content.standard_error[name])
+        ref = a.variables["kinetic_energy" if "kinetic_energy" in a.variables else "window_start"]
+        per_names = []
+        for pw in content.per_window:
+            name = PER_WINDOW_PREFIX + pw.key
+            if name in a.variables:
+                raise ValueError(f"{src}: already has a variable {name}")
+            w = _create_like(b, name, ref, ("window",), "f8", nan64,
+                             "contiguous" if ref.chunking() == "contiguous" else [len(a.dimensions["window"])])
+            w.setncatts({"long_name": f"{pw.long_name}, measured on this window's fields (averaged windows only)",
+                         "units": "1", "reduced_units": pw.reduced_units, "coordinates": "window_end window_start",
+                         MEASURED_BY: pw.measured_by, VALUE_OF_AVERAGE: np.float64(pw.value_of_average)})
+            w[...] = np.asarray(pw.values, dtype=np.float64)
+            per_names.append(name)
+        attrs = {k: a.getncattr(k) for k in a.ncattrs()}
+        funcs = sorted({pw.measured_by for pw in content.per_window})
+        note = (f"averaged form (results/README.md, the results policy): the fields with a z or y dimension "
+                f"({len(averaged)} variables) hold their mean over the steady windows {_ranges(idx)} of "
+                f"{len(a.dimensions['window'])} (analysis._common.steady_mean, float64) and, in "
+                f"NAME{STANDARD_ERROR_SUFFIX}, its standard error over them; {len(per_names)} per_window_* "
+                f"variables hold what {', '.join(funcs) or 'nothing'} measured on each of those windows; "
+                f"{' '.join(everywhere) or 'nothing'} set to _FillValue (read by no report); the per-window "
+                f"scalars and the window bounds are those of every window, bit for bit; averaged from: "
+                f"sha256 {digest}, {size} bytes")
+        attrs.update(averaged=note, averaged_windows=_ranges(idx),
+                     averaged_variables=" ".join(averaged),
+                     averaged_dropped_everywhere=" ".join(everywhere),
+                     averaged_per_window=f"{' '.join(funcs)}: {' '.join(per_names)}",
+                     averaged_source_sha256=digest,
+                     averaged_source_bytes=np.int32(size))  # CF-1.8: no 64-bit integers
+        b.setncatts(attrs)
+
+
+def is_averaged(path: Path) -> bool:
+    """Whether fields.nc `path` is in the averaged form."""
+    import netCDF4
+
+    from analysis._common import AVERAGED_WINDOWS
+
+    with netCDF4.Dataset(path) as nc:
+        return AVERAGED_WINDOWS in nc.ncattrs()
+
+
 def is_lean(path: Path) -> bool:
+    """Whether fields.nc `path` is in the lean form, or the averaged one (leaner still)."""
     import netCDF4
 
     with netCDF4.Dataset(path) as nc:
-        return "lean_dropped_windows" in nc.ncattrs()
+        return "lean_dropped_windows" in nc.ncattrs() or "averaged_windows" in nc.ncattrs()
 
 
-def make_lean(path: str | Path, *, dry_run: bool = False) -> LeanResult:
-    """Rewrite one fields.nc (or a run directory's) in the lean form; see the module."""
+def _publish(path: Path, write) -> None:
+    """`write(tmp)` then the atomic replacement of `path` by tmp."""
+    tmp = files.tmp_path(path)
+    try:
+        write(tmp)
+        files.finish(tmp, "export")
+        files.publish(tmp, path)
+    except OSError as exc:
+        raise files.naming(exc, path) from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def make_averaged(path: Path, *, dry_run: bool = False) -> LeanResult:
+    """Rewrite one fields.nc in the averaged form; see the module."""
+    size = path.stat().st_size
+    if is_averaged(path):
+        return LeanResult(path, "already averaged", size, size)
+    kept, n = steady_span(path)
+    if n == 0:
+        return LeanResult(path, "no windows", size, size)
+    if n == 1:  # its own average: the lean form is all there is to do
+        r = make_lean(path, dry_run=dry_run)
+        return dataclasses.replace(r, action=f"{r.action} (one window: its own average)")
+    drop = tuple(i for i in range(n) if i not in set(kept))
+    if dry_run:
+        return LeanResult(path, "would average", size, size, drop, tuple(kept))
+    from analysis._common import open_netcdf
+    from analysis.averaged import averaged_content
+
+    source = path
+    lean_tmp = files.tmp_path(path.with_name(f"{path.name}.lean"))  # what files.remove_stale clears
+    try:
+        if not is_lean(path):  # lean first, as `chute lean` makes it, then averaged
+            _copy_lean(path, lean_tmp, list(drop), list(kept), sha256(path), size)
+            source = lean_tmp
+        content = averaged_content(open_netcdf(source), skip=UNREAD)
+        if list(kept) != list(content.windows):
+            raise RuntimeError(f"{path}: steady windows {kept} and {content.windows} differ")
+        digest, nbytes = sha256(source), source.stat().st_size
+        _publish(path, lambda tmp: _copy_averaged(source, tmp, content, digest, nbytes))
+    finally:
+        if lean_tmp.exists():
+            lean_tmp.unlink()
+    return LeanResult(path, "averaged", size, path.stat().st_size, drop, tuple(kept))
+
+
+def make_lean(path: str | Path, *, dry_run: bool = False, form: str = "lean") -> LeanResult:
+    """Rewrite one fields.nc (or a run directory's) in the lean form, or with
+    form="averaged" in the averaged form; see the module."""
+    if form not in FORMS:
+        raise ValueError(f"form {form!r}: one of {', '.join(FORMS)}")
     path = Path(path)
     if path.is_dir():
         path = path / FIELDS_FILE
     if path.is_symlink():
         path = path.resolve()
+    if form == "averaged":
+        return make_averaged(path, dry_run=dry_run)
     size = path.stat().st_size
     if is_lean(path):
         return LeanResult(path, "already lean", size, size)
@@ -229,16 +463,7 @@ def make_lean(path: str | Path, *, dry_run: bool = False) -> LeanResult:
     if dry_run:
         return LeanResult(path, "would rewrite", size, size, tuple(drop), tuple(kept))
     digest = sha256(path)
-    tmp = files.tmp_path(path)
-    try:
-        _copy_lean(path, tmp, drop, kept, digest, size)
-        files.finish(tmp, "export")
-        files.publish(tmp, path)
-    except OSError as exc:
-        raise files.naming(exc, path) from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    _publish(path, lambda tmp: _copy_lean(path, tmp, drop, kept, digest, size))
     return LeanResult(path, "rewritten", size, path.stat().st_size, tuple(drop), tuple(kept))
 
 
@@ -263,6 +488,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
     ap.add_argument("paths", nargs="+", type=Path,
                     help=f"{FIELDS_FILE} files, run directories or sweep directories")
     ap.add_argument("--dry-run", action="store_true", help="say what would be rewritten; write nothing")
+    ap.add_argument("--averaged", action="store_true",
+                    help="the averaged form: the steady windows' mean and standard error, every window's "
+                         "scalars and the per-window measurements of the report's block errors")
     return ap
 
 
@@ -274,7 +502,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     before = after = 0
     for f in targets:
-        r = make_lean(f, dry_run=args.dry_run)
+        r = make_lean(f, dry_run=args.dry_run, form="averaged" if args.averaged else "lean")
         before += r.bytes_before
         after += r.bytes_after
         print(r.line())

@@ -57,6 +57,13 @@ def _widened(src: Path):
     return ds
 
 
+def _is_averaged(path: Path) -> bool:
+    """Whether fields.nc `path` is in the averaged form (study.workflow.lean)."""
+    from .lean import is_averaged
+
+    return is_averaged(path)
+
+
 def _load_point(src: Path) -> dict[str, Any]:
     """Everything `restore_point` needs from export point `src`, read and checked before
     anything is written: SceneError or DamagedFile naming a missing or damaged file."""
@@ -69,6 +76,10 @@ def _load_point(src: Path) -> dict[str, Any]:
         if not (src / name).is_file():
             raise SceneError(f"chute restore: {src} has no {name}: restore from a point of a "
                              f"`chute sweep --collect DIR --export OUT` directory")
+    if run.fields.is_file() and _is_averaged(run.fields):
+        raise SceneError(f"chute restore: {run.fields} is in the averaged form (results/README.md): one "
+                         f"average, no windows a resumed run could append to. Start a new run from "
+                         f"its state instead: chute run {run.scene} --start-from {run.state}")
     record = run.read_checked(RunDir.STATE_RECORD)
     if not isinstance(record, dict) or "step" not in record or "time" not in record:
         raise DamagedFile(run.state_record, "not a checkpoint record (no step or time)")
