@@ -117,6 +117,56 @@ def test_restored_run_continues_the_lost_one(runs, tmp_path):
     assert json.loads((out / "run_info.json").read_text())["cpu_seconds"] > rec["cpu_seconds"]
 
 
+def test_a_compact_only_point_restores_and_resumes(runs, tmp_path):
+    """A running point as results/ commits it (results/README.md, Policy: its compact
+    state and the samplers' state, no timeseries.nc, no fields.nc) restores to a run
+    directory that --resume continues to its end: the window closed before the export
+    (window 0) is in fields.nc with its fields NaN (`restored_without_fields`) and its
+    bounds and scalars rebuilt, the time series is the samplers' rows, and the resumed
+    run appends the windows after it."""
+    from analysis.summary import is_compact_point
+
+    ref, export, stop = runs
+    compact = tmp_path / "compact"
+    shutil.copytree(export, compact)
+    for name in ("timeseries.nc", "fields.nc"):
+        (compact / name).unlink()
+    assert is_compact_point(compact)
+    out = tmp_path / "restored"
+    info = restore_point(compact, out)
+    assert info["samplers"] == "exact" and set(info["outputs"]) == {"timeseries.nc", "fields.nc"}
+    with np.load(compact / SAMPLER_STATE) as z:
+        rows = {k: z[f"0:ts_{k}"] for k in ("step", "t", "kinetic_energy", "distance", "velocity_x")}
+    assert int(rows["step"][-1]) == stop
+    with xr.open_dataset(ref / "fields.nc") as a, xr.open_dataset(out / "fields.nc") as f:
+        assert f.attrs["restored_without_fields"] == "0" and f.sizes["window"] == 1
+        assert f.packing_fraction.isnull().all() and f.wall_friction.isnull().all()
+        for key in ("window", "window_start", "window_end", "n_samples"):
+            np.testing.assert_array_equal(f[key].values, a[key].values[:1], err_msg=key)
+        for key in ("kinetic_energy", "weight"):
+            np.testing.assert_allclose(f[key].values, a[key].values[:1], rtol=1e-9, err_msg=key)
+    run_scene(_scene(), out, resume=True, progress=False)
+    n = rows["step"].size
+    with xr.open_dataset(ref / "timeseries.nc") as a, xr.open_dataset(out / "timeseries.nc") as b:
+        # every row from t = 0 to the end, once: the samplers' rows, then the resumed run's
+        np.testing.assert_array_equal(b.step.values, a.step.values)
+        for key, values in rows.items():
+            np.testing.assert_array_equal(b[key].values[:n], values, err_msg=key)
+        assert b.step.values[n] == stop + _scene().sampling.every
+        assert b.step.values[-1] == a.step.values[-1] > stop
+    with xr.open_dataset(ref / "fields.nc") as a, xr.open_dataset(out / "fields.nc") as b:
+        # the windows of the uninterrupted run, window 0 without its fields, and the
+        # attribute kept through the resumed run's appends
+        assert b.attrs["restored_without_fields"] == "0" and a.sizes["window"] == 3
+        for key in ("window", "window_start", "window_end", "n_samples"):
+            np.testing.assert_array_equal(b[key].values, a[key].values, err_msg=key)
+        assert b.packing_fraction.isel(window=0).isnull().all()
+        assert np.isfinite(b.packing_fraction.isel(window=slice(1, None))).any(dim=("z", "y")).all()
+        # window 1 (t = 2-4) kept its samples before the export (the samplers' state)
+        np.testing.assert_allclose(b.kinetic_energy.values[1:], a.kinetic_energy.values[1:], rtol=0.05)
+        assert b.attrs["outcome"] == a.attrs["outcome"]
+
+
 def test_a_complete_point_exports_once(runs, tmp_path):
     """Re-exporting a complete point (from its run, or from a run directory `chute
     restore` rebuilt from the export) leaves its committed state files as they were:

@@ -6,6 +6,7 @@ import pytest
 from study.engine import netcdf
 from study.engine.samplers import (FIELD_DIMS, FieldSampler, TimeSeriesSampler, make_samplers,
                             snapshot_from_arrays)
+from study.engine.samplers.fields import RESTORED_WITHOUT_FIELDS
 from study.engine.snapshot import SamplingContext
 
 RHO = 6.0 / np.pi
@@ -269,3 +270,41 @@ def test_calls_before_prepare_raise():
         FieldSampler().to_dataset()
     with pytest.raises(RuntimeError, match="prepare"):
         TimeSeriesSampler().sample(None)
+
+
+def test_windows_without_fields_rebuild_the_closed_windows_scalars(tmp_path):
+    """`chute restore` of a point committed as its compact state only (no fields.nc)
+    rebuilds the windows on disk from the samplers' state and the time-series rows:
+    bounds and n_samples exact through a rebase (windows 0-1 of 100 steps, window 1
+    cut at the rebase step 150, then windows of 40 from there), kinetic_energy and weight
+    to rounding, every field NaN, the windows named in `restored_without_fields`."""
+    x, r = sc_column(4, 6, 3)
+    m = RHO * 4.0 / 3.0 * np.pi * r ** 3
+    ctx = make_ctx(side_walls=False, n_grains=len(x), total_mass=float(m.sum()))
+    fs, ts = FieldSampler().prepare(ctx), TimeSeriesSampler(overlaps=False).prepare(ctx)
+    rng = np.random.default_rng(3)
+    for step in range(10, 251, 10):
+        snap = snapshot_from_arrays(step=step, time=step * ctx.dt, x=x,
+                                    v=rng.normal(size=x.shape) * (1 + step / 100), radius=r)
+        fs.sample(snap)
+        ts.sample(snap)
+        if step == 150:
+            fs.rebase(150, window_steps=40)
+    fs.flush(tmp_path)  # windows 0-3 on disk (4 in progress), as at a checkpoint
+    state, rows = fs.state_dict(), ts.state_dict()
+    again = FieldSampler().prepare(ctx).load_state_dict(state)
+    ds = again.windows_without_fields(rows["ts_step"], rows["ts_kinetic_energy"])
+    on_disk = netcdf.read(tmp_path / "fields.nc")
+    assert ds.attrs[RESTORED_WITHOUT_FIELDS] == "0-3"
+    np.testing.assert_array_equal(ds.window.values, [0, 1, 2, 3])
+    np.testing.assert_array_equal(on_disk.window_end.values * 1000, [100, 150, 190, 230])
+    for key in ("window", "window_start", "window_end", "n_samples"):
+        np.testing.assert_array_equal(ds[key].values, on_disk[key].values, err_msg=key)
+    for key in ("kinetic_energy", "weight"):
+        np.testing.assert_allclose(ds[key].values, on_disk[key].values, rtol=1e-12, err_msg=key)
+    for key in ("packing_fraction", "velocity_x_profile", "pressure", "wall_friction"):
+        assert ds[key].isnull().all(), key
+    # the samplers' state carries the attribute to the resumed run's writes
+    resumed = FieldSampler().prepare(ctx).load_state_dict(again.state_dict())
+    assert resumed.to_dataset().attrs[RESTORED_WITHOUT_FIELDS] == "0-3"
+    assert RESTORED_WITHOUT_FIELDS not in fs.to_dataset().attrs  # not on a run's own file

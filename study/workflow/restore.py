@@ -22,6 +22,13 @@ before `sampler_state.npz` existed restores with its rows and closed windows, bu
 window in progress is lost: the windows restart at the restored step (`restored.json`
 says so); a point whose steady-state window was in progress refuses that (it would
 average less than its window).
+
+A running point committed as its compact state only (results/README.md, Policy: no
+timeseries.nc, no fields.nc) restores too: timeseries.nc is rewritten from the rows of
+`sampler_state.npz`, and fields.nc holds the windows closed before the export with
+their fields NaN and the global attribute `restored_without_fields` naming them (their
+bounds, n_samples, kinetic_energy and weight are rebuilt: `_rebuild_outputs`); the
+resumed run appends its windows after them.
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ import numpy as np
 
 from .. import files
 from ..engine import checkpoints, netcdf
+from ..engine.samplers.fields import RESTORED_WITHOUT_FIELDS
 from ..errors import SceneError
 from ..rundir import RunDir, SweepDir
 from .export import COMPRESSED, COPIED, SAMPLER_STATE, public_record
@@ -58,10 +66,16 @@ def _widened(src: Path):
 
 
 def _is_averaged(path: Path) -> bool:
-    """Whether fields.nc `path` is in the averaged form (study.workflow.lean)."""
+    """Whether fields.nc `path` is in the averaged form (study.workflow.lean); False when
+    the netCDF library cannot read it (`_widened` then names it as damaged)."""
     from .lean import is_averaged
 
-    return is_averaged(path)
+    try:
+        return is_averaged(path)
+    except Exception as exc:  # noqa: BLE001 - the library's errors only
+        if not files.is_netcdf_error(exc):
+            raise
+        return False
 
 
 def _load_point(src: Path) -> dict[str, Any]:
@@ -90,6 +104,10 @@ def _load_point(src: Path) -> dict[str, Any]:
         raise DamagedFile(run.state, str(exc).replace(f"{run.state} ", "", 1)) from None
     saved = (files.load_npz(run.sampler_state, "samplers' state")
              if run.sampler_state.is_file() else None)
+    if saved is None and not (src / RunDir.TIMESERIES).is_file():
+        raise SceneError(f"chute restore: {src} has neither {RunDir.TIMESERIES} nor {SAMPLER_STATE}: "
+                         f"its time series cannot be rebuilt. Start a new run from its state "
+                         f"instead: chute run {run.scene} --start-from {run.state}")
     outputs = {name: _widened(src / name) for name in COMPRESSED if (src / name).is_file()}
     return {"record": record, "scene": scene, "state": state, "saved": saved, "outputs": outputs}
 
@@ -140,6 +158,7 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
         if exact:
             for i, smp in enumerate(sim.samplers):
                 smp.load_state_dict(sampler_state_of(saved, i))
+            rebuilt = _rebuild_outputs(record, point["outputs"], ts, fs, dst)
         else:
             ts.load_rows(point["outputs"][RunDir.TIMESERIES], through_step=step)
             flushed = -1
@@ -168,8 +187,43 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
             f"rebuilt from the export's netCDF files (no {SAMPLER_STATE}): the window in "
             f"progress was lost and the windows restart at this step",
             "contact_histories": "rebuilt (start from zero)"}
+    if exact and rebuilt:
+        info["outputs"] = rebuilt
     run.write(RunDir.RESTORED, info)
     return info
+
+
+def _rebuild_outputs(record: dict, outputs: dict, ts, fs, dst: Path) -> dict[str, str]:
+    """Write the outputs a compact-only point (results/README.md: a running point commits
+    its compact state, not its netCDF files) lacks, from the samplers' state just loaded:
+    timeseries.nc from its rows (all of them, float64 as the run wrote them), fields.nc
+    with the windows closed before the export, their fields NaN
+    (`FieldSampler.windows_without_fields`), so that the checkpoint's check of the
+    windows it expects on disk passes and the resumed run appends the next ones.
+    Returns what was rebuilt, by file name, in words (for `restored.json`)."""
+    steady_at = record.get("steady_at")
+    attrs = {"outcome": record.get("outcome", "running"),
+             "steady_since": -1.0 if steady_at is None else float(steady_at)}
+    done = {}
+    if RunDir.TIMESERIES not in outputs:
+        ts.set_attrs(attrs)
+        ts.rewrite_output()
+        ts.flush(dst)
+        done[RunDir.TIMESERIES] = (f"rebuilt from the rows of {SAMPLER_STATE} (every sample to "
+                                   f"the checkpoint)")
+    if RunDir.FIELDS not in outputs:
+        rows = ts.state_dict()
+        fs.set_attrs(attrs)
+        ds = fs.windows_without_fields(rows["ts_step"], rows["ts_kinetic_energy"])
+        if ds is not None:
+            netcdf.write_atomic(ds, dst / RunDir.FIELDS)
+            which = ds.attrs[RESTORED_WITHOUT_FIELDS]
+            done[RunDir.FIELDS] = (
+                f"windows {which} were closed before the export, which kept no {RunDir.FIELDS}: "
+                f"their fields are NaN (global attribute {RESTORED_WITHOUT_FIELDS}); "
+                f"window bounds, n_samples, kinetic_energy (the mean of their time-series "
+                f"rows) and weight rebuilt from {SAMPLER_STATE} and the state")
+    return done
 
 
 def restore_sweep(src: str | Path, dst: str | Path) -> list[tuple[str, str]]:

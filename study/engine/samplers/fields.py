@@ -41,6 +41,12 @@ from . import stress
 from .base import OUTCOMES, FileSampler, _scalar, register_sampler
 from .window import FIELD_DIMS, ROW_DIMS, SCALARS, window_fields  # noqa: F401 (FIELD_DIMS: API)
 
+#: global attribute of a fields.nc whose first windows `chute restore` rebuilt without
+#: their fields (a running point committed as its compact state, results/README.md): those
+#: windows, as ranges ("0-1"; `FieldSampler.windows_without_fields`). Kept in the
+#: samplers' state, so that every later write of the resumed run keeps it.
+RESTORED_WITHOUT_FIELDS = "restored_without_fields"
+
 
 @register_sampler("fields")
 class FieldSampler(FileSampler):
@@ -227,6 +233,63 @@ class FieldSampler(FileSampler):
         self._base_step = int(step)
         return self
 
+    def windows_without_fields(self, steps, kinetic_energy) -> xr.Dataset | None:
+        """The windows the samplers' state says are on disk (to the last flushed one) as
+        fields.nc holds them, with every field NaN (_FillValue): `chute restore` of a
+        running point committed as its compact state, without its fields.nc
+        (results/README.md, Policy). None when no window was on disk. Call after
+        `load_state_dict`; not collective.
+
+        Rebuilt exactly from the state and the time-series rows (`steps` and
+        `kinetic_energy`: every sample to the checkpoint, the time-series sampler's state):
+        `window`, `window_start`, `window_end` (the layout: windows of the state's length
+        from its latest rebase on; before that, windows of ctx.window_steps from
+        ctx.start_step, the last one ending at the rebase step), `n_samples` (the rows in
+        each window), `kinetic_energy` (their mean, which is the window's value to rounding
+        while the number of grains does not change) and `weight` (ctx.total_mass; g = 1).
+        A window without a sample was never closed, so never on disk: it is left out.
+        Windows before the rebase that do not fit that layout (an earlier rebase: the
+        sampling window changed on a resume, or an average dropped after a drift) are
+        written with NaN bounds, n_samples 0 and kinetic_energy NaN. The global attribute
+        `RESTORED_WITHOUT_FIELDS` lists the windows, as ranges ("0-1"); it is set on this
+        sampler too, so its state (the restored checkpoint's) carries it to the resumed
+        run's writes.
+        """
+        self._require()
+        last = self._flushed_window
+        if last < 0:
+            return None
+        ctx = self._ctx
+        s0, nw0, dt = int(ctx.start_step), int(ctx.window_steps), float(ctx.dt)
+        steps = np.asarray(steps, dtype=np.int64)
+        ke = np.asarray(kinetic_energy, dtype=float)
+        b, base = self._base_window, self._base_step
+        before_fits = b == 0 or s0 + (b - 1) * nw0 < base <= s0 + b * nw0
+        nan = {key: np.full(self._shape(key), np.nan) for key in netcdf.FIELDS_VARIABLES}
+        rows = []
+        for w in range(last + 1):
+            if w >= b:
+                lo, hi = self._window_start_step(w), self._window_start_step(w + 1)
+            elif before_fits:
+                lo, hi = s0 + w * nw0, (base if w == b - 1 else s0 + (w + 1) * nw0)
+            else:
+                lo = hi = None
+            row = dict(nan, window=w)
+            if lo is None:
+                row.update(window_start=np.nan, window_end=np.nan, n_samples=0)
+            else:
+                sel = (steps > lo) & (steps <= hi)
+                n = int(sel.sum())
+                if n == 0:
+                    continue
+                row.update(window_start=(lo - s0) * dt, window_end=(hi - s0) * dt, n_samples=n,
+                           kinetic_energy=float(ke[sel].mean()), weight=float(ctx.total_mass))
+            rows.append(row)
+        if not rows:
+            return None
+        self._attrs[RESTORED_WITHOUT_FIELDS] = _ranges(r["window"] for r in rows)
+        return self._dataset(rows)
+
     def sample(self, snap: Snapshot) -> FieldSampler:
         """Accumulate one sample (collective only when it closes a window)."""
         self._require()
@@ -345,6 +408,8 @@ class FieldSampler(FileSampler):
             "fs_base": np.array([self._base_step, self._base_window], dtype=np.int64),
             "fs_nw": np.int64(self._nw),
         }
+        if RESTORED_WITHOUT_FIELDS in self._attrs:
+            d[f"fs_{RESTORED_WITHOUT_FIELDS}"] = np.str_(self._attrs[RESTORED_WITHOUT_FIELDS])
         pending = [row for row in self._windows if row["window"] > self._flushed_window]
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
         for key in keys:
@@ -395,6 +460,8 @@ class FieldSampler(FileSampler):
             self._base_step, self._base_window = (int(v) for v in np.asarray(d["fs_base"]))
         # saved before the length was kept: the run's sampling.window (Simulation fills it in)
         self._nw = int(_scalar(d["fs_nw"])) if "fs_nw" in d else int(self._ctx.window_steps)
+        if f"fs_{RESTORED_WITHOUT_FIELDS}" in d:  # the windows `chute restore` left without fields
+            self._attrs[RESTORED_WITHOUT_FIELDS] = str(_scalar(d[f"fs_{RESTORED_WITHOUT_FIELDS}"]))
         flushed = int(_scalar(d["fs_flushed_window"]))
         keys = ("window", "window_start", "window_end") + tuple(netcdf.FIELDS_VARIABLES)
         n_pending = len(np.asarray(d["fs_pending_window"]))
@@ -448,3 +515,16 @@ class FieldSampler(FileSampler):
         ds = xr.Dataset(data, coords=coords,
                         attrs=self._global_attrs())
         return netcdf.annotate(netcdf.cf_order(ds), netcdf.FIELDS_VARIABLES)
+
+
+def _ranges(idx) -> str:
+    """'0-9, 12' for window indices [0, ..., 9, 12] (as study.workflow.lean writes them)."""
+    idx = sorted(int(i) for i in idx)
+    out, i = [], 0
+    while i < len(idx):
+        j = i
+        while j + 1 < len(idx) and idx[j + 1] == idx[j] + 1:
+            j += 1
+        out.append(f"{idx[i]}" if i == j else f"{idx[i]}-{idx[j]}")
+        i = j + 1
+    return ", ".join(out)
