@@ -23,10 +23,13 @@ explains what the latter still reports), which fixes a few choices:
 Files are only ever replaced whole: a write goes to a temporary file in the same directory
 (same filesystem, so `os.replace` is atomic), is fsynced, then renamed over the target,
 and the directory is fsynced. A crash or a machine loss leaves either the old file or the
-new one, never a partial one; a failed write (full disk) leaves the old one. Appending reads the
-existing file, concatenates along its record dimension (`t` or `window`) and writes it
-back the same way; `truncate_after` drops the records written after a checkpoint so that a
-resumed run neither duplicates nor skips any.
+new one, never a partial one; a failed write (full disk) leaves the old one. The record
+dimension (`t` or `window`) is written UNLIMITED (`write_encoding`), so that appending
+copies the file to the temporary name as bytes and writes only the new records into the
+copy; when that could give another file than reading the file, concatenating along the
+record dimension and writing it back (legacy files, a changed schema: `append` lists the
+cases), append does the latter. `truncate_after` drops the records written after a
+checkpoint so that a resumed run neither duplicates nor skips any.
 
 Only rank 0 calls these functions; the samplers take care of that.
 """
@@ -305,10 +308,59 @@ def cf_encoding(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
     return enc
 
 
+#: Chunk length of a 1-D variable along the record dimension, in bytes (netCDF-C's own
+#: default for such a variable, DEFAULT_1D_UNLIM_SIZE; fixed here because netCDF-C picks
+#: the current length instead for variables created after the first one is written).
+RECORD_CHUNK_BYTES = 4096
+
+
+def write_encoding(ds: xr.Dataset) -> tuple[dict[str, dict[str, Any]], tuple[str, ...]]:
+    """(encoding, unlimited dimensions) that `write_atomic` writes `ds` with.
+
+    `cf_encoding`, plus: the record dimension (`record_dim`, if `ds` has one) is
+    UNLIMITED, so that `append` can add records to a copy of the file instead of
+    rewriting it, and every variable along it gets fixed chunks: one record by the whole
+    of its other dimensions (a window of a field is one chunk), or RECORD_CHUNK_BYTES of
+    records for a 1-D variable (a time series). The chunks depend only on the variable's
+    dims, sizes and stored type, never on how many records there are, so a file appended
+    to in place and one rewritten whole have the same layout.
+
+    Args:
+        ds (xarray.Dataset): the data to write (in CF order, `cf_order`).
+
+    Returns:
+        tuple: (variable name -> encoding, unlimited dimension names).
+    """
+    enc = cf_encoding(ds)
+    try:
+        dim = record_dim(ds)
+    except ValueError:
+        return enc, ()
+    for name, var in ds.variables.items():
+        if dim not in var.dims:
+            continue
+        if var.ndim == 1:
+            stored = np.dtype(enc.get(name, {}).get("dtype", var.dtype))
+            chunks: tuple[int, ...] = (max(1, RECORD_CHUNK_BYTES // stored.itemsize),)
+        else:
+            chunks = tuple(1 if d == dim else max(1, int(ds.sizes[d])) for d in var.dims)
+        enc.setdefault(name, {})["chunksizes"] = chunks
+    return enc, (dim,)
+
+
+def _to_netcdf(ds: xr.Dataset, target: Path, encoding: tuple | None = None) -> None:
+    """`ds` (in CF order) written to `target` as `write_atomic` writes it, or with
+    `encoding` (`write_encoding` of another dataset)."""
+    enc, unlimited = encoding or write_encoding(ds)
+    ds.to_netcdf(target, engine="netcdf4", format="NETCDF4", encoding=enc,
+                 unlimited_dims=unlimited or None)
+
+
 def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     """Write `ds` to `path` through a temporary file in the same directory and rename.
 
-    The variables are written in CF dimension order (`cf_order`) with `cf_encoding`.
+    The variables are written in CF dimension order (`cf_order`) with `write_encoding`
+    (`cf_encoding`, the record dimension unlimited, fixed chunks along it).
 
     Args:
         ds (xarray.Dataset): the data.
@@ -324,7 +376,7 @@ def write_atomic(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     from .. import files
 
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=cf_encoding(ds))
+        _to_netcdf(ds, tmp)
         files.finish(tmp, "netcdf")
         os.replace(tmp, path)
     except OSError as exc:  # e.g. a full disk; the netCDF library names no file
@@ -345,6 +397,41 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     dimension order also come from `ds`, so that a run resumed from a file written by an
     older version continues in the current schema.
 
+    Two ways, one result. In place (the usual case, `_append_in_place`): the file is
+    copied to the temporary name as bytes (no decoding, nothing of it in memory), the
+    new records are written into the copy's unlimited record dimension and the
+    attributes set, and the copy is fsynced and renamed over the file. Whole
+    (`_append_rewrite`, what every append did before): the file is read, the records
+    concatenated and the result written through `write_atomic`. Either way a kill at any
+    moment leaves the old file or the new one, and either way the bytes written are the
+    whole new file (the copy is what keeps the old file intact until the rename); the
+    in-place way spares the decoding, the concatenation, the encoding and the memory
+    (bench/netcdf_append.py). It is taken only when it gives the file the rewrite would
+    give: it first writes, beside the file, the empty file the rewrite would start from
+    (`ds` without records, `write_encoding` with the types `ds`'s records need) and
+    compares it with the file (`_in_place_plan`). Any difference falls back to the
+    rewrite:
+
+    - the file's record dimension is not unlimited (written before the in-place appends,
+      or by another tool), or the dimensions differ (a legacy `time` series, another grid
+      size) or come in another order than the variables use them;
+    - the set of variables differs (a new or a dropped variable);
+    - a variable differs: other dims or dim order (the old layout), another stored type
+      (an int32 variable that would need float64 because a new value leaves int32, one
+      already stored as float64 for that reason, float32 records for a float64
+      variable), other chunks, filters (compression) or byte order, another
+      `_FillValue`, or one that is not NaN;
+    - a variable is not float or signed integer (strings, booleans, times, unsigned), or
+      a new record's type would need a conversion other than int64 -> int32;
+    - an attribute that `read` decodes with differs (`DECODING_ATTRS`: `scale_factor`,
+      `units`, `coordinates`, ...): the rewrite re-encodes the values, relabelling the
+      copy would change them;
+    - the file is not netCDF-4 (classic model) or has groups, or the netCDF library
+      cannot open it (the rewrite then raises `DamagedFile` naming it).
+
+    Other attributes are set in place to what the rewrite writes (in its order); the
+    variables keep the file's order, as the rewrite keeps it.
+
     Args:
         ds (xarray.Dataset): new records.
         path (path-like): the file.
@@ -353,18 +440,25 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
         Path: the file.
 
     Raises:
-        ValueError: the static coordinates differ from the file's.
+        ValueError: the static coordinates differ from the file's (either way).
     """
     path = Path(path)
     if not path.exists():
         return write_atomic(ds, path)
-    old, ds = cf_order(read(path)), cf_order(ds)
+    ds = cf_order(ds)
     dim = record_dim(ds)
+    if not _append_in_place(ds, path, dim):
+        _append_rewrite(ds, path, dim)
+    return path
+
+
+def _append_rewrite(ds: xr.Dataset, path: Path, dim: str) -> None:
+    """`append` by reading the whole file, concatenating and writing it whole."""
+    old = cf_order(read(path))
     for name in ds.coords:
         if dim not in ds[name].dims and name in old.coords:
             if not np.array_equal(old[name].values, ds[name].values):
-                raise ValueError(f"cannot append to {path}: coordinate {name!r} differs "
-                                 "from the file's (different grid?)")
+                raise _grid_differs(path, name)
     if ds.sizes[dim] == 0:
         merged = old
     else:
@@ -377,7 +471,210 @@ def append(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     if "history" in old.attrs:
         attrs["history"] = old.attrs["history"]
     merged.attrs = attrs
-    return write_atomic(merged, path)
+    write_atomic(merged, path)
+
+
+def _grid_differs(path: Path, name: str) -> ValueError:
+    return ValueError(f"cannot append to {path}: coordinate {name!r} differs "
+                      "from the file's (different grid?)")
+
+
+def _without_encoding(ds: xr.Dataset) -> xr.Dataset:
+    """A shallow copy of `ds` without encodings: what `_append_rewrite` writes carries
+    none (`read` drops them, and `xr.concat` keeps the first dataset's)."""
+    ds = ds.copy(deep=False)
+    ds.encoding = {}
+    for var in ds.variables.values():
+        var.encoding = {}
+    return ds
+
+
+def _append_in_place(ds: xr.Dataset, path: Path, dim: str) -> bool:
+    """`append` through a copy of the file (see `append`); False, with nothing written,
+    when the result could differ from `_append_rewrite`'s."""
+    import shutil
+
+    import netCDF4
+
+    from .. import files
+
+    plain = _without_encoding(ds)
+    if any(var.dtype.kind not in "fi" for var in plain.variables.values()):
+        return False
+    tmp = files.tmp_path(path)
+    scratch = path.with_name(f".{path.name}.empty.tmp-{os.getpid()}")  # remove_stale's form
+    try:
+        # the types as the records decide them (int32 or float64: cf_encoding)
+        _to_netcdf(plain.isel({dim: slice(0, 0)}), scratch, write_encoding(plain))
+        with netCDF4.Dataset(scratch) as want:
+            try:
+                have = netCDF4.Dataset(path)
+            except Exception as exc:  # noqa: BLE001 - unreadable: the rewrite names it
+                if files.is_netcdf_error(exc):
+                    return False
+                raise
+            with have:
+                plan = _in_place_plan(plain, dim, want, have)
+                if isinstance(plan, str):
+                    return False
+                # the plan: no decoding attribute, so the raw values are read's values
+                for name, coord in plain.coords.items():
+                    if dim not in coord.dims and name in have.variables:
+                        h = have.variables[name]
+                        h.set_auto_maskandscale(False)
+                        if not np.array_equal(np.asarray(h[...]), coord.values):
+                            raise _grid_differs(path, name)
+        scratch.unlink()
+        shutil.copyfile(path, tmp)
+        with _open_copy(tmp) as nc:
+            nc.set_auto_maskandscale(False)  # the bytes as given: NaN fills stay NaN
+            n0, k = plan["records"], int(plain.sizes[dim])
+            for name, var in plain.variables.items():
+                if k == 0 or dim not in var.dims:
+                    continue
+                v = nc.variables[name]
+                data = np.asarray(var.values)
+                if data.dtype != v.datatype:  # int64 -> int32, the values fit (the plan)
+                    data = data.astype(v.datatype)
+                v[tuple(slice(n0, n0 + k) if d == dim else slice(None)
+                        for d in var.dims)] = data
+            for name, attrs in plan["variables"].items():
+                _set_attrs(nc.variables[name], attrs, keep=("_FillValue",))
+            if plan["global"] is not None:
+                _set_attrs(nc, plan["global"])
+        files.finish(tmp, "netcdf")
+        os.replace(tmp, path)
+    except OSError as exc:  # e.g. a full disk; the netCDF library names no file
+        raise files.naming(exc, path) from None
+    finally:
+        for p in (tmp, scratch):
+            if p.exists():
+                p.unlink()
+    files.fsync_dir(path.parent)  # the rename is on disk before a checkpoint names the file
+    return True
+
+
+def _open_copy(path: Path):
+    """The copy `_append_in_place` writes the records into, open for appending."""
+    import netCDF4
+
+    return netCDF4.Dataset(path, "a")
+
+
+def _in_place_plan(ds: xr.Dataset, dim: str, want, have) -> dict[str, Any] | str:
+    """What appending `ds` in place to the file `have` (an open netCDF4.Dataset) takes,
+    or why the result could differ from the rewrite's (a str; `append` lists the cases).
+
+    `want` is the file the rewrite would start from: `ds` without records, written as
+    `write_atomic` writes with the types `ds`'s records give. Returns {"records": records
+    in the file, "variables": name -> attributes to set (only those that change),
+    "global": global attributes to set (None: unchanged)}.
+    """
+    if have.data_model != "NETCDF4" or want.data_model != "NETCDF4":
+        return f"data model {have.data_model}"
+    if have.groups or want.groups:
+        return "groups"
+
+    def dims(nc):
+        return {n: (d.isunlimited(), None if d.isunlimited() else len(d))
+                for n, d in nc.dimensions.items()}
+
+    if dims(have) != dims(want):
+        return f"dimensions {dims(have)}, the rewrite's {dims(want)}"
+    if set(have.variables) != set(want.variables) or set(want.variables) != set(ds.variables):
+        return f"variables {sorted(have.variables)}, the rewrite's {sorted(want.variables)}"
+    # The order the rewrite gives is the file's (xr.concat keeps the first dataset's
+    # variables' order; the dimensions come in the order the variables first use them).
+    seen = list(dict.fromkeys(d for v in have.variables.values() for d in v.dimensions))
+    if list(have.dimensions) != seen:
+        return f"dimensions in the order {list(have.dimensions)}, the variables use {seen}"
+    n0 = len(have.dimensions[dim])  # netCDF: every variable along it has n0 records
+    changed: dict[str, list[tuple[str, Any]]] = {}
+    for name, w in want.variables.items():
+        h, src = have.variables[name], ds[name]
+        if h.dimensions != w.dimensions or src.dims != w.dimensions:
+            return f"{name}: dims {h.dimensions}, the rewrite's {w.dimensions}"
+        if not (isinstance(h.datatype, np.dtype) and h.datatype == w.datatype
+                and w.datatype.kind in "fi"):
+            return f"{name}: type {h.datatype}, the rewrite's {w.datatype}"
+        if (h.chunking(), h.filters(), h.endian()) != (w.chunking(), w.filters(), w.endian()):
+            return (f"{name}: chunks, filters, byte order {h.chunking()} {h.filters()} "
+                    f"{h.endian()}, the rewrite's {w.chunking()} {w.filters()} {w.endian()}")
+        fill_h, fill_w = _fill_value(h), _fill_value(w)
+        if (fill_h is None) != (fill_w is None) or (
+                fill_w is not None and not (w.datatype.kind == "f" and np.isnan(fill_w)
+                                            and _same_value(fill_h, fill_w))):
+            # (a fill other than NaN: the rewrite would write NaNs as it)
+            return f"{name}: _FillValue {fill_h}, the rewrite's {fill_w}"
+        if dim in w.dimensions and src.dtype != w.datatype:
+            if not (src.dtype.kind == "i" and w.datatype.kind == "i"
+                    and src.dtype.itemsize > w.datatype.itemsize):
+                return f"{name}: records of type {src.dtype} into {w.datatype}"
+            info = np.iinfo(w.datatype)  # cf_encoding's choice; checked, not assumed
+            if src.size and (int(src.min()) < info.min or int(src.max()) > info.max):
+                return f"{name}: records outside {w.datatype}"
+        for a in DECODING_ATTRS:  # what read() decodes with: set by the rewrite, not here
+            if not _same_attrs(_attrs_named(h, a), _attrs_named(w, a)):
+                return f"{name}: attribute {a} {_attrs_named(h, a)}, the rewrite's " \
+                       f"{_attrs_named(w, a)}"
+        attrs = [(a, w.getncattr(a)) for a in w.ncattrs() if a != "_FillValue"]
+        if not _same_attrs([(a, h.getncattr(a)) for a in h.ncattrs() if a != "_FillValue"],
+                           attrs):
+            changed[name] = attrs
+    if not _same_attrs(_attrs_named(have, "coordinates"), _attrs_named(want, "coordinates")):
+        return "the global attribute coordinates"
+    glob = [(a, want.getncattr(a)) for a in want.ncattrs()]
+    if "history" in have.ncattrs():  # kept from the file, where ds puts it (or last)
+        history = have.getncattr("history")
+        if any(a == "history" for a, _ in glob):
+            glob = [(a, history if a == "history" else v) for a, v in glob]
+        else:
+            glob.append(("history", history))
+    same = _same_attrs([(a, have.getncattr(a)) for a in have.ncattrs()], glob)
+    return {"records": n0, "variables": changed, "global": None if same else glob}
+
+
+#: Variable attributes that change what `read` decodes from the stored values (masks,
+#: packing, times, booleans, strings, which variables are coordinates): a file whose
+#: attribute differs from the rewrite's is rewritten, not relabelled.
+DECODING_ATTRS = ("_FillValue", "missing_value", "scale_factor", "add_offset", "_Unsigned",
+                  "units", "calendar", "dtype", "_Encoding", "coordinates", "compress")
+
+
+def _attrs_named(obj, name: str) -> list[tuple[str, Any]]:
+    return [(name, obj.getncattr(name))] if name in obj.ncattrs() else []
+
+
+def _fill_value(var) -> Any:
+    return var.getncattr("_FillValue") if "_FillValue" in var.ncattrs() else None
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    """Whether two attribute values are the same (type, shape and value; NaN = NaN)."""
+    if isinstance(a, str) or isinstance(b, str):
+        return type(a) is type(b) and a == b
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    return bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+
+
+def _same_attrs(a: list[tuple[str, Any]], b: list[tuple[str, Any]]) -> bool:
+    """Whether two attribute lists are the same, in the same order."""
+    return (len(a) == len(b) and all(ka == kb for (ka, _), (kb, _) in zip(a, b))
+            and all(_same_value(va, vb) for (_, va), (_, vb) in zip(a, b)))
+
+
+def _set_attrs(obj, attrs: list[tuple[str, Any]], keep: tuple[str, ...] = ()) -> None:
+    """Replace the attributes of netCDF4 `obj` (but `keep`) by `attrs`, in their order."""
+    for name in obj.ncattrs():
+        if name not in keep:
+            obj.delncattr(name)
+    for name, value in attrs:
+        if isinstance(value, list):  # a list of strings: NC_STRING, as xarray writes it
+            obj.setncattr_string(name, value)
+        else:
+            obj.setncattr(name, value)
 
 
 def truncate_after(path: str | os.PathLike, value: float, coord: str = TIME) -> int:
