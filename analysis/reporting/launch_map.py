@@ -170,7 +170,8 @@ def markdown(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], *, library
                      f"final span t = {r.t0:.0f}-{r.t1:.0f}): "
                      f"**{r.verdict}**: {r.reason}. Snapshot: {r.snapshot_note}"
                      + (f" ({display_name(snaps[r.run])})" if r.run in snaps else "") + ".")
-    lines += ["", "## The critical launch velocity", "",
+    lines += ["", f"![final KE against the launch velocity, per angle, with the committed branches' KE]({PNG_FILE})",
+              "", "## The critical launch velocity", "",
               "Per angle, arrangement and seed: slow at U0 (the largest ending slow), fast at U0 (the "
               "smallest ending fast), so slow < U_c ≤ fast; an end no run has reached is open.", "",
               "| θ | arrangement | seed | runs | slow at U0 | fast at U0 | U_c |", "|---" * 7 + "|"]
