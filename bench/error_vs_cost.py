@@ -22,10 +22,10 @@ the run's steady_since (T = 50, 75, ..., the full steady span):
   would estimate at T), with the uncertainty of a standard deviation of 5 values
   (+-35 %).
 
-Costs: CPU-seconds per sqrt(D/g) measured with bench/contact_speed.py this session (chute
-with its samplers, one rank, best of 2, 3,000 steps, from the committed 16 and 21 deg
-states, the campaign paused): COSTS below; 16 deg's for angles <= 18, 21 deg's above. The
-runs' recorded cpu_seconds (taken under load with older commands, stale by up to 2.3x,
+Costs: CPU-seconds per sqrt(D/g) measured with bench/contact_speed.py (session 28's run 3:
+chute with its samplers, one rank, best of 3 interleaved rounds, 3,000 steps, from the
+committed 16 and 21 deg states, the campaign paused; COST_JSON, the costs rules.toml
+holds): 16 deg's for angles <= 18, 21 deg's above. The runs' recorded cpu_seconds (taken under load with older commands, stale by up to 2.3x,
 issue 37) are only printed beside, as "recorded".
 
 Protocols per angle (the time to steady is the same for old and new):
@@ -72,9 +72,29 @@ RESULTS = ROOT / "results"
 OUT_DIR = ROOT / "bench" / "results" / "error-vs-cost"
 FIGURE = ROOT / "bench" / "figures" / "error_vs_cpu_hours.png"
 
-#: CPU-s per sqrt(D/g), idle core, bench/contact_speed.py this session (issue 37):
-#: (16 deg dense state, 21 deg convective state).
-COSTS = {"paper": (6.87, 4.44), "spc10-cal": (1.53, 1.35)}
+#: The cost measurement read: bench/contact_speed.py's JSON of session 28's run 3 (idle
+#: machine, campaign paused, the levels' rounds interleaved, best of 3; the costs
+#: inputs/fidelity/rules.toml holds), bench/results/cost-idle/README.md.
+COST_JSON = ROOT / "bench" / "results" / "cost-idle" / "run3-s28.json"
+
+
+def _costs(path: Path = COST_JSON) -> dict[str, tuple[float, float]]:
+    """CPU-s per sqrt(D/g) of the paper's settings and spc10-cal, (16 deg dense state,
+    21 deg convective state): each level's cpu_per_step / dt in `path`."""
+    data = json.loads(path.read_text())
+    by_state = {}
+    for key, levels in data.items():
+        if key.endswith(":levels"):
+            by_state[Path(key[: -len(":levels")]).name] = levels
+    out = {}
+    for level in ("paper", "spc10-cal"):
+        out[level] = tuple(round(by_state[s][level]["cpu_per_step"] / by_state[s][level]["dt"], 2)
+                           for s in ("16", "21"))
+    return out
+
+
+#: CPU-s per sqrt(D/g), idle core (issue 37): (16 deg dense state, 21 deg convective state).
+COSTS = _costs()
 #: Angles up to this use the 16 deg state's cost, above it the 21 deg state's.
 DENSE_UP_TO = 18.0
 OLD_AVERAGE = 500.0
@@ -246,6 +266,10 @@ def prelude(ff: Path, theta: float) -> tuple[float, float, str, float, Path, flo
     return t_start * c, to_ss * c, note, rec, sdir, s_ss
 
 
+#: the reproduction's angles left out (theta, run, level): its run is not at the paper's settings
+SKIPPED: list[tuple[float, str, str]] = []
+
+
 def build():
     angles: list[Angle] = []
     arrested = []
@@ -257,6 +281,7 @@ def build():
             arrested.append((theta, rc))
             continue
         if rc.level != "paper":
+            SKIPPED.append((theta, str(target.relative_to(RESULTS)), rc.level))
             continue
         if (target / "start_source.json").is_file():
             as_run, to_ss, note, rec, *_ = prelude(target, theta)
@@ -357,9 +382,9 @@ def main() -> None:
         "only); figure `bench/figures/error_vs_cpu_hours.png`. The script's docstring gives the "
         "method in full.")
     say("")
-    say(f"- Costs [CPU-s per sqrt(D/g)], idle core, `bench/contact_speed.py` this session (chute "
-        f"with its samplers, 1 rank, best of 2, 3,000 steps, committed 16 and 21 deg states, the "
-        f"campaign paused): paper {COSTS['paper'][0]} (16 deg state) / {COSTS['paper'][1]} (21 deg), "
+    say(f"- Costs [CPU-s per sqrt(D/g)], idle core, `bench/contact_speed.py` run 3 of session 28 "
+        f"(`{COST_JSON.relative_to(ROOT)}`: chute with its samplers, 1 rank, best of 3 interleaved "
+        f"rounds, 3,000 steps, committed 16 and 21 deg states, the campaign paused): paper {COSTS['paper'][0]} (16 deg state) / {COSTS['paper'][1]} (21 deg), "
         f"spc10-cal {COSTS['spc10-cal'][0]} / {COSTS['spc10-cal'][1]}; 16 deg's for angles <= "
         f"{DENSE_UP_TO:g}, 21 deg's above. \"recorded\" = the runs' own cpu_seconds (under load, "
         f"older commands: stale by up to 2.3x), shown only beside.")
@@ -430,6 +455,11 @@ def main() -> None:
         f"{a.theta:g}: {a.cheap_note}, then {a.cheap.rel} steady_since {a.cheap.ss:.0f}, T_new "
         f"{a.cheap.t_new:.0f}" for a in angles if a.cheap is not None) + ".")
     say("")
+    for th, run, level in SKIPPED:
+        say(f"Left out: {th:g} deg, whose reproduction run is `{run}` (level {level}): this "
+            f"accounting is of the paper's settings (the report's selection passed over the "
+            f"paper-settings runs there: reproduction/selection.md).")
+        say("")
     say("Arrested angles (no average; the same cost under every protocol: the time to the arrest, "
         "at the dense state's cost, a lower bound: a static pile costs more per step): " + "; ".join(
             f"{th:g} deg {rc.rel} to t = {rc.t_end:.0f}: {rc.t_end * cost(rc.level, th) / 3600:.2f} CPU-h "
@@ -463,6 +493,14 @@ def main() -> None:
         f"{med(olds) / med(best):.2f}x lower).")
     say(f"- Sweep: {sum(best) + arrest_h:.1f} CPU-h against {TODAY_SWEEP_TARGET:g}: "
         f"{'met' if sum(best) + arrest_h <= TODAY_SWEEP_TARGET else 'NOT met'}.")
+    honest = med(olds) / 3.0
+    old_sweep = sum(olds) + arrest_h
+    say(f"- The same threefold cut from the honest baseline (the old protocol re-costed at the "
+        f"idle costs, the step being what it is today): median <= {med(olds):.2f} / 3 = {honest:.2f} "
+        f"CPU-h, sweep <= {old_sweep:.1f} / 3 = {old_sweep / 3:.1f}: new + cheap start "
+        f"{med(best):.2f} and {sum(best) + arrest_h:.1f}, "
+        f"{'met' if med(best) <= honest and sum(best) + arrest_h <= old_sweep / 3 else 'NOT met'} "
+        f"({med(olds) / med(best):.2f}x and {old_sweep / (sum(best) + arrest_h):.2f}x).")
     say(f"- \"Same or smaller errors\": the new protocol stops at the target, so its errors are "
         f"larger than the old 500's wherever the target is reached before 500 (angles "
         f"{', '.join(f'{x:g}' for x in worse) or 'none'}): what is met is the target error, not "
