@@ -14,6 +14,19 @@ REFERENCE = ROOT / "inputs" / "brodu2013" / "reference.toml"
 VENV_BIN = Path(__import__("sys").executable).parent
 
 
+#: The longest test files (~2.5 min down to ~45 s each on an idle core), started first:
+#: `make test` runs the suite on two pytest-xdist workers a file at a time (--dist
+#: loadfile), and a long file collected last would keep one worker busy alone at the end.
+SLOW_FILES_FIRST = ("test_demo.py", "test_report_reproducible.py", "test_faults.py",
+                    "test_library.py", "test_wheel.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Move the items of SLOW_FILES_FIRST to the front, keeping every other order."""
+    rank = {name: i for i, name in enumerate(SLOW_FILES_FIRST)}
+    items.sort(key=lambda item: rank.get(Path(str(item.fspath)).name, len(rank)))
+
+
 def mpirun() -> str | None:
     """The venv's mpirun (mpich wheel), else one on PATH."""
     for cand in (VENV_BIN / "mpirun", shutil.which("mpirun")):
