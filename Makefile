@@ -61,12 +61,15 @@ demo-paper: $(STAMP)
 	$(BIN)/chute figures $(PAPER_SOURCE)/theta_deg=$(PAPER_THETA) --out runs/demo-paper-$(PAPER_THETA)/steady-average
 
 # The suite on TEST_JOBS pytest-xdist workers, one test file per worker at a time
-# (--dist loadfile: a file's module fixtures are built once). TEST_JOBS=0: in this
+# (--dist loadfile: a file's module fixtures are built once), in collection order
+# (--no-loadscope-reorder: xdist would otherwise hand out the files with most tests first,
+# and tests/conftest.py's longest files, which have few tests, would start last: 12 min 50 s
+# with a 4-min demo test alone at the end, session 30). TEST_JOBS=0: in this
 # process, one test after the other (as before session 29: 19.5 min on the CI machine).
 TEST_JOBS ?= 2
 test: $(STAMP)
 	# pytest exits 5 when it collects no test; that is not a failure
-	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile; rc=$$?; [ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile --no-loadscope-reorder; rc=$$?; [ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc
 
 # the tests of the viewers' clients and the notebook (installs the viz extra first)
 test-viz: $(VIZ_STAMP)
