@@ -12,7 +12,12 @@ Two independent routes to the standard error of a mean of correlated samples:
 
 For fields the averaging windows are the blocks: `window_estimate` applies a
 measurement to the pooled steady windows (the value) and to each window separately
-(the scatter, whence the error). A fields.nc in the averaged form (`_common.is_averaged`:
+(the scatter, whence the error). Windows shorter than the flow's correlation time are
+not independent blocks: `window_inefficiency` measures the kinetic energy's statistical
+inefficiency over the steady windows' span in windows, g_w, and `window_estimates`
+multiplies the block error by sqrt(g_w) where g_w > 1 (as the runner's
+`run.until = "error"` bounds the windows' own inefficiency from below with it,
+`study.workflow.steady.window_mean_error`). A fields.nc in the averaged form (`_common.is_averaged`:
 one average, no window's fields) holds what `window_estimates` measured on each window,
 under the measuring function's name (`per_window_values` made them): they are read
 instead of measured, so either form gives the same estimates.
@@ -26,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
+
+from study.workflow.steady import statistical_inefficiency
 
 from ._common import (MEASURED_BY, PER_WINDOW_PREFIX, TIME, VALUE_OF_AVERAGE, AveragedFormError, attrs,
                       is_averaged, require_window_fields, steady_windows)
@@ -291,15 +298,46 @@ def stored_per_window_values(func: Callable, fields: xr.Dataset, idx: Sequence[i
     return rows
 
 
+def window_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None,
+                        windows: Sequence[int] | slice | None = None, key: str = "kinetic_energy",
+                        min_samples: int = 10) -> float:
+    """Statistical inefficiency of the time series `key` over the steady windows' span,
+    in windows: g (`study.workflow.steady.statistical_inefficiency`, in samples) times
+    the sample spacing over the median window length. Above 1 the windows are not
+    independent blocks (e.g. windows of 25 in a flow correlated over ~130: g_w ~ 5);
+    1 when it cannot be measured (no time series, fewer than `min_samples` in the span,
+    a single field)."""
+    if fields is None or timeseries is None or key not in timeseries or "window" not in fields.dims:
+        return 1.0
+    if "window_start" not in fields.coords and "window_start" not in fields:
+        return 1.0
+    idx = steady_windows(fields, windows)
+    start = np.asarray(fields["window_start"].values, dtype=float)
+    end = np.asarray(fields["window_end"].values, dtype=float)
+    t = np.asarray(timeseries[TIME].values, dtype=float)
+    y = np.asarray(timeseries[key].values, dtype=float)
+    sel = (t >= start[idx[0]]) & (t <= end[idx[-1]]) & np.isfinite(y)
+    if sel.sum() < min_samples:
+        return 1.0
+    length = float(np.median(end[idx] - start[idx]))
+    spacing = float(np.median(np.diff(t[sel])))
+    if not (length > 0 and spacing > 0):
+        return 1.0
+    return max(1.0, statistical_inefficiency(y[sel]) * spacing / length)
+
+
 def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.Dataset,
                      windows: Sequence[int] | slice | None = None,
-                     fallback_errors: Callable[[xr.Dataset], dict[str, float]] | None = None
-                     ) -> dict[str, Estimate]:
+                     fallback_errors: Callable[[xr.Dataset], dict[str, float]] | None = None,
+                     min_g: float = 1.0) -> dict[str, Estimate]:
     """Like `window_estimate` for a measurement returning several named scalars.
 
     With fewer than two usable windows the errors come from `fallback_errors` applied
     to the pooled data (e.g. least-squares fit errors), else NaN. On an averaged
     fields.nc the windows' values are those it stores (`stored_per_window_values`).
+    min_g: the windows' statistical inefficiency from a faster-sampled series
+    (`window_inefficiency`); where above 1, the block errors are multiplied by
+    sqrt(min_g) (correlated windows hold fewer independent blocks than windows).
     """
     from ._common import steady_mean
 
@@ -323,7 +361,11 @@ def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.
     for k, v in values.items():
         a = np.array(per[k], dtype=float)
         a = a[np.isfinite(a)]
-        if a.size >= 2:
+        if a.size >= 2 and min_g > 1.0:
+            out[k] = Estimate(value=float(v), error=float(a.std(ddof=1) * math.sqrt(min_g / a.size)),
+                              n=int(a.size),
+                              method=f"block average over {a.size} windows x sqrt(g = {min_g:.3g} windows)")
+        elif a.size >= 2:
             out[k] = Estimate(value=float(v), error=float(a.std(ddof=1) / np.sqrt(a.size)), n=int(a.size),
                               method=f"block average over {a.size} windows")
         elif k in fb:

@@ -18,9 +18,7 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
-from analysis.stats import Estimate
+from analysis.stats import Estimate, window_inefficiency
 from analysis.summary import load_run, measure_run, run_cpu_hours, time_to_steady
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,36 +39,6 @@ def _start(path: Path) -> str:
     return "the drop"
 
 
-#: the observables measured per window, whose block errors assume independent windows
-WINDOW_KEYS = ("wall_friction", "V_s_measured", "H_p", "nu_bar")
-
-
-def window_inefficiency(run) -> float:
-    """The kinetic energy's statistical inefficiency over the steady windows, in windows
-    (`study.workflow.steady.mean_error`, as the runner's run.until = "error" bounds the
-    windows' own with it): `analysis.stats.window_estimates` treats windows as
-    independent, which 25-long windows of a flow correlated over ~100 are not. 1 when
-    unknown."""
-    from analysis._common import steady_windows
-    from study.workflow import steady
-
-    f, ts = run.fields, run.timeseries
-    if f is None or ts is None or "kinetic_energy" not in ts or "window" not in f.dims:
-        return 1.0
-    idx = steady_windows(f)
-    start = np.asarray(f["window_start"].values, dtype=float)
-    end = np.asarray(f["window_end"].values, dtype=float)
-    t = np.asarray(ts["t"].values, dtype=float)
-    ke = np.asarray(ts["kinetic_energy"].values, dtype=float)
-    sel = (t >= start[idx[0]]) & (t <= end[idx[-1]])
-    if sel.sum() < 10:
-        return 1.0
-    e = steady.mean_error(ke[sel])
-    length = float(np.median(end[idx] - start[idx]))
-    spacing = float(np.median(np.diff(t[sel])))
-    return max(1.0, e.g * spacing / length) if math.isfinite(e.g) and length > 0 else 1.0
-
-
 def describe(path: Path) -> dict:
     """Time to steady, CPU hours and the steady averages of one complete run."""
     run = load_run(path)
@@ -83,14 +51,7 @@ def describe(path: Path) -> dict:
             tts = Estimate(value=max(since - span, 0.0), error=0.5 * float(
                 run.scene.get("run", {}).get("checkpoint_every", 0.0)), n=1,
                 method="steady_since minus steady_span (still running)")
-    estimates = dict(s.estimates)
-    g_w = window_inefficiency(run)
-    if g_w > 1.0:  # windows shorter than the flow's correlation time are not independent
-        for key in WINDOW_KEYS:
-            e = estimates.get(key)
-            if e is not None and e.n >= 2:
-                estimates[key] = Estimate(value=e.value, error=e.error * math.sqrt(g_w), n=e.n,
-                                          method=e.method + f", x sqrt(g = {g_w:.2g} windows)")
+    g_w = window_inefficiency(run.fields, run.timeseries)  # measure_run applies it
     t_end = float(run.info.get("time", float("nan")))
     cpu_h = run_cpu_hours(run)
     per_time = (cpu_h / t_end) if cpu_h and t_end > 0 else float("nan")
@@ -100,7 +61,7 @@ def describe(path: Path) -> dict:
         "steady_at": tts.value if tts else float("nan"),
         "cpu_h": cpu_h if cpu_h is not None else float("nan"),
         "cpu_h_to_steady": (tts.value * per_time) if tts else float("nan"),
-        "estimates": estimates, "g_windows": g_w,
+        "estimates": s.estimates, "g_windows": g_w,
     }
 
 
@@ -120,7 +81,7 @@ def compare(drop: Path, library: Path) -> str:
              "to steady in proportion of simulated time. Steady averages over the run's steady "
              "windows (`analysis.summary.measure_run`); the errors of the per-window observables "
              "(μ_w, V_s, H_p, ν̄) multiplied by the square root of the kinetic energy's "
-             "statistical inefficiency in windows, g (`window_inefficiency`), where g > 1.", "",
+             "statistical inefficiency in windows, g (`analysis.stats.window_inefficiency`), where g > 1.", "",
              "| | from the drop | from the library |", "|---|---|---|",
              f"| run | {rel(a['path'])} | {rel(b['path'])} |",
              f"| start | {a['start']} | {b['start']} |",

@@ -193,3 +193,57 @@ def test_trend_aware_mean_takes_the_noise_about_a_significant_trend():
     assert 0.5 * white < aware.error < 2.0 * white
     flat = xr.DataArray(10.0 + rng.normal(0.0, sd, t.size), coords={"t": t}, dims="t")
     assert trend_aware_mean(flat, t_from=0.0).error == time_series_mean(flat, t_from=0.0).error
+
+
+def _correlated_windows(rng, n_windows: int, per_window: int, phi: float):
+    """fields (one scalar q per window: the mean of an AR(1) series over the window) and
+    the series itself as a time series (unit spacing), the kinetic energy's stand-in."""
+    x = ar1(n_windows * per_window, phi, rng)
+    t = np.arange(x.size, dtype=float) + 0.5
+    q = x.reshape(n_windows, per_window).mean(axis=1)
+    start = np.arange(n_windows, dtype=float) * per_window
+    fields = xr.Dataset({"q": ("window", q), "n_samples": ("window", np.full(n_windows, per_window))},
+                        coords={"window": np.arange(n_windows), "window_start": ("window", start),
+                                "window_end": ("window", start + per_window)},
+                        attrs={"steady_since": 0.0})
+    return fields, xr.Dataset({"kinetic_energy": ("t", x)}, coords={"t": t}), x.mean()
+
+
+def test_correlated_windows_get_an_honest_error_from_the_series_inefficiency():
+    """Windows of 10 samples in an AR(1) flow of g = (1 + phi) / (1 - phi) = 49 samples
+    (phi = 0.96) are not independent: std(windows) / sqrt(n) underestimates the scatter of
+    the mean by ~sqrt(g_w) = sqrt(4.9) = 2.2. window_inefficiency measures g_w from the
+    series over the windows' span, and window_estimates with min_g = g_w gives sqrt(g / n)
+    within 20 %, the naive error less than 0.6 of it (50 realisations of 200 windows;
+    their scatter checks the AR(1) itself)."""
+    rng = np.random.default_rng(2026)
+    phi, n_windows, per_window = 0.96, 200, 10
+    g_true_windows = (1 + phi) / (1 - phi) / per_window
+    means, naive, corrected, gw = [], [], [], []
+    func = lambda d: {"q": float(d["q"])}  # noqa: E731
+    for _ in range(50):
+        f, ts, m = _correlated_windows(rng, n_windows, per_window, phi)
+        g = stats.window_inefficiency(f, ts)
+        gw.append(g)
+        plain, fixed = stats.window_estimates(func, f)["q"], stats.window_estimates(func, f, min_g=g)["q"]
+        means.append(plain.value)
+        naive.append(plain.error)
+        corrected.append(fixed.error)
+        assert fixed.value == plain.value and "sqrt(g" in fixed.method
+        assert means[-1] == pytest.approx(m, rel=1e-9, abs=1e-12)  # the pooled value is the mean
+    expected = math.sqrt(g_true_windows * per_window / (n_windows * per_window))  # sqrt(g / n)
+    scatter = float(np.std(means, ddof=1))  # 50 realisations: known to ~10 %
+    assert scatter == pytest.approx(expected, rel=0.3)
+    # Chodera's estimator stops at the first zero of C(t): ~13 % low on 2,000 samples here
+    assert float(np.median(gw)) == pytest.approx(g_true_windows, rel=0.25)
+    assert float(np.median(naive)) < 0.6 * expected  # the defect: 0.45 expected
+    assert float(np.median(corrected)) == pytest.approx(expected, rel=0.2)  # ~0.93 expected
+
+
+def test_window_inefficiency_is_one_for_windows_longer_than_the_correlation():
+    """Windows of 200 samples in the same flow (g = 49 samples): g_w = 0.25 < 1, so the
+    block error is left as it is (min_g 1)."""
+    rng = np.random.default_rng(7)
+    f, ts, _ = _correlated_windows(rng, 20, 200, 0.96)
+    assert stats.window_inefficiency(f, ts) == 1.0
+    assert stats.window_inefficiency(f, None) == 1.0  # no series: unknown, 1
