@@ -14,7 +14,8 @@ For fields the averaging windows are the blocks: `window_estimate` applies a
 measurement to the pooled steady windows (the value) and to each window separately
 (the scatter, whence the error). Windows shorter than the flow's correlation time are
 not independent blocks: `window_inefficiency` measures the kinetic energy's statistical
-inefficiency over the steady windows' span in windows, g_w, and `window_estimates`
+inefficiency (`statistical_inefficiency`, Chodera et al. 2007) over the steady windows'
+span in windows, g_w, and `window_estimates`
 multiplies the block error by sqrt(g_w) where g_w > 1 (as the runner's
 `run.until = "error"` bounds the windows' own inefficiency from below with it,
 `study.workflow.steady.window_mean_error`). A fields.nc in the averaged form (`_common.is_averaged`:
@@ -31,8 +32,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-
-from study.workflow.steady import statistical_inefficiency
 
 from ._common import (MEASURED_BY, PER_WINDOW_PREFIX, TIME, VALUE_OF_AVERAGE, AveragedFormError, attrs,
                       is_averaged, require_window_fields, steady_windows)
@@ -139,6 +138,33 @@ def autocorrelation_error(x: Sequence[float] | np.ndarray) -> Estimate:
     err = np.sqrt(a.var(ddof=1) * 2.0 * tau / a.size)
     return Estimate(value=float(a.mean()), error=float(err), n=int(a.size / (2 * tau)),
                     method=f"autocorrelation, tau_int = {tau:.3g} samples")
+
+
+def statistical_inefficiency(x, mintime: int = 3) -> float:
+    """Statistical inefficiency g = 1 + 2 sum_t (1 - t/N) C(t) of a series [samples]
+    (g = 1 + 2 tau: the number of samples per independent one), C the normalised
+    autocorrelation, summed from t = 1 until C first falls to <= 0 past t = mintime.
+    The estimator of Chodera et al., J. Chem. Theory Comput. 3, 26 (2007), used by
+    Chodera 2016's equilibration detection; the same numbers as
+    pymbar.timeseries.statistical_inefficiency(x, fast=False) (tests/test_until_error.py),
+    its correlation sums taken by FFT. g >= 1; 1 for a constant or too short series."""
+    a = np.asarray(x, dtype=float)
+    a = a[np.isfinite(a)]
+    n = a.size
+    if n < 3:
+        return 1.0
+    d = a - a.mean()
+    var = float(np.dot(d, d)) / n
+    if var <= 0.0:
+        return 1.0
+    f = np.fft.rfft(d, 2 * n)
+    sums = np.fft.irfft(f * np.conj(f), 2 * n)[:n]  # sum_i d_i d_{i+t}
+    t = np.arange(1, n - 1)
+    c = sums[1:n - 1] / ((n - t) * var)
+    stop = np.flatnonzero((c <= 0.0) & (t > mintime))
+    m = int(stop[0]) if stop.size else c.size
+    g = 1.0 + 2.0 * float(np.sum(c[:m] * (1.0 - t[:m] / n)))
+    return max(g, 1.0)
 
 
 def time_series_mean(ts: xr.DataArray, t_from: float | None = None) -> Estimate:
@@ -302,7 +328,7 @@ def window_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None
                         windows: Sequence[int] | slice | None = None, key: str = "kinetic_energy",
                         min_samples: int = 10) -> float:
     """Statistical inefficiency of the time series `key` over the steady windows' span,
-    in windows: g (`study.workflow.steady.statistical_inefficiency`, in samples) times
+    in windows: g (`statistical_inefficiency`, in samples) times
     the sample spacing over the median window length. Above 1 the windows are not
     independent blocks (e.g. windows of 25 in a flow correlated over ~130: g_w ~ 5);
     1 when it cannot be measured (no time series, fewer than `min_samples` in the span,

@@ -292,3 +292,41 @@ def test_until_error_resumed_while_averaging_goes_on_to_its_targets(tmp_path, mo
     with xr.open_dataset(out / "fields.nc") as f:
         assert float(f.attrs["steady_since"]) == pytest.approx(base * s.dt, abs=1e-9)
         assert float(f.window_end.values[-1]) == pytest.approx(rec["time"], abs=1e-9)
+
+
+def _fields_file(d, mu, restored=None):
+    import xarray as xr
+
+    n = len(mu)
+    ds = xr.Dataset({"wall_friction": ("window", np.asarray(mu, dtype=float))},
+                    coords={"window": np.arange(n), "window_start": ("window", 25.0 * np.arange(n)),
+                            "window_end": ("window", 25.0 * np.arange(1, n + 1))})
+    if restored is not None:
+        ds.attrs["restored_without_fields"] = restored
+    d.mkdir(parents=True, exist_ok=True)
+    ds.to_netcdf(d / "fields.nc")
+    from types import SimpleNamespace
+
+    return SimpleNamespace(steady_window_steps=250, scene=SimpleNamespace(dt=0.1), out_dir=d)
+
+
+def test_windows_restored_without_fields_are_waited_for_not_taken_as_unmeasured(tmp_path):
+    """A point restored from its compact state (`chute restore`) has the windows closed
+    before the export in fields.nc with their fields NaN (`restored_without_fields`).
+    Session 31's 21.5 deg run, restored at t = 1,850 with its average in progress, stopped
+    at once: mu_w, V_s and H_p all-NaN read as "not measured", the targets as met. The
+    restored windows are left out; those recorded since are the average's."""
+    from study.workflow.target_errors import window_values
+
+    sim = _fields_file(tmp_path / "a", [np.nan] * 4 + [0.37, 0.38], restored="0-3")
+    vals, length = window_values(sim, t0=25.0)
+    assert length == pytest.approx(25.0)
+    np.testing.assert_array_equal(vals["mu_w"], [0.37, 0.38])  # windows 4, 5 (1-3 restored)
+    sim = _fields_file(tmp_path / "b", [np.nan] * 4, restored="0-3")
+    vals, _ = window_values(sim, t0=25.0)
+    assert vals["mu_w"].size == 0  # nothing yet: window_mean_error's inf, not met
+    assert not math.isfinite(steady.window_mean_error(vals["mu_w"]).error)
+    # a scene without side walls: every window NaN and none restored -> not measured
+    sim = _fields_file(tmp_path / "c", [np.nan] * 4)
+    vals, _ = window_values(sim, t0=25.0)
+    assert vals["mu_w"].size == 3 and not np.isfinite(vals["mu_w"]).any()

@@ -53,6 +53,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# Chodera's estimator lives with the other standard errors (analysis may not import the
+# workflow); the runner's errors and analysis's use the one function
+from analysis.stats import statistical_inefficiency  # noqa: F401 (re-exported)
+
 #: Default span of the test [sqrt(D/g)]: the paper's averaging time in steady state.
 DEFAULT_SPAN = 500.0
 #: Default number of blocks the span is cut into.
@@ -297,33 +301,6 @@ def trend_check(times, values, t0: float, t1: float | None = None, *, n_blocks: 
 
 
 # -- errors of means of correlated series --------------------------------------------------
-
-def statistical_inefficiency(x, mintime: int = 3) -> float:
-    """Statistical inefficiency g = 1 + 2 sum_t (1 - t/N) C(t) of a series [samples]
-    (g = 1 + 2 tau: the number of samples per independent one), C the normalised
-    autocorrelation, summed from t = 1 until C first falls to <= 0 past t = mintime.
-    The estimator of Chodera et al., J. Chem. Theory Comput. 3, 26 (2007), used by
-    Chodera 2016's equilibration detection; the same numbers as
-    pymbar.timeseries.statistical_inefficiency(x, fast=False) (tests/test_until_error.py),
-    its correlation sums taken by FFT. g >= 1; 1 for a constant or too short series."""
-    a = np.asarray(x, dtype=float)
-    a = a[np.isfinite(a)]
-    n = a.size
-    if n < 3:
-        return 1.0
-    d = a - a.mean()
-    var = float(np.dot(d, d)) / n
-    if var <= 0.0:
-        return 1.0
-    f = np.fft.rfft(d, 2 * n)
-    sums = np.fft.irfft(f * np.conj(f), 2 * n)[:n]  # sum_i d_i d_{i+t}
-    t = np.arange(1, n - 1)
-    c = sums[1:n - 1] / ((n - t) * var)
-    stop = np.flatnonzero((c <= 0.0) & (t > mintime))
-    m = int(stop[0]) if stop.size else c.size
-    g = 1.0 + 2.0 * float(np.sum(c[:m] * (1.0 - t[:m] / n)))
-    return max(g, 1.0)
-
 
 @dataclass(frozen=True, kw_only=True)
 class MeanError:

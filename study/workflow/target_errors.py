@@ -35,7 +35,10 @@ def window_values(sim: Simulation, t0: float) -> tuple[dict, float]:
     the sliding velocity of Table II, `analysis.bagnold.sliding_velocity`) and H_p
     (`analysis.profiles.hydrostatic_fit`) of the windows of fields.nc that start at t0
     or later, and the window length [sqrt(D/g)]; ({}, length) when there is no file yet.
-    Rank 0 (reads the file: three variables of it)."""
+    The windows a restore rebuilt without their fields (the global attribute
+    `restored_without_fields`, `study.workflow.restore`) are left out: their NaN is a
+    value not kept, not an observable the scene lacks, so the average waits for the
+    windows recorded since. Rank 0 (reads the file: three variables of it)."""
     length = sim.steady_window_steps * sim.scene.dt
     out_dir = getattr(sim, "out_dir", None)
     path = None if out_dir is None else RunDir(out_dir).fields
@@ -44,11 +47,15 @@ def window_values(sim: Simulation, t0: float) -> tuple[dict, float]:
     import numpy as np
     import xarray as xr
 
-    from analysis._common import Z0
+    from analysis._common import Z0, parse_ranges
     from analysis.profiles import hydrostatic_fit
 
+    from ..engine.samplers.fields import RESTORED_WITHOUT_FIELDS
+
     with xr.open_dataset(path) as ds:
-        keep = np.flatnonzero(ds["window_start"].values >= t0 - 1e-6 * max(1.0, abs(t0)))
+        lost = set(parse_ranges(ds.attrs.get(RESTORED_WITHOUT_FIELDS, "")))
+        keep = np.array([i for i in np.flatnonzero(ds["window_start"].values >= t0 - 1e-6 * max(1.0, abs(t0)))
+                         if int(i) not in lost], dtype=int)
         names = [n for n in ("wall_friction", "pressure", "velocity_x_profile") if n in ds]
         sub = ds[names].isel(window=keep).load()
     out = {}
