@@ -131,3 +131,25 @@ def test_chute_run_refuses_a_library_start_it_cannot_resolve_before_writing(tmp_
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert done.returncode == 2 and "no state of this channel" in done.stderr, done.stderr
     assert not out.exists()
+
+
+def test_a_tie_in_angle_goes_to_the_lower_angle_not_to_the_path_spelling(tmp_path):
+    """21.5 deg is 0.5 from both 21 and 22: the lower angle's state (lower energy, inside
+    the paper's criterion for a start) whatever the paths, which used to decide (session
+    30's library example took results/brodu2013-ff/theta_deg=22 by string order)."""
+    from study.workflow.library import pick_state
+    from study.scene import load_scene
+
+    lib = tmp_path / "results" / "library.toml"
+    lib.parent.mkdir()
+    rows = []
+    for path, theta in (("a/theta_deg=22", 22.0), ("b/theta_deg=21", 21.0), ("c/theta_deg=23", 23.0)):
+        rows += ["[[state]]", f'path = "results/{path}"', f"theta_deg = {theta}", "mass_holdup = 4.0",
+                 'base = "flat"', "side_walls = true", "W = 68.0", "L = 20.0", "mu_gg = 0.33",
+                 'level = "paper"', 'regime = "convective"', 'reached = "drop"', 'origin = "drop"',
+                 "selected = true", f'state = "results/{path}/state.npz"', ""]
+    lib.write_text("\n".join(rows))
+    assert pick_state("library:nearest", load_scene(REFERENCE, ["channel.theta_deg=21.5"]), lib)[1]["path"] \
+        == "results/b/theta_deg=21"
+    assert pick_state("library:22.5", load_scene(REFERENCE, []), lib)[1]["path"] == "results/a/theta_deg=22"
+    assert pick_state("library:22.2", load_scene(REFERENCE, []), lib)[1]["path"] == "results/a/theta_deg=22"

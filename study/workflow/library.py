@@ -4,8 +4,9 @@ results/library.toml (written by `chute library --write`, analysis/reporting/lib
 committed steady states with their channel, angle, numerics level, regime and state file.
 `pick_state` takes the state of the scene's channel (the same W, L, mass holdup, base and
 side walls) nearest to the angle asked (`library:16`) or to the scene's own
-(`library:nearest`); among states equally near it prefers the scene's own grain-grain
-friction, the report's selected run at that angle, the paper's numerics, then the path.
+(`library:nearest`); among states equally near it prefers the lower angle (the lower
+energy: the paper's criterion for a start), then the scene's own grain-grain friction,
+the report's selected run at that angle, the paper's numerics, then the path.
 A third field picks the branch where the channel holds two at one angle: a regime
 (`library:16:unidirectional`) or how the state's history began (`library:16:from-above`,
 `library:16:drop`, `library:16:from-below`): only states that match are considered.
@@ -97,7 +98,12 @@ def pick_state(spec: str, scene, library: str | Path | None = None) -> tuple[Pat
     mu = float(scene.material.grain_grain.mu)
 
     def rank(e: dict):
-        return (abs(float(e["theta_deg"]) - theta), abs(float(e.get("mu_gg", mu)) - mu) > 1e-9,
+        # at equal distance the lower angle, whose steady state has the lower energy: the
+        # paper's final states are "robust to variations of the initial conditions provided
+        # these induce an initial energy smaller than the energy of the final SFD state"
+        # (before session 31 the path's spelling broke the tie: 21.5 took 22 over 21)
+        t = float(e["theta_deg"])
+        return (round(abs(t - theta), 9), t > theta, abs(float(e.get("mu_gg", mu)) - mu) > 1e-9,
                 not e.get("selected", False), e.get("level") != "paper", str(e["path"]))
 
     best = min(same, key=rank)
