@@ -98,7 +98,10 @@ def library_entries(results: str | Path | None = None) -> list[dict]:
     for run in runs:
         outcome = str(run.attr("outcome", run.info.get("outcome", "")))
         state = RunDir(run.path).state
-        if outcome not in STATIONARY or not state.is_file():
+        if outcome not in STATIONARY or not state.is_file() or not RunDir(run.path).is_complete():
+            # a running point's compact state (results/launch-wip) is not a result yet:
+            # its outcome is the newest checkpoint's (session 31's snapshot of a run that
+            # had stopped too early entered the library as steady)
             continue
         s = measure_run(run)
         ch = run.scene.get("channel", {})
