@@ -9,8 +9,9 @@
 # PATH`: whatever else is staged stays staged). Each GROUP (a sweep directory under RUNS)
 # is exported with `chute sweep --collect` (which exits 1 while points are unfinished);
 # of each point it keeps scene.toml, run_info.json, state.npz, state.json,
-# sampler_state.npz and the provenance, enough for `chute restore`; a point of
-# launch/map already committed complete in results/launch/map is left out; a snapshot
+# sampler_state.npz and the provenance, enough for `chute restore`; a complete point
+# (complete.json) and a point of launch/map already committed complete in
+# results/launch/map are left out (commit those as results); a snapshot
 # never replaces a later state by an earlier one (a rerun from the drop starts at t = 0).
 set -u
 RUNS=$1; PERIOD=$2; shift 2
@@ -38,6 +39,7 @@ while true; do
         for d in "$out"/*/; do
             d=${d%/}; [ -f "$d/state.npz" ] || continue
             point=$(basename "$d")
+            [ -f "$d/complete.json" ] && continue  # complete: a result to commit, not a wip
             if [ "$group" = launch/map ]; then
                 [ -d "results/launch/map/$point" ] && continue
                 name=$point
