@@ -96,6 +96,9 @@ def test_pick_state_takes_the_nearest_state_of_the_scenes_channel(tmp_path):
     assert state == (tmp_path / "results" / "paper" / "theta_deg=16" / "state.npz").resolve()
     # nearest to the scene's own 17.2: 18 (the W 30 and periodic 17s are other channels)
     assert pick_state("library:nearest", scene, lib)[1]["path"] == "results/paper/theta_deg=18"
+    # a scene at spc10-cal takes the state of its own level before the report's paper run
+    cheap = load_scene(ROOT / "inputs" / "brodu2013" / "launch-base.toml", ["channel.theta_deg=16"])
+    assert pick_state("library:nearest", cheap, lib)[1]["path"] == "results/cheap/theta_deg=16"
     assert pick_state("library:17", load_scene(REFERENCE, ["channel.W=30"]), lib)[1]["path"] == \
         "results/narrow/theta_deg=17"
     with pytest.raises(StartError, match="no state of this channel"):

@@ -6,11 +6,12 @@ committed steady states with their channel, angle, numerics level, regime and st
 side walls) nearest to the angle asked (`library:16`) or to the scene's own
 (`library:nearest`); among states equally near it prefers the lower angle (the lower
 energy: the paper's criterion for a start), then the scene's own grain-grain friction,
-the report's selected run at that angle, the paper's numerics, then the path.
+the scene's own numerics level (`study.engine.levels.level_name`), the report's selected
+run at that angle, the paper's numerics, then the path.
 A third field picks the branch where the channel holds two at one angle: a regime
 (`library:16:unidirectional`) or how the state's history began (`library:16:from-above`,
 `library:16:drop`, `library:16:from-below`): only states that match are considered.
-Only tomllib is read here: `chute run` loads no analysis code.
+Only tomllib and the fidelity rules are read here: `chute run` loads no analysis code.
 """
 
 from __future__ import annotations
@@ -96,15 +97,21 @@ def pick_state(spec: str, scene, library: str | Path | None = None) -> tuple[Pat
                              f"the library has {', '.join(have)}")
         same = on
     mu = float(scene.material.grain_grain.mu)
+    from ..engine.levels import level_name
+
+    own = level_name(scene)
 
     def rank(e: dict):
         # at equal distance the lower angle, whose steady state has the lower energy: the
         # paper's final states are "robust to variations of the initial conditions provided
         # these induce an initial energy smaller than the energy of the final SFD state"
         # (before session 31 the path's spelling broke the tie: 21.5 took 22 over 21)
+        # then the scene's own numerics level: a steady state of the same discrete model
+        # (one from another level must first relax to this level's state)
         t = float(e["theta_deg"])
         return (round(abs(t - theta), 9), t > theta, abs(float(e.get("mu_gg", mu)) - mu) > 1e-9,
-                not e.get("selected", False), e.get("level") != "paper", str(e["path"]))
+                e.get("level") != own, not e.get("selected", False), e.get("level") != "paper",
+                str(e["path"]))
 
     best = min(same, key=rank)
     return path.resolve().parent.parent / best["state"], best
