@@ -104,16 +104,19 @@ def compare(drop: Path, library: Path) -> str:
     lines += ["", "Library minus drop: " + "; ".join(
         f"{label} {d:+.3g} ({z:+.1f} σ)" if math.isfinite(z) else f"{label} {d:+.3g} (no error)"
         for label, d, z in verdicts) + ".", ""]
-    saved = 1.0 - b["cpu_h"] / a["cpu_h"] if a["cpu_h"] > 0 else float("nan")
+    # the saving is the time to steady's: the averaging after it is the targets' and the
+    # same for both (a run still averaging has a shorter record, not a cheaper one)
+    saved = (1.0 - b["cpu_h_to_steady"] / a["cpu_h_to_steady"]
+             if a["cpu_h_to_steady"] > 0 else float("nan"))
     if same:
         lines.append(f"**Same state** (every observable within {AGREE_SIGMA:g} σ): the library "
                      f"start reached steady at t = {b['steady_at']:.0f} against the drop's "
-                     f"{a['steady_at']:.0f} and cost {b['cpu_h']:.2f} CPU-h in all against "
-                     f"{a['cpu_h']:.2f}: {100 * saved:.0f} % saved.")
+                     f"{a['steady_at']:.0f}, {b['cpu_h_to_steady']:.2f} CPU-h to steady against "
+                     f"{a['cpu_h_to_steady']:.2f}: {100 * saved:.0f} % saved.")
     else:
         lines.append(f"**Not shown to be the same state** (an observable differs by more than "
                      f"{AGREE_SIGMA:g} σ, or has no error): the saving ({100 * saved:.0f} % of the "
-                     "CPU-h) is not a saving until the difference is explained.")
+                     "CPU-h to steady) is not a saving until the difference is explained.")
     return "\n".join(lines) + "\n"
 
 
