@@ -3,7 +3,7 @@
     chute library [--theta T] [--level L] [--regime R] [--origin O] [--library FILE]
     chute library --write [--results DIR]
 
-One entry (`[[state]]`) per committed run directory whose outcome is a stationary flow
+One entry (`[[state]]`) per committed complete run directory whose outcome is a stationary flow
 (steady or oscillating) and that holds a compact state (state.npz): where it is, its
 channel (W, L, mass holdup, base, side walls, grain-grain friction), its numerics level
 (run_info.json `fidelity_level`), its regime (the report's classification,
@@ -97,8 +97,8 @@ def library_entries(results: str | Path | None = None) -> list[dict]:
     entries = []
     for run in runs:
         outcome = str(run.attr("outcome", run.info.get("outcome", "")))
-        state = RunDir(run.path).state
-        if outcome not in STATIONARY or not state.is_file() or not RunDir(run.path).is_complete():
+        rundir = RunDir(run.path)
+        if outcome not in STATIONARY or not rundir.state.is_file() or not rundir.is_complete():
             # a running point's compact state (results/launch-wip) is not a result yet:
             # its outcome is the newest checkpoint's (session 31's snapshot of a run that
             # had stopped too early entered the library as steady)
@@ -111,7 +111,7 @@ def library_entries(results: str | Path | None = None) -> list[dict]:
              "base": ch.get("base"), "side_walls": ch.get("side_walls"), "W": ch.get("W"), "L": ch.get("L"),
              "mu_gg": gg.get("mu"), "seed": run.scene.get("numerics", {}).get("seed"),
              "level": _level(run), "outcome": outcome,
-             "complete": RunDir(run.path).is_complete(),
+             "complete": True,  # only complete points are listed (above)
              "regime": s.regime or outcome, "regime_from": "classification" if s.regime else "outcome",
              "selected": str(run.path.resolve()) in selected}
         if _start(run) == "drop":
@@ -139,7 +139,7 @@ def library_entries(results: str | Path | None = None) -> list[dict]:
             est = s.estimates.get(key)
             if est is not None:
                 e[name], e[f"{name}_error"] = _round(est.value), _round(est.error)
-        e["state"] = _rel(state, root)
+        e["state"] = _rel(rundir.state, root)
         try:
             e["state_time"] = _round(float(json.loads(RunDir(run.path).state_record.read_text())["time"]))
         except (OSError, ValueError, KeyError, TypeError):
