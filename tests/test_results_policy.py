@@ -50,7 +50,7 @@ MB = 1_000_000
 #: per kind (file name, or suffix for the rest): the largest committed size [bytes]
 CAPS = {
     # a point (results/SWEEP/POINT/)
-    "fields.nc": 6 * MB,          # lean form: 5 steady windows of 100 at W = 68, 2.2-4.2 MB; 10: 5.3 MB
+    "fields.nc": 6 * MB,          # averaged 1.1-2.3 MB; lean (5 steady windows of 100, W = 68) up to 3.9 MB
     "timeseries.nc": 1 * MB,      # thinned series (largest today 0.76 MB)
     "state.npz": 1 * MB,          # compact state (largest 0.60 MB)
     "sampler_state.npz": 2 * MB,  # the samplers' window in progress (largest 1.36 MB)
