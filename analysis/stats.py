@@ -333,29 +333,82 @@ def window_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None
     independent blocks (e.g. windows of 25 in a flow correlated over ~130: g_w ~ 5);
     1 when it cannot be measured (no time series, fewer than `min_samples` in the span,
     a single field)."""
-    if fields is None or timeseries is None or key not in timeseries or "window" not in fields.dims:
-        return 1.0
+    g = _series_inefficiency(fields, timeseries, windows, key, min_samples)
+    return 1.0 if g is None else g
+
+
+def _series_inefficiency(fields, timeseries, windows, key, min_samples: int,
+                         values: np.ndarray | None = None) -> float | None:
+    """`window_inefficiency` of `values` (default: timeseries[key]) on the time series'
+    samples, None when it cannot be measured."""
+    if fields is None or timeseries is None or "window" not in fields.dims:
+        return None
+    if values is None and key not in timeseries:
+        return None
     if "window_start" not in fields.coords and "window_start" not in fields:
-        return 1.0
+        return None
     idx = steady_windows(fields, windows)
+    if not idx:
+        return None
     start = np.asarray(fields["window_start"].values, dtype=float)
     end = np.asarray(fields["window_end"].values, dtype=float)
     t = np.asarray(timeseries[TIME].values, dtype=float)
-    y = np.asarray(timeseries[key].values, dtype=float)
+    y = np.asarray(timeseries[key].values if values is None else values, dtype=float)
     sel = (t >= start[idx[0]]) & (t <= end[idx[-1]]) & np.isfinite(y)
     if sel.sum() < min_samples:
-        return 1.0
+        return None
     length = float(np.median(end[idx] - start[idx]))
     spacing = float(np.median(np.diff(t[sel])))
     if not (length > 0 and spacing > 0):
-        return 1.0
+        return None
     return max(1.0, statistical_inefficiency(y[sel]) * spacing / length)
+
+
+#: the time-series columns whose per-sample ratio is mu_w (timeseries.nc since they exist)
+WALL_FORCE_COLUMNS = ("wall_normal_force", "wall_shear_force_x", "wall_shear_force_z")
+#: the estimates of `analysis.summary._per_window` that are mu_w itself: their windows'
+#: correlation is mu_w's own where the time series has the wall forces
+WALL_FRICTION_KEYS = ("wall_friction",)
+
+
+def wall_friction_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None,
+                               windows: Sequence[int] | slice | None = None,
+                               min_samples: int = 100) -> float | None:
+    """mu_w's own statistical inefficiency over the steady windows' span, in windows
+    (as `window_inefficiency`), from the per-sample wall forces of timeseries.nc
+    (hypot(wall_shear_force_x, wall_shear_force_z) / wall_normal_force each sample);
+    None when the time series has no wall forces there (runs made before the columns
+    existed, periodic y) or fewer than `min_samples` of them in the span.
+
+    Why: mu_w decorrelates within a window where the kinetic energy does not (21.5 deg,
+    spc10-cal, windows of 25: mu_w's windows g = 1.0 and 1.7, the kinetic energy's 5.7
+    and 4.5 windows; blocks of 2-8 windows scatter as mu_w's own g predicts,
+    bench/results/mu-w-inefficiency.txt): the kinetic energy's g, applied to mu_w, overstates
+    its error ~2.3x, and `until = "error"` averages ~5x longer than it needs to."""
+    if timeseries is None or any(c not in timeseries for c in WALL_FORCE_COLUMNS):
+        return None
+    fn, fx, fz = (np.asarray(timeseries[c].values, dtype=float) for c in WALL_FORCE_COLUMNS)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mu = np.where(fn > 0, np.hypot(fx, fz) / np.where(fn > 0, fn, 1.0), np.nan)
+    return _series_inefficiency(fields, timeseries, windows, "wall_friction", min_samples, values=mu)
+
+
+def estimate_inefficiencies(fields: xr.Dataset | None, timeseries: xr.Dataset | None,
+                            windows: Sequence[int] | slice | None = None) -> dict[str, float]:
+    """The `min_g` of `window_estimates` per estimate: the kinetic energy's g in windows
+    for every key ("*"), and mu_w's own (`wall_friction_inefficiency`) for
+    WALL_FRICTION_KEYS where the time series has the wall forces."""
+    out = {"*": window_inefficiency(fields, timeseries, windows)}
+    g_mu = wall_friction_inefficiency(fields, timeseries, windows)
+    if g_mu is not None:
+        out.update({k: g_mu for k in WALL_FRICTION_KEYS})
+    return out
 
 
 def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.Dataset,
                      windows: Sequence[int] | slice | None = None,
                      fallback_errors: Callable[[xr.Dataset], dict[str, float]] | None = None,
-                     min_g: float = 1.0) -> dict[str, Estimate]:
+                     min_g: float | dict[str, float] = 1.0) -> dict[str, Estimate]:
     """Like `window_estimate` for a measurement returning several named scalars.
 
     With fewer than two usable windows the errors come from `fallback_errors` applied
@@ -363,7 +416,8 @@ def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.
     fields.nc the windows' values are those it stores (`stored_per_window_values`).
     min_g: the windows' statistical inefficiency from a faster-sampled series
     (`window_inefficiency`); where above 1, the block errors are multiplied by
-    sqrt(min_g) (correlated windows hold fewer independent blocks than windows).
+    sqrt(min_g) (correlated windows hold fewer independent blocks than windows). A dict
+    gives it per estimate, "*" for the others (`estimate_inefficiencies`).
     """
     from ._common import steady_mean
 
@@ -387,10 +441,11 @@ def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.
     for k, v in values.items():
         a = np.array(per[k], dtype=float)
         a = a[np.isfinite(a)]
-        if a.size >= 2 and min_g > 1.0:
-            out[k] = Estimate(value=float(v), error=float(a.std(ddof=1) * math.sqrt(min_g / a.size)),
+        g = float(min_g.get(k, min_g.get("*", 1.0))) if isinstance(min_g, dict) else float(min_g)
+        if a.size >= 2 and g > 1.0:
+            out[k] = Estimate(value=float(v), error=float(a.std(ddof=1) * math.sqrt(g / a.size)),
                               n=int(a.size),
-                              method=f"block average over {a.size} windows x sqrt(g = {min_g:.3g} windows)")
+                              method=f"block average over {a.size} windows x sqrt(g = {g:.3g} windows)")
         elif a.size >= 2:
             out[k] = Estimate(value=float(v), error=float(a.std(ddof=1) / np.sqrt(a.size)), n=int(a.size),
                               method=f"block average over {a.size} windows")

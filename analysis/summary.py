@@ -30,7 +30,7 @@ from study.rundir import RunDir
 from . import bagnold, profiles, regimes, rheology
 from ._common import (TIME, Z0, DamagedFile, attrs, load_toml, open_netcdf, steady_mean,
                       steady_windows, upgrade_timeseries, width, window_weights)
-from .stats import Estimate, block_trend, trend_aware_mean, window_estimates, window_inefficiency
+from .stats import Estimate, block_trend, estimate_inefficiencies, trend_aware_mean, window_estimates
 
 FIELDS_FILE = RunDir.FIELDS
 TIMESERIES_FILE = RunDir.TIMESERIES
@@ -429,7 +429,8 @@ def windows_in_span(fields: xr.Dataset, t0: float, t1: float) -> list[int]:
 def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = None) -> RunSummary:
     """Every scalar of QUANTITIES that the run's data supports, with standard errors
     (block averaging over the steady windows, times sqrt(g_w) where the kinetic energy's
-    statistical inefficiency spans more than one window, `stats.window_inefficiency`;
+    statistical inefficiency spans more than one window, `stats.window_inefficiency`,
+    mu_w's own where the time series has the wall forces, `stats.estimate_inefficiencies`;
     fit errors for a single window; the
     larger of block and autocorrelation errors for time-series means)."""
     est: dict[str, Estimate] = {}
@@ -442,7 +443,7 @@ def measure_run(run: RunData, windows=None, span: tuple[float, float] | None = N
         windows = windows_in_span(f, *span)
     if f is not None:
         est.update(window_estimates(_per_window, f, windows, fallback_errors=_fit_errors,
-                                    min_g=window_inefficiency(f, run.timeseries, windows)))
+                                    min_g=estimate_inefficiencies(f, run.timeseries, windows)))
         total, idx = steady_windows_span(f, windows)
         if idx:
             # the paper's "averaging time" is the span averaged over: our windows

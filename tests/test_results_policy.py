@@ -51,7 +51,7 @@ MB = 1_000_000
 CAPS = {
     # a point (results/SWEEP/POINT/)
     "fields.nc": 6 * MB,          # averaged 1.1-2.3 MB; lean (5 steady windows of 100, W = 68) up to 3.9 MB
-    "timeseries.nc": 1 * MB,      # thinned series (largest today 0.76 MB)
+    "timeseries.nc": 1_500_000,   # largest 0.76 MB; +3 wall-force columns since session 32 (~1.0 MB)
     "state.npz": 1 * MB,          # compact state (largest 0.60 MB)
     "sampler_state.npz": 2 * MB,  # the samplers' window in progress (largest 1.36 MB)
     "summary.nc": 256_000,        # a sweep's scalars (largest 0.05 MB)

@@ -451,6 +451,18 @@ def bin_base_contacts(grid: NodeGrid, contacts: np.ndarray | None) -> WallBins:
     return WallBins(bins=bins, totals=f.sum(axis=1), n_contacts=len(c))
 
 
+def wall_force_totals(contacts: np.ndarray | None, W: float) -> np.ndarray:
+    """The forces the grains exert on both side walls, summed over all touching contacts:
+    [normal, shear_x, shear_z] [m g], as `bin_wall_contacts`'s `totals` (NORMAL = Fy at
+    y = 0 and -Fy at y = W, SHEAR_X = -Fx, SHEAR_YZ = -Fz; F the force of the wall ON the
+    grain) without the binning: the time series' per-sample wall forces."""
+    c = _touching(contacts)
+    if not len(c):
+        return np.zeros(3)
+    normal = np.where(c[:, _CY] < 0.5 * W, c[:, _FY], -c[:, _FY])
+    return np.array([normal.sum(), -c[:, _FX].sum(), -c[:, _FZ].sum()])
+
+
 def bin_wall_contacts(grid: NodeGrid, contacts: np.ndarray | None, W: float) -> WallBins:
     """Forces the grains exert on both side walls, binned by contact z (nearest node).
 

@@ -81,7 +81,16 @@ TIMESERIES_VARIABLES: dict[str, tuple[str, str]] = {
     "max_overlap": ("largest grain/grain or grain/wall overlap", "D"),
     "n_base_contacts": ("number of grains touching the base", "1"),
     "n_wall_contacts": ("number of grains touching a side wall", "1"),
+    "wall_normal_force": ("normal force of the grains on both side walls (this sample; NaN with "
+                          "periodic y)", "m g"),
+    "wall_shear_force_x": ("x force of the grains on both side walls (this sample; NaN with periodic y)",
+                           "m g"),
+    "wall_shear_force_z": ("z force of the grains on both side walls (this sample; NaN with periodic y)",
+                           "m g"),
 }
+#: the time-series columns added after runs were made: a state or file without them loads
+#: with NaN in their rows (a resumed run continues the schema from its next sample)
+TIMESERIES_ADDED = ("wall_normal_force", "wall_shear_force_x", "wall_shear_force_z")
 
 # name -> (long_name, reduced_units); data variables of fields.nc.
 FIELDS_VARIABLES: dict[str, tuple[str, str]] = {

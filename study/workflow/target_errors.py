@@ -5,7 +5,9 @@ V_s, H_p), the standard error of its mean over the average in progress and wheth
 target is met; the runner stops averaging once `all_met`. The kinetic energy's error
 comes from its samples (`steady.mean_error`), the others' from their per-window values
 in fields.nc (`steady.window_mean_error`), whose statistical inefficiency is floored by
-the kinetic energy's.
+the kinetic energy's; mu_w's by its own, from the per-sample wall forces of the time
+series, where the run records them (`analysis.stats.wall_friction_inefficiency`: the
+kinetic energy's g overstates mu_w's error ~2.3x at 21.5 deg with windows of 25).
 
 Imports the base layer, `study.workflow.steady` and pure analysis (`analysis.profiles`,
 `analysis._common`); must not import the runner, analysis's reporting or the CLI.
@@ -28,6 +30,39 @@ def ke_series(sim: Simulation):
         if hasattr(smp, "kinetic_energy_series"):
             return smp.kinetic_energy_series()
     return None
+
+
+def wall_friction_series(sim: Simulation):
+    """(t, mu_w per sample) of the first sampler that records the wall forces, None
+    without one."""
+    for smp in sim.samplers:
+        if hasattr(smp, "wall_friction_series"):
+            return smp.wall_friction_series()
+    return None
+
+
+#: fewest per-sample mu_w values in the average in progress for its own statistical
+#: inefficiency to replace the kinetic energy's floor
+MIN_WALL_SAMPLES = 100
+
+
+def wall_friction_g_windows(sim: Simulation, t0: float, length: float) -> float | None:
+    """mu_w's statistical inefficiency in windows of `length` over the average from t0,
+    from the per-sample wall forces; None when fewer than MIN_WALL_SAMPLES are finite
+    (periodic y, a run resumed from before the time series had them)."""
+    import numpy as np
+
+    from . import steady
+
+    series = wall_friction_series(sim)
+    if series is None:
+        return None
+    t, mu = series
+    sel = (t > t0 + 1e-9) & np.isfinite(mu)
+    if sel.sum() < MIN_WALL_SAMPLES:
+        return None
+    spacing = sim.scene.sampling.every * sim.scene.dt
+    return max(1.0, float(steady.statistical_inefficiency(mu[sel])) * spacing / length)
 
 
 def window_values(sim: Simulation, t0: float) -> tuple[dict, float]:
@@ -83,7 +118,8 @@ def target_errors(sim: Simulation) -> dict[str, dict]:
     correlation taken over [steady_at - run.steady_span, now] (`steady.mean_error`; the
     drift test found that span steady); mu_w, V_s and H_p from their per-window values
     (`steady.window_mean_error`), their statistical inefficiency at least the kinetic
-    energy's in windows. {name: {target, relative, measured, value, error, achieved,
+    energy's in windows (mu_w's: at least its own from the per-sample wall forces, where
+    the time series has them, `wall_friction_g_windows`). {name: {target, relative, measured, value, error, achieved,
     met, n, n_effective}}; an observable the files do not have (mu_w without side walls,
     H_p where no window's pressure fits) is measured = false and not waited for."""
     import numpy as np
@@ -106,6 +142,7 @@ def target_errors(sim: Simulation) -> dict[str, dict]:
     if set(targets) - {"kinetic_energy"}:
         windows, length = window_values(sim, t0)
     g_windows = ke_err.g * spacing / length if math.isfinite(ke_err.g) else 1.0
+    g_mu = wall_friction_g_windows(sim, t0, length) if "mu_w" in targets else None
     for name, target in targets.items():
         relative = name in RELATIVE_TARGETS
         entry = {"target": target, "relative": relative}
@@ -116,7 +153,8 @@ def target_errors(sim: Simulation) -> dict[str, dict]:
             if vals is not None and vals.size and not np.isfinite(vals).any():
                 out[name] = {**entry, "measured": False, "met": True}
                 continue
-            e = steady.window_mean_error(np.array([]) if vals is None else vals, min_g=g_windows)
+            floor = g_mu if name == "mu_w" and g_mu is not None else g_windows
+            e = steady.window_mean_error(np.array([]) if vals is None else vals, min_g=floor)
         achieved = e.error / abs(e.mean) if relative and e.mean else e.error
         out[name] = {**entry, "measured": True, "value": finite(e.mean), "error": finite(e.error),
                      "achieved": finite(achieved), "met": bool(achieved <= target),

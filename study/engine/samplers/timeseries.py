@@ -33,7 +33,14 @@ class TimeSeriesSampler(FileSampler):
     compact state has none; max_overlap = the largest
     grain/grain (owned/owned and owned/ghost pairs) or grain/wall (flat base if the
     snapshot has base_contact, side walls if ctx.side_walls) overlap, 0 if none [D];
-    n_base_contacts, n_wall_contacts = grains with the contact flag set.
+    n_base_contacts, n_wall_contacts = grains with the contact flag set;
+    wall_normal_force, wall_shear_force_x, wall_shear_force_z = the forces of the grains
+    on both side walls in this sample (`kernels.wall_force_totals`, the sums fields.nc
+    averages per window into its wall forces and wall_friction) [m g], NaN with periodic
+    y: the fast series whose correlation gives mu_w's own statistical inefficiency
+    (`analysis.stats.wall_friction_inefficiency`), where the kinetic energy's would
+    overstate mu_w's error (bench/results/mu-w-inefficiency.txt). A state or file written before
+    these columns existed loads with NaN in their rows (`netcdf.TIMESERIES_ADDED`).
 
     All rows are kept in memory (a few floats per sample) and in `state_dict()`, so a
     resumed run has the whole history for `to_dataset()` and the steady-state detector.
@@ -71,7 +78,7 @@ class TimeSeriesSampler(FileSampler):
         return (netcdf.TIME, "step") + tuple(netcdf.TIMESERIES_VARIABLES)
 
     def sample(self, snap: Snapshot) -> TimeSeriesSampler:
-        """Add one row (collective: one Allreduce of 9 numbers and one max)."""
+        """Add one row (collective: one Allreduce of 11 numbers and one max)."""
         ctx = self._require()
         v = np.asarray(snap.v, dtype=float).reshape(-1, 3)
         omega = np.asarray(snap.omega, dtype=float).reshape(-1, 3)
@@ -85,6 +92,7 @@ class TimeSeriesSampler(FileSampler):
             *v.sum(axis=0),
             _n_touching(snap.base_contact),
             _n_touching(snap.wall_contact),
+            *kernels.wall_force_totals(snap.wall_contact, ctx.W),
         ])
         tot = self._comm.sum(local)
         if self.overlaps:
@@ -111,7 +119,9 @@ class TimeSeriesSampler(FileSampler):
                "velocity_y": tot[4] / n if n else np.nan,
                "velocity_z": tot[5] / n if n else np.nan,
                "distance": distance, "max_overlap": ov,
-               "n_base_contacts": int(round(tot[6])), "n_wall_contacts": int(round(tot[7]))}
+               "n_base_contacts": int(round(tot[6])), "n_wall_contacts": int(round(tot[7])),
+               **dict(zip(netcdf.TIMESERIES_ADDED,
+                          tot[8:11] if ctx.side_walls else (np.nan,) * 3))}
         for key, value in row.items():
             self._rows[key].append(value)
         return self
@@ -163,7 +173,8 @@ class TimeSeriesSampler(FileSampler):
     def load_state_dict(self, d: dict[str, Any]) -> TimeSeriesSampler:
         """Restore `state_dict()` output (from rank 0; broadcast here). Call after prepare.
 
-        A state saved before the time column was renamed to `t` (key "ts_time") loads too.
+        A state saved before the time column was renamed to `t` (key "ts_time") loads too,
+        and one saved before the columns of `netcdf.TIMESERIES_ADDED` existed: NaN rows.
         """
         self._require()
         d = self._comm.bcast({k: v for k, v in d.items() if k.startswith("ts_")}
@@ -171,8 +182,12 @@ class TimeSeriesSampler(FileSampler):
         legacy = f"ts_{netcdf.LEGACY_TIME}"
         if f"ts_{netcdf.TIME}" not in d and legacy in d:
             d[f"ts_{netcdf.TIME}"] = d.pop(legacy)
+        n_rows = len(np.asarray(d[f"ts_{netcdf.TIME}"]))
         for key in self._columns():
-            self._rows[key] = list(np.asarray(d[f"ts_{key}"]).tolist())
+            got = d.get(f"ts_{key}")
+            if got is None and key in netcdf.TIMESERIES_ADDED:
+                got = np.full(n_rows, np.nan)
+            self._rows[key] = list(np.asarray(got if got is not None else d[f"ts_{key}"]).tolist())
         x0 = float(_scalar(d["ts_x0"]))
         self._x0 = None if np.isnan(x0) else x0
         flushed = int(_scalar(d["ts_flushed_step"]))
@@ -190,6 +205,9 @@ class TimeSeriesSampler(FileSampler):
         self._require()
         keep = np.asarray(ds["step"].values, dtype=np.int64) <= int(through_step)
         for key in self._columns():
+            if key not in ds and key in netcdf.TIMESERIES_ADDED:  # an older file
+                self._rows[key] = [float("nan")] * int(keep.sum())
+                continue
             self._rows[key] = np.asarray(ds[key].values)[keep].tolist()
         self._x0 = None
         steps = self._rows["step"]
@@ -215,6 +233,18 @@ class TimeSeriesSampler(FileSampler):
         self._require()
         return (np.asarray(self._rows[netcdf.TIME], dtype=float),
                 np.asarray(self._rows["kinetic_energy"], dtype=float))
+
+    def wall_friction_series(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t [sqrt(D/g)], hypot(wall_shear_force_x, wall_shear_force_z) / wall_normal_force
+        per sample [1]) of all rows so far: NaN where a sample has no wall force (periodic
+        y, no contact, rows from before the columns existed). Identical on every rank."""
+        self._require()
+        fn = np.asarray(self._rows["wall_normal_force"], dtype=float)
+        fx = np.asarray(self._rows["wall_shear_force_x"], dtype=float)
+        fz = np.asarray(self._rows["wall_shear_force_z"], dtype=float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mu = np.where(fn > 0, np.hypot(fx, fz) / np.where(fn > 0, fn, 1.0), np.nan)
+        return np.asarray(self._rows[netcdf.TIME], dtype=float), mu
 
     def to_dataset(self) -> xr.Dataset:
         """All rows so far as the timeseries.nc Dataset."""
