@@ -396,13 +396,26 @@ def wall_friction_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset
 def estimate_inefficiencies(fields: xr.Dataset | None, timeseries: xr.Dataset | None,
                             windows: Sequence[int] | slice | None = None) -> dict[str, float]:
     """The `min_g` of `window_estimates` per estimate: the kinetic energy's g in windows
-    for every key ("*"), and mu_w's own (`wall_friction_inefficiency`) for
-    WALL_FRICTION_KEYS where the time series has the wall forces."""
+    for every key ("*"), and mu_w's own for WALL_FRICTION_KEYS where the time series has
+    the wall forces: the larger of `wall_friction_inefficiency` (its per-sample series)
+    and the g of its window series (`fields.wall_friction` over the steady windows, from
+    MIN_OWN_WINDOWS of them), as `run.until = "error"` floors it
+    (`study.workflow.target_errors`, `steady.window_mean_error`)."""
     out = {"*": window_inefficiency(fields, timeseries, windows)}
     g_mu = wall_friction_inefficiency(fields, timeseries, windows)
     if g_mu is not None:
+        if "wall_friction" in fields and "window" in fields.dims:
+            w = np.asarray(fields["wall_friction"].values, dtype=float)[steady_windows(fields, windows)]
+            w = w[np.isfinite(w)]
+            if w.size >= MIN_OWN_WINDOWS:
+                g_mu = max(g_mu, float(statistical_inefficiency(w)))
         out.update({k: g_mu for k in WALL_FRICTION_KEYS})
     return out
+
+
+#: fewest steady windows whose own statistical inefficiency floors mu_w's (the runner's
+#: `steady.MIN_WINDOWS`)
+MIN_OWN_WINDOWS = 8
 
 
 def window_estimates(func: Callable[[xr.Dataset], dict[str, float]], fields: xr.Dataset,

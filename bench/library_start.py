@@ -18,7 +18,7 @@ import json
 import math
 from pathlib import Path
 
-from analysis.stats import Estimate, window_inefficiency
+from analysis.stats import Estimate, estimate_inefficiencies, window_inefficiency
 from analysis.summary import load_run, measure_run, run_cpu_hours, time_to_steady
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,6 +37,10 @@ def _start(path: Path) -> str:
         if p.is_file():
             return p.read_text().strip()
     return "the drop"
+
+
+def _g(g: float | None) -> str:
+    return "the KE's (no wall forces in its time series)" if g is None else f"{g:.2g} (its own)"
 
 
 def describe(path: Path) -> dict:
@@ -62,6 +66,7 @@ def describe(path: Path) -> dict:
         "cpu_h": cpu_h if cpu_h is not None else float("nan"),
         "cpu_h_to_steady": (tts.value * per_time) if tts else float("nan"),
         "estimates": s.estimates, "g_windows": g_w,
+        "g_mu": estimate_inefficiencies(run.fields, run.timeseries).get("wall_friction"),
     }
 
 
@@ -81,7 +86,9 @@ def compare(drop: Path, library: Path) -> str:
              "to steady in proportion of simulated time. Steady averages over the run's steady "
              "windows (`analysis.summary.measure_run`); the errors of the per-window observables "
              "(μ_w, V_s, H_p, ν̄) multiplied by the square root of the kinetic energy's "
-             "statistical inefficiency in windows, g (`analysis.stats.window_inefficiency`), where g > 1.", "",
+             "statistical inefficiency in windows, g (`analysis.stats.window_inefficiency`), where g > 1; "
+             "μ_w's by its own g where the time series has the per-sample wall forces (runs since session 32: "
+             "the larger of that series' and its windows', `analysis.stats.estimate_inefficiencies`).", "",
              "| | from the drop | from the library |", "|---|---|---|",
              f"| run | {rel(a['path'])} | {rel(b['path'])} |",
              f"| start | {a['start']} | {b['start']} |",
@@ -90,7 +97,8 @@ def compare(drop: Path, library: Path) -> str:
              f"| run length [√(D/g)] | {a['t_end']:.0f} | {b['t_end']:.0f} |",
              f"| CPU-h to steady | {a['cpu_h_to_steady']:.2f} | {b['cpu_h_to_steady']:.2f} |",
              f"| CPU-h in all | {a['cpu_h']:.2f} | {b['cpu_h']:.2f} |",
-             f"| g of KE [windows] | {a['g_windows']:.2g} | {b['g_windows']:.2g} |"]
+             f"| g of KE [windows] | {a['g_windows']:.2g} | {b['g_windows']:.2g} |",
+             f"| g of μ_w [windows] | {_g(a['g_mu'])} | {_g(b['g_mu'])} |"]
     verdicts = []
     for key, label, fmt in OBSERVABLES:
         ea, eb = a["estimates"].get(key), b["estimates"].get(key)

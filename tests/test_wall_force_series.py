@@ -226,3 +226,21 @@ def test_until_error_floors_mu_w_by_its_own_correlation(tmp_path):
     # too few samples in the average so far: the floor stays the kinetic energy's
     late = float(ts["t"].values[-MIN_WALL_SAMPLES // 2])
     assert wall_friction_g_windows(sim, late, 25.0) is None
+
+
+def test_mu_w_floor_is_at_least_its_window_series_own_g():
+    """As the runner floors it (`steady.window_mean_error`: the window values' own g is
+    a floor too), the analysis takes the larger of the per-sample series' g and the
+    window series' g for mu_w."""
+    fields, ts = synthetic_run()
+    g = stats.estimate_inefficiencies(fields, ts)["wall_friction"]
+    w = fields["wall_friction"].values
+    assert g == pytest.approx(max(stats.wall_friction_inefficiency(fields, ts),
+                                  float(stats.statistical_inefficiency(w))), rel=1e-12)
+    # windows made correlated (a slow drift of mu_w the fast series does not see here):
+    # the window series' g wins
+    slow = fields.copy()
+    slow["wall_friction"] = ("window", w + 0.05 * np.sin(np.arange(w.size) / 6.0))
+    g_slow = stats.estimate_inefficiencies(slow, ts)["wall_friction"]
+    assert g_slow > 3.0 and g_slow == pytest.approx(
+        float(stats.statistical_inefficiency(slow["wall_friction"].values)), rel=1e-12)
