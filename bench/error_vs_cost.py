@@ -152,6 +152,9 @@ class RunCurve:
     t_new: float = float("nan")
     met: bool = False
     t_new_loop: float = float("nan")
+    tau_ke: float = float("nan")          # KE's correlation time [sqrt(D/g)]
+    t_kefloor: float = float("nan")       # T_new of the loop before session 32 (below)
+    met_kefloor: bool = False
 
     @property
     def rel(self) -> str:
@@ -214,6 +217,15 @@ def load(path: Path) -> tuple[RunCurve, np.ndarray, np.ndarray]:
     rc.t_new, rc.met = first_met(rc.T, rc.mu, rc.ke)
     t_loop, met_loop = first_met(rc.T, rc.mu, rc.ke_loop)
     rc.t_new_loop = t_loop if met_loop else float("nan")
+    # the loop as it ran before session 32: windows of ERROR_WINDOW, mu_w's error floored by
+    # the KE's g in those windows. With 25-windows independent within a W-window (this
+    # model's own assumption), s_25 = s_W sqrt(W / 25), so its error is
+    # s_W sqrt(W max(1, tau / 25) / T); since session 32 mu_w's own g (~1 window of 25 on
+    # the 21.5 deg runs, bench/results/mu-w-inefficiency.txt) floors it instead, which is
+    # the model's `mu` above while tau < W
+    rc.tau_ke = tau
+    mus_ke = [s_w * np.sqrt(W * max(1.0, tau / ERROR_WINDOW) / T) for T in Ts]
+    rc.t_kefloor, rc.met_kefloor = first_met(rc.T, np.array(mus_ke), rc.ke)
     return rc, t, ke
 
 
@@ -238,6 +250,9 @@ class Angle:
 
     def new_h(self) -> float:
         return (self.steady_s() + self.run.t_new * cost("paper", self.theta)) / 3600.0
+
+    def kefloor_h(self) -> float:
+        return (self.steady_s() + self.run.t_kefloor * cost("paper", self.theta)) / 3600.0
 
     def cheap_h(self) -> float:
         if self.cheap is None:
@@ -511,6 +526,32 @@ def main() -> None:
         f"cheap start's ff run {', '.join(f'{x:g}' for x in nevc) or 'none'}. There the new "
         f"protocol would average longer than the data go (up to run.duration): its CPU-h here are a "
         f"lower bound.")
+    say("")
+    say("## The loop's μ_w floor before session 32")
+    say("")
+    say(f"Until session 32 `run.until = \"error\"` floored μ_w's error (windows of {ERROR_WINDOW:g}) by "
+        f"the kinetic energy's statistical inefficiency in those windows, max(1, tau_KE / {ERROR_WINDOW:g}); "
+        f"on the two 21.5 deg runs μ_w's own g is 1.0-1.75 windows where the KE's is 4.4-5.7 "
+        f"(`bench/mu_w_inefficiency.py`), and the loop now floors μ_w by its own g from the time "
+        f"series' per-sample wall forces. Modelled here: the loop's μ_w error under the old floor, "
+        f"s_W sqrt(W max(1, tau_KE / {ERROR_WINDOW:g}) / T) (25-windows independent within a W-window, "
+        f"as the model above assumes), against the \"new\" column's, which the loop reaches with "
+        f"μ_w's own floor where it decorrelates within a window of {ERROR_WINDOW:g} (measured at 21.5 deg "
+        f"only; the dense 16-18 deg flows' μ_w correlation is not measured yet).")
+    say("")
+    say("| theta | run | tau_KE [sqrt(D/g)] | T_new, μ_w's own floor | T, KE floor (as run before) | CPU-h: own floor / KE floor |")
+    say("|---|---|---|---|---|---|")
+    kf = []
+    for a in angles:
+        r = a.run
+        kf.append(a.kefloor_h())
+        say(f"| {a.theta:g} | {r.rel} | {r.tau_ke:.0f} | {r.t_new:.0f}{'' if r.met else ' (never)'} | "
+            f"{r.t_kefloor:.0f}{'' if r.met_kefloor else ' (never)'} | {a.new_h():.2f} / {a.kefloor_h():.2f} |")
+    say("")
+    say(f"Median CPU-h per steady state: {med(news):.2f} with μ_w's own floor, {med(kf):.2f} with the KE "
+        f"floor; the {n}-angle sweep {sum(news) + arrest_h:.1f} against {sum(kf) + arrest_h:.1f} (arrested "
+        f"angles included). The earlier accounting's \"new\" column assumed the former; the loop, as it "
+        f"ran, spent the latter.")
     say("")
     say("## The loop's own KE estimate alone (T_new without analysis.stats's check)")
     say("")
