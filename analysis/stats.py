@@ -371,26 +371,68 @@ WALL_FORCE_COLUMNS = ("wall_normal_force", "wall_shear_force_x", "wall_shear_for
 WALL_FRICTION_KEYS = ("wall_friction",)
 
 
+def wall_friction_influence(fn, fx, fz) -> np.ndarray:
+    """The per-sample series whose mean's correlation is that of mu_w's estimator, the ratio
+    of means hypot(<F_x>, <F_z>) / <F_n> of a window or an average (the delta method):
+    u_i = (e_x F_x,i + e_z F_z,i - mu F_n,i) / <F_n>, with mu and the unit vector (e_x,
+    e_z) of the mean shear force from the finite samples' means. NaN where a sample has no
+    wall force (and everywhere when none has). Not the per-sample ratio
+    hypot(F_x, F_z) / F_n, which is biased (hypot of noisy parts) and weighs the samples
+    otherwise."""
+    fn, fx, fz = (np.asarray(a, dtype=float) for a in (fn, fx, fz))
+    ok = np.isfinite(fn) & np.isfinite(fx) & np.isfinite(fz)
+    out = np.full(fn.shape, np.nan)
+    if not ok.any():
+        return out
+    mn, mx, mz = fn[ok].mean(), fx[ok].mean(), fz[ok].mean()
+    shear = math.hypot(mx, mz)
+    if not (mn > 0 and shear > 0):
+        return out
+    mu = shear / mn
+    out[ok] = (mx / shear * fx[ok] + mz / shear * fz[ok] - mu * fn[ok]) / mn
+    return out
+
+
 def wall_friction_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None,
                                windows: Sequence[int] | slice | None = None,
                                min_samples: int = 100) -> float | None:
     """mu_w's own statistical inefficiency over the steady windows' span, in windows
     (as `window_inefficiency`), from the per-sample wall forces of timeseries.nc
-    (hypot(wall_shear_force_x, wall_shear_force_z) / wall_normal_force each sample);
-    None when the time series has no wall forces there (runs made before the columns
-    existed, periodic y) or fewer than `min_samples` of them in the span.
+    (`wall_friction_influence` of the samples in the span); None when the time series has
+    no wall forces there (runs made before the columns existed, periodic y) or fewer than
+    `min_samples` of them in the span.
 
     Why: mu_w decorrelates within a window where the kinetic energy does not (21.5 deg,
     spc10-cal, windows of 25: mu_w's windows g = 1.0 and 1.7, the kinetic energy's 5.7
-    and 4.5 windows; blocks of 2-8 windows scatter as mu_w's own g predicts,
-    bench/results/mu-w-inefficiency.txt): the kinetic energy's g, applied to mu_w, overstates
-    its error ~2.3x, and `until = "error"` averages ~5x longer than it needs to."""
+    and 4.4 windows; blocks of 2-8 windows scatter as mu_w's own g predicts; per sample,
+    mu_w's correlation time is ~1 sqrt(D/g) at 15, 16 and 21.5 deg where the kinetic
+    energy's is 11-42, bench/results/mu-w-inefficiency.txt): the kinetic energy's g,
+    applied to mu_w, overstates its error ~2x, and `until = "error"` averaged ~5x longer
+    than it needed to."""
     if timeseries is None or any(c not in timeseries for c in WALL_FORCE_COLUMNS):
         return None
-    fn, fx, fz = (np.asarray(timeseries[c].values, dtype=float) for c in WALL_FORCE_COLUMNS)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mu = np.where(fn > 0, np.hypot(fx, fz) / np.where(fn > 0, fn, 1.0), np.nan)
-    return _series_inefficiency(fields, timeseries, windows, "wall_friction", min_samples, values=mu)
+    sel = _span_mask(fields, timeseries, windows)
+    if sel is None:
+        return None
+    fn, fx, fz = (np.where(sel, np.asarray(timeseries[c].values, dtype=float), np.nan)
+                  for c in WALL_FORCE_COLUMNS)
+    return _series_inefficiency(fields, timeseries, windows, "wall_friction", min_samples,
+                                values=wall_friction_influence(fn, fx, fz))
+
+
+def _span_mask(fields, timeseries, windows) -> np.ndarray | None:
+    """The time series' samples within the steady windows' span (None without windows)."""
+    if fields is None or "window" not in fields.dims:
+        return None
+    if "window_start" not in fields.coords and "window_start" not in fields:
+        return None
+    idx = steady_windows(fields, windows)
+    if not idx:
+        return None
+    start = np.asarray(fields["window_start"].values, dtype=float)
+    end = np.asarray(fields["window_end"].values, dtype=float)
+    t = np.asarray(timeseries[TIME].values, dtype=float)
+    return (t >= start[idx[0]]) & (t <= end[idx[-1]])
 
 
 def estimate_inefficiencies(fields: xr.Dataset | None, timeseries: xr.Dataset | None,

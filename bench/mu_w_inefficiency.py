@@ -10,6 +10,11 @@ per-sample wall forces (runs made since they exist), mu_w's g from them too
 (`analysis.stats.wall_friction_inefficiency`).
 
     .venv/bin/python bench/mu_w_inefficiency.py results/library-example/drop-21.5 RUNS/library-example/library-21.5
+    .venv/bin/python bench/mu_w_inefficiency.py --samples RUNS/launch/map/theta=16_U0=8_random_seed=1
+
+--samples: for a run whose time series has the per-sample wall forces, the correlation
+times [sqrt(D/g)] (g x the sample spacing) of mu_w per sample and of the kinetic energy
+over the samples that have them, whatever the windows.
 
 No LAMMPS; a few seconds. Results: bench/results/mu-w-inefficiency.txt.
 """
@@ -28,7 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis._common import steady_windows  # noqa: E402
-from analysis.stats import statistical_inefficiency, wall_friction_inefficiency, window_inefficiency  # noqa: E402
+from analysis.stats import (statistical_inefficiency, wall_friction_inefficiency,  # noqa: E402
+                            wall_friction_influence, window_inefficiency)
 
 MIN_WINDOWS = 16
 
@@ -69,11 +75,36 @@ def report(d: Path) -> str | None:
     return "\n".join(lines)
 
 
+def samples(d: Path) -> str:
+    ts_path = d / "timeseries.nc"
+    if not ts_path.is_file():
+        return f"{d}: no timeseries.nc"
+    with xr.open_dataset(ts_path) as ts:
+        ts = ts.load()
+    if "wall_normal_force" not in ts:
+        return f"{d}: no per-sample wall forces in its time series (made before session 32)"
+    fn, fx, fz = (ts[c].values for c in ("wall_normal_force", "wall_shear_force_x", "wall_shear_force_z"))
+    t, ke = ts["t"].values, ts["kinetic_energy"].values
+    m = np.isfinite(fn) & (fn > 0)
+    if m.sum() < 100:
+        return f"{d}: {int(m.sum())} samples with wall forces, fewer than 100"
+    mu = wall_friction_influence(fn[m], fx[m], fz[m])
+    sp = float(np.median(np.diff(t[m])))
+    return (f"{d}: {int(m.sum())} samples with wall forces, t = {t[m][0]:.0f}-{t[m][-1]:.0f}, spacing {sp:.3g}: "
+            f"correlation time mu_w (its estimator's influence series) {statistical_inefficiency(mu) * sp:.2g}, kinetic energy "
+            f"{statistical_inefficiency(ke[m]) * sp:.3g} [sqrt(D/g)]; mu_w of the span "
+            f"{np.hypot(fx[m].mean(), fz[m].mean()) / fn[m].mean():.3f}, KE {ke[m].mean():.3g}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("dirs", nargs="+", type=Path)
+    ap.add_argument("--samples", action="store_true", help="the per-sample correlation times instead")
     args = ap.parse_args(argv)
     for d in args.dirs:
+        if args.samples:
+            print(samples(d))
+            continue
         out = report(d)
         print(out if out else f"{d}: fewer than {MIN_WINDOWS} steady windows with mu_w, skipped")
     return 0

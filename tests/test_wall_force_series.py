@@ -85,8 +85,9 @@ def test_per_sample_wall_forces_average_to_the_windows_wall_forces():
             math.hypot(means["wall_shear_force_x"], means["wall_shear_force_z"]) / means["wall_normal_force"],
             rel=1e-12)
     assert (t["wall_normal_force"].values > 0).all()  # compressive: the grains push the walls out
-    _, mu = ts.wall_friction_series()
-    assert np.isfinite(mu).all() and (mu > 0).all()
+    tt, fn, fx, fz = ts.wall_force_series()
+    assert tt.size == 30 and np.isfinite(fn).all() and (fn > 0).all()
+    np.testing.assert_array_equal(fx, t["wall_shear_force_x"].values)
 
 
 def test_no_side_walls_gives_nan_and_an_old_state_loads_with_nan_rows():
@@ -177,14 +178,13 @@ class _Series:
     def __init__(self, ts):
         self.t = ts["t"].values
         self.ke = ts["kinetic_energy"].values
-        self.mu = (np.hypot(ts["wall_shear_force_x"].values, ts["wall_shear_force_z"].values)
-                   / ts["wall_normal_force"].values)
+        self.forces = tuple(ts[c].values for c in netcdf.TIMESERIES_ADDED)
 
     def kinetic_energy_series(self):
         return self.t, self.ke
 
-    def wall_friction_series(self):
-        return self.t, self.mu
+    def wall_force_series(self):
+        return (self.t, *self.forces)
 
 
 def _sim(tmp_path, fields, ts, with_walls=True):
@@ -244,3 +244,22 @@ def test_mu_w_floor_is_at_least_its_window_series_own_g():
     g_slow = stats.estimate_inefficiencies(slow, ts)["wall_friction"]
     assert g_slow > 3.0 and g_slow == pytest.approx(
         float(stats.statistical_inefficiency(slow["wall_friction"].values)), rel=1e-12)
+
+
+def test_the_influence_series_gives_the_ratio_of_means_error():
+    """The delta method: for n independent samples the standard deviation of mu_w's
+    estimator hypot(<F_x>, <F_z>) / <F_n> over many draws is sd(u) / sqrt(n) within 5 %
+    (4,000 draws: the sd of an sd is ~1.1 %); the per-sample ratio hypot(F_x, F_z) / F_n
+    is biased (its mean above the estimator's by half the estimator's sd here)."""
+    rng = np.random.default_rng(5)
+    n, draws = 50, 4000
+    fn = 100.0 + rng.normal(0, 15.0, (draws, n))
+    fx = 0.35 * fn + rng.normal(0, 8.0, (draws, n))
+    fz = 5.0 + rng.normal(0, 6.0, (draws, n))
+    est = np.hypot(fx.mean(1), fz.mean(1)) / fn.mean(1)
+    u = stats.wall_friction_influence(fn.ravel(), fx.ravel(), fz.ravel())
+    assert abs(np.nanmean(u)) < 1e-12
+    assert est.std(ddof=1) == pytest.approx(np.nanstd(u, ddof=1) / math.sqrt(n), rel=0.05)
+    ratio = np.hypot(fx, fz) / fn
+    assert ratio.mean() - est.mean() > 3 * est.std(ddof=1) / math.sqrt(draws) * math.sqrt(n)
+    assert np.isnan(stats.wall_friction_influence([np.nan], [1.0], [1.0])).all()

@@ -32,37 +32,43 @@ def ke_series(sim: Simulation):
     return None
 
 
-def wall_friction_series(sim: Simulation):
-    """(t, mu_w per sample) of the first sampler that records the wall forces, None
-    without one."""
+def wall_force_series(sim: Simulation):
+    """(t, F_n, F_x, F_z) per sample of the first sampler that records the wall forces,
+    None without one."""
     for smp in sim.samplers:
-        if hasattr(smp, "wall_friction_series"):
-            return smp.wall_friction_series()
+        if hasattr(smp, "wall_force_series"):
+            return smp.wall_force_series()
     return None
 
 
-#: fewest per-sample mu_w values in the average in progress for its own statistical
+#: fewest per-sample wall forces in the average in progress for mu_w's own statistical
 #: inefficiency to replace the kinetic energy's floor
 MIN_WALL_SAMPLES = 100
 
 
 def wall_friction_g_windows(sim: Simulation, t0: float, length: float) -> float | None:
     """mu_w's statistical inefficiency in windows of `length` over the average from t0,
-    from the per-sample wall forces; None when fewer than MIN_WALL_SAMPLES are finite
-    (periodic y, a run resumed from before the time series had them)."""
+    from the per-sample wall forces (`analysis.stats.wall_friction_influence`: the
+    correlation of mu_w's ratio-of-means estimator); None when fewer than
+    MIN_WALL_SAMPLES are finite (periodic y, a run resumed from before the time series
+    had them)."""
     import numpy as np
+
+    from analysis.stats import wall_friction_influence
 
     from . import steady
 
-    series = wall_friction_series(sim)
+    series = wall_force_series(sim)
     if series is None:
         return None
-    t, mu = series
-    sel = (t > t0 + 1e-9) & np.isfinite(mu)
-    if sel.sum() < MIN_WALL_SAMPLES:
+    t, fn, fx, fz = series
+    after = t > t0 + 1e-9
+    u = wall_friction_influence(fn[after], fx[after], fz[after])
+    u = u[np.isfinite(u)]
+    if u.size < MIN_WALL_SAMPLES:
         return None
     spacing = sim.scene.sampling.every * sim.scene.dt
-    return max(1.0, float(steady.statistical_inefficiency(mu[sel])) * spacing / length)
+    return max(1.0, float(steady.statistical_inefficiency(u)) * spacing / length)
 
 
 def window_values(sim: Simulation, t0: float) -> tuple[dict, float]:

@@ -234,17 +234,13 @@ class TimeSeriesSampler(FileSampler):
         return (np.asarray(self._rows[netcdf.TIME], dtype=float),
                 np.asarray(self._rows["kinetic_energy"], dtype=float))
 
-    def wall_friction_series(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t [sqrt(D/g)], hypot(wall_shear_force_x, wall_shear_force_z) / wall_normal_force
-        per sample [1]) of all rows so far: NaN where a sample has no wall force (periodic
-        y, no contact, rows from before the columns existed). Identical on every rank."""
+    def wall_force_series(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(t [sqrt(D/g)], wall_normal_force, wall_shear_force_x, wall_shear_force_z [m g])
+        of all rows so far: NaN where a sample has none (periodic y, rows from before the
+        columns existed). Identical on every rank."""
         self._require()
-        fn = np.asarray(self._rows["wall_normal_force"], dtype=float)
-        fx = np.asarray(self._rows["wall_shear_force_x"], dtype=float)
-        fz = np.asarray(self._rows["wall_shear_force_z"], dtype=float)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mu = np.where(fn > 0, np.hypot(fx, fz) / np.where(fn > 0, fn, 1.0), np.nan)
-        return np.asarray(self._rows[netcdf.TIME], dtype=float), mu
+        return (np.asarray(self._rows[netcdf.TIME], dtype=float),
+                *(np.asarray(self._rows[c], dtype=float) for c in netcdf.TIMESERIES_ADDED))
 
     def to_dataset(self) -> xr.Dataset:
         """All rows so far as the timeseries.nc Dataset."""
