@@ -446,6 +446,10 @@ def make_timeseries(flow: SyntheticFlow, dt_sample: float = 1.0) -> xr.Dataset:
         "max_overlap": (TIME, np.full(t.size, 2e-3), attrs("largest overlap", "D")),
         "n_base_contacts": (TIME, np.full(t.size, 900), attrs("grains touching the base", "1")),
         "n_wall_contacts": (TIME, np.full(t.size, 100), attrs("grains touching a side wall", "1")),
+        # the per-sample wall forces are not modelled: NaN, as in the rows of runs made before
+        # the columns existed, so the analysis floors mu_w's error by the KE's g as there
+        **{name: (TIME, np.full(t.size, np.nan), attrs(f"{name.replace('_', ' ')} on both side walls", "m g"))
+           for name in ("wall_normal_force", "wall_shear_force_x", "wall_shear_force_z")},
     }
     coords = {TIME: (TIME, t, attrs("time", "sqrt(D/g)", cartesian_axis="T")),
               "step": (TIME, np.round(t / 1e-4).astype(np.int64), attrs("time step", "1"))}
