@@ -341,9 +341,27 @@ def _series_inefficiency(fields, timeseries, windows, key, min_samples: int,
                          values: np.ndarray | None = None) -> float | None:
     """`window_inefficiency` of `values` (default: timeseries[key]) on the time series'
     samples, None when it cannot be measured."""
-    if fields is None or timeseries is None or "window" not in fields.dims:
+    if timeseries is None or (values is None and key not in timeseries):
         return None
-    if values is None and key not in timeseries:
+    span = _steady_span(fields, timeseries, windows)
+    if span is None:
+        return None
+    inside, length = span
+    t = np.asarray(timeseries[TIME].values, dtype=float)
+    y = np.asarray(timeseries[key].values if values is None else values, dtype=float)
+    sel = inside & np.isfinite(y)
+    if sel.sum() < min_samples:
+        return None
+    spacing = float(np.median(np.diff(t[sel])))
+    if not (length > 0 and spacing > 0):
+        return None
+    return max(1.0, statistical_inefficiency(y[sel]) * spacing / length)
+
+
+def _steady_span(fields, timeseries, windows) -> tuple[np.ndarray, float] | None:
+    """(the time series' samples within the steady windows' span, the median window
+    length), None without steady windows."""
+    if fields is None or "window" not in fields.dims:
         return None
     if "window_start" not in fields.coords and "window_start" not in fields:
         return None
@@ -353,15 +371,7 @@ def _series_inefficiency(fields, timeseries, windows, key, min_samples: int,
     start = np.asarray(fields["window_start"].values, dtype=float)
     end = np.asarray(fields["window_end"].values, dtype=float)
     t = np.asarray(timeseries[TIME].values, dtype=float)
-    y = np.asarray(timeseries[key].values if values is None else values, dtype=float)
-    sel = (t >= start[idx[0]]) & (t <= end[idx[-1]]) & np.isfinite(y)
-    if sel.sum() < min_samples:
-        return None
-    length = float(np.median(end[idx] - start[idx]))
-    spacing = float(np.median(np.diff(t[sel])))
-    if not (length > 0 and spacing > 0):
-        return None
-    return max(1.0, statistical_inefficiency(y[sel]) * spacing / length)
+    return (t >= start[idx[0]]) & (t <= end[idx[-1]]), float(np.median(end[idx] - start[idx]))
 
 
 #: the time-series columns whose per-sample ratio is mu_w (timeseries.nc since they exist)
@@ -369,6 +379,9 @@ WALL_FORCE_COLUMNS = ("wall_normal_force", "wall_shear_force_x", "wall_shear_for
 #: the estimates of `analysis.summary._per_window` that are mu_w itself: their windows'
 #: correlation is mu_w's own where the time series has the wall forces
 WALL_FRICTION_KEYS = ("wall_friction",)
+#: fewest per-sample wall forces in a span for mu_w's own statistical inefficiency to
+#: replace the kinetic energy's floor (the analysis and `run.until = "error"` alike)
+MIN_WALL_SAMPLES = 100
 
 
 def wall_friction_influence(fn, fx, fz) -> np.ndarray:
@@ -395,7 +408,7 @@ def wall_friction_influence(fn, fx, fz) -> np.ndarray:
 
 def wall_friction_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None,
                                windows: Sequence[int] | slice | None = None,
-                               min_samples: int = 100) -> float | None:
+                               min_samples: int = MIN_WALL_SAMPLES) -> float | None:
     """mu_w's own statistical inefficiency over the steady windows' span, in windows
     (as `window_inefficiency`), from the per-sample wall forces of timeseries.nc
     (`wall_friction_influence` of the samples in the span); None when the time series has
@@ -411,28 +424,14 @@ def wall_friction_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset
     than it needed to."""
     if timeseries is None or any(c not in timeseries for c in WALL_FORCE_COLUMNS):
         return None
-    sel = _span_mask(fields, timeseries, windows)
-    if sel is None:
+    span = _steady_span(fields, timeseries, windows)
+    if span is None:
         return None
-    fn, fx, fz = (np.where(sel, np.asarray(timeseries[c].values, dtype=float), np.nan)
+    # the influence series takes its means over the span's samples only
+    fn, fx, fz = (np.where(span[0], np.asarray(timeseries[c].values, dtype=float), np.nan)
                   for c in WALL_FORCE_COLUMNS)
     return _series_inefficiency(fields, timeseries, windows, "wall_friction", min_samples,
                                 values=wall_friction_influence(fn, fx, fz))
-
-
-def _span_mask(fields, timeseries, windows) -> np.ndarray | None:
-    """The time series' samples within the steady windows' span (None without windows)."""
-    if fields is None or "window" not in fields.dims:
-        return None
-    if "window_start" not in fields.coords and "window_start" not in fields:
-        return None
-    idx = steady_windows(fields, windows)
-    if not idx:
-        return None
-    start = np.asarray(fields["window_start"].values, dtype=float)
-    end = np.asarray(fields["window_end"].values, dtype=float)
-    t = np.asarray(timeseries[TIME].values, dtype=float)
-    return (t >= start[idx[0]]) & (t <= end[idx[-1]])
 
 
 def estimate_inefficiencies(fields: xr.Dataset | None, timeseries: xr.Dataset | None,

@@ -209,7 +209,8 @@ def test_until_error_floors_mu_w_by_its_own_correlation(tmp_path):
     """The runner's error of mu_w (run.until = "error") takes mu_w's own g from the
     per-sample wall forces (g ~ 1 here), not the kinetic energy's (~12 windows); without
     the wall series (a run resumed from before it existed) the kinetic energy's floor."""
-    from study.workflow.target_errors import MIN_WALL_SAMPLES, target_errors, wall_friction_g_windows
+    from analysis.stats import MIN_WALL_SAMPLES
+    from study.workflow.target_errors import target_errors, wall_friction_g_windows
 
     fields, ts = synthetic_run()
     mu = fields["wall_friction"].values

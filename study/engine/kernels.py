@@ -456,11 +456,16 @@ def wall_force_totals(contacts: np.ndarray | None, W: float) -> np.ndarray:
     [normal, shear_x, shear_z] [m g], as `bin_wall_contacts`'s `totals` (NORMAL = Fy at
     y = 0 and -Fy at y = W, SHEAR_X = -Fx, SHEAR_YZ = -Fz; F the force of the wall ON the
     grain) without the binning: the time series' per-sample wall forces."""
-    c = _touching(contacts)
+    return _wall_forces(_touching(contacts), W).sum(axis=1)
+
+
+def _wall_forces(c: np.ndarray, W: float) -> np.ndarray:
+    """(3, n) [NORMAL, SHEAR_X, SHEAR_YZ] of the grains on the side walls per touching
+    contact row of `c` (see `bin_wall_contacts`)."""
     if not len(c):
-        return np.zeros(3)
+        return np.zeros((3, 0))
     normal = np.where(c[:, _CY] < 0.5 * W, c[:, _FY], -c[:, _FY])
-    return np.array([normal.sum(), -c[:, _FX].sum(), -c[:, _FZ].sum()])
+    return np.stack([normal, -c[:, _FX], -c[:, _FZ]])
 
 
 def bin_wall_contacts(grid: NodeGrid, contacts: np.ndarray | None, W: float) -> WallBins:
@@ -479,9 +484,7 @@ def bin_wall_contacts(grid: NodeGrid, contacts: np.ndarray | None, W: float) -> 
         node are in `totals` and `fz_above` but not in `bins`.
     """
     c = _touching(contacts)
-    at_zero = c[:, _CY] < 0.5 * W
-    normal = np.where(at_zero, c[:, _FY], -c[:, _FY])
-    f = np.stack([normal, -c[:, _FX], -c[:, _FZ]]) if len(c) else np.zeros((3, 0))
+    f = _wall_forces(c, W)
     k = np.rint(c[:, _CZ] / grid.dz).astype(np.int64)
     inside = (k >= 0) & (k < grid.nz)
     bins = np.zeros((3, grid.nz))

@@ -41,11 +41,6 @@ def wall_force_series(sim: Simulation):
     return None
 
 
-#: fewest per-sample wall forces in the average in progress for mu_w's own statistical
-#: inefficiency to replace the kinetic energy's floor
-MIN_WALL_SAMPLES = 100
-
-
 def wall_friction_g_windows(sim: Simulation, t0: float, length: float) -> float | None:
     """mu_w's statistical inefficiency in windows of `length` over the average from t0,
     from the per-sample wall forces (`analysis.stats.wall_friction_influence`: the
@@ -54,7 +49,7 @@ def wall_friction_g_windows(sim: Simulation, t0: float, length: float) -> float 
     had them)."""
     import numpy as np
 
-    from analysis.stats import wall_friction_influence
+    from analysis.stats import MIN_WALL_SAMPLES, wall_friction_influence
 
     from . import steady
 

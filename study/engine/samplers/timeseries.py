@@ -184,10 +184,11 @@ class TimeSeriesSampler(FileSampler):
             d[f"ts_{netcdf.TIME}"] = d.pop(legacy)
         n_rows = len(np.asarray(d[f"ts_{netcdf.TIME}"]))
         for key in self._columns():
-            got = d.get(f"ts_{key}")
-            if got is None and key in netcdf.TIMESERIES_ADDED:
-                got = np.full(n_rows, np.nan)
-            self._rows[key] = list(np.asarray(got if got is not None else d[f"ts_{key}"]).tolist())
+            name = f"ts_{key}"
+            if name not in d and key in netcdf.TIMESERIES_ADDED:  # a state from before them
+                self._rows[key] = [float("nan")] * n_rows
+                continue
+            self._rows[key] = list(np.asarray(d[name]).tolist())
         x0 = float(_scalar(d["ts_x0"]))
         self._x0 = None if np.isnan(x0) else x0
         flushed = int(_scalar(d["ts_flushed_step"]))
