@@ -528,7 +528,9 @@ def test_kill_9_during_an_export_then_the_export_again_is_the_clean_one(referenc
     from study.workflow.export import export_sweep
 
     ref, *_ = reference
-    sweep = _sweep_of(ref, tmp_path)
+    # a running point (a complete one commits no samplers' state: the kill between the
+    # state and the samplers' state is the moment to cover)
+    sweep = _sweep_of(copy_run(ref, tmp_path / "running"), tmp_path)
     t0 = time.monotonic()
     assert subprocess.run([sys.executable, "-c", EXPORT, sweep, tmp_path / "clean"],
                           timeout=300).returncode == 0
@@ -553,7 +555,7 @@ def test_kill_9_during_an_export_then_the_export_again_is_the_clean_one(referenc
             assert x.keys() == y.keys()
             for k in x:
                 np.testing.assert_array_equal(x[k], y[k], err_msg=f"{where}: {name}:{k}")
-        for name in ("state.json", "complete.json", "scene.toml", "run_info.json"):
+        for name in ("state.json", "scene.toml", "run_info.json"):
             assert (a / name).read_text() == (b / name).read_text(), f"{where}: {name}"
 
 
@@ -566,7 +568,7 @@ def test_an_export_killed_between_the_state_and_the_samplers_state_is_completed(
     from study.workflow.export import export_sweep
 
     ref, *_ = reference
-    sweep = _sweep_of(ref, tmp_path)
+    sweep = _sweep_of(copy_run(ref, tmp_path / "running"), tmp_path)  # a running point
     assert subprocess.run([sys.executable, "-c", EXPORT, sweep, tmp_path / "clean"],
                           timeout=300).returncode == 0
     out = tmp_path / "killed"

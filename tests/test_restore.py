@@ -174,17 +174,37 @@ def test_a_complete_point_exports_once(runs, tmp_path):
     ref, _, _ = runs
     export = tmp_path / "export"
     export_point(ref, export)
-    names = ("state.npz", "state.json", SAMPLER_STATE)
+    names = ("state.npz", "state.json")
     def files():
         return {n: ((export / n).read_bytes(), (export / n).stat().st_mtime_ns) for n in names}
 
     first = files()
     restored = tmp_path / "restored"
-    restore_point(export, restored)
+    info = restore_point(export, restored)
     export_point(restored, export)
     export_point(ref, export)
     assert files() == first  # not rewritten (same bytes and same modification time)
     assert (export / "complete.json").is_file()
+    # a complete point commits no samplers' state (results/README.md, Policy): the restore
+    # rebuilds them from the netCDF files, with every row and every closed window
+    assert not (export / SAMPLER_STATE).exists()
+    assert "a complete point commits no" in info["samplers"]
+    with xr.open_dataset(ref / "timeseries.nc") as a, xr.open_dataset(restored / "timeseries.nc") as b:
+        np.testing.assert_array_equal(a.step.values, b.step.values)
+    with xr.open_dataset(ref / "fields.nc") as a, xr.open_dataset(restored / "fields.nc") as b:
+        np.testing.assert_array_equal(a.window.values, b.window.values)
+        np.testing.assert_allclose(b.kinetic_energy.values, a.kinetic_energy.values, rtol=1e-6)
+
+
+def test_a_complete_point_drops_the_samplers_state_of_its_running_export(runs, tmp_path):
+    """A point exported while it ran (with its samplers' state) and again once complete
+    loses the samplers' state: the policy's complete point has none."""
+    ref, export0, _ = runs
+    export = tmp_path / "export"
+    shutil.copytree(export0, export)
+    assert (export / SAMPLER_STATE).is_file()
+    export_point(ref, export)
+    assert (export / "complete.json").is_file() and not (export / SAMPLER_STATE).exists()
 
 
 def test_a_partial_point_that_has_not_run_since_is_not_rewritten(runs, tmp_path):

@@ -11,6 +11,9 @@ Rules (each named; a violation's message names the file, the rule and what to do
   `lean_dropped_windows` attribute: the kinetic stress is still in it).
 - `running-point`: a point without complete.json that holds more than its compact state
   (scene.toml, run_info.json, state.npz, state.json, sampler_state.npz, its provenance).
+- `complete-sampler-state`: a complete point holding sampler_state.npz (only a running
+  point needs the samplers' state to resume exactly; a complete one's rows are in
+  timeseries.nc and its windows are closed).
 - `unlinked-figure`: a PNG that no committed markdown file links.
 - `png-timestamp`: a PNG with a tIME chunk or a dated text chunk (not byte-stable).
 - `absolute-path`: a provenance file (start_source.json, started_from.txt) recording an
@@ -53,7 +56,7 @@ CAPS = {
     "fields.nc": 6 * MB,          # averaged 1.1-2.3 MB; lean (5 steady windows of 100, W = 68) up to 3.9 MB
     "timeseries.nc": 1_500_000,   # largest 0.76 MB; +3 wall-force columns since session 32 (~1.0 MB)
     "state.npz": 1 * MB,          # compact state (largest 0.60 MB)
-    "sampler_state.npz": 2 * MB,  # the samplers' window in progress (largest 1.36 MB)
+    "sampler_state.npz": 2 * MB,  # a running point's samplers' state (largest 1.36 MB)
     "summary.nc": 256_000,        # a sweep's scalars (largest 0.05 MB)
     ".png": 512_000,              # a linked figure (largest 0.45 MB)
     ".md": 256_000, ".toml": 256_000, ".json": 64_000, ".txt": 64_000,
@@ -221,6 +224,10 @@ def violations(results: Path) -> list[tuple[Path, str, str]]:
             elif not (point / "complete.json").exists() and f.name not in COMPACT_STATE:
                 out.append((f, "running-point", "a point without complete.json commits only its compact "
                                                 f"state ({', '.join(sorted(COMPACT_STATE))})"))
+            elif (point / "complete.json").exists() and f.name == "sampler_state.npz":
+                out.append((f, "complete-sampler-state",
+                            "a complete point commits no samplers' state (its rows are in timeseries.nc, "
+                            "its windows are closed): delete it, or re-export the point"))
             if f.name == "fields.nc":
                 why = _window_series(f)
                 if why:
@@ -357,6 +364,8 @@ def test_window_series_running_points_figures_and_provenance(tmp_path):
                                             for k in ("packing_fraction", "kinetic_stress_xx")})
     run = _point(results / "sweep" / "theta_deg=17", complete=False)
     (run / "timeseries.nc").write_bytes(b"x")
+    (run / "sampler_state.npz").write_bytes(b"x")  # a running point's: allowed
+    (p / "sampler_state.npz").write_bytes(b"x")    # a complete point's: not
     (run / "start_source.json").write_text('{"directory": "/root/chute-runs/sweep/theta_deg=16", "time": 5}')
     (results / "sweep" / "figures").mkdir()
     (results / "sweep" / "figures" / "a.png").write_bytes(b"\x89PNG\r\n\x1a\n")
@@ -366,6 +375,7 @@ def test_window_series_running_points_figures_and_provenance(tmp_path):
     rules = {(f.relative_to(results).as_posix(), r) for f, r, _ in violations(results)}
     assert rules == {("sweep/theta_deg=16/fields.nc", "window-series"), ("sweep/theta_deg=16/fields.nc", "not-lean"),
                      ("sweep/theta_deg=17/timeseries.nc", "running-point"),
+                     ("sweep/theta_deg=16/sampler_state.npz", "complete-sampler-state"),
                      ("sweep/theta_deg=17/start_source.json", "absolute-path"),
                      ("sweep/figures/b.png", "unlinked-figure"), ("link", "symlink")}, rules
     # the lean tool's form meets the window rule: windows 0-1 (before steady_since) dropped

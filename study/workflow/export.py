@@ -14,9 +14,12 @@ to continue or start from them need:
   `chute figures` and `analysis` read the export as they read a run;
 - `state.npz`, the compact state (`study.engine.state`) of the newest checkpoint, which
   `chute run --start-from` accepts, `state.json`, that checkpoint's record (time,
-  step, CPU seconds), and `sampler_state.npz`, the samplers' state there (rows, window
-  in progress), with which `chute restore` (`study.workflow.restore`) rebuilds a lost run
-  directory that `--resume` continues;
+  step, CPU seconds), and, for a running point, `sampler_state.npz`, the samplers' state
+  there (rows, window in progress), with which `chute restore` (`study.workflow.restore`)
+  rebuilds a lost run directory that `--resume` continues exactly. A complete point has
+  none (results/README.md, Policy): its rows are all in `timeseries.nc`, every window it
+  averaged is closed, and a part-window after its last one was never averaged; `chute
+  restore` rebuilds its samplers from the netCDF files;
 - `OUT/status.md`, one line per point: where it stands; its header names the sweep in
   its runs directory (`runs:SWEEP`), never by the machine's path.
 
@@ -178,10 +181,13 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
         if (src / name).is_file():
             compact_netcdf(src / name, dst / name)
             row["files"].append(name)
+    if done is not None and out.sampler_state.is_file():
+        # a complete point commits no samplers' state (an export of it while it ran did)
+        out.sampler_state.unlink()
     if final:
         # an export killed between state.json and sampler_state.npz left the state without
         # the samplers' state of the same checkpoint (state.json names it): write it now
-        if not out.sampler_state.is_file() and before.get("sampler"):
+        if done is None and not out.sampler_state.is_file() and before.get("sampler"):
             _export_sampler_state(src, before, out.sampler_state)
         row["files"] += ([RunDir.STATE, RunDir.STATE_RECORD]
                          + ([SAMPLER_STATE] if out.sampler_state.is_file() else []))
@@ -193,7 +199,7 @@ def export_point(src: Path, dst: Path) -> dict[str, Any]:
                              time=ck.get("time"), step=ck.get("step"), site="export")
         out.write(RunDir.STATE_RECORD, ck, site="export")
         row["files"] += [RunDir.STATE, RunDir.STATE_RECORD]
-        if _export_sampler_state(src, ck, out.sampler_state):
+        if done is None and _export_sampler_state(src, ck, out.sampler_state):
             row["files"].append(SAMPLER_STATE)
     info = run.read(RunDir.RUN_INFO) or {}
     row["state"] = "complete" if done else ("partial" if ck else "not started")

@@ -21,7 +21,10 @@ the bit; float32 rounding of the exported velocities (7 digits). An export writt
 before `sampler_state.npz` existed restores with its rows and closed windows, but the
 window in progress is lost: the windows restart at the restored step (`restored.json`
 says so); a point whose steady-state window was in progress refuses that (it would
-average less than its window).
+average less than its window). A complete point restores the same way: it commits no
+`sampler_state.npz` (results/README.md, Policy), since its rows are all in
+timeseries.nc and every window it averaged is closed; only a part-window after its last
+window, which no result reads, is not restored.
 
 A running point committed as its compact state only (results/README.md, Policy: no
 timeseries.nc, no fields.nc) restores too: timeseries.nc is rewritten from the rows of
@@ -184,6 +187,10 @@ def restore_point(src: str | Path, dst: str | Path) -> dict[str, Any]:
     checkpoints.write_record(dst, rec)
     info = {"from": str(src.resolve()), "time": record.get("time"), "step": step,
             "samplers": "exact" if exact else
+            (f"rebuilt from the export's netCDF files: a complete point commits no "
+             f"{SAMPLER_STATE} (results/README.md, Policy); every window it averaged is "
+             f"closed, the windows restart at this step and a part-window after its last "
+             f"one, never averaged, is not restored") if source.is_complete() else
             f"rebuilt from the export's netCDF files (no {SAMPLER_STATE}): the window in "
             f"progress was lost and the windows restart at this step",
             "contact_histories": "rebuilt (start from zero)"}
