@@ -210,3 +210,62 @@ def test_chute_launch_map_writes_table_figure_and_netcdf(tmp_path):
     assert main([str(maps), "--out", str(out), "--library", str(lib)]) == 0
     assert (out / "launch_map.png").read_bytes() == png
     assert main([str(tmp_path / "nothing"), "--out", str(out), "--library", str(lib)]) == 2
+
+
+def _long_run(d, ke_of_t, t_end=3600.0, started_from=None):
+    d.mkdir(parents=True)
+    run = RunDir(d)
+    run.scene.write_text(scene_toml(FLOW))
+    _series(ke_of_t, t_end).to_netcdf(run.timeseries)
+    if started_from:
+        run.started_from.write_text(started_from + "\n")
+    return d
+
+
+def test_long_runs_are_judged_on_their_whole_record_and_its_late_half(tmp_path):
+    """Issue 36 item 2: steady (flat over the record and its late half), a long transient
+    (falls, then flat over the late half: what it settled to), still moving late."""
+    from analysis.reporting.launch_map import long_run
+
+    steady = long_run(_long_run(tmp_path / "fast16-long", _flat(28.0),
+                                started_from="results:brodu2013-spc10cal-down/theta_deg=16/state.npz"))
+    assert steady.verdict.startswith("**steady**") and not steady.whole.moving
+    assert steady.start == "results:brodu2013-spc10cal-down/theta_deg=16/state.npz"
+    assert len(steady.blocks) == 17 and steady.blocks[0] == pytest.approx(28.0, rel=0.01)
+    # 18.5 falling to 13 by t = 1,600, then flat: the whole record moves, its late half does not
+    transient = long_run(_long_run(tmp_path / "fast15-long",
+                                   lambda t: np.where(t < 1600.0, 18.5 - 5.5 * t / 1600.0, 13.0)))
+    assert transient.whole.moving and transient.whole.direction == "falling" and not transient.late.moving
+    assert "long transient" in transient.verdict and "at KE 13" in transient.verdict
+    assert transient.start == "the drop"
+    # flat, then rising by 20 % over the late half: not steady, whatever the whole says
+    rising = long_run(_long_run(tmp_path / "rising",
+                                lambda t: 20.0 * (1.0 + 0.2 * np.clip(t - 1800.0, 0.0, None) / 1800.0)))
+    assert rising.late.moving and rising.verdict.startswith("**still rising**")
+
+
+def test_the_reports_section_holds_the_long_runs_and_the_map(tmp_path, fields):
+    from analysis.reporting.launch_map import report_section
+    from analysis.reporting.library import library_toml
+
+    launch = tmp_path / "results" / "launch"
+    _long_run(launch / "fast16-long", _flat(28.0))
+    _long_run(launch / "map-long" / "theta=16_U0=6_random_seed=1", _flat(8.0), t_end=3500.0)
+    d = launch / "map" / "theta=16_U0=4_random_seed=1"
+    d.mkdir(parents=True)
+    run = RunDir(d)
+    run.scene.write_text(scene_toml(FLOW).replace(
+        "[initial]\ndrop_height = 2.0\n",
+        "[initial]\ndrop_height = 2.0\nvelocity = 0.1\nlaunch_velocity = 4.0\narrangement = \"random\"\n")
+        .replace("seed = 2013", "seed = 1") + "\n[run]\nduration = 1500.0\n")
+    fields.to_netcdf(run.fields)
+    _series(_flat(2.0)).to_netcdf(run.timeseries)
+    run.run_info.write_text('{"fidelity_level": "spc10-cal"}')
+    (tmp_path / "results" / "library.toml").write_text(library_toml(_library()[:2]))
+    md = report_section(launch, link="../launch/launch_map.md")
+    assert md.startswith("## Which start leads where")
+    assert "[launch_map.md](../launch/launch_map.md)" in md
+    assert md.count("| **steady** over its whole record") == 2  # the two long runs
+    assert "| 16 | 4 | random | 1 | 8.02* | 2 ± " in md and "| **slow** |" in md  # design KE: 8 + 0.015
+    assert "| 16 | random | 1 | 1 | U_c > 4" in md
+    assert report_section(tmp_path / "nothing") == ""

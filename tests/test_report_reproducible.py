@@ -27,15 +27,21 @@ REGENERATED = ("brodu2013/campaign.md", "reproduction/report.md", "reproduction/
 
 
 def _mirror(dst: Path) -> list[Path]:
-    """dst/SWEEP/POINT for every run directory of results/brodu2013*, each a real
-    directory of symlinks to the committed files; returns the sweep directories."""
+    """dst/SWEEP/POINT for every run directory of results/brodu2013* and of results/launch
+    (its long runs, map/ and map-long/), each a real directory of symlinks to the committed
+    files, and dst/library.toml; returns the brodu2013* sweep directories."""
     sweeps = sorted(p for p in RESULTS.glob("brodu2013*") if p.is_dir())
-    for sweep in sweeps:
+    launch = RESULTS / "launch"
+    groups = sweeps + ([launch] + [launch / g for g in ("map", "map-long")] if launch.is_dir() else [])
+    for sweep in groups:
+        if not sweep.is_dir():
+            continue
         for run in find_runs(sweep):
-            d = dst / sweep.name / run.name
+            d = dst / run.relative_to(RESULTS)
             d.mkdir(parents=True)
             for f in sorted(run.iterdir()):
                 (d / f.name).symlink_to(f.resolve())
+    (dst / "library.toml").symlink_to((RESULTS / "library.toml").resolve())
     return [Path("results") / s.name for s in sweeps]
 
 
@@ -47,7 +53,7 @@ def test_committed_report_selection_and_campaign_regenerate_identically(tmp_path
            "--out", "results/brodu2013/campaign.md",
            "--figure", "results/brodu2013/figures/campaign_ke.png",
            "--states", "results/brodu2013/figures/campaign_states.png",
-           "--best", "results/reproduction"]
+           "--best", "results/reproduction", "--launch", "results/launch"]
     done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     diffs = []

@@ -233,7 +233,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--best", type=Path, default=None, metavar="DIR",
                     help="also write DIR: symlinks to the best complete run per angle (selection.md "
                          "says which and why) and its report.md (chute report DIR)")
+    ap.add_argument("--launch", type=Path, default=None, metavar="DIR",
+                    help="with --best: add the report's section on issue 36's runs in DIR (a results "
+                         "tree's launch/: its long runs and the branch map of DIR/map, "
+                         "analysis.reporting.launch_map.report_section)")
     args = ap.parse_args(argv)
+    if args.launch is not None and not args.launch.is_dir():
+        print(f"chute campaign: --launch {args.launch}: not a directory (a results tree's launch/, "
+              f"e.g. results/launch)", file=sys.stderr)
+        return 2
     try:
         loaded = load_campaign(args.dirs)
         rows = campaign_rows(args.dirs, loaded)
@@ -287,7 +295,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             selected = {_run_of(r.path) for r in chosen[0].values()}
             others = [s for s in complete if not variant_differences(s.run, targets)
                       and _run_of(s.run.path) not in selected]
-            write_report(best, appendix="\n".join(x for x in (history, mu_section) if x),
+            launch = ""
+            if args.launch is not None:
+                from .launch_map import MD_FILE, report_section
+                link = os.path.relpath((args.launch / MD_FILE).resolve(), best.resolve())
+                launch = report_section(args.launch, link=Path(link).as_posix())
+            write_report(best, appendix="\n".join(x for x in (history, launch, mu_section) if x),
                          caveats=[c for c in caveats if c], variants=variants,
                          explain=first_explanation(friction_explainer(rows, chosen[0]),
                                                    mu_fit_explainer(fits, rheo)),

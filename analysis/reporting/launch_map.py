@@ -25,15 +25,16 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from study.rundir import RunDir
 
-from .._common import DamagedFile
+from .._common import TIME, DamagedFile
 from ..launch_map import (FINAL_SPAN, MIDPOINT_SIGMA, TREND_BLOCKS, TREND_K, TREND_REL_TOL, Bracket, MapRow,
-                          branch_references, brackets, map_dataset, map_row)
+                          Trend, branch_references, brackets, ke_trend, map_dataset, map_row)
 from ..structure import Grains
 from ..summary import find_runs, load_run
 from .compare import run_name
@@ -309,6 +310,124 @@ def main(argv: Sequence[str] | None = None) -> int:
     for q in paths:
         print(q)
     return 0
+
+
+
+# --------------------------------------------------------------------------- the report's section
+
+#: block length of the long runs' KE blocks shown in the report [sqrt(D/g)] (display only:
+#: the verdict is the trend rule's, `ke_trend` over TREND_BLOCKS blocks)
+LONG_BLOCK = 200.0
+#: the long runs of a launch directory (beside its `map/`): continuations judged on their
+#: whole record (issue 36, item 2)
+LONG_RUNS = ("fast*-long", "map-long/*")
+
+
+@dataclass(frozen=True)
+class LongRun:
+    """A long run's verdict over its own record (issue 36, item 2): the KE trend over the
+    whole record and over its late half, by the report's trend rule (`ke_trend`)."""
+    name: str
+    theta: float
+    start: str
+    t0: float
+    t1: float
+    blocks: tuple[float, ...]
+    whole: Trend | None
+    late: Trend | None
+    verdict: str
+
+
+def long_run(path: Path) -> LongRun:
+    """The `LongRun` of run directory `path`."""
+    from .._common import start_ref
+
+    run = load_run(path)
+    ts = run.timeseries
+    t = np.asarray(ts[TIME].values, dtype=float) if ts is not None else np.zeros(0)
+    ke = np.asarray(ts["kinetic_energy"].values, dtype=float) if ts is not None else np.zeros(0)
+    if t.size < 2:
+        raise DamagedFile(RunDir(path).timeseries, "no time series to judge")
+    t0, t1 = float(t[0]), float(t[-1])
+    starts = np.arange(t0, t1 - LONG_BLOCK + 1e-9, LONG_BLOCK)
+    blocks = tuple(float(ke[(t >= a) & (t < a + LONG_BLOCK)].mean()) for a in starts)
+    whole, late = ke_trend(ts, t0, t1), ke_trend(ts, 0.5 * (t0 + t1), t1)
+    if whole is None or late is None:
+        verdict = "too short to judge"
+    elif not whole.moving and not late.moving:
+        verdict = f"**steady** over its whole record (KE {whole.mean:.3g})"
+    elif not late.moving:
+        verdict = (f"a **long transient** ({100 * whole.relative_drift:+.0f} % over the record), then flat "
+                   f"over its late half at KE {late.mean:.3g}")
+    else:
+        verdict = (f"**still {late.direction}** over its late half"
+                   + (" (flat over the whole record)" if not whole.moving else ""))
+    ref = start_ref(path)
+    start = "the drop" if ref is None else (f"{ref.root}:{ref.path}" if ref.root else str(ref.path))
+    return LongRun(name=display_name(path), theta=run.theta_deg, start=start, t0=t0, t1=t1, blocks=blocks,
+                   whole=whole, late=late, verdict=verdict)
+
+
+def report_section(launch: str | Path, *, library: str | Path | None = None, link: str | None = None) -> str:
+    """The report's section on issue 36's runs in `launch` (a results tree's launch/): the
+    long runs' verdicts over their whole records and the branch map (`collect`, one row per
+    run of `launch/map`, with the U_c brackets); "" when `launch` holds neither. `link`:
+    the path of launch_map.md relative to the report, for the reasons and the figure."""
+    launch = Path(launch)
+    lib_path = Path(library) if library is not None else launch.parent / LIBRARY_FILE
+    longs = [long_run(d) for pattern in LONG_RUNS for d in sorted(launch.glob(pattern))
+             if d.is_dir() and RunDir(d).timeseries.is_file()]
+    maps = expand([launch / "map"]) if (launch / "map").is_dir() else []
+    if not longs and not maps:
+        return ""
+    L = ["## Which start leads where: long runs and launched starts (beyond the paper)", "",
+         "The paper (Sec. IV B) finds its final states robust to starts whose initial energy is below "
+         "the final state's. At 14-18° this model holds more than one long-lived state at one angle "
+         "(\"Does the final state depend on the start?\" above), so the start the paper describes "
+         "(\"what the grains would have ... when leaving the open gate\") is measured here: runs of the "
+         "paper's channel at level spc10-cal (not the paper's settings) started from the drop with a "
+         "mean downslope launch velocity U0 [√(gD)] (`initial.launch_velocity`), and the states "
+         "continued for thousands of √(D/g). The runs: `results/launch/` "
+         "(inputs/brodu2013/campaign/launch.toml)." + (f" Every verdict's reasons and the figure: "
+                                                       f"[launch_map.md]({link})." if link else ""), ""]
+    if longs:
+        L += ["### Long runs: steady, or long transients", "",
+              f"KE per grain [m g D] in {LONG_BLOCK:g}-long blocks from the start of each run's own record "
+              f"(first three … last three), and its trend over the whole record and over the late half "
+              f"(the report's trend rule: the line through {TREND_BLOCKS} block means, moving when it "
+              f"drifts > {100 * TREND_REL_TOL:g} % and > {TREND_K:g} σ).", "",
+              "| run | θ | started from | record [√(D/g)] | KE blocks | trend, whole record | trend, late half "
+              "| verdict |", "|---" * 8 + "|"]
+        for r in longs:
+            b = r.blocks
+            shown = ", ".join(f"{x:.3g}" for x in b) if len(b) <= 7 else (
+                ", ".join(f"{x:.3g}" for x in b[:3]) + " … " + ", ".join(f"{x:.3g}" for x in b[-3:]))
+            L.append(f"| `{r.name}` | {r.theta:g} | `{r.start}` | {r.t0:.0f}-{r.t1:.0f} | {shown} "
+                     f"| {_trend(r.whole)} | {_trend(r.late)} | {r.verdict} |")
+        L.append("")
+    if maps:
+        rows, _ = collect(maps, read_library(lib_path) if lib_path.is_file() else [])
+        L += ["### The branch map", "",
+              f"One run per (θ, U0, arrangement, seed) to its run.duration; the final state over the last "
+              f"{FINAL_SPAN:g} √(D/g); the verdict against the committed slow (from the drop) and fast (from "
+              f"above) states of that angle and numerics (results/library.toml): below their midpoint slow, "
+              f"above it fast, undecided while it still moves towards the other branch. KE start: the "
+              f"start's KE per grain (`*`: the scene's design value U0²/2 + 3σ_v²/2).", "",
+              "| θ | U0 | arrangement | seed | KE start | KE final | trend (final span) | μ_w | ν | <\\|ψ6\\|> "
+              "| regime | slow / fast KE | verdict |", "|---" * 13 + "|"]
+        for r in rows:
+            verdict = f"**{r.verdict}**" if r.verdict != "undecided" else r.verdict
+            L.append(f"| {r.theta:g} | {r.U0:g} | {r.arrangement} | {r.seed if r.seed is not None else '?'} "
+                     f"| {r.ke0:.3g}{'' if r.ke0_source == 'initial data' else '*'} | {_pm(r.ke)} | {_trend(r.trend)} | {_pm(r.mu_w, 3, 1)} "
+                     f"| {_pm(r.nu_bar, 3, 1)} | {_f(r.psi6_layers)} | {r.regime or '—'} | {_refs(r)} "
+                     f"| {verdict} |")
+        L += ["", "The critical launch velocity (slow < U_c ≤ fast; an end no run reached is open):", "",
+              "| θ | arrangement | seed | runs | U_c |", "|---" * 5 + "|"]
+        for b in brackets(rows):
+            L.append(f"| {b.theta:g} | {b.arrangement} | {b.seed if b.seed is not None else '?'} | {b.runs} "
+                     f"| {b.text} |")
+        L.append("")
+    return "\n".join(L) + "\n"
 
 
 if __name__ == "__main__":
