@@ -48,6 +48,9 @@ LEGACY_TIME = "time"
 #: gets the bits it gets from the windows. See `is_averaged`, `steady_mean`,
 #: `stats.window_estimates` (the per-window measurements it takes from the file).
 AVERAGED_WINDOWS = "averaged_windows"
+#: a chosen start of the averaged span (`chute lean --averaged --since T`: e.g. the launch
+#: map's final span), which `steady_windows` takes before `steady_since`
+AVERAGED_SINCE = "averaged_since"
 #: The averaged form's global attribute listing its averaged fields.
 AVERAGED_VARIABLES = "averaged_variables"
 #: Names of the averaged form's per-window measurements: PER_WINDOW_PREFIX + the key of
@@ -428,7 +431,9 @@ def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None)
     Default: when the global attribute `steady_since` (written by study/workflow/runner.py,
     the time the steady-state detector fired; -1 if never) is >= 0, the windows that
     start at or after it; otherwise the windows that start in the second half of the
-    recorded time (`window_start >= max(window_end) / 2`); and at least the last one.
+    recorded time (`window_start >= max(window_end) / 2`); and at least the last one. A
+    file averaged over a chosen span (`chute lean --averaged --since T`, global attribute
+    AVERAGED_SINCE) gives the windows that start at or after T, before either rule.
     Pass `windows` to override.
     """
     if "window" not in ds.dims:
@@ -449,6 +454,9 @@ def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None)
             since = -1.0
         if since >= 0 and np.any(start >= since - 1e-9):
             t_from = since
+        chosen = _averaged_since(ds)
+        if chosen is not None and np.any(start >= chosen - 1e-9):
+            t_from = chosen
         idx = [i for i in range(n) if start[i] >= t_from - 1e-9]
         if "n_samples" in ds:
             ns = np.asarray(ds["n_samples"].values)
@@ -456,6 +464,27 @@ def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None)
         if idx:
             return idx
     return [n - 1]
+
+
+def final_windows(start, end, t1: float, span: float) -> list[int]:
+    """Positions of the windows (bounds `start`, `end`) of the final `span` of a record
+    ending at `t1`: those that start within the last `span` before t1 (never before the
+    late half, t1 / 2), to half a window's tolerance, and end by it (the launch map's final
+    state, `launch_map.final_span`; `chute lean --averaged --last`)."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    if start.size == 0:
+        return []
+    lo = max(t1 - span, 0.5 * t1)
+    half = 0.5 * float(np.median(end - start))
+    return [i for i in range(start.size) if start[i] >= lo - half - 1e-9 and end[i] <= t1 + half]
+
+
+def _averaged_since(ds: xr.Dataset) -> float | None:
+    """The chosen start of an averaged span (AVERAGED_SINCE), or None."""
+    try:
+        return float(ds.attrs[AVERAGED_SINCE])
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def steady_windows_note(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> str:
@@ -473,6 +502,9 @@ def steady_windows_note(ds: xr.Dataset, windows: Sequence[int] | slice | None = 
         span += f" of {n} (t = {t0:.3g}-{t1:.3g})"
     if windows is not None:
         return span + ": chosen by the caller"
+    chosen = _averaged_since(ds)
+    if chosen is not None and "window_start" in ds and np.any(ds["window_start"].values >= chosen - 1e-9):
+        return span + f": the span averaged from t = {chosen:.6g} (chosen: chute lean --averaged --since)"
     try:
         since = float(ds.attrs.get("steady_since", -1.0))
     except (TypeError, ValueError):

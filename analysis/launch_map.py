@@ -60,7 +60,7 @@ import xarray as xr
 
 from study.rundir import RunDir
 
-from ._common import TIME, attrs
+from ._common import TIME, attrs, final_windows
 from . import regimes
 from .stats import Estimate, block_trend, trend_aware_mean
 from .structure import Grains, describe
@@ -277,15 +277,12 @@ def final_span(run: RunData, span: float = FINAL_SPAN) -> tuple[float, float, li
         t1 = float(f["window_end"].values[-1])
     else:
         raise ValueError(f"{run.path}: no time series and no averaging windows")
-    lo = max(t1 - span, 0.5 * t1)
     if has_windows:
         start = np.asarray(f["window_start"].values, dtype=float)
-        end = np.asarray(f["window_end"].values, dtype=float)
-        half = 0.5 * float(np.median(end - start))
-        idx = [i for i in range(start.size) if start[i] >= lo - half - 1e-9 and end[i] <= t1 + half]
+        idx = final_windows(start, f["window_end"].values, t1, span)
         if idx:
             return float(start[idx[0]]), t1, idx
-    return lo, t1, []
+    return max(t1 - span, 0.5 * t1), t1, []
 
 
 @dataclass(frozen=True)

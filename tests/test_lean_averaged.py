@@ -176,12 +176,12 @@ def test_cli_averages(runs, tmp_path, capsys):
     assert (d / RunDir.FIELDS).read_bytes() == (averaged / RunDir.FIELDS).read_bytes()
 
 
-POINT = ROOT / "results" / "brodu2013" / "theta_deg=16"
+POINT = ROOT / "results" / "brodu2013-spc10cal" / "theta_deg=16"  # kept lean (results/README.md)
 
 
 @pytest.mark.skipif(not (POINT / RunDir.FIELDS).is_file(), reason="no committed 16 deg point")
 def test_a_committed_point_reads_the_same_averaged(tmp_path):
-    """The committed 16 deg point (lean: 5 steady windows of 15, W = 68): the same summary
+    """A committed 16 deg point (lean: its steady windows, W = 68): the same summary
     averaged, in a file half the size."""
     d = tmp_path / "theta_deg=16"
     shutil.copytree(POINT, d)
@@ -191,3 +191,43 @@ def test_a_committed_point_reads_the_same_averaged(tmp_path):
         assert steady_windows(ds) == list(r.kept_windows)
     _same_summary(POINT, d)
     xr.testing.assert_identical(_pooled(POINT), _pooled(d))
+
+
+def test_a_chosen_final_span_is_averaged_and_read_as_the_span_of_the_whole_file(runs, tmp_path):
+    """`chute lean --averaged --last T` (the launch map's final span): the averaged file
+    holds the windows of the final T, records where they start (averaged_since), and the
+    analysis takes that span as the file's own: the same summary as the whole file over
+    those windows, bit for bit."""
+    from study.workflow.lean import last_span_start, run as lean_run, add_arguments
+    import argparse
+
+    whole, lean, _ = runs
+    with xr.open_dataset(whole / RunDir.FIELDS) as w:
+        start, end = w["window_start"].values, w["window_end"].values
+        t1 = float(end[-1])
+    (whole_ts := whole / RunDir.TIMESERIES).is_file()
+    w_len = float(np.median(end - start))
+    since = last_span_start(whole / RunDir.FIELDS, 3 * w_len)  # the last three windows
+    assert since == pytest.approx(float(start[-3]))
+    chosen = tmp_path / "chosen"
+    shutil.copytree(lean, chosen)
+    r = make_lean(chosen, form="averaged", since=since)
+    assert r.kept_windows == (3, 4, 5) and r.dropped_windows == (0, 1, 2)
+    run = load_run(chosen)
+    assert steady_windows(run.fields) == [3, 4, 5] and float(run.fields.attrs["averaged_since"]) == since
+    a = measure_run(run)
+    b = measure_run(load_run(whole), windows=[3, 4, 5])
+    for k in b.estimates:
+        assert a.estimates[k] == b.estimates[k], k
+    # a span that reaches into windows a lean file dropped is refused; --since needs --averaged
+    with pytest.raises(ValueError, match="whose fields its lean form dropped"):
+        make_lean(tmp_path / "x" if False else _copy(lean, tmp_path / "early"), form="averaged",
+                  since=float(start[0]))
+    ap = add_arguments(argparse.ArgumentParser())
+    assert lean_run(ap.parse_args([str(chosen), "--since", "1"])) == 2
+    assert t1 > since
+
+
+def _copy(src, dst):
+    shutil.copytree(src, dst)
+    return dst

@@ -401,43 +401,67 @@ def _publish(path: Path, write) -> None:
             tmp.unlink()
 
 
-def make_averaged(path: Path, *, dry_run: bool = False) -> LeanResult:
-    """Rewrite one fields.nc in the averaged form; see the module."""
+def make_averaged(path: Path, *, dry_run: bool = False, since: float | None = None) -> LeanResult:
+    """Rewrite one fields.nc in the averaged form; see the module. `since`: average the
+    windows that start at or after it instead of the steady ones (global attribute
+    `averaged_since`, which the analysis's `steady_windows` then takes: e.g. the launch
+    map's final span); ValueError when a lean file has dropped the fields of one of them."""
+    import shutil
+
+    from analysis._common import AVERAGED_SINCE, parse_ranges
+
     size = path.stat().st_size
     if is_averaged(path):
         return LeanResult(path, "already averaged", size, size)
-    kept, n = steady_span(path)
-    if n == 0:
-        return LeanResult(path, "no windows", size, size)
-    if n == 1:  # its own average: the lean form is all there is to do
-        r = make_lean(path, dry_run=dry_run)
-        return dataclasses.replace(r, action=f"{r.action} (one window: its own average)")
-    drop = tuple(i for i in range(n) if i not in set(kept))
-    if dry_run:
-        return LeanResult(path, "would average", size, size, drop, tuple(kept))
-    from analysis._common import open_netcdf
-    from analysis.averaged import averaged_content
-
-    source = path
-    lean_tmp = files.tmp_path(path.with_name(f"{path.name}.lean"))  # what files.remove_stale clears
+    src = path
+    tagged = files.tmp_path(path.with_name(f"{path.name}.since"))  # what files.remove_stale clears
+    lean_tmp = files.tmp_path(path.with_name(f"{path.name}.lean"))
     try:
-        if not is_lean(path):  # lean first, as `chute lean` makes it, then averaged
-            _copy_lean(path, lean_tmp, list(drop), list(kept), sha256(path), size)
+        if since is not None:  # the chosen span, as an attribute the analysis reads
+            import netCDF4
+
+            shutil.copyfile(path, tagged)
+            with netCDF4.Dataset(tagged, "a") as nc:
+                nc.setncattr(AVERAGED_SINCE, np.float64(since))
+                dropped = set(parse_ranges(getattr(nc, "lean_dropped_windows", "")))
+            src = tagged
+        kept, n = steady_span(src)
+        if since is not None and dropped & set(kept):
+            raise ValueError(f"{path}: --since {since:g} asks for windows {_ranges(sorted(dropped & set(kept)))}, "
+                             f"whose fields its lean form dropped: average a later span, or the run's own file")
+        if n == 0:
+            return LeanResult(path, "no windows", size, size)
+        if n == 1:  # its own average: the lean form is all there is to do
+            r = make_lean(path, dry_run=dry_run)
+            return dataclasses.replace(r, action=f"{r.action} (one window: its own average)")
+        drop = tuple(i for i in range(n) if i not in set(kept))
+        if dry_run:
+            return LeanResult(path, "would average", size, size, drop, tuple(kept))
+        from analysis._common import open_netcdf
+        from analysis.averaged import averaged_content
+
+        source = src
+        if not is_lean(src):  # lean first, as `chute lean` makes it, then averaged
+            _copy_lean(src, lean_tmp, list(drop), list(kept), sha256(path), size)
             source = lean_tmp
         content = averaged_content(open_netcdf(source), skip=UNREAD)
         if list(kept) != list(content.windows):
             raise RuntimeError(f"{path}: steady windows {kept} and {content.windows} differ")
-        digest, nbytes = sha256(source), source.stat().st_size
+        digest = sha256(path) if source is tagged else sha256(source)
+        nbytes = size if source is tagged else source.stat().st_size
         _publish(path, lambda tmp: _copy_averaged(source, tmp, content, digest, nbytes))
     finally:
-        if lean_tmp.exists():
-            lean_tmp.unlink()
+        for t in (lean_tmp, tagged):
+            if t.exists():
+                t.unlink()
     return LeanResult(path, "averaged", size, path.stat().st_size, drop, tuple(kept))
 
 
-def make_lean(path: str | Path, *, dry_run: bool = False, form: str = "lean") -> LeanResult:
+def make_lean(path: str | Path, *, dry_run: bool = False, form: str = "lean",
+              since: float | None = None) -> LeanResult:
     """Rewrite one fields.nc (or a run directory's) in the lean form, or with
-    form="averaged" in the averaged form; see the module."""
+    form="averaged" in the averaged form (over the windows from `since` when given:
+    `make_averaged`); see the module."""
     if form not in FORMS:
         raise ValueError(f"form {form!r}: one of {', '.join(FORMS)}")
     path = Path(path)
@@ -446,7 +470,9 @@ def make_lean(path: str | Path, *, dry_run: bool = False, form: str = "lean") ->
     if path.is_symlink():
         path = path.resolve()
     if form == "averaged":
-        return make_averaged(path, dry_run=dry_run)
+        return make_averaged(path, dry_run=dry_run, since=since)
+    if since is not None:
+        raise ValueError("since: only with the averaged form")
     size = path.stat().st_size
     if is_lean(path):
         return LeanResult(path, "already lean", size, size)
@@ -465,6 +491,30 @@ def make_lean(path: str | Path, *, dry_run: bool = False, form: str = "lean") ->
     digest = sha256(path)
     _publish(path, lambda tmp: _copy_lean(path, tmp, drop, kept, digest, size))
     return LeanResult(path, "rewritten", size, path.stat().st_size, tuple(drop), tuple(kept))
+
+
+def last_span_start(path: Path, span: float) -> float | None:
+    """The start of the first window of the final `span` of fields.nc `path`'s record
+    (`analysis._common.final_windows`; the record's end: the last sample of timeseries.nc
+    beside it, else its last window's end); None without windows (nothing to average)."""
+    import xarray as xr
+
+    from analysis._common import TIME, final_windows
+
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        if "window" not in ds.dims or not ds.sizes["window"]:
+            return None
+        start, end = ds["window_start"].values, ds["window_end"].values
+    t1 = float(end[-1])
+    ts = path.with_name(RunDir.TIMESERIES)
+    if ts.is_file():
+        with xr.open_dataset(ts, engine="netcdf4") as t:
+            if t.sizes.get(TIME, 0):
+                t1 = float(t[TIME].values[-1])
+    idx = final_windows(start, end, t1, span)
+    if not idx:
+        raise ValueError(f"{path}: no window in the final {span:g} of its record (t = {t1:g})")
+    return float(start[idx[0]])
 
 
 def fields_files(paths) -> list[Path]:
@@ -491,6 +541,15 @@ def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
     ap.add_argument("--averaged", action="store_true",
                     help="the averaged form: the steady windows' mean and standard error, every window's "
                          "scalars and the per-window measurements of the report's block errors")
+    ap.add_argument("--last", type=float, default=None, metavar="T",
+                    help="with --averaged: average the windows of the final T of the record [sqrt(D/g)] "
+                         "(the launch map's final span, `analysis._common.final_windows`; the record's "
+                         "end from timeseries.nc beside the file, else its last window): --since their "
+                         "first window's start")
+    ap.add_argument("--since", type=float, default=None, metavar="T",
+                    help="with --averaged: average the windows that start at or after T [sqrt(D/g)] "
+                         "instead of the steady ones (e.g. the launch map's final span, T = 1000 for "
+                         "its runs to 1,500); the file records it and the analysis averages that span")
     return ap
 
 
@@ -500,9 +559,22 @@ def run(args: argparse.Namespace) -> int:
     except FileNotFoundError as exc:
         print(f"chute lean: {exc}", file=sys.stderr)
         return 2
+    if (args.since is not None or args.last is not None) and not args.averaged:
+        print("chute lean: --since and --last need --averaged (they choose the span the averaged form "
+              "averages)", file=sys.stderr)
+        return 2
+    if args.since is not None and args.last is not None:
+        print("chute lean: --since or --last, not both", file=sys.stderr)
+        return 2
     before = after = 0
     for f in targets:
-        r = make_lean(f, dry_run=args.dry_run, form="averaged" if args.averaged else "lean")
+        try:
+            since = args.since if args.last is None else last_span_start(f, args.last)
+            r = make_lean(f, dry_run=args.dry_run, form="averaged" if args.averaged else "lean",
+                          since=since)
+        except ValueError as exc:
+            print(f"chute lean: {exc}", file=sys.stderr)
+            return 2
         before += r.bytes_before
         after += r.bytes_after
         print(r.line())
