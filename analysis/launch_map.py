@@ -324,6 +324,16 @@ class MapRow:
     def name(self) -> str:
         return self.run.rstrip("/").rsplit("/", 1)[-1]
 
+    @property
+    def within_criterion(self) -> bool | None:
+        """Whether the start's KE is below the committed fast state's (the paper, Sec. IV B:
+        final states robust to starts "provided these induce an initial energy smaller than
+        the energy of the final SFD state"); None without a fast reference."""
+        fast = self.branches.fast if self.branches is not None else None
+        if fast is None or not np.isfinite(self.ke0):
+            return None
+        return bool(self.ke0 < fast.kinetic_energy)
+
 
 def branch_verdict(ke: Estimate, trend: Trend | None, branches: Branches | None, *,
                    regime: str | None = None, complete: bool = True, t_end: float = float("nan"),
@@ -486,6 +496,11 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
             text = f"U_c ≤ {_u(hi)} (open below: no run ended slow)"
         else:
             text = "no bracket: no run decided"
+        first_fast = next((r for r in sorted(rs, key=lambda r: r.U0) if r.verdict == "fast"), None)
+        if first_fast is not None and first_fast.within_criterion is False:
+            text += (f"; the smallest fast start (U0 = {_u(first_fast.U0)}, KE {first_fast.ke0:.3g}) starts above "
+                     f"the fast state's KE ({first_fast.branches.fast.kinetic_energy:.3g}): outside the "
+                     f"paper's criterion")
         inside = [u for u in und if (lo is None or u > lo) and (hi is None or u < hi)]
         if inside and (lo is not None or hi is not None):
             text += f"; undecided at U0 = {', '.join(map(_u, inside))}"

@@ -269,3 +269,13 @@ def test_the_reports_section_holds_the_long_runs_and_the_map(tmp_path, fields):
     assert "| 16 | 4 | random | 1 | 8.02* | 2 ± " in md and "| **slow** |" in md  # design KE: 8 + 0.015
     assert "| 16 | random | 1 | 1 | U_c > 4" in md
     assert report_section(tmp_path / "nothing") == ""
+
+
+def test_a_fast_end_from_a_start_above_the_fast_state_is_marked_outside_the_criterion(tmp_path, fields):
+    # U0 = 8: design KE 32 > the fast state's 26 (the paper's criterion excludes it)
+    slow = _row(tmp_path, fields, 4, _flat(1.0))
+    fast = _row(tmp_path, fields, 8, _flat(26.0), name="theta=16_U0=8")
+    assert slow.within_criterion is True and fast.within_criterion is False and fast.verdict == "fast"
+    (b,) = brackets([slow, fast])
+    assert b.text.startswith("4 < U_c ≤ 8; the smallest fast start (U0 = 8, KE 32) starts above")
+    assert "outside the paper's criterion" in b.text

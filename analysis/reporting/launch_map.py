@@ -119,6 +119,17 @@ def _trend(t) -> str:
     return f"{100 * t.relative_drift:+.0f} % ({t.sigma:+.1f} σ){arrow}"
 
 
+def _outside(r: MapRow) -> str:
+    """"†" when the start's KE is above the fast state's (outside the paper's criterion)."""
+    return " †" if r.within_criterion is False else ""
+
+
+#: the legend of `_outside`'s mark
+OUTSIDE_NOTE = ("†: the start's KE is above the committed fast state's, outside the paper's criterion "
+                "(Sec. IV B: final states robust to starts \"provided these induce an initial energy smaller "
+                "than the energy of the final SFD state\")")
+
+
 def _refs(r: MapRow) -> str:
     b = r.branches
     if b is None:
@@ -151,12 +162,13 @@ def markdown(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], *, library
              "the two committed KEs is the slow side, above it the fast side (within "
              f"{MIDPOINT_SIGMA:g} σ of it: undecided); a side is the verdict unless the KE still moves "
              "towards the other branch over the final span (then undecided); a run short of its "
-             "run.duration, or at an angle without two distinct committed branches, is undecided.", "",
+             "run.duration, or at an angle without two distinct committed branches, is undecided. "
+             + OUTSIDE_NOTE + ".", "",
              "| θ | U0 | arrangement | seed | t | KE start (first sample) | KE final | trend (final span) "
              "| trend (late half) | μ_w | ν | <\\|ψ6\\|> | regime | slow / fast KE | position | verdict |",
              "|---" * 16 + "|"]
     for r in rows:
-        ke0 = f"{r.ke0:.3g}" + ("" if r.ke0_source == "initial data" else "*")
+        ke0 = f"{r.ke0:.3g}" + ("" if r.ke0_source == "initial data" else "*") + _outside(r)
         if np.isfinite(r.ke_first):
             ke0 += f" ({r.ke_first:.3g} at t = {r.t_first:.2g})"
         t = f"{r.t_end:.0f}" + ("" if r.complete else f" of {r.duration:.0f}")
@@ -412,13 +424,13 @@ def report_section(launch: str | Path, *, library: str | Path | None = None, lin
               f"{FINAL_SPAN:g} √(D/g); the verdict against the committed slow (from the drop) and fast (from "
               f"above) states of that angle and numerics (results/library.toml): below their midpoint slow, "
               f"above it fast, undecided while it still moves towards the other branch. KE start: the "
-              f"start's KE per grain (`*`: the scene's design value U0²/2 + 3σ_v²/2).", "",
+              f"start's KE per grain (`*`: the scene's design value U0²/2 + 3σ_v²/2; {OUTSIDE_NOTE}).", "",
               "| θ | U0 | arrangement | seed | KE start | KE final | trend (final span) | μ_w | ν | <\\|ψ6\\|> "
               "| regime | slow / fast KE | verdict |", "|---" * 13 + "|"]
         for r in rows:
             verdict = f"**{r.verdict}**" if r.verdict != "undecided" else r.verdict
             L.append(f"| {r.theta:g} | {r.U0:g} | {r.arrangement} | {r.seed if r.seed is not None else '?'} "
-                     f"| {r.ke0:.3g}{'' if r.ke0_source == 'initial data' else '*'} | {_pm(r.ke)} | {_trend(r.trend)} | {_pm(r.mu_w, 3, 1)} "
+                     f"| {r.ke0:.3g}{'' if r.ke0_source == 'initial data' else '*'}{_outside(r)} | {_pm(r.ke)} | {_trend(r.trend)} | {_pm(r.mu_w, 3, 1)} "
                      f"| {_pm(r.nu_bar, 3, 1)} | {_f(r.psi6_layers)} | {r.regime or '—'} | {_refs(r)} "
                      f"| {verdict} |")
         L += ["", "The critical launch velocity (slow < U_c ≤ fast; an end no run reached is open):", "",
