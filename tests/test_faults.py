@@ -352,7 +352,13 @@ def _export_copy(tmp_path: Path, damage: str | None) -> Path:
     shutil.copytree(COMMITTED, root / COMMITTED.name)
     (root / "points.txt").write_text(COMMITTED.name + "\n")
     if damage:
-        _cut(root / COMMITTED.name / damage)
+        victim = root / COMMITTED.name / damage
+        if damage == "sampler_state.npz" and not victim.exists():
+            # a complete point commits none (results/README.md): one exported while the point
+            # ran, as an export that still has one (restore reads it whenever it is there)
+            import numpy as np
+            np.savez_compressed(victim, **{"0:ts_t": np.arange(1000.0), "1:fs_acc_n": np.int64(0)})
+        _cut(victim)
     return root
 
 

@@ -544,8 +544,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
     ap.add_argument("--last", type=float, default=None, metavar="T",
                     help="with --averaged: average the windows of the final T of the record [sqrt(D/g)] "
                          "(the launch map's final span, `analysis._common.final_windows`; the record's "
-                         "end from timeseries.nc beside the file, else its last window): --since their "
-                         "first window's start")
+                         f"end from {RunDir.TIMESERIES} beside the file, else its last window): --since "
+                         "their first window's start")
     ap.add_argument("--since", type=float, default=None, metavar="T",
                     help="with --averaged: average the windows that start at or after T [sqrt(D/g)] "
                          "instead of the steady ones (e.g. the launch map's final span, T = 1000 for "
