@@ -455,7 +455,7 @@ def steady_windows(ds: xr.Dataset, windows: Sequence[int] | slice | None = None)
         if since >= 0 and np.any(start >= since - 1e-9):
             t_from = since
         chosen = _averaged_since(ds)
-        if chosen is not None and np.any(start >= chosen - 1e-9):
+        if chosen is not None:
             t_from = chosen
         idx = [i for i in range(n) if start[i] >= t_from - 1e-9]
         if "n_samples" in ds:
@@ -480,11 +480,15 @@ def final_windows(start, end, t1: float, span: float) -> list[int]:
 
 
 def _averaged_since(ds: xr.Dataset) -> float | None:
-    """The chosen start of an averaged span (AVERAGED_SINCE), or None."""
+    """The chosen start of an averaged span (AVERAGED_SINCE) when some window starts at or
+    after it, else None (`steady_windows` and its note then follow their other rules)."""
     try:
-        return float(ds.attrs[AVERAGED_SINCE])
+        chosen = float(ds.attrs[AVERAGED_SINCE])
     except (KeyError, TypeError, ValueError):
         return None
+    if "window_start" not in ds.coords and "window_start" not in ds:
+        return None
+    return chosen if np.any(np.asarray(ds["window_start"].values, dtype=float) >= chosen - 1e-9) else None
 
 
 def steady_windows_note(ds: xr.Dataset, windows: Sequence[int] | slice | None = None) -> str:
@@ -503,7 +507,7 @@ def steady_windows_note(ds: xr.Dataset, windows: Sequence[int] | slice | None = 
     if windows is not None:
         return span + ": chosen by the caller"
     chosen = _averaged_since(ds)
-    if chosen is not None and "window_start" in ds and np.any(ds["window_start"].values >= chosen - 1e-9):
+    if chosen is not None:
         return span + f": the span averaged from t = {chosen:.6g} (chosen: chute lean --averaged --since)"
     try:
         since = float(ds.attrs.get("steady_since", -1.0))

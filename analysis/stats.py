@@ -338,12 +338,15 @@ def window_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset | None
 
 
 def _series_inefficiency(fields, timeseries, windows, key, min_samples: int,
-                         values: np.ndarray | None = None) -> float | None:
+                         values: np.ndarray | None = None,
+                         span: tuple[np.ndarray, float] | None = None) -> float | None:
     """`window_inefficiency` of `values` (default: timeseries[key]) on the time series'
-    samples, None when it cannot be measured."""
+    samples, None when it cannot be measured; `span`: `_steady_span`'s, when the caller
+    has it already."""
     if timeseries is None or (values is None and key not in timeseries):
         return None
-    span = _steady_span(fields, timeseries, windows)
+    if span is None:
+        span = _steady_span(fields, timeseries, windows)
     if span is None:
         return None
     inside, length = span
@@ -431,7 +434,7 @@ def wall_friction_inefficiency(fields: xr.Dataset | None, timeseries: xr.Dataset
     fn, fx, fz = (np.where(span[0], np.asarray(timeseries[c].values, dtype=float), np.nan)
                   for c in WALL_FORCE_COLUMNS)
     return _series_inefficiency(fields, timeseries, windows, "wall_friction", min_samples,
-                                values=wall_friction_influence(fn, fx, fz))
+                                values=wall_friction_influence(fn, fx, fz), span=span)
 
 
 def estimate_inefficiencies(fields: xr.Dataset | None, timeseries: xr.Dataset | None,

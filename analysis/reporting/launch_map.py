@@ -119,6 +119,12 @@ def _trend(t) -> str:
     return f"{100 * t.relative_drift:+.0f} % ({t.sigma:+.1f} σ){arrow}"
 
 
+def _ke_start(r: MapRow) -> str:
+    """The start's KE as the tables print it: `*` for the scene's design value, ` †`
+    outside the paper's criterion (`_outside`)."""
+    return f"{r.ke0:.3g}" + ("" if r.ke0_source == "initial data" else "*") + _outside(r)
+
+
 def _outside(r: MapRow) -> str:
     """"†" when the start's KE is above the fast state's (outside the paper's criterion)."""
     return " †" if r.within_criterion is False else ""
@@ -168,7 +174,7 @@ def markdown(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], *, library
              "| trend (late half) | μ_w | ν | <\\|ψ6\\|> | regime | slow / fast KE | position | verdict |",
              "|---" * 16 + "|"]
     for r in rows:
-        ke0 = f"{r.ke0:.3g}" + ("" if r.ke0_source == "initial data" else "*") + _outside(r)
+        ke0 = _ke_start(r)
         if np.isfinite(r.ke_first):
             ke0 += f" ({r.ke_first:.3g} at t = {r.t_first:.2g})"
         t = f"{r.t_end:.0f}" + ("" if r.complete else f" of {r.duration:.0f}")
@@ -430,7 +436,7 @@ def report_section(launch: str | Path, *, library: str | Path | None = None, lin
         for r in rows:
             verdict = f"**{r.verdict}**" if r.verdict != "undecided" else r.verdict
             L.append(f"| {r.theta:g} | {r.U0:g} | {r.arrangement} | {r.seed if r.seed is not None else '?'} "
-                     f"| {r.ke0:.3g}{'' if r.ke0_source == 'initial data' else '*'}{_outside(r)} | {_pm(r.ke)} | {_trend(r.trend)} | {_pm(r.mu_w, 3, 1)} "
+                     f"| {_ke_start(r)} | {_pm(r.ke)} | {_trend(r.trend)} | {_pm(r.mu_w, 3, 1)} "
                      f"| {_pm(r.nu_bar, 3, 1)} | {_f(r.psi6_layers)} | {r.regime or '—'} | {_refs(r)} "
                      f"| {verdict} |")
         L += ["", "The critical launch velocity (slow < U_c ≤ fast; an end no run reached is open):", "",
