@@ -123,3 +123,38 @@ def test_a_redraw_writes_the_same_bytes_without_version_metadata(convective, tmp
     b = figures_maps.draw_overview(convective, tmp_path / "b").read_bytes()
     assert a == b
     assert b"Software" not in a and b"matplotlib" not in a.lower()
+
+
+def test_a_saved_figure_is_a_palette_png_within_its_stated_colour_error(convective, tmp_path):
+    """save_png writes 8-bit palette PNGs (issue 40: a third of the bytes). Against the
+    full-colour drawing of the same figure (a velocity map: a colour map, arrows, text),
+    no pixel's channel moves by more than PALETTE_MAX_ERROR of 255 (measured on the
+    committed figures); a transparent figure is refused, not flattened."""
+    import io
+
+    from PIL import Image
+
+    png = figures_maps.draw_overview(convective, tmp_path / "p")
+    with Image.open(png) as im:
+        assert im.mode == "P"
+        pal = np.asarray(im.convert("RGB"), dtype=int)
+    fig = plt.figure(figsize=(4, 3))
+    ax = fig.add_subplot()
+    ax.imshow(np.linspace(0, 1, 400).reshape(20, 20), cmap="magma")
+    ax.quiver([5, 10], [5, 10], [1, 2], [2, 1], color="c")
+    ax.set_title("a colour map, arrows and text")
+    full = io.BytesIO()
+    fig.savefig(full, format="png", dpi=100, metadata=figures_style.PNG_METADATA)
+    out = figures_style.save_png(fig, tmp_path / "map.png", dpi=100)
+    rgb = np.asarray(Image.open(full).convert("RGB"), dtype=int)
+    with Image.open(out) as im:
+        assert im.mode == "P"
+        got = np.asarray(im.convert("RGB"), dtype=int)
+    assert got.shape == rgb.shape
+    assert np.abs(got - rgb).max() <= figures_style.PALETTE_MAX_ERROR
+    assert pal.shape[2] == 3
+    full_t = io.BytesIO()
+    fig.savefig(full_t, format="png", transparent=True)
+    with pytest.raises(ValueError, match="transparent"):
+        figures_style.palette_png(full_t.getvalue())
+    plt.close(fig)

@@ -16,6 +16,8 @@ Rules (each named; a violation's message names the file, the rule and what to do
   timeseries.nc and its windows are closed).
 - `unlinked-figure`: a PNG that no committed markdown file links.
 - `png-timestamp`: a PNG with a tIME chunk or a dated text chunk (not byte-stable).
+- `png-truecolour`: a PNG that is not an 8-bit palette (IHDR colour type 3): draw it with
+  `analysis.reporting.figures_style.save_png`, which writes one (a third of the bytes).
 - `absolute-path`: a provenance file (start_source.json, started_from.txt) recording an
   absolute path (record it relative to a tree: `runs:` or `results:`, study.rundir.StartRef).
 - `absolute-path-text`: any other committed text file (.md, .toml, .json, .txt: reports,
@@ -117,6 +119,14 @@ def _links(md: Path) -> set[Path]:
         if "://" not in target:
             out.add(Path(os.path.realpath(md.parent / target)))
     return out
+
+
+def _png_colour_type(path: Path) -> int | None:
+    """The IHDR colour type of a PNG (3: palette; 2: RGB; 6: RGBA), None without an IHDR."""
+    b = path.read_bytes()[:29]
+    if len(b) < 29 or b[12:16] != b"IHDR":
+        return None
+    return b[25]
 
 
 def _png_dated(path: Path) -> str | None:
@@ -253,6 +263,10 @@ def violations(results: Path) -> list[tuple[Path, str, str]]:
             dated = _png_dated(f)
             if dated:
                 out.append((f, "png-timestamp", f"{dated} chunk: draw it with metadata without dates"))
+            kind = _png_colour_type(f)
+            if kind is not None and kind != 3:
+                out.append((f, "png-truecolour", f"IHDR colour type {kind}, not a palette: draw it with "
+                                                 "analysis.reporting.figures_style.save_png"))
     return sorted(out, key=lambda v: (str(v[0]), v[1]))
 
 
@@ -370,14 +384,19 @@ def test_window_series_running_points_figures_and_provenance(tmp_path):
     (results / "sweep" / "figures").mkdir()
     (results / "sweep" / "figures" / "a.png").write_bytes(b"\x89PNG\r\n\x1a\n")
     (results / "sweep" / "figures" / "b.png").write_bytes(b"\x89PNG\r\n\x1a\n")
-    (results / "sweep" / "report.md").write_text("![a](figures/a.png)\n")
+    from PIL import Image
+
+    Image.new("RGB", (4, 4), (200, 10, 10)).save(results / "sweep" / "figures" / "c.png")  # truecolour
+    Image.new("RGB", (4, 4), (200, 10, 10)).quantize(8).save(results / "sweep" / "figures" / "d.png")
+    (results / "sweep" / "report.md").write_text("![a](figures/a.png)\n![c](figures/c.png) ![d](figures/d.png)\n")
     (results / "link").symlink_to(tmp_path)
     rules = {(f.relative_to(results).as_posix(), r) for f, r, _ in violations(results)}
     assert rules == {("sweep/theta_deg=16/fields.nc", "window-series"), ("sweep/theta_deg=16/fields.nc", "not-lean"),
                      ("sweep/theta_deg=17/timeseries.nc", "running-point"),
                      ("sweep/theta_deg=16/sampler_state.npz", "complete-sampler-state"),
                      ("sweep/theta_deg=17/start_source.json", "absolute-path"),
-                     ("sweep/figures/b.png", "unlinked-figure"), ("link", "symlink")}, rules
+                     ("sweep/figures/b.png", "unlinked-figure"), ("sweep/figures/c.png", "png-truecolour"),
+                     ("link", "symlink")}, rules
     # the lean tool's form meets the window rule: windows 0-1 (before steady_since) dropped
     sys.path.insert(0, str(ROOT))
     from study.workflow.lean import make_lean

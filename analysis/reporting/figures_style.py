@@ -37,13 +37,54 @@ class Unsupported(Exception):
 #: PNG metadata of every figure: no "Software" entry (matplotlib's version string), so
 #: a redraw of the same data writes the same bytes (Agg writes no timestamp).
 PNG_METADATA = {"Software": None}
+#: colours of a saved figure's palette (PNG colour type 3, 8 bits per pixel)
+PALETTE_COLOURS = 256
+#: the largest change of a pixel's channel (of 255) that `palette_png` made on the 430
+#: committed figures (session 34); tests/test_figures.py holds a drawn map to it
+PALETTE_MAX_ERROR = 16
+
+
+def palette_png(png: bytes) -> bytes:
+    """`png` (an RGB or opaque RGBA PNG) as a 256-colour palette PNG: Pillow's maximum
+    coverage quantizer, no dithering, no metadata (Pillow writes no timestamp).
+    Deterministic: the same pixels give the same bytes. A figure (flat fills, lines, text,
+    one colour map) loses nothing visible. Measured on the committed figures (issue 40,
+    /work/tmp/palettize.py in session 34): a pixel moves by at most PALETTE_MAX_ERROR of 255
+    in any channel. Median cut, the other choice, moved one pixel by 83 and banded the
+    colour bars. A transparent PNG is refused (a palette would drop its alpha)."""
+    import io
+
+    from PIL import Image
+
+    with Image.open(io.BytesIO(png)) as im:
+        im.load()
+        if im.mode == "P":
+            return png
+        if im.mode in ("RGBA", "LA") and im.getchannel("A").getextrema()[0] < 255:
+            raise ValueError("palette_png: the figure is transparent; save it opaque (facecolor, "
+                             "transparent=False)")
+        rgb = im.convert("RGB")
+    pal = rgb.quantize(colors=PALETTE_COLOURS, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    pal.save(out, format="PNG", optimize=True)
+    return out.getvalue()
 
 
 def save_png(fig, path, dpi: int = 110, **kw) -> Path:
-    """`fig.savefig(path)` without the metadata that changes between installs
-    (PNG_METADATA): the one place the analysis saves a figure."""
-    fig.savefig(path, dpi=dpi, metadata=PNG_METADATA, **kw)
-    return Path(path)
+    """`fig.savefig(path)` as a palette PNG (`palette_png`) without the metadata that
+    changes between installs (PNG_METADATA): the one place the analysis saves a figure.
+    The same figure writes the same bytes; an unchanged file is not rewritten."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata=PNG_METADATA, **kw)
+    data = palette_png(buf.getvalue())
+    path = Path(path)
+    if not (path.is_file() and not path.is_symlink() and path.read_bytes() == data):
+        if path.is_symlink():
+            path.unlink()
+        path.write_bytes(data)
+    return path
 
 
 def tex_unit(unit: str | None) -> str:
