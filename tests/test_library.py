@@ -22,9 +22,9 @@ needs_results = pytest.mark.skipif(not LIBRARY.is_file(), reason="no committed r
 @needs_results
 def test_the_committed_library_is_what_the_committed_results_give():
     """~40 s: every steady run measured again, as the report measures it."""
-    from analysis.reporting.library import library_entries, library_toml
+    from analysis.reporting.library import catalogue_toml
 
-    fresh = library_toml(library_entries(RESULTS))
+    fresh = catalogue_toml(RESULTS)
     assert fresh == LIBRARY.read_text(), "regenerate it: chute library --write"
 
 
@@ -156,3 +156,49 @@ def test_a_tie_in_angle_goes_to_the_lower_angle_not_to_the_path_spelling(tmp_pat
         == "results/b/theta_deg=21"
     assert pick_state("library:22.5", load_scene(REFERENCE, []), lib)[1]["path"] == "results/a/theta_deg=22"
     assert pick_state("library:22.2", load_scene(REFERENCE, []), lib)[1]["path"] == "results/a/theta_deg=22"
+
+
+def test_the_sweep_catalogue_names_every_directory_says_what_it_varies_and_refuses_gaps(tmp_path):
+    """library.toml's [[sweep]] entries: the hand-written role and purpose (results/sweeps.toml)
+    beside what the points say. A sweep of W = 30 at two angles reads `channel.W = 30.0`
+    and both angles; the paper's own scene varies nothing; a directory without an entry,
+    an entry without a directory and an unknown role each stop the catalogue, named."""
+    import shutil
+
+    from analysis.reporting.library import ROLES, catalogue_toml, read_sweeps, sweep_entries
+    from analysis.synthetic import SyntheticFlow, write_run
+
+    root = tmp_path
+    (root / "inputs" / "brodu2013").mkdir(parents=True)
+    shutil.copy(ROOT / "inputs" / "brodu2013" / "reference.toml", root / "inputs" / "brodu2013")
+    results = root / "results"
+    write_run(results / "paper" / "theta_deg=16", SyntheticFlow.unidirectional(16.0))
+    for th in (17.0, 19.0):
+        write_run(results / "narrow" / f"theta_deg={th:g}", SyntheticFlow.unidirectional(th, W=30.0))
+    (results / "notes").mkdir()
+    (results / "reproduction").mkdir()  # the selection: not a sweep
+    cat = results / "sweeps.toml"
+    cat.write_text('[[sweep]]\nname = "paper"\nrole = "report"\npurpose = "the paper\'s scene"\n\n'
+                   '[[sweep]]\nname = "narrow"\nrole = "variant"\npurpose = "W = 30"\n\n'
+                   '[[sweep]]\nname = "notes"\nrole = "notes"\npurpose = "a note"\n')
+    by = {e["name"]: e for e in sweep_entries(results, states=[])}
+    assert list(by) == ["narrow", "notes", "paper"]
+    assert by["narrow"]["points"] == 2 and by["narrow"]["theta_deg"] == [17.0, 19.0]
+    assert "channel.W = 30.0" in by["narrow"]["varies"]
+    assert not any(v.startswith("channel.W") for v in by["paper"]["varies"])
+    assert by["notes"]["points"] == 0 and "theta_deg" not in by["notes"]
+    text = catalogue_toml(results)
+    (results / "library.toml").write_text(text)
+    assert [e["role"] for e in read_sweeps(results / "library.toml")] == ["variant", "notes", "report"]
+    assert all(e["role"] in ROLES for e in read_sweeps(results / "library.toml"))
+    (results / "new").mkdir()
+    with pytest.raises(ValueError, match="no entry for new"):
+        sweep_entries(results, states=[])
+    shutil.rmtree(results / "new")
+    shutil.rmtree(results / "notes")
+    with pytest.raises(ValueError, match="entries without a directory: notes"):
+        sweep_entries(results, states=[])
+    cat.write_text(cat.read_text().replace('"variant"', '"interesting"').replace(
+        '[[sweep]]\nname = "notes"\nrole = "notes"\npurpose = "a note"\n', ""))
+    with pytest.raises(ValueError, match="role 'interesting'; one of report"):
+        sweep_entries(results, states=[])

@@ -21,6 +21,15 @@ results directory). `--write` regenerates the file from the committed results (~
 tests/test_library.py checks the committed file is what it writes. A plain `chute
 library` lists the file, filtered.
 
+The same file catalogues the sweeps (`[[sweep]]`, `chute library --sweeps`): one entry per
+directory of results/ (the selection `reproduction/` aside), with its role (`ROLES`: does
+the report choose from it, read it as a variant or a start, or not at all) and purpose,
+written by hand in results/sweeps.toml, and what the committed files say of it: its
+points (complete), angles, numerics levels, starts, the scene keys its points change from
+the paper's scene (inputs/brodu2013/reference.toml), its library states and the report's
+selections. A directory without an entry in sweeps.toml, or an entry without a
+directory, stops `--write` with an error naming it.
+
 Reporting (analysis.reporting): imports the pure analysis, starts, compare and
 study.rundir (for `--write`); the listing loads no more. study reads the file it writes
 (`study.workflow.library`) and never imports this module; it must not import study's
@@ -46,6 +55,29 @@ LIBRARY_FILE = "library.toml"
 DIGITS = 6
 #: the directory of the report's selection (symlinks to the best run per angle)
 SELECTION = "reproduction"
+#: the hand-written roles and purposes of the sweeps, in the results directory
+SWEEPS_FILE = "sweeps.toml"
+#: what a sweep is to the report (results/README.md, "Which sweeps feed the report")
+ROLES = {
+    "report": "the report's selection chooses runs from it (results/reproduction)",
+    "variant": "the report's rows on variants of the paper's scene read it",
+    "start-dependence": "the report's thresholds, hysteresis and start-dependence sections read it",
+    "launch": "issue 36's launch map and its continuations (the report's 'Which start leads where')",
+    "example": "a worked example of the documentation",
+    "exploratory": "the report does not read it",
+    "superseded": "a later sweep replaces it (superseded_by); the report does not read it",
+    "notes": "notes only, no runs",
+}
+#: the paper's scene, the reference of a sweep's `varies` (relative to the repository root)
+REFERENCE_SCENE = Path("inputs") / "brodu2013" / "reference.toml"
+#: scene sections whose keys describe a sweep (run, sampling and output are how it ran)
+SCENE_SECTIONS = ("material", "grains", "channel", "initial", "numerics")
+#: keys a sweep's description leaves out: the angle (its own list), a safety switch, and
+#: the numerics a level sets (the sweep's `levels` name them: run_info.json fidelity_level)
+IGNORED_KEYS = ("channel.theta_deg", "numerics.allow_unsafe_dt", "numerics.dt", "numerics.steps_per_contact",
+                "numerics.pair_model", "numerics.contacts")
+#: ... and the calibrated dashpots of a level (study.engine.calibrate), material.KIND.dashpot_*
+IGNORED_PREFIX = "dashpot_"
 
 
 def default_results() -> Path:
@@ -72,8 +104,21 @@ def _committed_runs(results: Path) -> list[Path]:
 
     out = []
     for sweep in sorted(p for p in results.iterdir() if p.is_dir() and not p.is_symlink()):
-        out += sorted(p for p in sweep.iterdir()
-                      if p.is_dir() and not p.is_symlink() and is_run_dir(p))
+        out += _committed_runs_of(sweep, is_run_dir)
+    return out
+
+
+def _committed_runs_of(sweep: Path, is_run_dir) -> list[Path]:
+    """The run directories of one sweep directory (real directories), sorted."""
+    return sorted(p for p in sweep.iterdir() if p.is_dir() and not p.is_symlink() and is_run_dir(p))
+
+
+def _runs_below(d: Path, is_run_dir) -> list[Path]:
+    """The run directories anywhere under `d` (a sweep's groups: launch/map/...), sorted;
+    a run directory is not entered."""
+    out = []
+    for p in sorted(q for q in d.iterdir() if q.is_dir() and not q.is_symlink()):
+        out += [p] if is_run_dir(p) else _runs_below(p, is_run_dir)
     return out
 
 
@@ -175,8 +220,110 @@ HEADER = """\
 """
 
 
-def library_toml(entries: Sequence[dict]) -> str:
-    """The TOML text of `entries` (None values left out)."""
+def _flat(d: dict, prefix: str = ""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _flat(v, f"{prefix}{k}.")
+        else:
+            yield prefix + k, v
+
+
+def _described(scene: dict) -> dict:
+    """The keys of `scene` that describe a sweep (SCENE_SECTIONS, less IGNORED_KEYS)."""
+    return {k: v for k, v in _flat(scene) if k.split(".")[0] in SCENE_SECTIONS and k not in IGNORED_KEYS
+            and not k.rsplit(".", 1)[-1].startswith(IGNORED_PREFIX)}
+
+
+def read_sweep_roles(results: Path) -> dict[str, dict]:
+    """name -> the hand-written entry (role, purpose, superseded_by) of results/sweeps.toml;
+    a ValueError names a bad entry and the fix."""
+    import tomllib
+
+    path = results / SWEEPS_FILE
+    if not path.is_file():
+        raise ValueError(f"{path}: no catalogue of the sweeps; write one [[sweep]] (name, role, purpose) "
+                         f"per directory of {results}")
+    out = {}
+    for e in tomllib.loads(path.read_text()).get("sweep", []):
+        name = e.get("name")
+        if not name or name in out:
+            raise ValueError(f"{path}: an entry without a name, or a name twice: {e}")
+        if e.get("role") not in ROLES:
+            raise ValueError(f"{path}: sweep {name!r}: role {e.get('role')!r}; one of {', '.join(ROLES)}")
+        if not e.get("purpose"):
+            raise ValueError(f"{path}: sweep {name!r}: no purpose (one sentence: what it ran and why)")
+        if (e["role"] == "superseded") != ("superseded_by" in e):
+            raise ValueError(f"{path}: sweep {name!r}: superseded_by goes with role = \"superseded\", and only with it")
+        if "superseded_by" in e and not (results / e["superseded_by"]).is_dir():
+            raise ValueError(f"{path}: sweep {name!r}: superseded_by {e['superseded_by']!r} is not a directory "
+                             f"of {results}")
+        out[name] = {k: e[k] for k in ("role", "purpose", "superseded_by") if k in e}
+    return out
+
+
+def sweep_entries(results: str | Path | None = None, states: Sequence[dict] | None = None) -> list[dict]:
+    """One entry per directory of `results` (SELECTION aside), sorted by name: its
+    hand-written role and purpose (`read_sweep_roles`) and what its committed points say
+    (points, complete, theta_deg, levels, starts, varies, states, selected). `states`: the
+    library's entries, if already measured (else `library_entries(results)`)."""
+    import tomllib
+
+    from .starts import _level, _start
+    from ..summary import is_run_dir, load_run
+    from study.rundir import RunDir
+
+    results = Path(results) if results is not None else default_results()
+    root = results.parent
+    roles = read_sweep_roles(results)
+    dirs = sorted(p.name for p in results.iterdir() if p.is_dir() and not p.is_symlink() and p.name != SELECTION)
+    missing, extra = sorted(set(dirs) - set(roles)), sorted(set(roles) - set(dirs))
+    if missing or extra:
+        raise ValueError(f"{results / SWEEPS_FILE}: "
+                         + (f"no entry for {', '.join(missing)} (add [[sweep]] name, role, purpose)" if missing else "")
+                         + ("; " if missing and extra else "")
+                         + (f"entries without a directory: {', '.join(extra)} (remove them)" if extra else ""))
+    states = library_entries(results) if states is None else states
+    ref = None
+    if (root / REFERENCE_SCENE).is_file():
+        from study.scene import load_scene
+
+        ref = _described(load_scene(root / REFERENCE_SCENE).to_dict())
+    out = []
+    for name in dirs:
+        runs = [load_run(p) for p in _runs_below(results / name, is_run_dir)]
+        e = {"name": name, **roles[name], "points": len(runs),
+             "complete": sum(RunDir(r.path).is_complete() for r in runs)}
+        if runs:
+            e["theta_deg"] = sorted({float(r.theta_deg) for r in runs})
+            e["levels"] = sorted({_level(r) for r in runs})
+            e["starts"] = sorted({"drop" if _start(r) == "drop" else "state" for r in runs})
+            if ref is not None:
+                seen: dict[str, set] = {}
+                for r in runs:
+                    scene = tomllib.loads((r.path / RunDir.SCENE).read_text()) if (r.path / RunDir.SCENE).is_file() else {}
+                    for k, v in _described(scene).items():
+                        seen.setdefault(k, set()).add(_toml_value(v))
+                e["varies"] = [f"{k} = {' | '.join(sorted(vs))}" for k, vs in sorted(seen.items())
+                               if k not in ref or vs != {_toml_value(ref[k])}]
+        mine = [x for x in states if x["path"].startswith(_rel(results / name, root) + "/")]
+        e["states"] = len(mine)
+        e["selected"] = sum(bool(x.get("selected")) for x in mine)
+        out.append(e)
+    return out
+
+
+SWEEPS_HEADER = """\
+# The sweeps: one [[sweep]] per directory of results/ (reproduction/ aside). role, purpose
+# (and superseded_by): written by hand in results/{sweeps}; the rest from the committed
+# points (anywhere below it): points (complete), theta_deg, levels (numerics), starts (drop
+# / state), varies (the scene keys its points set otherwise than {reference}, less the
+# numerics a level sets: dt, steps per contact, dashpots), states (its entries above),
+# selected (of them, the report's run at its angle). Roles: {roles}.
+"""
+
+
+def library_toml(entries: Sequence[dict], sweeps: Sequence[dict] = ()) -> str:
+    """The TOML text of `entries` and `sweeps` (None values left out)."""
     from study.rundir import RunDir
 
     lines = [HEADER.format(state=RunDir.STATE)]
@@ -184,15 +331,61 @@ def library_toml(entries: Sequence[dict]) -> str:
         lines.append("[[state]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in e.items() if v is not None]
         lines.append("")
+    if sweeps:
+        lines.append(SWEEPS_HEADER.format(sweeps=SWEEPS_FILE, reference=REFERENCE_SCENE.as_posix(),
+                                          roles=", ".join(ROLES)))
+    for e in sweeps:
+        lines.append("[[sweep]]")
+        lines += [f"{k} = {_toml_list(v) if isinstance(v, list) else _toml_value(v)}"
+                  for k, v in e.items() if v is not None]
+        lines.append("")
     return "\n".join(lines)
 
 
+def _toml_list(v: list) -> str:
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def catalogue_toml(results: str | Path | None = None) -> str:
+    """The text of results/library.toml: the states, then the sweeps."""
+    results = Path(results) if results is not None else default_results()
+    states = library_entries(results)
+    return library_toml(states, sweep_entries(results, states))
+
+
 def write_library(results: str | Path | None = None, out: str | Path | None = None) -> Path:
-    """Write the library of `results` to `out` (default results/library.toml)."""
+    """Write the library of `results` (states and sweeps) to `out` (default
+    results/library.toml)."""
     results = Path(results) if results is not None else default_results()
     out = Path(out) if out is not None else results / LIBRARY_FILE
-    out.write_text(library_toml(library_entries(results)))
+    out.write_text(catalogue_toml(results))
     return out
+
+
+def read_sweeps(path: str | Path) -> list[dict]:
+    """The sweep entries of a library file."""
+    import tomllib
+
+    return list(tomllib.loads(Path(path).read_text()).get("sweep", []))
+
+
+def sweep_listing(sweeps: Sequence[dict]) -> str:
+    """A plain-text table of the sweeps, one line each, and its purpose below it."""
+    head = ("sweep", "role", "points", "θ [deg]", "levels", "states", "varies")
+    rows = []
+    for e in sweeps:
+        th = e.get("theta_deg", [])
+        rows.append((e["name"], e["role"] + (f" by {e['superseded_by']}" if "superseded_by" in e else ""),
+                     f"{e.get('points', 0)} ({e.get('complete', 0)})",
+                     (f"{min(th):g}-{max(th):g}" if len(th) > 1 else "".join(f"{t:g}" for t in th)) or "—",
+                     ",".join(e.get("levels", [])) or "—", str(e.get("states", 0)),
+                     "; ".join(e.get("varies", [])) or "—"))
+    width = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    fmt = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, width)).rstrip()  # noqa: E731
+    lines = [fmt(head)]
+    for r, e in zip(rows, sweeps):
+        lines += [fmt(r), "    " + e.get("purpose", "")]
+    return "\n".join(lines) + "\n"
 
 
 def read_library(path: str | Path) -> list[dict]:
@@ -247,6 +440,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--regime", default=None, help="only this regime (unidirectional, convective, ...)")
     ap.add_argument("--origin", default=None, help="only states begun so: drop, 'from below', 'from above'")
     ap.add_argument("--library", type=Path, default=None, help="library file (default results/library.toml)")
+    ap.add_argument("--sweeps", action="store_true", help="list the sweeps (directories of results/): role, "
+                    "points, angles, levels, what they vary, purpose")
+    ap.add_argument("--role", default=None, help="with --sweeps: only this role (" + ", ".join(ROLES) + ")")
     ap.add_argument("--write", action="store_true", help="regenerate the library from the committed results")
     ap.add_argument("--results", type=Path, default=None, help="with --write: the results directory")
     args = ap.parse_args(argv)
@@ -255,14 +451,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not results.is_dir():
             print(f"chute library: {results}: no results directory", file=sys.stderr)
             return 2
-        out = write_library(results, args.library)
-        print(f"{out}: {len(read_library(out))} states")
+        try:
+            out = write_library(results, args.library)
+        except ValueError as e:
+            print(f"chute library: {e}", file=sys.stderr)
+            return 2
+        print(f"{out}: {len(read_library(out))} states, {len(read_sweeps(out))} sweeps")
         return 0
     path = args.library if args.library is not None else default_results() / LIBRARY_FILE
     if not path.is_file():
         print(f"chute library: {path}: no library (chute library --write makes it from results/)",
               file=sys.stderr)
         return 2
+    if args.sweeps:
+        sweeps = [e for e in read_sweeps(path) if args.role is None or e.get("role") == args.role]
+        sys.stdout.write(sweep_listing(sweeps))
+        print(f"{len(sweeps)} sweeps in {path} (points: committed (complete); roles: chute library --help)")
+        return 0
     entries = select(read_library(path), args.theta, args.level, args.regime, args.origin)
     sys.stdout.write(listing(entries))
     print(f"{len(entries)} states in {path} (* : the report's run at its angle)")
