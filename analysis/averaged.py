@@ -21,8 +21,10 @@ the way the analysis computes them:
 (std / sqrt(n) node by node, the block error of `window_estimates`; NaN where fewer than
 two windows have the node): the file's error bars, read by no report yet. A measurement
 beyond these (another function on each window, an average over other windows: `chute
-compare --reference-span`, `patterns.core_motion`) needs the run's own file;
-`_common.AveragedFormError` says so.
+compare --reference-span`) needs the run's own file; `_common.AveragedFormError` says
+so. `PER_WINDOW_MEASUREMENTS` also stores `patterns.core_offset` on each averaged window,
+so that `patterns.core_motion` (the 2015 map's symmetry breaking) reads a committed
+point; a file averaged before session 34 holds none, and core_motion refuses it.
 
 Pure analysis: imports summary (the measurement) and stats, never study's workflow.
 """
@@ -37,11 +39,13 @@ import xarray as xr
 
 from ._common import steady_mean, steady_windows
 from .stats import per_window_values, qualified_name
+from .patterns import core_offset
 from .summary import QUANTITIES, _per_window
 
-#: the functions `window_estimates` applies to each window in the analysis of a point
-#: (summary.measure_run); an averaged fields.nc stores what each gives on each window
-PER_WINDOW_MEASUREMENTS: tuple[Callable[[xr.Dataset], dict[str, float]], ...] = (_per_window,)
+#: the functions an averaged fields.nc stores on each averaged window: `window_estimates`'
+#: (summary.measure_run: the report's block errors), and the dense core's offset that
+#: `patterns.core_motion` reads (symmetry breaking, issue 41), which the report does not
+PER_WINDOW_MEASUREMENTS: tuple[Callable[[xr.Dataset], dict[str, float]], ...] = (_per_window, core_offset)
 
 
 @dataclass(frozen=True)
@@ -121,7 +125,7 @@ def averaged_content(ds: xr.Dataset, skip=()) -> AveragedContent:
             for i, r in zip(idx, rows):
                 if k in r:
                     values[i] = float(r[k])
-            long_name, unit = QUANTITIES.get(k, (k, "1"))
+            long_name, unit = QUANTITIES.get(k) or getattr(func, "QUANTITIES", {}).get(k, (k, "1"))
             per.append(PerWindow(key=k, measured_by=qualified_name(func), values=values,
                                  value_of_average=float(on_mean.get(k, np.nan)),
                                  long_name=long_name, reduced_units=unit))

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ._common import Z0, attrs, one_window, require_window_fields, scalar, smooth, steady_windows, width
+from ._common import (AVERAGED_WINDOWS, Z0, attrs, is_averaged, one_window, parse_ranges, require_window_fields,
+                      scalar, smooth, steady_windows, width)
 from .profiles import surface_height
 from .regimes import Classification, ROLL_MIN_STREAMFUNCTION, ROLL_MIN_WIDTH, classify, streamfunction
 
@@ -302,6 +303,30 @@ class CoreMotion:
         return bool(self.amplitude >= CORE_MIN_OFFSET and self.n_cycles >= 2)
 
 
+def _core_offset(nu_yz: np.ndarray, y: np.ndarray, W: float) -> float:
+    """(y_c - W/2) / W of one packing-fraction map (y, z): y_c the packing-fraction
+    weighted mean y of the core's nodes (nu >= CORE_DENSE_FRACTION x the map's maximum)."""
+    a = np.nan_to_num(np.asarray(nu_yz, dtype=float))
+    w = np.where(a >= CORE_DENSE_FRACTION * a.max(), a, 0.0).sum(axis=1)
+    if w.sum() <= 0:
+        return float("nan")
+    return (float(np.sum(w * y) / np.sum(w)) - (float(y.min()) + W / 2.0)) / W
+
+
+def core_offset(fields: xr.Dataset) -> dict[str, float]:
+    """{"core_offset": (y_c - W/2) / W} of one window's fields (or of an average): the
+    per-window measurement behind `core_motion`. The averaged form stores it for each
+    averaged window (`analysis.averaged.PER_WINDOW_MEASUREMENTS`), so that `core_motion`
+    reads a committed point's symmetry breaking without its windows' fields."""
+    f = one_window(fields) if "window" in fields.dims else fields
+    return {"core_offset": _core_offset(f["packing_fraction"].transpose("y", "z").values, f["y"].values,
+                                        width(fields))}
+
+
+#: long names and units of `core_offset`'s keys (the averaged form's per_window_* attributes)
+core_offset.QUANTITIES = {"core_offset": ("dense core's centre of mass across the width, (y_c - W/2) / W", "1")}
+
+
 def core_motion(fields: xr.Dataset) -> CoreMotion:
     """Symmetry breaking: the dense core's centre of mass across y in every window of
     `fields` (dims window, z, y; all its windows, in order), its mean offset from the
@@ -313,17 +338,21 @@ def core_motion(fields: xr.Dataset) -> CoreMotion:
     amplitude. The period counts only crossings after the series has been below the mean
     by a quarter of the amplitude, so that noise around a crossing is not counted twice.
     """
-    require_window_fields(fields, "core_motion (the core's offset in every window)")
-    W = width(fields)
-    ds = fields if "window" in fields.dims else fields.expand_dims("window")
-    nu = np.nan_to_num(ds["packing_fraction"].transpose("window", "y", "z").values)
-    y = ds["y"].values
-    y_mid = float(y.min()) + W / 2.0
-    offs = []
-    for a in nu:
-        w = np.where(a >= CORE_DENSE_FRACTION * a.max(), a, 0.0).sum(axis=1)
-        offs.append((float(np.sum(w * y) / np.sum(w)) - y_mid) / W if w.sum() > 0 else float("nan"))
-    off = np.array(offs)
+    if is_averaged(fields):
+        # the offsets the averaged form stored for its averaged windows (core_offset is one
+        # of analysis.averaged.PER_WINDOW_MEASUREMENTS); a file averaged before that holds
+        # none: AveragedFormError, as for any window-by-window measurement
+        from .stats import stored_per_window_values
+
+        idx = parse_ranges(fields.attrs[AVERAGED_WINDOWS])
+        rows = stored_per_window_values(core_offset, fields, idx, core_offset(fields))
+        off = np.array([r.get("core_offset", np.nan) for r in rows], dtype=float)
+        ds = fields.isel(window=idx)
+    else:
+        require_window_fields(fields, "core_motion (the core's offset in every window)")
+        ds = fields if "window" in fields.dims else fields.expand_dims("window")
+        nu = ds["packing_fraction"].transpose("window", "y", "z").values
+        off = np.array([_core_offset(a, ds["y"].values, width(fields)) for a in nu])
     if "window_start" in ds.coords and "window_end" in ds.coords:
         t = 0.5 * (ds["window_start"].values + ds["window_end"].values)
     else:

@@ -194,3 +194,36 @@ def test_the_committed_2013_flows_have_none_of_the_2015_patterns(run):
     assert max(abs(res.core.mean_offset), res.core.amplitude) < 0.5 * regimes.CORE_MIN_OFFSET
     if res.rolls.cells:  # under rolls the basal layer is dilute and disordered
         assert res.basal.psi6 < 0.6 * regimes.BASAL_MIN_HEXATIC
+
+
+def test_the_averaged_form_keeps_the_cores_sway_window_by_window(tmp_path):
+    """A map point is committed averaged (results policy); its symmetry breaking needs each
+    window's core offset, which the averaged form stores (per_window_core_offset, measured by
+    patterns.core_offset). core_motion on the averaged file gives the window file's
+    amplitude, mean offset and period over the same windows, to float rounding; a file
+    averaged without them is refused by name, not read as one window."""
+    from analysis._common import AveragedFormError, open_netcdf
+    from study.workflow.lean import make_lean
+
+    flow = SyntheticFlow.supported(n_windows=40, window=10.0, core_half_width=12.0, core_sway=8.0,
+                                   core_period=100.0, noise=0.02)
+    ds = make_fields(flow)
+    ds.attrs["steady_since"] = float(ds["window_start"].values[0])  # every window steady
+    path = tmp_path / "fields.nc"
+    ds.to_netcdf(path)
+    with open_netcdf(path) as f:
+        whole = regimes.core_motion(f.load())
+    assert make_lean(path, form="averaged").action == "averaged"
+    with open_netcdf(path) as f:
+        avg = f.load()
+        assert "per_window_core_offset" in avg and "window" not in avg["packing_fraction"].dims
+        got = regimes.core_motion(avg)
+    np.testing.assert_allclose(got.offset, whole.offset, rtol=1e-6, atol=1e-9)
+    assert got.amplitude == pytest.approx(whole.amplitude, rel=1e-6)
+    assert got.amplitude == pytest.approx(8.0 / 68.0, rel=0.03)
+    assert got.period == pytest.approx(whole.period, rel=1e-6) and got.n_cycles == whole.n_cycles == 2
+    assert got.oscillating
+    with open_netcdf(path) as f:
+        old = f.load().drop_vars("per_window_core_offset")  # averaged before the offset was stored
+    with pytest.raises(AveragedFormError, match="core_offset"):
+        regimes.core_motion(old)

@@ -141,8 +141,13 @@ def test_what_the_averaged_form_cannot_give_is_refused(runs):
     run = load_run(averaged)
     with pytest.raises(AveragedFormError, match="windows 1-5 only"):
         measure_run(run, windows=[4, 5])  # e.g. chute compare --reference-span
-    with pytest.raises(AveragedFormError, match="each window"):
-        core_motion(run.fields)
+    # the core's offset is stored per averaged window (patterns.core_offset): core_motion
+    # reads those windows (1-5) as the whole file's, not the one average
+    whole_off = core_motion(load_run(runs[0]).fields).offset[1:]
+    np.testing.assert_allclose(core_motion(run.fields).offset, whole_off, rtol=1e-6)
+    f = run.fields.drop_vars("per_window_core_offset")  # a file averaged before it was stored
+    with pytest.raises(AveragedFormError, match="core_offset on each window"):
+        core_motion(f)
     f = run.fields.copy()
     f["per_window_H_p"] = f["per_window_H_p"].copy()
     f["per_window_H_p"].attrs["value_of_average"] = 1.0  # as if H_p had been measured otherwise

@@ -63,7 +63,8 @@ Global attributes, beside the lean form's:
 
 A file already averaged is left as it is; so is a file without windows. A file of one
 window is its own average: it is made lean instead. What the averaged form cannot give
-(each window's fields: `chute compare --reference-span`, `analysis.patterns.core_motion`)
+(each window's fields: `chute compare --reference-span`; `analysis.patterns.core_motion` on a
+file averaged before its per-window core offset was stored)
 `analysis._common.AveragedFormError` names; a run directory, not results/, has them.
 
     python -m study.workflow.lean results/brodu2013/theta_deg=16 results/brodu2013-ff
