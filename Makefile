@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 
 VIZ_STAMP := $(VENV)/.installed-viz
 
-.PHONY: demo demo-paper test test-viz install clean
+.PHONY: demo demo-paper demo-map test test-viz install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,16 @@ DEMO_SETS := --set channel.theta_deg=24 --set run.until=steady --set run.duratio
 demo: $(STAMP)
 	$(BIN)/chute run $(DEMO_SETS) --start-from study/scenes/demo-state.npz --out runs/demo --resume
 	$(BIN)/chute figures runs/demo
+
+# The (theta, holdup) phase diagram of the 2015 follow-up (issue 41) from committed runs:
+# phase_map.md/.png, flow_rate.png, phase_map.nc and one state of each regime drawn
+# (runs/demo-map/regimes/REGIME/overview.png). Nothing is simulated: 38 s measured
+# (session 34, the other core busy). Until the 2015 campaign's points are committed
+# (inputs/brodu2015/campaign), the map is the 2013 channel's: the report's run per angle
+# (holdup 4, 13-23 deg) and the holdup sweep (1 and 3 at 21 deg).
+MAP_RUNS ?= results/reproduction results/brodu2013-holdup
+demo-map: $(STAMP)
+	$(BIN)/chute phase-map $(MAP_RUNS) --out runs/demo-map --open
 
 # A second demo, the paper's own flow: 10 sqrt(D/g) of the reference scene (10,287 grains,
 # the paper's settings) at 21 deg, a convective angle, started from the campaign's steady

@@ -39,13 +39,15 @@ import xarray as xr
 
 from ._common import steady_mean, steady_windows
 from .stats import per_window_values, qualified_name
-from .patterns import core_offset
+from .patterns import core_offset, support_of_window
 from .summary import QUANTITIES, _per_window
 
 #: the functions an averaged fields.nc stores on each averaged window: `window_estimates`'
 #: (summary.measure_run: the report's block errors), and the dense core's offset that
-#: `patterns.core_motion` reads (symmetry breaking, issue 41), which the report does not
-PER_WINDOW_MEASUREMENTS: tuple[Callable[[xr.Dataset], dict[str, float]], ...] = (_per_window, core_offset)
+#: `patterns.core_motion` reads (symmetry breaking) and the support under it that
+#: `patterns.supported_flow` reads (issue 41's map), which the report does not
+PER_WINDOW_MEASUREMENTS: tuple[Callable[[xr.Dataset], dict[str, float]], ...] = (
+    _per_window, core_offset, support_of_window)
 
 
 @dataclass(frozen=True)

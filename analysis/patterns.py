@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ._common import (AVERAGED_WINDOWS, Z0, attrs, is_averaged, one_window, parse_ranges, require_window_fields,
+from ._common import (AVERAGED_WINDOWS, Z0, AveragedFormError, attrs, is_averaged, one_window, parse_ranges, require_window_fields,
                       scalar, smooth, steady_windows, width)
 from .profiles import surface_height
 from .regimes import Classification, ROLL_MIN_STREAMFUNCTION, ROLL_MIN_WIDTH, classify, streamfunction
@@ -260,12 +260,38 @@ def supported_flow(fields: xr.Dataset, z_min: float = SUPPORT_Z_MIN) -> Support:
     over them. Thresholds: SUPPORT_MIN_CONTRAST on the contrast, SUPPORT_MIN_CORE on the
     core (see there).
     """
+    keys = [f.name for f in dataclasses.fields(Support)]
     if "window" not in fields.dims:
         return _support_one(fields, z_min)
+    if is_averaged(fields) and z_min == SUPPORT_Z_MIN:
+        # the averaged form stores each averaged window's support (support_of_window is one
+        # of analysis.averaged.PER_WINDOW_MEASUREMENTS); a file averaged before holds none
+        from .stats import stored_per_window_values
+
+        idx = parse_ranges(fields.attrs[AVERAGED_WINDOWS])
+        rows = stored_per_window_values(support_of_window, fields, idx, support_of_window(fields))
+        return Support(**{k: float(np.mean([r.get(SUPPORT_PREFIX + k, np.nan) for r in rows])) for k in keys})
     require_window_fields(fields, "supported_flow (each steady window's support)")
     per = [_support_one(fields.isel(window=k), z_min) for k in steady_windows(fields)]
-    keys = [f.name for f in dataclasses.fields(Support)]
     return Support(**{k: float(np.mean([getattr(p, k) for p in per])) for k in keys})
+
+
+#: the prefix of `support_of_window`'s keys (the averaged form's per_window_support_*)
+SUPPORT_PREFIX = "support_"
+
+
+def support_of_window(fields: xr.Dataset) -> dict[str, float]:
+    """The support (`Support`'s fields, prefixed SUPPORT_PREFIX) of one window's fields, or
+    of an average: the per-window measurement behind `supported_flow`, which the averaged
+    form stores for each averaged window."""
+    f = one_window(fields) if "window" in fields.dims else fields
+    return {SUPPORT_PREFIX + k: float(v) for k, v in dataclasses.asdict(_support_one(f, SUPPORT_Z_MIN)).items()}
+
+
+support_of_window.QUANTITIES = {SUPPORT_PREFIX + k: (f"support under the dense core: {k.replace('_', ' ')}",
+                                                     "D" if k in ("core_height", "gas_height", "core_base") else "1")
+                                for k in ("core_packing_fraction", "core_height", "gas_packing_fraction",
+                                          "gas_height", "core_base", "contrast")}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -291,6 +317,18 @@ class CoreMotion:
     amplitude: float
     period: float
     n_cycles: int
+
+    @classmethod
+    def unmeasured(cls) -> "CoreMotion":
+        """No windows to read (a file averaged before the offset was stored): NaN, neither
+        broken nor oscillating; `measured` is False."""
+        return cls(t=np.array([]), offset=np.array([]), mean_offset=float("nan"), amplitude=float("nan"),
+                   period=float("nan"), n_cycles=0)
+
+    @property
+    def measured(self) -> bool:
+        """Whether any window's offset was read."""
+        return bool(self.offset.size)
 
     @property
     def broken(self) -> bool:
@@ -478,18 +516,28 @@ def classify_2015(fields: xr.Dataset, timeseries: xr.Dataset | None = None, grai
 
     Args:
         fields: fields.nc Dataset; the steady mean for the rolls and the support, every
-            window for the core's motion.
+            window for the core's motion (a file averaged without its windows' core
+            offsets gives `CoreMotion.unmeasured()`: no symmetry breaking can be seen,
+            and the reason says so).
         timeseries, t_from: as in `classify`.
         grains: a snapshot of the flowing grains for the basal order (None: skipped).
     """
     base = classify(fields, timeseries, t_from)
     rolls = roll_layers(fields)
-    support = supported_flow(fields)
-    core = core_motion(fields)
+    try:
+        support = supported_flow(fields)
+        support_note = ""
+    except AveragedFormError:  # averaged before its windows' support was stored: the mean's
+        support = _support_one(one_window(fields), SUPPORT_Z_MIN)
+        support_note = " (from the steady mean: the file holds no per-window support)"
+    try:
+        core = core_motion(fields)
+    except AveragedFormError:  # averaged before its core offsets were stored: not measured
+        core = CoreMotion.unmeasured()
     basal = basal_order(grains, fields) if grains is not None else None
     kw = dict(base=base, rolls=rolls, support=support, core=core, basal=basal)
     sup = (f"support contrast {support.contrast:.2f} >= {SUPPORT_MIN_CONTRAST:g} under a core of "
-           f"nu {support.core_packing_fraction:.2f}")
+           f"nu {support.core_packing_fraction:.2f}{support_note}")
     if base.regime in ("arrested", "accelerating"):
         return Classification2015(regime=base.regime, reason=base.reason, **kw)
     if support.supported and core.oscillating:
@@ -500,7 +548,8 @@ def classify_2015(fields: xr.Dataset, timeseries: xr.Dataset | None = None, grai
         return Classification2015(regime="supported_asymmetric", **kw, reason=(
             f"{sup}; the core sits {core.mean_offset:+.3f} W off the mid-plane (sway {core.amplitude:.3f} W)"))
     if support.supported:
-        return Classification2015(regime="supported", reason=sup, **kw)
+        return Classification2015(regime="supported", **kw, reason=sup + (
+            "" if core.measured else "; the core's motion is not measured (no per-window offsets)"))
     if rolls.superposed:
         return Classification2015(regime="superposed_rolls", **kw, reason=(
             f"streamfunction cells stacked in z: vertical balance {rolls.vertical_balance:.2f} >= "

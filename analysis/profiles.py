@@ -432,6 +432,20 @@ def surface_shape(fields: xr.Dataset, central_fraction: float = CENTRAL_FRACTION
     })
 
 
+def flow_rate(fields: xr.Dataset) -> float:
+    """Volume flow rate of grains per unit width, Q = (1/W) integral of nu v_x dy dz
+    [D sqrt(g D)] (times the grains' density: the mass flow rate per unit width), over
+    the steady mean (`one_window`): the y mean (`cell_mean`, as `mass_holdup`) of nu v_x,
+    integrated over z. It is the product of the averaged nu and v_x (v_x the kernel-
+    weighted mean grain velocity of a node), which differs from the mean of nu v_x by
+    their correlation between samples and from the mass flux by the polydispersity's
+    weighting (small in a steady flow; not measured here). A plug of nu 0.6 moving at v
+    over a height h gives 0.6 v h (tests/test_phase_map.py)."""
+    f = _w(fields)
+    q = cell_mean((f["packing_fraction"] * f["velocity_x"]).fillna(0.0), "y")
+    return float(np.trapezoid(q.values, q["z"].values))
+
+
 def mass_holdup(fields: xr.Dataset) -> float:
     """Measured mass holdup H~ = integral of the y-averaged packing fraction over z / D
     (trapezoidal mean over y: see `cell_mean`)."""

@@ -9,6 +9,7 @@
     chute campaign run|status PLAN.toml [--runs DIR]
     chute library [--theta T] [--level L] [--write]
     chute launch-map RUN_DIRS... --out DIR [--library FILE] [--states DIR]
+    chute phase-map RUN_DIRS... --out DIR [--open]
     chute sweep SCENE.toml --set channel.theta_deg=13:23:1 --out DIR [--jobs N | --slurm ...]
     chute sweep --collect DIR
     chute fidelity SCENE.toml --out DIR [--start-from RESTART]
@@ -287,6 +288,7 @@ cmd_campaign = _delegate("analysis.reporting.campaign")
 cmd_history = _delegate("analysis.reporting.history")
 cmd_library = _delegate("analysis.reporting.library")
 cmd_launch_map = _delegate("analysis.reporting.launch_map")
+cmd_phase_map = _delegate("analysis.reporting.phase_map")
 
 
 def cmd_lean(args) -> int:
@@ -423,6 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
     lm.add_argument("rest", nargs=argparse.REMAINDER)
     lm.set_defaults(func=cmd_launch_map)
 
+    pm = sub.add_parser("phase-map", help="the (theta, holdup) phase diagram (issue 41): each complete run of "
+                                          "the 2013 channel with its 2015 regime and flow rate, the flow-rate "
+                                          "law; writes phase_map.md, .png, .nc (--open: one state per regime)")
+    pm.add_argument("rest", nargs=argparse.REMAINDER)
+    pm.set_defaults(func=cmd_phase_map)
+
     ln = sub.add_parser("lean", help=f"rewrite committed {RunDir.FIELDS} in the results policy's lean form "
                                      "(results/README.md): the steady windows' fields, every window's scalars")
     ln.add_argument("rest", nargs=argparse.REMAINDER)
@@ -492,7 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
 #: compare --help` lists compare's options, not just "rest")
 DELEGATED = {"figures": cmd_figures, "report": cmd_report, "compare": cmd_compare,
              "campaign": cmd_campaign, "history": cmd_history, "library": cmd_library,
-             "launch-map": cmd_launch_map, "lean": cmd_lean}
+             "launch-map": cmd_launch_map, "phase-map": cmd_phase_map, "lean": cmd_lean}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -213,11 +213,15 @@ def test_the_averaged_form_keeps_the_cores_sway_window_by_window(tmp_path):
     ds.to_netcdf(path)
     with open_netcdf(path) as f:
         whole = regimes.core_motion(f.load())
+        whole_support = regimes.supported_flow(f.load())
     assert make_lean(path, form="averaged").action == "averaged"
     with open_netcdf(path) as f:
         avg = f.load()
         assert "per_window_core_offset" in avg and "window" not in avg["packing_fraction"].dims
         got = regimes.core_motion(avg)
+        support = regimes.supported_flow(avg)  # each window's support, stored, not the mean's
+    assert support.supported and support.contrast == pytest.approx(whole_support.contrast, rel=1e-9)
+    assert support.core_base == pytest.approx(whole_support.core_base, rel=1e-9)
     np.testing.assert_allclose(got.offset, whole.offset, rtol=1e-6, atol=1e-9)
     assert got.amplitude == pytest.approx(whole.amplitude, rel=1e-6)
     assert got.amplitude == pytest.approx(8.0 / 68.0, rel=0.03)
