@@ -268,8 +268,8 @@ def sweep_entries(results: str | Path | None = None, states: Sequence[dict] | No
     library's entries, if already measured (else `library_entries(results)`)."""
     import tomllib
 
-    from .starts import _level, _start
-    from ..summary import is_run_dir, load_run
+    from .._common import start_path
+    from ..summary import is_run_dir
     from study.rundir import RunDir
 
     results = Path(results) if results is not None else default_results()
@@ -290,17 +290,21 @@ def sweep_entries(results: str | Path | None = None, states: Sequence[dict] | No
         ref = _described(load_scene(root / REFERENCE_SCENE).to_dict())
     out = []
     for name in dirs:
-        runs = [load_run(p) for p in _runs_below(results / name, is_run_dir)]
-        e = {"name": name, **roles[name], "points": len(runs),
-             "complete": sum(RunDir(r.path).is_complete() for r in runs)}
-        if runs:
-            e["theta_deg"] = sorted({float(r.theta_deg) for r in runs})
-            e["levels"] = sorted({_level(r) for r in runs})
-            e["starts"] = sorted({"drop" if _start(r) == "drop" else "state" for r in runs})
+        # the points' own small files only (scene, run_info, provenance): no netCDF is opened
+        paths = _runs_below(results / name, is_run_dir)
+        scenes = {p: tomllib.loads((p / RunDir.SCENE).read_text()) if (p / RunDir.SCENE).is_file() else {}
+                  for p in paths}
+        e = {"name": name, **roles[name], "points": len(paths),
+             "complete": sum(RunDir(p).is_complete() for p in paths)}
+        if paths:
+            e["theta_deg"] = sorted({float(sc.get("channel", {}).get("theta_deg", float("nan")))
+                                     for sc in scenes.values()})
+            e["levels"] = sorted({str((RunDir(p).read(RunDir.RUN_INFO) or {}).get("fidelity_level", "?"))
+                                  for p in paths})
+            e["starts"] = sorted({"drop" if start_path(p) is None else "state" for p in paths})
             if ref is not None:
                 seen: dict[str, set] = {}
-                for r in runs:
-                    scene = tomllib.loads((r.path / RunDir.SCENE).read_text()) if (r.path / RunDir.SCENE).is_file() else {}
+                for scene in scenes.values():
                     for k, v in _described(scene).items():
                         seen.setdefault(k, set()).add(_toml_value(v))
                 e["varies"] = [f"{k} = {' | '.join(sorted(vs))}" for k, vs in sorted(seen.items())
