@@ -74,6 +74,11 @@ class MapPoint:
         level (str): the numerics level (run_info.json fidelity_level; "?" unknown).
         start (str): "drop", or "state" (started from another run's state).
         state (str): the compact state to open it ("" without one).
+        strongest_cell (float): the strongest streamfunction cell |psi| [sqrt(g D) D].
+        roll_vertical_balance (float): 0 cells side by side, 1 two layers (superposed).
+        support_contrast (float): 1 - nu_gas / nu_core under the core (supported >= 0.5).
+        core_mean_offset (float), core_sway_amplitude (float): the dense core's offset
+            from the mid-plane over W, mean and sway (NaN: not measured).
     """
 
     path: str
@@ -87,6 +92,15 @@ class MapPoint:
     level: str
     start: str
     state: str
+    strongest_cell: float = float("nan")
+    roll_vertical_balance: float = float("nan")
+    support_contrast: float = float("nan")
+    core_mean_offset: float = float("nan")
+    core_sway_amplitude: float = float("nan")
+
+    #: the order parameters (classify_2015's), by name
+    ORDER_PARAMETERS = ("strongest_cell", "roll_vertical_balance", "support_contrast", "core_mean_offset",
+                        "core_sway_amplitude")
 
 
 def in_channel(scene: dict) -> bool:
@@ -117,7 +131,8 @@ def map_point(run) -> MapPoint | None:
         flow_rate=profiles.flow_rate(run.fields) if flowing else float("nan"),
         level=str(run.info.get("fidelity_level", "?")),
         start="drop" if start_path(run.path) is None else "state",
-        state=str(state) if state.is_file() else "")
+        state=str(state) if state.is_file() else "",
+        **{k: float(c.order_parameters[k]) for k in MapPoint.ORDER_PARAMETERS})
 
 
 def map_points(run_dirs: Sequence[str | Path]) -> list[MapPoint]:
@@ -186,13 +201,20 @@ def map_dataset(points: Sequence[MapPoint], laws: Sequence[FlowRateLaw] = ()) ->
     """The points (dim `point`) and the laws (dim `angle`) as one CF-style Dataset."""
     n = len(points)
     col = {k: [getattr(p, k) for p in points] for k in MapPoint.__dataclass_fields__}
-    units = {"theta_deg": "degree", "holdup": "D", "holdup_measured": "D", "flow_rate": "sqrt(g D) D"}
+    units = {"theta_deg": "degree", "holdup": "D", "holdup_measured": "D", "flow_rate": "sqrt(g D) D",
+             "strongest_cell": "sqrt(g D) D", "roll_vertical_balance": "1", "support_contrast": "1",
+             "core_mean_offset": "1", "core_sway_amplitude": "1"}
     names = {"theta_deg": "inclination", "holdup": "mass holdup of the scene",
              "holdup_measured": "measured mass holdup (integral of nu over z)",
              "flow_rate": "volume flow rate of grains per unit width (steady mean)",
              "regime": "2015 regime (analysis.patterns.classify_2015)", "reason": "why the regime",
              "core_measured": "the core's offset was read window by window", "level": "numerics level",
-             "start": "drop or state", "state": "compact state", "path": "run directory"}
+             "start": "drop or state", "state": "compact state", "path": "run directory",
+             "strongest_cell": "strongest streamfunction cell |psi| (patterns.roll_layers)",
+             "roll_vertical_balance": "vertical balance of the cells (1: superposed rolls)",
+             "support_contrast": "support contrast 1 - nu_gas / nu_core (patterns.supported_flow)",
+             "core_mean_offset": "dense core's mean offset from the mid-plane over W (patterns.core_motion)",
+             "core_sway_amplitude": "dense core's sway amplitude over W (patterns.core_motion)"}
     data = {}
     for k, v in col.items():
         if k in ("core_measured",):

@@ -110,3 +110,11 @@ def test_chute_phase_map_writes_the_table_figures_and_netcdf_and_opens_each_regi
     bad = subprocess.run([str(VENV_BIN / "chute"), "phase-map", str(tmp_path / "none"), "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "no such directory" in bad.stderr
+
+
+def test_each_point_carries_its_order_parameters(sweep):
+    by = {p.theta_deg: p for p in map_points([sweep])}
+    # the synthetic core sits 6 D off the mid-plane of W = 68: offset 6/68, no sway
+    assert by[35.0].core_mean_offset == pytest.approx(6.0 / 68.0, rel=0.01)
+    assert by[35.0].support_contrast >= 0.5 and by[16.0].support_contrast < 0.5
+    assert by[21.0].strongest_cell >= 0.02 > by[16.0].strongest_cell

@@ -135,11 +135,19 @@ def markdown(points: Sequence[MapPoint], laws: Sequence[FlowRateLaw]) -> str:
              "breaking can show), the flow rate per unit width Q = ∫∫ ν v_x dy dz / W [D √(gD)] of the "
              "steady mean, the level and the start. Regimes: docs/phase-diagram.md.", "",
              "![the points in the (θ, H) plane](phase_map.png)", "",
-             "| θ | H | H measured | regime | Q | level | start | run | why |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "Order parameters (docs/phase-diagram.md, thresholds in analysis/patterns.py): |ψ| the "
+             "strongest streamfunction cell [D √(gD)] (rolls >= 0.02), balance the cells' vertical "
+             "balance (superposed >= 0.5), contrast the support under the core (supported >= 0.5), "
+             "offset and sway the dense core's mean offset and sway amplitude over W (broken >= 0.05).", "",
+             "| θ | H | H measured | regime | Q | \\|ψ\\| | balance | contrast | offset | sway | level | start "
+             "| run | why |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in points:
         lines.append(f"| {p.theta_deg:g} | {p.holdup:g} | {_num(p.holdup_measured)} | "
-                     f"{p.regime}{'' if p.core_measured else '*'} | {_num(p.flow_rate)} | {p.level} | "
+                     f"{p.regime}{'' if p.core_measured else '*'} | {_num(p.flow_rate)} | "
+                     f"{_num(p.strongest_cell, '.2g')} | {_num(p.roll_vertical_balance, '.2f')} | "
+                     f"{_num(p.support_contrast, '.2f')} | {_num(p.core_mean_offset, '+.3f')} | "
+                     f"{_num(p.core_sway_amplitude, '.3f')} | {p.level} | "
                      f"{p.start} | `{_rel(p.path)}` | {p.reason} |")
     lines += ["", "## The flow-rate law", "",
               f"Per angle with at least {FIT_MIN_HOLDUPS} holdups among its flowing points: "
