@@ -110,6 +110,9 @@ def test_chute_phase_map_writes_the_table_figures_and_netcdf_and_opens_each_regi
     bad = subprocess.run([str(VENV_BIN / "chute"), "phase-map", str(tmp_path / "none"), "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "no such directory" in bad.stderr
+    empty = subprocess.run([str(VENV_BIN / "chute"), "phase-map", str(sweep / "narrow"), "--out", str(out)],
+                           capture_output=True, text=True, timeout=120)  # only a W = 30 channel
+    assert empty.returncode == 2 and "no complete run of the 2013 channel" in empty.stderr
 
 
 def test_each_point_carries_its_order_parameters(sweep):

@@ -169,12 +169,14 @@ def markdown(points: Sequence[MapPoint], laws: Sequence[FlowRateLaw]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_phase_map(run_dirs: Sequence[str | Path], out: str | Path, *, open_states: bool = False) -> list[Path]:
-    """Write phase_map.md, .png, .nc and flow_rate.png of `run_dirs` into `out`; with
-    `open_states`, one overview per regime into out/regimes/REGIME/."""
+def write_phase_map(run_dirs: Sequence[str | Path], out: str | Path, *, open_states: bool = False,
+                    points: Sequence[MapPoint] | None = None) -> list[Path]:
+    """Write phase_map.md, .png, .nc and flow_rate.png of `run_dirs` (or of `points`, their
+    map points if already measured) into `out`; with `open_states`, one overview per
+    regime into out/regimes/REGIME/."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    points = map_points(run_dirs)
+    points = map_points(run_dirs) if points is None else list(points)
     laws = flow_rate_law(points)
     written = [out / "phase_map.md"]
     written[0].write_text(markdown(points, laws))
@@ -206,7 +208,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if missing:
         print(f"chute phase-map: no such directory: {', '.join(missing)}", file=sys.stderr)
         return 2
-    written = write_phase_map(args.runs, args.out, open_states=args.open)
+    points = map_points(args.runs)
+    if not points:
+        print(f"chute phase-map: no complete run of the 2013 channel (flat base, side walls, W = 68, L = 20, "
+              f"mu_gg 0.33) with fields.nc under {', '.join(map(str, args.runs))}: nothing to map",
+              file=sys.stderr)
+        return 2
+    written = write_phase_map(args.runs, args.out, open_states=args.open, points=points)
     for p in written:
         print(f"wrote {p}")
     return 0
