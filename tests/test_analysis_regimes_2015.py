@@ -162,10 +162,13 @@ def test_order_parameters_export_with_units():
 # ---------------------------------------------------------------------- the 2013 flows
 
 _RESULTS = Path(__file__).resolve().parents[1] / "results"
-#: per-window fields needed (`supported_flow`, `core_motion`): keep these points lean, not
-#: averaged (results/README.md). The weakest roll pair is the 20 deg spc10-cal state reached
-#: from 19 deg (`-up`), the same state as brodu2013-spc10cal/theta_deg=20 (KE 48.5 against
-#: 48.8, reproduction/report.md), whose fields.nc was averaged in session 32's batch 3.
+#: `supported_flow` and `core_motion` read each window: from a lean file its fields, from a
+#: file averaged since session 34 the per-window support and core offset it stores (the
+#: four averaged in session 34 gave every order parameter of the lean file, rtol 1e-6;
+#: brodu2013-spc10cal/theta_deg=16 stays lean for tests/test_lean_averaged.py). The
+#: weakest roll pair is the 20 deg spc10-cal state reached from 19 deg (`-up`), the same
+#: state as brodu2013-spc10cal/theta_deg=20 (KE 48.5 against 48.8, reproduction/report.md),
+#: whose fields.nc was averaged in session 32's batch 3, before the per-window support.
 _RUNS = ("brodu2013-spc10cal/theta_deg=16", "brodu2013-spc10cal-up/theta_deg=20",
          "brodu2013-spc10cal/theta_deg=23", "brodu2013/theta_deg=21", "brodu2013-holdup/mass_holdup=1")
 
@@ -181,13 +184,13 @@ def test_the_committed_2013_flows_have_none_of_the_2015_patterns(run):
     from analysis.structure import Grains
     from analysis.summary import load_run
 
-    from analysis._common import is_averaged
-
     r = load_run(_RESULTS / run)
-    assert not is_averaged(r.fields), (f"results/{run}/fields.nc is in the averaged form: this test "
-                                       f"needs each window's fields (keep it lean, or pick another point)")
     g = Grains.from_state(dict(np.load(_RESULTS / run / "state.npz", allow_pickle=True)))
     res = regimes.classify_2015(r.fields, r.timeseries, grains=g)
+    # each window's support and core offset were read (an averaged file without them would
+    # give the mean's support and no core motion: not this test's measurement)
+    assert res.core.measured and "from the steady mean" not in res.reason
+    assert regimes.supported_flow(r.fields).contrast == res.support.contrast
     assert res.regime in ("rolls", "unidirectional", "unclassified")
     assert res.rolls.vertical_balance < 0.5 * regimes.SUPERPOSED_MIN_BALANCE
     assert res.support.contrast < 0.5 * regimes.SUPPORT_MIN_CONTRAST
