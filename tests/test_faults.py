@@ -44,7 +44,10 @@ SETS = ["channel.W=8", "run.duration=2.0", "run.checkpoint_every=0.4", "sampling
         "sampling.every=50"]
 SEED = int(os.environ.get("FAULTS_SEED", "2013"))
 TRIALS = int(os.environ.get("FAULTS_TRIALS", "30"))
-COMMITTED = ROOT / "results" / "brodu2013" / "theta_deg=21"
+#: a committed complete point in the lean form (windows, which `chute restore` appends to;
+#: an averaged point is refused before any damaged file is read): keep it lean
+#: (results/README.md; brodu2013/theta_deg=21, used before session 34, is averaged now)
+COMMITTED = ROOT / "results" / "brodu2013-spc10cal" / "theta_deg=16"
 
 
 def chute_exe() -> list[str]:
