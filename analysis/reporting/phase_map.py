@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from study.rundir import RunDir
+
 from ..patterns import REGIMES_2015
 from ..phase_map import FIT_MIN_HOLDUPS, FlowRateLaw, MapPoint, flow_rate_law, map_dataset, map_points
 
@@ -211,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     points = map_points(args.runs)
     if not points:
         print(f"chute phase-map: no complete run of the 2013 channel (flat base, side walls, W = 68, L = 20, "
-              f"mu_gg 0.33) with fields.nc under {', '.join(map(str, args.runs))}: nothing to map",
+              f"mu_gg 0.33) with {RunDir.FIELDS} under {', '.join(map(str, args.runs))}: nothing to map",
               file=sys.stderr)
         return 2
     written = write_phase_map(args.runs, args.out, open_states=args.open, points=points)
