@@ -247,6 +247,15 @@ def _support_one(f: xr.Dataset, z_min: float) -> Support:
                    gas_height=float(z[i_gas]), core_base=base, contrast=1.0 - gas / core)
 
 
+def _stored_windows(func, fields: xr.Dataset) -> list[dict[str, float]]:
+    """What an averaged `fields` stores of the per-window measurement `func` on each of
+    its averaged windows (`stats.stored_per_window_values`, checked against `func` on the
+    average); AveragedFormError when it holds none."""
+    from .stats import stored_per_window_values
+
+    return stored_per_window_values(func, fields, parse_ranges(fields.attrs[AVERAGED_WINDOWS]), func(fields))
+
+
 def supported_flow(fields: xr.Dataset, z_min: float = SUPPORT_Z_MIN) -> Support:
     """Support contrast of the packing-fraction profile under the dense core.
 
@@ -266,10 +275,7 @@ def supported_flow(fields: xr.Dataset, z_min: float = SUPPORT_Z_MIN) -> Support:
     if is_averaged(fields) and z_min == SUPPORT_Z_MIN:
         # the averaged form stores each averaged window's support (support_of_window is one
         # of analysis.averaged.PER_WINDOW_MEASUREMENTS); a file averaged before holds none
-        from .stats import stored_per_window_values
-
-        idx = parse_ranges(fields.attrs[AVERAGED_WINDOWS])
-        rows = stored_per_window_values(support_of_window, fields, idx, support_of_window(fields))
+        rows = _stored_windows(support_of_window, fields)
         return Support(**{k: float(np.mean([r.get(SUPPORT_PREFIX + k, np.nan) for r in rows])) for k in keys})
     require_window_fields(fields, "supported_flow (each steady window's support)")
     per = [_support_one(fields.isel(window=k), z_min) for k in steady_windows(fields)]
@@ -284,7 +290,7 @@ def support_of_window(fields: xr.Dataset) -> dict[str, float]:
     """The support (`Support`'s fields, prefixed SUPPORT_PREFIX) of one window's fields, or
     of an average: the per-window measurement behind `supported_flow`, which the averaged
     form stores for each averaged window."""
-    f = one_window(fields) if "window" in fields.dims else fields
+    f = one_window(fields)  # the fields themselves when they have no window dim
     return {SUPPORT_PREFIX + k: float(v) for k, v in dataclasses.asdict(_support_one(f, SUPPORT_Z_MIN)).items()}
 
 
@@ -356,7 +362,7 @@ def core_offset(fields: xr.Dataset) -> dict[str, float]:
     per-window measurement behind `core_motion`. The averaged form stores it for each
     averaged window (`analysis.averaged.PER_WINDOW_MEASUREMENTS`), so that `core_motion`
     reads a committed point's symmetry breaking without its windows' fields."""
-    f = one_window(fields) if "window" in fields.dims else fields
+    f = one_window(fields)  # the fields themselves when they have no window dim
     return {"core_offset": _core_offset(f["packing_fraction"].transpose("y", "z").values, f["y"].values,
                                         width(fields))}
 
@@ -380,10 +386,8 @@ def core_motion(fields: xr.Dataset) -> CoreMotion:
         # the offsets the averaged form stored for its averaged windows (core_offset is one
         # of analysis.averaged.PER_WINDOW_MEASUREMENTS); a file averaged before that holds
         # none: AveragedFormError, as for any window-by-window measurement
-        from .stats import stored_per_window_values
-
         idx = parse_ranges(fields.attrs[AVERAGED_WINDOWS])
-        rows = stored_per_window_values(core_offset, fields, idx, core_offset(fields))
+        rows = _stored_windows(core_offset, fields)
         off = np.array([r.get("core_offset", np.nan) for r in rows], dtype=float)
         ds = fields.isel(window=idx)
     else:

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -185,12 +185,9 @@ def flow_rate_law(points: Sequence[MapPoint]) -> list[FlowRateLaw]:
             continue
         x = np.log([p.holdup_measured for p in pts])
         y = np.log([p.flow_rate for p in pts])
-        if len(pts) > 2:
-            (b, la), cov = np.polyfit(x, y, 1, cov=True)
-            eb, ela = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
-        else:  # pragma: no cover (FIT_MIN_HOLDUPS >= 3)
-            b, la = np.polyfit(x, y, 1)
-            eb = ela = float("nan")
+        # len(pts) >= FIT_MIN_HOLDUPS >= 3 points: the covariance is defined
+        (b, la), cov = np.polyfit(x, y, 1, cov=True)
+        eb, ela = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
         a = math.exp(la)
         out.append(FlowRateLaw(theta_deg=th, n=len(pts), holdups=tuple(hs), exponent=float(b),
                                exponent_error=float(eb), prefactor=a, prefactor_error=a * float(ela)))
@@ -235,7 +232,3 @@ def map_dataset(points: Sequence[MapPoint], laws: Sequence[FlowRateLaw] = ()) ->
                       "Brodu, Richard & Delannay, Phys. Rev. E 87, 022202 (2013)",
         "Conventions": "CF-1.8"})
     return ds
-
-
-def as_dict(p: MapPoint) -> dict:
-    return asdict(p)
