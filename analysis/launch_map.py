@@ -32,7 +32,13 @@ row (`MapRow`) holds:
   and numerics at that angle (`branch_references`, results/library.toml): the slow branch
   is the drop's state, the fast one the state reached from above.
 
-The verdict is "slow", "fast" or "undecided". A run that arrested is slow. Otherwise the
+The verdict is "slow", "fast", "between" or "undecided". A run that arrested is slow. A
+run whose KE is flat over the final span (the trend rule: not moving) and whose final state
+sits in the middle of both scales between the two committed states, KE on a log scale
+(log(KE / slow) / log(fast / slow), the KEs of the two branches differ 5-50x) and mu_w on a
+linear one, each within BETWEEN_BAND, is "between": a steady level of its own, on neither
+branch (17 deg from the drop: KE 13 against 4.75 and 30.6, mu_w 0.31 against 0.27 and
+0.34). Without a mu_w of the run or of both branches, the KE alone decides. Otherwise the
 final KE is set against the midpoint of the two committed KEs (slow-branch states at
 15-18 deg measured 0.5-7 m g D, fast ones 19-31: the midpoint sits between the two
 families at every angle): below it the run is on the slow side, above it on the fast
@@ -83,7 +89,10 @@ FLOWING_TYPE = 1
 #: library.toml's `origin` of each branch's reference state
 SLOW_ORIGIN = "drop"
 FAST_ORIGIN = "from above"
-VERDICTS = ("slow", "fast", "undecided")
+#: the middle band of the positions (0: slow, 1: fast) of a flat state called "between":
+#: the middle third of each scale
+BETWEEN_BAND = (1.0 / 3.0, 2.0 / 3.0)
+VERDICTS = ("slow", "fast", "between", "undecided")
 
 
 # --------------------------------------------------------------------------- the start
@@ -317,6 +326,8 @@ class MapRow:
     snapshot_note: str = ""
     branches: Branches | None = None
     position: float = float("nan")  # (KE - slow) / (fast - slow): 0 slow, 1 fast
+    log_position: float = float("nan")  # log(KE / slow) / log(fast / slow)
+    mu_w_position: float = float("nan")  # (mu_w - slow) / (fast - slow)
     verdict: str = "undecided"
     reason: str = ""
 
@@ -335,14 +346,54 @@ class MapRow:
         return bool(self.ke0 < fast.kinetic_energy)
 
 
+def positions(ke: float, mu_w: float, branches: Branches | None) -> tuple[float, float, float]:
+    """The final state's positions between the branches (0: slow, 1: fast): KE on a linear
+    and on a log scale, mu_w on a linear one; NaN where a value or a branch is missing."""
+    nan = float("nan")
+    if branches is None or not branches.distinct or not np.isfinite(ke):
+        return nan, nan, nan
+    s, f = branches.slow, branches.fast
+    lin = (ke - s.kinetic_energy) / (f.kinetic_energy - s.kinetic_energy)
+    log = (math.log(ke / s.kinetic_energy) / math.log(f.kinetic_energy / s.kinetic_energy)
+           if ke > 0 and s.kinetic_energy > 0 else nan)
+    mu = ((mu_w - s.mu_w) / (f.mu_w - s.mu_w)
+          if np.isfinite(mu_w) and np.isfinite(s.mu_w) and np.isfinite(f.mu_w) and f.mu_w != s.mu_w else nan)
+    return float(lin), float(log), float(mu)
+
+
+def _in_band(x: float) -> bool:
+    return bool(np.isfinite(x) and BETWEEN_BAND[0] <= x <= BETWEEN_BAND[1])
+
+
 def branch_verdict(ke: Estimate, trend: Trend | None, branches: Branches | None, *,
                    regime: str | None = None, complete: bool = True, t_end: float = float("nan"),
-                   duration: float = float("nan")) -> tuple[str, str]:
-    """(verdict, why) by the rules of the module's docstring."""
-    verdict, why = _side_verdict(ke, trend, branches, regime)
+                   duration: float = float("nan"), mu_w: float = float("nan")) -> tuple[str, str]:
+    """(verdict, why) by the rules of the module's docstring; `mu_w`: the run's final mu_w."""
+    verdict, why = _between_verdict(ke, trend, branches, regime, mu_w) or _side_verdict(ke, trend, branches,
+                                                                                        regime)
     if not complete:
         return "undecided", f"in progress (t = {t_end:.0f} of {duration:.0f}); so far: {verdict}: {why}"
     return verdict, why
+
+
+def _between_verdict(ke: Estimate, trend: Trend | None, branches: Branches | None, regime: str | None,
+                     mu_w: float) -> tuple[str, str] | None:
+    """("between", why) for a flat final state in the middle of both scales, else None."""
+    if regime == "arrested" or trend is None or trend.moving:
+        return None
+    _, log, mu = positions(ke.value, mu_w, branches)
+    if not _in_band(log) or (np.isfinite(mu) and not _in_band(mu)):
+        return None
+    s, f = branches.slow, branches.fast
+    lo, hi = BETWEEN_BAND
+    why = (f"KE {ke.value:.3g} flat over the final span ({trend.text()}) and in the middle of the log scale "
+           f"between the branches (position {log:.2f}, band {lo:.2f}-{hi:.2f}; slow {s.kinetic_energy:.3g}, "
+           f"fast {f.kinetic_energy:.3g})")
+    if np.isfinite(mu):
+        why += f", μ_w {mu_w:.3g} too (position {mu:.2f}; slow {s.mu_w:.3g}, fast {f.mu_w:.3g})"
+    else:
+        why += "; no μ_w to compare"
+    return "between", why + ": a steady level on neither branch"
 
 
 def _side_verdict(ke: Estimate, trend: Trend | None, branches: Branches | None,
@@ -435,19 +486,18 @@ def map_row(run: RunData, branches: Branches | None = None, *, grains: Grains | 
                 note = f"at t = {gt:.0f}"
         else:
             note = f"at t = {gt:.0f}, outside the final span t = {t0:.0f}-{t1:.0f}: not used"
+    mu_w = est.get("wall_friction")
+    mu_value = float(mu_w.value) if mu_w is not None else float("nan")
     verdict, why = branch_verdict(ke, trend, branches, regime=regime, complete=complete, t_end=t_end,
-                                  duration=duration)
-    position = float("nan")
-    if branches is not None and branches.distinct and np.isfinite(ke.value):
-        position = (ke.value - branches.slow.kinetic_energy) / (
-            branches.fast.kinetic_energy - branches.slow.kinetic_energy)
+                                  duration=duration, mu_w=mu_value)
+    position, log_position, mu_w_position = positions(ke.value, mu_value, branches)
     return MapRow(run=str(run.path), theta=run.theta_deg, U0=U0, arrangement=arrangement, seed=seed,
                   level=str(run.info.get("fidelity_level", "")), complete=complete, t_end=t_end,
                   duration=duration, ke0=ke0, ke0_source=ke0_source, ke_first=ke_first, t_first=t_first,
-                  t0=t0, t1=t1, ke=ke, mu_w=est.get("wall_friction"), nu_bar=est.get("nu_bar"),
+                  t0=t0, t1=t1, ke=ke, mu_w=mu_w, nu_bar=est.get("nu_bar"),
                   regime=regime, regime_reason=cls.reason if cls is not None else "", trend=trend,
                   late_trend=late, snapshot_note=note, branches=branches, position=position,
-                  verdict=verdict, reason=why, **snap)
+                  log_position=log_position, mu_w_position=mu_w_position, verdict=verdict, reason=why, **snap)
 
 
 # --------------------------------------------------------------------------- U_c
@@ -466,6 +516,7 @@ class Bracket:
     monotonic: bool
     text: str
     runs: int
+    between: tuple[float, ...] = ()  # U0 of the runs ending between the branches
 
 
 def _u(x: float) -> str:
@@ -482,6 +533,7 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
         slow = sorted({r.U0 for r in rs if r.verdict == "slow"})
         fast = sorted({r.U0 for r in rs if r.verdict == "fast"})
         und = tuple(sorted({r.U0 for r in rs if r.verdict == "undecided"}))
+        mid = tuple(sorted({r.U0 for r in rs if r.verdict == "between"}))
         lo = slow[-1] if slow else None
         hi = fast[0] if fast else None
         monotonic = lo is None or hi is None or lo < hi
@@ -495,7 +547,7 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
         elif hi is not None:
             text = f"U_c ≤ {_u(hi)} (open below: no run ended slow)"
         else:
-            text = "no bracket: no run decided"
+            text = "no bracket: no run ended on a branch" if mid else "no bracket: no run decided"
         first_fast = next((r for r in sorted(rs, key=lambda r: r.U0) if r.verdict == "fast"), None)
         if first_fast is not None and first_fast.within_criterion is False:
             text += (f"; the smallest fast start (U0 = {_u(first_fast.U0)}, KE {first_fast.ke0:.3g}) starts above "
@@ -506,8 +558,10 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
             text += f"; undecided at U0 = {', '.join(map(_u, inside))}"
         elif und and lo is None and hi is None:
             text += f" (undecided at U0 = {', '.join(map(_u, und))})"
+        if mid:
+            text += f"; between the branches at U0 = {', '.join(map(_u, mid))}"
         out.append(Bracket(theta=theta, arrangement=arr, seed=seed, slow_below=lo, fast_above=hi,
-                           undecided=und, monotonic=monotonic, text=text, runs=len(rs)))
+                           undecided=und, monotonic=monotonic, text=text, runs=len(rs), between=mid))
     return out
 
 
@@ -567,7 +621,10 @@ def map_dataset(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], name=st
         "slow_kinetic_energy": col(lambda r: ref(r, "slow"), "committed KE of the drop's state here", "m g D"),
         "fast_kinetic_energy": col(lambda r: ref(r, "fast"), "committed KE of the state from above here", "m g D"),
         "branch_position": col(lambda r: r.position, "(KE - slow) / (fast - slow)", "1"),
-        "verdict": col(lambda r: r.verdict, "branch verdict: slow, fast or undecided", "1"),
+        "branch_log_position": col(lambda r: r.log_position, "log(KE / slow) / log(fast / slow)", "1"),
+        "branch_mu_w_position": col(lambda r: r.mu_w_position, "(mu_w - slow) / (fast - slow), committed mu_w",
+                                    "1"),
+        "verdict": col(lambda r: r.verdict, "branch verdict: slow, fast, between or undecided", "1"),
         "verdict_reason": col(lambda r: r.reason, "why", "1"),
         "run": col(lambda r: name(r.run), "run directory", "1"),
     }

@@ -23,6 +23,17 @@ STATES = [  # (angle, branch, numerics, how reached, run directory)
     (18, "slow", "paper", "from below (spc10-cal 18 from 17)", "results/brodu2013-ff/theta_deg=18"),
     (18, "fast", "paper", "from above", "results/brodu2013-ff-down/theta_deg=18"),
     (21, "convective", "paper", "from the drop", "results/brodu2013/theta_deg=21"),
+    # 17 deg, and the flat levels between the branches that the launch map and the long
+    # runs found (results/launch: launch_map.md's verdict "between", README.md)
+    (17, "slow", "spc10-cal", "from the drop (lattice, seed 2013)", "results/brodu2013-spc10cal/theta_deg=17"),
+    (17, "between", "spc10-cal", "from the drop (random, seed 1, U0 = 0)",
+     "results/launch/map/theta=17_U0=0_random_seed=1"),
+    (17, "between", "spc10-cal", "launched (random, seed 1, U0 = 4)", "results/launch/map/theta=17_U0=4_random_seed=1"),
+    (17, "fast", "spc10-cal", "from above", "results/brodu2013-spc10cal-down/theta_deg=17"),
+    (15, "level between", "spc10-cal", "from above, after 3,600 (fell from KE 19 to 13)",
+     "results/launch/fast15-long"),
+    (16, "level between", "spc10-cal", "launched (U0 = 6), after 5,000 (fell from KE 14 to 8)",
+     "results/launch/map-long/theta=16_U0=6_random_seed=1"),
 ]
 COLUMNS = [("kinetic_energy", "KE [m g D]", "{:.2f}"), ("bulk_packing_fraction", "bulk ν", "{:.3f}"),
            ("layer_spacing", "layer spacing [D]", "{:.2f}"), ("psi6_basal", "<|ψ6|> basal", "{:.2f}"),
@@ -32,7 +43,8 @@ COLUMNS = [("kinetic_energy", "KE [m g D]", "{:.2f}"), ("bulk_packing_fraction",
 
 
 def main() -> str:
-    lines = ["# The two branches at 16 and 18 deg: structure of the committed steady states", "",
+    lines = ["# The two branches at 16-18 deg, and the levels between them: structure of the committed "
+             "steady states", "",
              "Written by `bench/branch_structure.py` from one compact state (`state.npz`, the run's "
              "last checkpoint) per run: instantaneous values, not time averages. ν: packing fraction "
              "(exact sphere-slab volumes, 0.05 D slabs, mean over the middle half of the dense "
@@ -43,11 +55,14 @@ def main() -> str:
              f"{ROLLING_SLIP:g} |v_x|.", "",
              "| θ | branch | numerics | reached | " + " | ".join(c[1] for c in COLUMNS) + " |",
              "|---" * (4 + len(COLUMNS)) + "|"]
+    rows = []
     for theta, branch, level, how, run in STATES:
         d = describe(Grains.from_state(load_state(ROOT / run / "state.npz")))
         cells = [fmt.format(d[k]) for k, _, fmt in COLUMNS]
-        lines.append(f"| {theta} | {branch} | {level} | {how} ([state]({Path('..') / '..' / run}/)) | "
-                     + " | ".join(cells) + " |")
+        rows.append(((theta, d["kinetic_energy"]),
+                     f"| {theta} | {branch} | {level} | {how} ([state]({Path('..') / '..' / run}/)) | "
+                     + " | ".join(cells) + " |"))
+    lines += [line for _, line in sorted(rows, key=lambda r: r[0])]  # by angle, then by KE
     lines += ["", "## Reading", "",
               "Measured: on the slow branch the basal layer is a nearly full, ordered monolayer "
               "(<|ψ6|> 0.8; ~1,450 basal grains on 20 x 68 D, about 92 % of a close-packed "
@@ -57,6 +72,17 @@ def main() -> str:
               "slow branch's grains) and the basal grains come closer to rolling (slip 0.27-0.29 of "
               "v_x), as in the paper's description of long rolling contacts with the base "
               "interrupted by rebounds; the bulk is 0.03-0.04 looser.",
+              "",
+              "Between the branches (the launch map's flat 17 deg states at KE ~13, and the long "
+              "runs' late levels, 15 deg at KE 13 and 16 deg at KE 8): the basal layer's grain count, "
+              "order and slip lie between the two branches' at the same angle, in the order of the "
+              "KE (its rolling share is about the same on all, 0.33-0.39 at 16-17 deg). At "
+              "17 deg, slow / between / fast: basal grains 1,396 / 1,255-1,274 / 853, basal "
+              "<|ψ6|> 0.76 / 0.62-0.68 / 0.41, slip / v_x 0.42 / 0.32-0.33 / 0.23, bulk ν 0.587 / "
+              "0.583-0.585 / 0.545; the layers 1-3 stay as ordered as the slow branch's (0.77-0.79 "
+              "against 0.77 and 0.55). So the basal layer does not come in two states but in a "
+              "range, and the steady KE follows how full and ordered it is: one instant per run, "
+              "a correlation over seven states, not a mechanism.",
               "",
               "Not yet measured, so a hypothesis: a pile dropped at rest settles into the ordered "
               "basal monolayer before it accelerates, and sliding ordered layers on the frictional "

@@ -93,6 +93,42 @@ def test_a_slow_side_run_falling_further_is_slow_and_one_rising_towards_fast_is_
     assert up.ke.value < 13.3 and up.verdict == "undecided" and "towards the fast branch" in up.reason
 
 
+def _mid_library(mu_slow: float | None = 0.27, mu_fast: float | None = 0.35) -> list[dict]:
+    """The branches of `_library` with committed mu_w placing the synthetic run's 0.31 at
+    the middle (position 0.5), or without mu_w (None)."""
+    lib = _library()[:2]
+    lib[0], lib[1] = dict(lib[0], mu_w=mu_slow), dict(lib[1], mu_w=mu_fast)
+    return [{k: v for k, v in e.items() if v is not None} for e in lib]
+
+
+def test_a_flat_state_in_the_middle_of_both_scales_is_between_not_slow(tmp_path, fields):
+    # slow 0.6, fast 26: the middle third of the log scale is KE 2.1-7.4; flat KE 4 is 0.50
+    run = _run(tmp_path, fields, 4, _flat(4.0))
+    row = map_row(run, branch_references(_mid_library(), run))
+    assert row.mu_w.value == pytest.approx(0.31)
+    assert row.log_position == pytest.approx(np.log(4.0 / 0.6) / np.log(26.0 / 0.6), abs=0.01)
+    assert row.mu_w_position == pytest.approx(0.5, abs=0.01)
+    assert row.position == pytest.approx((4.0 - 0.6) / 25.4, abs=0.01)  # the linear scale says slow side
+    assert row.verdict == "between" and "a steady level on neither branch" in row.reason
+    # the same KE falling is not a level: the side rule, away from the fast branch
+    falling = map_row(r := _run(tmp_path, fields, 4, lambda t: 12.0 - 0.0055 * t), branch_references(_mid_library(), r))
+    assert 2.1 < falling.ke.value < 7.4 and falling.trend.moving and falling.verdict == "slow"
+    # mu_w on a branch vetoes (the default library: 0.31 sits at 0.89 between 0.23 and 0.32)
+    on_branch = _row(tmp_path, fields, 4, _flat(4.0))
+    assert on_branch.mu_w_position == pytest.approx(0.89, abs=0.01) and on_branch.verdict == "slow"
+    # no committed mu_w: the KE alone decides; outside the band the side rule stays
+    bare = map_row(run, branch_references(_mid_library(None, None), run))
+    assert np.isnan(bare.mu_w_position) and bare.verdict == "between" and "no μ_w to compare" in bare.reason
+    low = map_row(r := _run(tmp_path, fields, 2, _flat(1.5)), branch_references(_mid_library(), r))
+    assert low.log_position < 1 / 3 and low.verdict == "slow"
+    (b,) = brackets([row, low])
+    assert b.between == (4.0,) and b.slow_below == 2.0
+    assert b.text == "U_c > 2 (open above: no run ended fast); between the branches at U0 = 4"
+    ds = map_dataset([row, low], [b])
+    assert list(ds["verdict"].values) == ["between", "slow"]
+    assert float(ds["branch_mu_w_position"][0]) == pytest.approx(0.5, abs=0.01)
+
+
 def test_the_critical_launch_velocity_is_bracketed(tmp_path, fields):
     rows = [_row(tmp_path, fields, 0, _flat(0.8)), _row(tmp_path, fields, 2, _flat(1.5)),
             _row(tmp_path, fields, 4, lambda t: 40.0 - 0.015 * t),  # fast side, still falling
@@ -268,6 +304,11 @@ def test_the_reports_section_holds_the_long_runs_and_the_map(tmp_path, fields):
     assert md.count("| **steady** over its whole record") == 2  # the two long runs
     assert "| 16 | 4 | random | 1 | 8.02* | 2 ± " in md and "| **slow** |" in md  # design KE: 8 + 0.015
     assert "| 16 | random | 1 | 1 | U_c > 4" in md
+    assert "branches/structure.md" not in md  # no structure file beside launch/: no link
+    (tmp_path / "results" / "branches").mkdir()
+    (tmp_path / "results" / "branches" / "structure.md").write_text("# structure\n")
+    md = report_section(launch, link="../launch/launch_map.md")
+    assert "[branches/structure.md](../branches/structure.md)" in md
     assert report_section(tmp_path / "nothing") == ""
 
 

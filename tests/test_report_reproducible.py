@@ -29,7 +29,8 @@ REGENERATED = ("brodu2013/campaign.md", "reproduction/report.md", "reproduction/
 def _mirror(dst: Path) -> list[Path]:
     """dst/SWEEP/POINT for every run directory of results/brodu2013* and of results/launch
     (its long runs, map/ and map-long/), each a real directory of symlinks to the committed
-    files, and dst/library.toml; returns the brodu2013* sweep directories."""
+    files, dst/library.toml and dst/branches/structure.md; returns the brodu2013* sweep
+    directories."""
     sweeps = sorted(p for p in RESULTS.glob("brodu2013*") if p.is_dir())
     launch = RESULTS / "launch"
     groups = sweeps + ([launch] + [launch / g for g in ("map", "map-long")] if launch.is_dir() else [])
@@ -42,6 +43,10 @@ def _mirror(dst: Path) -> list[Path]:
             for f in sorted(run.iterdir()):
                 (d / f.name).symlink_to(f.resolve())
     (dst / "library.toml").symlink_to((RESULTS / "library.toml").resolve())
+    structure = RESULTS / "branches" / "structure.md"  # linked from the report's launch section
+    if structure.is_file():
+        (dst / "branches").mkdir()
+        (dst / "branches" / "structure.md").symlink_to(structure.resolve())
     return [Path("results") / s.name for s in sweeps]
 
 

@@ -33,8 +33,8 @@ import numpy as np
 from study.rundir import RunDir
 
 from .._common import TIME, DamagedFile
-from ..launch_map import (FINAL_SPAN, MIDPOINT_SIGMA, TREND_BLOCKS, TREND_K, TREND_REL_TOL, Bracket, MapRow,
-                          Trend, branch_references, brackets, ke_trend, map_dataset, map_row)
+from ..launch_map import (BETWEEN_BAND, FINAL_SPAN, MIDPOINT_SIGMA, TREND_BLOCKS, TREND_K, TREND_REL_TOL,
+                          Bracket, MapRow, Trend, branch_references, brackets, ke_trend, map_dataset, map_row)
 from ..structure import Grains
 from ..summary import find_runs, load_run
 from .compare import run_name
@@ -43,6 +43,8 @@ from .library import LIBRARY_FILE, default_results, read_library
 MD_FILE = "launch_map.md"
 PNG_FILE = "launch_map.png"
 NC_FILE = "launch_map.nc"
+#: the structure of the branches' states beside launch/ (bench/branch_structure.py)
+STRUCTURE_FILE = "branches/structure.md"
 
 
 def display_name(path: str | Path) -> str:
@@ -163,15 +165,20 @@ def markdown(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], *, library
              f"final span (`freud.order.Hexatic`; one instant, — where no snapshot), the 2013 regime "
              f"(`analysis.regimes.classify` over the span); the committed KE of the slow (from the "
              f"drop) and the fast (from above) states at that angle, channel and numerics "
-             f"({library}), the run's position between them (0: slow, 1: fast) and the verdict.", "",
-             "**Verdict**: a run that arrested is slow; otherwise the final KE below the midpoint of "
+             f"({library}), the run's position between them (0: slow, 1: fast; KE on a linear scale, KE on a "
+             f"log scale, μ_w against the branches' committed μ_w) and the verdict.", "",
+             "**Verdict**: a run that arrested is slow; a run whose KE is flat over the final span and "
+             f"whose positions on the log KE scale and on the μ_w scale both lie in the middle band "
+             f"({BETWEEN_BAND[0]:.2f}-{BETWEEN_BAND[1]:.2f}) is **between**: a steady level on neither "
+             "branch; otherwise the final KE below the midpoint of "
              "the two committed KEs is the slow side, above it the fast side (within "
              f"{MIDPOINT_SIGMA:g} σ of it: undecided); a side is the verdict unless the KE still moves "
              "towards the other branch over the final span (then undecided); a run short of its "
              "run.duration, or at an angle without two distinct committed branches, is undecided. "
              + OUTSIDE_NOTE + ".", "",
              "| θ | U0 | arrangement | seed | t | KE start (first sample) | KE final | trend (final span) "
-             "| trend (late half) | μ_w | ν | <\\|ψ6\\|> | regime | slow / fast KE | position | verdict |",
+             "| trend (late half) | μ_w | ν | <\\|ψ6\\|> | regime | slow / fast KE | position (KE; log KE; μ_w) "
+             "| verdict |",
              "|---" * 16 + "|"]
     for r in rows:
         ke0 = _ke_start(r)
@@ -182,7 +189,8 @@ def markdown(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], *, library
         lines.append(f"| {r.theta:g} | {r.U0:g} | {r.arrangement} | {r.seed if r.seed is not None else '?'} | {t} "
                      f"| {ke0} | {_pm(r.ke)} | {_trend(r.trend)} | {_trend(r.late_trend)} "
                      f"| {_pm(r.mu_w, 3, 1)} | {_pm(r.nu_bar, 3, 1)} | {_f(r.psi6_layers)} | {r.regime or '—'} "
-                     f"| {_refs(r)} | {_f(r.position)} | {verdict} |")
+                     f"| {_refs(r)} | {_f(r.position)}; {_f(r.log_position)}; {_f(r.mu_w_position)} "
+                     f"| {verdict} |")
     lines += ["", "## Why each verdict", ""]
     for r in rows:
         lines.append(f"- {display_name(r.run)} (θ = {r.theta:g}, U0 = {r.U0:g}, "
@@ -215,7 +223,7 @@ def markdown(rows: Sequence[MapRow], bracket_list: Sequence[Bracket], *, library
 
 # --------------------------------------------------------------------------- the figure
 
-VERDICT_COLOURS = {"slow": "tab:blue", "fast": "tab:red", "undecided": "0.45"}
+VERDICT_COLOURS = {"slow": "tab:blue", "fast": "tab:red", "between": "tab:purple", "undecided": "0.45"}
 MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
 
@@ -428,7 +436,9 @@ def report_section(launch: str | Path, *, library: str | Path | None = None, lin
         L += ["### The branch map", "",
               f"One run per (θ, U0, arrangement, seed) to its run.duration; the final state over the last "
               f"{FINAL_SPAN:g} √(D/g); the verdict against the committed slow (from the drop) and fast (from "
-              f"above) states of that angle and numerics (results/library.toml): below their midpoint slow, "
+              f"above) states of that angle and numerics (results/library.toml): flat and in the middle of both "
+              f"the log KE and the μ_w scale between them, between (a steady level on neither branch); "
+              f"otherwise below their midpoint slow, "
               f"above it fast, undecided while it still moves towards the other branch. KE start: the "
               f"start's KE per grain (`*`: the scene's design value U0²/2 + 3σ_v²/2; {OUTSIDE_NOTE}).", "",
               "| θ | U0 | arrangement | seed | KE start | KE final | trend (final span) | μ_w | ν | <\\|ψ6\\|> "
@@ -445,6 +455,12 @@ def report_section(launch: str | Path, *, library: str | Path | None = None, lin
             L.append(f"| {b.theta:g} | {b.arrangement} | {b.seed if b.seed is not None else '?'} | {b.runs} "
                      f"| {b.text} |")
         L.append("")
+    structure = launch.parent / STRUCTURE_FILE
+    if structure.is_file() and link:
+        rel = (Path(link).parent.parent / STRUCTURE_FILE).as_posix()
+        L += [f"What differs between the states (the basal layer's grain count, hexatic order and slip, "
+              f"the bulk packing fraction, one compact state each; `bench/branch_structure.py`): "
+              f"[{STRUCTURE_FILE}]({rel}).", ""]
     return "\n".join(L) + "\n"
 
 
