@@ -244,6 +244,7 @@ def figure(rows: Sequence[MapRow], path: Path, span: float = FINAL_SPAN) -> Path
                          squeeze=False)
     groups = sorted({(r.arrangement, r.seed if r.seed is not None else -1) for r in rows})
     marker = {g: MARKERS[i % len(MARKERS)] for i, g in enumerate(groups)}
+    u_max = max((r.U0 for r in rows), default=1.0)
     for k, ax in enumerate(axes.ravel()):
         if k >= len(thetas):
             ax.set_visible(False)
@@ -271,6 +272,7 @@ def figure(rows: Sequence[MapRow], path: Path, span: float = FINAL_SPAN) -> Path
             if sel:
                 ax.plot([r.U0 for r in sel], [r.ke0 for r in sel], "x", color="0.5", ms=5)
         ax.set_yscale("log")
+        ax.set_xlim(-0.5, u_max + 0.5)  # one U0 axis for every panel, also for a lone point
         ax.set_title(f"θ = {theta:g}°", fontsize=9)
         ax.set_xlabel(r"launch velocity $U_0$ [$\sqrt{gD}$]", fontsize=8)
         ax.set_ylabel("KE per grain [$m g D$]", fontsize=8)
