@@ -533,7 +533,7 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
         slow = sorted({r.U0 for r in rs if r.verdict == "slow"})
         fast = sorted({r.U0 for r in rs if r.verdict == "fast"})
         und = tuple(sorted({r.U0 for r in rs if r.verdict == "undecided"}))
-        mid = tuple(sorted({r.U0 for r in rs if r.verdict == "between"}))
+        between = tuple(sorted({r.U0 for r in rs if r.verdict == "between"}))
         lo = slow[-1] if slow else None
         hi = fast[0] if fast else None
         monotonic = lo is None or hi is None or lo < hi
@@ -547,7 +547,7 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
         elif hi is not None:
             text = f"U_c ≤ {_u(hi)} (open below: no run ended slow)"
         else:
-            text = "no bracket: no run ended on a branch" if mid else "no bracket: no run decided"
+            text = "no bracket: no run ended on a branch" if between else "no bracket: no run decided"
         first_fast = next((r for r in sorted(rs, key=lambda r: r.U0) if r.verdict == "fast"), None)
         if first_fast is not None and first_fast.within_criterion is False:
             text += (f"; the smallest fast start (U0 = {_u(first_fast.U0)}, KE {first_fast.ke0:.3g}) starts above "
@@ -558,10 +558,10 @@ def brackets(rows: Sequence[MapRow]) -> list[Bracket]:
             text += f"; undecided at U0 = {', '.join(map(_u, inside))}"
         elif und and lo is None and hi is None:
             text += f" (undecided at U0 = {', '.join(map(_u, und))})"
-        if mid:
-            text += f"; between the branches at U0 = {', '.join(map(_u, mid))}"
+        if between:
+            text += f"; between the branches at U0 = {', '.join(map(_u, between))}"
         out.append(Bracket(theta=theta, arrangement=arr, seed=seed, slow_below=lo, fast_above=hi,
-                           undecided=und, monotonic=monotonic, text=text, runs=len(rs), between=mid))
+                           undecided=und, monotonic=monotonic, text=text, runs=len(rs), between=between))
     return out
 
 
