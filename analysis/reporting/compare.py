@@ -123,6 +123,22 @@ def recorded_source(run: RunData) -> tuple[RunData | None, None]:
     return RunData(path=d, scene=scene), None
 
 
+def recorded_cost_source(run: RunData) -> tuple[RunData | None, None]:
+    """`recorded_source` with the source's run_info.json as well: what a cost chain
+    reads (its path and its CPU seconds), without the source's netCDF files
+    (`on_disk_source` loads them: 59 of the 485 s of the report's regeneration,
+    profiled in session 37, went to loading the sources of cost chains)."""
+    src, _ = recorded_source(run)
+    if src is None:
+        return None, None
+    info_json = RunDir(src.path).run_info
+    try:
+        info = json.loads(info_json.read_text()) if info_json.is_file() else {}
+    except json.JSONDecodeError:
+        info = {}  # as load_run reads a damaged run_info.json
+    return RunData(path=src.path, scene=src.scene, info=info), None
+
+
 def ancestry(run: RunData, source_of: Callable = on_disk_source,
              limit: int = 50) -> list[tuple[RunData, float | None]]:
     """[(run, t)] of `run` and the runs it descends from, nearest first: the run itself,
@@ -148,7 +164,7 @@ def ancestry(run: RunData, source_of: Callable = on_disk_source,
 
 def cost_chain(run: RunData) -> list[tuple[str, float | None]]:
     """[(directory, CPU hours)] of the run and the runs it started from, newest first."""
-    return [(str(r.path), run_cpu_hours(r)) for r, _ in ancestry(run)]
+    return [(str(r.path), run_cpu_hours(r)) for r, _ in ancestry(run, recorded_cost_source)]
 
 
 def run_name(path: str | Path) -> str:
