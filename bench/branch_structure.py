@@ -84,12 +84,19 @@ def main() -> str:
               "range, and the steady KE follows how full and ordered it is: one instant per run, "
               "a correlation over seven states, not a mechanism.",
               "",
-              "Not yet measured, so a hypothesis: a pile dropped at rest settles into the ordered "
+              "A hypothesis it suggested: a pile dropped at rest settles into the ordered "
               "basal monolayer before it accelerates, and sliding ordered layers on the frictional "
-              "base (μ_w = 0.596) hold the flow slow; a start that shears the pile while it lands "
-              "(a downslope launch) disorders the base first. The branch map of launched starts "
-              "(the issue's item 3) and the base's share of the dissipation (which needs the "
-              "contact forces, not in a compact state) are what would test it."]
+              "base (μ_w = 0.596) hold the flow slow. The base's share of the dissipation "
+              "([dissipation.md](dissipation.md), `bench/dissipation.py`: the power budget of these "
+              "states, each run on 10 √(D/g), the base's, side walls' and grain/grain contact powers "
+              "measured apart and balancing gravity's input within 2 %, 4.6 % at 21 deg) does not "
+              "bear out its energy side: the base takes 16-23 % of the dissipation on every state, "
+              "less on the slow branch at 16 deg (0.16 against the fast 0.21) and the same on both at "
+              "17-18 deg (0.20-0.22); the grain/grain contacts take 70-83 %, the side walls 1-2 %. "
+              "What differs is the contact network: at an instant the slow 16 deg state has 0.56 "
+              "contacts per grain and 640 grains touching the base, the fast one 0.07 and 66 (17 deg "
+              "slow / between / fast: 0.17 / 0.09 / 0.07 and 210 / 97 / 50): enduring contacts on the "
+              "slow branch, collisions on the fast one."]
     text = "\n".join(lines) + "\n"
     out = ROOT / "results" / "branches" / "structure.md"
     out.parent.mkdir(parents=True, exist_ok=True)
