@@ -26,6 +26,10 @@ STATES = [  # (angle, branch, numerics, how reached, run directory)
     # 17 deg, and the flat levels between the branches that the launch map and the long
     # runs found (results/launch: launch_map.md's verdict "between", README.md)
     (17, "slow", "spc10-cal", "from the drop (lattice, seed 2013)", "results/brodu2013-spc10cal/theta_deg=17"),
+    (17, "slow", "spc10-cal", "from the drop (random, seed 2, U0 = 0)",
+     "results/launch/map/theta=17_U0=0_random_seed=2"),
+    (17, "slow", "spc10-cal", "from the drop (lattice, seed 1, U0 = 0)",
+     "results/launch/map/theta=17_U0=0_lattice_seed=1"),
     (17, "between", "spc10-cal", "from the drop (random, seed 1, U0 = 0)",
      "results/launch/map/theta=17_U0=0_random_seed=1"),
     (17, "between", "spc10-cal", "launched (random, seed 1, U0 = 4)", "results/launch/map/theta=17_U0=4_random_seed=1"),
@@ -80,9 +84,14 @@ def main() -> str:
               "17 deg, slow / between / fast: basal grains 1,396 / 1,255-1,274 / 853, basal "
               "<|ψ6|> 0.76 / 0.62-0.68 / 0.41, slip / v_x 0.42 / 0.32-0.33 / 0.23, bulk ν 0.587 / "
               "0.583-0.585 / 0.545; the layers 1-3 stay as ordered as the slow branch's (0.77-0.79 "
-              "against 0.77 and 0.55). So the basal layer does not come in two states but in a "
-              "range, and the steady KE follows how full and ordered it is: one instant per run, "
-              "a correlation over seven states, not a mechanism.",
+              "against 0.77 and 0.55). The two slower 17 deg drops of session 37 (random seed 2 at "
+              "KE 2.1, lattice seed 1 at 3.6) extend the same order below the committed slow state: "
+              "1,462 and 1,430 basal grains, basal <|ψ6|> 0.84 and 0.80, bulk ν 0.600 and 0.592; over "
+              "the six 17 deg states, from KE 2.1 to 32, the basal grain count, its order and the "
+              "bulk packing fraction fall in the order of the KE without exception. So the basal "
+              "layer does not come in two states but in a range, and the steady KE follows how full "
+              "and ordered it is: one instant per run, a correlation over nine states, not a "
+              "mechanism.",
               "",
               "A hypothesis it suggested: a pile dropped at rest settles into the ordered "
               "basal monolayer before it accelerates, and sliding ordered layers on the frictional "
