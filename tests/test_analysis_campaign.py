@@ -424,6 +424,29 @@ def test_cost_chain_follows_an_older_started_from_txt_in_an_export(tmp_path):
     assert sum(h for _, h in chain) == pytest.approx(0.8 * 1.5)
 
 
+def test_cost_chain_reads_its_sources_records_only_and_names_a_damaged_one(tmp_path):
+    """A cost chain needs each source's path and run_info.json, not its netCDF files (the
+    report's regeneration spent 59 of 485 s loading them, session 37): a source whose
+    fields.nc is unreadable still gives its cost; a damaged scene.toml is named, as
+    load_run names it."""
+    from analysis._common import DamagedFile
+    from analysis.reporting.compare import cost_chain
+    from analysis.summary import load_run
+
+    src = write_run(tmp_path / "results" / "cal" / "theta_deg=21",
+                    SyntheticFlow.unidirectional(21.0, noise=0.003, seed=1), cost_core_hours=1.0)
+    run = write_run(tmp_path / "results" / "cal" / "theta_deg=20",
+                    SyntheticFlow.unidirectional(20.0, noise=0.003, seed=2), cost_core_hours=0.5)
+    (run / "started_from.txt").write_text("/root/elsewhere/cal/theta_deg=21/checkpoints/restart.2981000\n")
+    (src / "fields.nc").write_bytes(b"not a netCDF file")
+    chain = cost_chain(load_run(run))
+    assert [p for p, _ in chain] == [str(run), str(src)]
+    assert sum(h for _, h in chain) == pytest.approx(0.8 * 1.5)
+    (src / "scene.toml").write_text("[channel\n")
+    with pytest.raises(DamagedFile, match="scene.toml"):
+        cost_chain(load_run(run))
+
+
 def test_table_entries_are_rounded_to_their_errors_second_digit():
     """A value is printed to the decimal of its error's second significant digit (the
     trailing zeros of 0.3000 are kept: they are measured); an error far below the value's

@@ -59,7 +59,7 @@ import xarray as xr
 
 from study.rundir import RunDir, StartRef, read_started_from
 
-from .._common import attrs, read_start_source, start_path, start_source_dir
+from .._common import attrs, load_toml, read_start_source, start_path, start_source_dir
 from ..summary import QUANTITIES, RunData, load_run, measure_run, run_cpu_hours
 
 #: a difference within this many standard errors counts as agreement
@@ -128,15 +128,16 @@ def recorded_cost_source(run: RunData) -> tuple[RunData | None, None]:
     reads (its path and its CPU seconds), without the source's netCDF files
     (`on_disk_source` loads them: 59 of the 485 s of the report's regeneration,
     profiled in session 37, went to loading the sources of cost chains)."""
-    src, _ = recorded_source(run)
-    if src is None:
+    d = _source_dir(run)
+    if d is None:
         return None, None
-    info_json = RunDir(src.path).run_info
+    rd = RunDir(d)
+    scene = load_toml(rd.scene) if rd.scene.is_file() else {}  # DamagedFile, as load_run
     try:
-        info = json.loads(info_json.read_text()) if info_json.is_file() else {}
+        info = json.loads(rd.run_info.read_text()) if rd.run_info.is_file() else {}
     except json.JSONDecodeError:
         info = {}  # as load_run reads a damaged run_info.json
-    return RunData(path=src.path, scene=src.scene, info=info), None
+    return RunData(path=d, scene=scene, info=info), None
 
 
 def ancestry(run: RunData, source_of: Callable = on_disk_source,
